@@ -1,0 +1,48 @@
+# pilotmodel: two commands on a fresh Debian machine with python3.
+#   make demo   set up (venv, packages, ngspice) and run the main job -> out/demo/
+#   make test   set up and run ruff, the import-linter contracts, mypy and the pytest suite
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: setup demo test lint clean bench sysdeps
+
+setup: $(STAMP) sysdeps
+
+$(STAMP): pyproject.toml
+	@echo "== setting up $(VENV)"
+	@$(PYTHON) -m venv --help >/dev/null 2>&1 || { $(SUDO) apt-get update && $(SUDO) apt-get install -y python3-venv; }
+	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[all,test]'
+	@touch $(STAMP)
+
+# System programs the integration tests and the demo need: ngspice (circuits) and chromium (report screenshots).
+sysdeps:
+	@missing=""; \
+	command -v ngspice >/dev/null 2>&1 || missing="$$missing ngspice"; \
+	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
+	if [ -n "$$missing" ]; then \
+	  echo "== installing$$missing (apt)"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+demo: setup
+	@$(VENV)/bin/pilotmodel demo --out out/demo
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy src
+
+test: setup lint
+	$(PY) -m pytest -q -p no:cacheprovider tests
+
+bench: setup
+	$(PY) benchmarks/run_all.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache .mypy_cache

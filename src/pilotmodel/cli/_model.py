@@ -1,0 +1,93 @@
+"""``pilotmodel model``: print every form of a model."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..errors import ParameterError
+from ..io import read_model
+from ..model import PilotCoeffs, PilotModel, PilotParams
+from ._common import print_json
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    """Add the ``model`` subcommand."""
+    p = sub.add_parser(
+        "model", help="print every form of a pilot model",
+        description="Print a pilot model in every form: time constants (K, T1, T2, T3, tau), "
+                    "coefficients (A1..A4), the BP2 + LP2 decomposition, poles, zero and DC gain.",
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--coeffs", nargs=4, type=float, metavar=("A1", "A2", "A3", "A4"),
+                     help="coefficient form, paper eq. (2)")
+    src.add_argument("--params", nargs=5, type=float, metavar=("K", "T1", "T2", "T3", "TAU"),
+                     help="time-constant form, paper eq. (1)")
+    src.add_argument("--model", metavar="FILE.json", help="a model JSON file (either form)")
+    p.add_argument("--tau", type=float, default=None, help="transport delay in s (with --coeffs)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=run)
+
+
+def model_from_args(args: argparse.Namespace) -> PilotModel:
+    """Build the model named by --coeffs/--tau, --params or --model."""
+    if args.coeffs is not None:
+        a1, a2, a3, a4 = args.coeffs
+        return PilotCoeffs(A1=a1, A2=a2, A3=a3, A4=a4, tau=0.0 if args.tau is None else args.tau)
+    if args.tau is not None:
+        raise ParameterError("--tau goes with --coeffs; --params takes TAU as its 5th value")
+    if args.params is not None:
+        k, t1, t2, t3, tau = args.params
+        return PilotParams(K=k, T1=t1, T2=t2, T3=t3, tau=tau)
+    return read_model(args.model)
+
+
+def describe(model: PilotModel) -> dict[str, Any]:
+    """Every form of ``model`` as a JSON-ready dict."""
+    coeffs = model.to_coeffs()
+    out: dict[str, Any] = {"coefficients": coeffs.to_dict()}
+    if isinstance(model, PilotParams):
+        out["params"] = model.canonical().to_dict()
+    else:
+        try:
+            out["params"] = coeffs.to_params().to_dict()
+        except ValueError as exc:
+            out["params"] = None
+            out["params_note"] = str(exc)
+    dec = coeffs.decomposition()
+    out["decomposition"] = dec.to_dict()
+    out["poles"] = [{"re": float(p.real), "im": float(p.imag)} for p in coeffs.poles()]
+    out["zero"] = coeffs.zero()
+    out["dc_gain"] = coeffs.dc_gain
+    out["tau"] = coeffs.tau
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the model's forms."""
+    info = describe(model_from_args(args))
+    if args.json:
+        print_json(info)
+        return 0
+    c = info["coefficients"]
+    print("Pilot model  F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)")
+    if info["params"]:
+        p = info["params"]
+        print(f"  K  = {p['K']:.6g}\n  T1 = {p['T1']:.6g} s   (learned-routine lag)\n"
+              f"  T2 = {p['T2']:.6g} s   (neuromuscular lag)\n  T3 = {p['T3']:.6g} s   (prediction lead)")
+    else:
+        print(f"  no time-constant form: {info['params_note']}")
+    print(f"  tau = {c['tau']:.6g} s  (transport delay)")
+    print("Coefficients  F(s) = (A3 s + A4) / (s^2 + A1 s + A2) e^(-tau s)")
+    print(f"  A1 = {c['A1']:.6g}  A2 = {c['A2']:.6g}  A3 = {c['A3']:.6g}  A4 = {c['A4']:.6g}")
+    d = info["decomposition"]
+    print("Decomposition  F = BP2 + LP2  (paper eq. 7-8)")
+    print(f"  omega0 = {d['omega0']:.6g} rad/s ({d['f0_hz']:.6g} Hz), Q = {d['Q']:.6g}")
+    print(f"  band-pass centre gain A3/A1 = {d['bandpass_center_gain']:.6g}")
+    print(f"  low-pass DC gain      A4/A2 = {d['lowpass_dc_gain']:.6g}")
+    poles = ", ".join(f"{p['re']:.6g}{p['im']:+.6g}j" if p["im"] else f"{p['re']:.6g}"
+                      for p in info["poles"])
+    print(f"Poles: {poles} rad/s   zero: {info['zero']:.6g} rad/s   DC gain: {info['dc_gain']:.6g}")
+    return 0

@@ -1,0 +1,389 @@
+"""The pilot model's two forms: time constants (eq. 1) and coefficients (eq. 2).
+
+Paper: Boril, Zaplatilek, Jalovecky, "Analog Filter Realization for
+Human-Machine Interaction in Aerospace", eq. (1) and (2)::
+
+    F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)
+         = (A3 s + A4) / (s^2 + A1 s + A2) e^(-tau s)
+
+    A1 = (T1 + T2)/(T1 T2),  A2 = 1/(T1 T2),  A3 = K T3/(T1 T2),  A4 = K/(T1 T2)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import as_float, check_nonnegative, check_positive
+from ..errors import ParameterError, RealizabilityError
+
+__all__ = ["PilotCoeffs", "PilotModel", "PilotParams", "model_from_dict"]
+
+PARAM_KEYS = ("K", "T1", "T2", "T3", "tau")
+COEFF_KEYS = ("A1", "A2", "A3", "A4", "tau")
+
+#: Relative tolerance under which two real poles are treated as one double pole.
+DOUBLE_POLE_RTOL = 1e-9
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PilotParams:
+    """The pilot model in time-constant form, paper eq. (1).
+
+    Parameters
+    ----------
+    K : float
+        Pilot gain (any sign; sign conventions differ between labs).
+    T1 : float
+        Lag time constant of learned routines, s (> 0).
+    T2 : float
+        Neuromuscular lag time constant, s (> 0).  Canonical order: T1 >= T2;
+        use :meth:`canonical` to swap two lags given the other way round.
+    T3 : float
+        Prediction lead time constant (the numerator), s (> 0).
+    tau : float
+        Transport delay, s (>= 0).
+
+    Notes
+    -----
+    ``F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)``.
+
+    Examples
+    --------
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> c = p.to_coeffs()
+    >>> round(c.A1, 4), round(c.A2, 4), round(c.A3, 4), round(c.A4, 4)
+    (6.4286, 7.1429, 7.1588, 5.2379)
+    """
+
+    K: float
+    T1: float
+    T2: float
+    T3: float
+    tau: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "K", as_float("K", self.K))
+        object.__setattr__(self, "T1", check_positive("T1", self.T1))
+        object.__setattr__(self, "T2", check_positive("T2", self.T2))
+        object.__setattr__(self, "T3", check_positive("T3", self.T3))
+        object.__setattr__(self, "tau", check_nonnegative("tau", self.tau))
+
+    # -- conversions -------------------------------------------------------
+    def canonical(self) -> PilotParams:
+        """Return the same model with the lags ordered so that T1 >= T2."""
+        if self.T1 >= self.T2:
+            return self
+        return replace(self, T1=self.T2, T2=self.T1)
+
+    def to_coeffs(self) -> PilotCoeffs:
+        """Return the coefficient form, paper eq. (2)."""
+        p = self.T1 * self.T2
+        return PilotCoeffs(
+            A1=(self.T1 + self.T2) / p,
+            A2=1.0 / p,
+            A3=self.K * self.T3 / p,
+            A4=self.K / p,
+            tau=self.tau,
+        )
+
+    def to_params(self) -> PilotParams:
+        """Return self (the time-constant form); for symmetry with PilotCoeffs."""
+        return self
+
+    @classmethod
+    def from_coeffs(cls, coeffs: PilotCoeffs) -> PilotParams:
+        """Convert a coefficient model to time constants.
+
+        Raises
+        ------
+        RealizabilityError
+            When the poles are complex (A1^2 < 4 A2), when A4 = 0 (K = 0 leaves
+            T3 undefined) or when the zero is not in the left half-plane (T3 <= 0).
+        """
+        return coeffs.to_params()
+
+    def with_(self, *, K: float | None = None, T1: float | None = None,
+              T2: float | None = None, T3: float | None = None,
+              tau: float | None = None) -> PilotParams:
+        """Return a copy with some parameters changed."""
+        return PilotParams(
+            K=self.K if K is None else K, T1=self.T1 if T1 is None else T1,
+            T2=self.T2 if T2 is None else T2, T3=self.T3 if T3 is None else T3,
+            tau=self.tau if tau is None else tau,
+        )
+
+    def to_dict(self) -> dict[str, float]:
+        """Return the JSON form ``{"K":…, "T1":…, "T2":…, "T3":…, "tau":…}``."""
+        return {k: float(getattr(self, k)) for k in PARAM_KEYS}
+
+    # -- properties shared with PilotCoeffs -------------------------------
+    def poles(self) -> NDArray[np.complex128]:
+        """Poles in rad/s, slowest first: -1/T1 and -1/T2 for T1 >= T2."""
+        return self.to_coeffs().poles()
+
+    def zero(self) -> float:
+        """The zero in rad/s: -1/T3."""
+        return -1.0 / self.T3
+
+    @property
+    def dc_gain(self) -> float:
+        """Steady-state gain F(0) = K."""
+        return self.K
+
+    def freqresp(self, omega: ArrayLike, *, delay: bool = True) -> NDArray[np.complex128]:
+        """Frequency response F(j omega), with the exact delay unless ``delay=False``."""
+        return self.to_coeffs().freqresp(omega, delay=delay)
+
+    def decomposition(self) -> Decomposition:
+        """The BP2 + LP2 split of paper eq. (7)-(8)."""
+        return self.to_coeffs().decomposition()
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PilotCoeffs:
+    """The pilot model in coefficient form, paper eq. (2), monic denominator.
+
+    ``F(s) = (A3 s + A4) / (s^2 + A1 s + A2) e^(-tau s)``.  More general than
+    :class:`PilotParams`: the poles may be complex (A1^2 < 4 A2), and then no
+    time-constant view exists.  A1 > 0 and A2 > 0 (a stable model) are required.
+
+    Examples
+    --------
+    >>> c = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+    >>> p = c.to_params()
+    >>> round(p.K, 4), round(p.T1, 4), round(p.T2, 4), round(p.T3, 4)
+    (0.7333, 0.7, 0.2, 1.3667)
+    >>> d = c.decomposition()
+    >>> round(d.bandpass_center_gain, 4), round(d.lowpass_dc_gain, 4)
+    (1.1136, 0.7333)
+    """
+
+    A1: float
+    A2: float
+    A3: float
+    A4: float
+    tau: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "A1", check_positive("A1", self.A1))
+        object.__setattr__(self, "A2", check_positive("A2", self.A2))
+        object.__setattr__(self, "A3", as_float("A3", self.A3))
+        object.__setattr__(self, "A4", as_float("A4", self.A4))
+        object.__setattr__(self, "tau", check_nonnegative("tau", self.tau))
+
+    @property
+    def has_real_poles(self) -> bool:
+        """True when A1^2 >= 4 A2 (two real lags)."""
+        return self.A1 * self.A1 >= 4.0 * self.A2
+
+    def to_coeffs(self) -> PilotCoeffs:
+        """Return self (the coefficient form); for symmetry with PilotParams."""
+        return self
+
+    def to_params(self) -> PilotParams:
+        """Convert to time constants (see :meth:`PilotParams.from_coeffs`)."""
+        disc = self.A1 * self.A1 - 4.0 * self.A2
+        if disc < 0.0:
+            raise RealizabilityError(
+                f"coefficients A1={self.A1!r}, A2={self.A2!r} give complex poles "
+                f"(A1^2 - 4 A2 = {disc:.6g} < 0): the model has no time-constant "
+                "(K, T1, T2, T3) form"
+            )
+        if self.A4 == 0.0:
+            raise RealizabilityError(
+                "coefficient A4 = 0 means K = 0, which leaves T3 undefined: "
+                "the model has no time-constant form"
+            )
+        # Stable root formulas (no cancellation): p_fast = -(A1 + sqrt)/2.
+        sq = math.sqrt(disc)
+        p_fast = -(self.A1 + sq) / 2.0
+        p_slow = self.A2 / p_fast
+        T1, T2 = -1.0 / p_slow, -1.0 / p_fast
+        K = self.A4 / self.A2
+        T3 = self.A3 / self.A4
+        if T3 <= 0.0:
+            raise RealizabilityError(
+                f"A3/A4 = {T3!r} must be > 0 for a lead time constant T3 "
+                f"(A3={self.A3!r}, A4={self.A4!r}): the model has no time-constant form"
+            )
+        return PilotParams(K=K, T1=T1, T2=T2, T3=T3, tau=self.tau)
+
+    @classmethod
+    def from_params(cls, params: PilotParams) -> PilotCoeffs:
+        """Convert time constants to coefficients, paper eq. (2)."""
+        return params.to_coeffs()
+
+    def to_dict(self) -> dict[str, float]:
+        """Return the JSON form ``{"A1":…, "A2":…, "A3":…, "A4":…, "tau":…}``."""
+        return {k: float(getattr(self, k)) for k in COEFF_KEYS}
+
+    @property
+    def num(self) -> NDArray[np.float64]:
+        """Numerator [A3, A4], descending powers of s (delay excluded)."""
+        return np.array([self.A3, self.A4])
+
+    @property
+    def den(self) -> NDArray[np.float64]:
+        """Denominator [1, A1, A2], descending powers of s."""
+        return np.array([1.0, self.A1, self.A2])
+
+    def poles(self) -> NDArray[np.complex128]:
+        """The two poles in rad/s, slowest (largest real part) first."""
+        disc = complex(self.A1 * self.A1 - 4.0 * self.A2)
+        sq = np.sqrt(disc)
+        p_fast = -(self.A1 + sq) / 2.0
+        p_slow = self.A2 / p_fast
+        return np.array([p_slow, p_fast], dtype=np.complex128)
+
+    def zero(self) -> float:
+        """The zero -A4/A3 in rad/s (``inf`` when A3 = 0)."""
+        return -self.A4 / self.A3 if self.A3 != 0.0 else math.inf
+
+    @property
+    def dc_gain(self) -> float:
+        """Steady-state gain F(0) = A4/A2."""
+        return self.A4 / self.A2
+
+    def freqresp(self, omega: ArrayLike, *, delay: bool = True) -> NDArray[np.complex128]:
+        """Frequency response F(j omega) at ``omega`` rad/s.
+
+        With ``delay=True`` (default) the exact factor e^(-j omega tau) is included.
+        """
+        w = np.asarray(omega, dtype=np.float64)
+        s = 1j * w
+        h = (self.A3 * s + self.A4) / (s * s + self.A1 * s + self.A2)
+        if delay:
+            h = h * np.exp(-s * self.tau)
+        return np.asarray(h, dtype=np.complex128)
+
+    def decomposition(self) -> Decomposition:
+        """The BP2 + LP2 split of paper eq. (7)-(8)."""
+        return Decomposition.from_coeffs(self)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Decomposition:
+    """F = BP2 + LP2, paper eq. (7)-(8), sharing the denominator s^2 + A1 s + A2.
+
+    ``BP2 = H_bp (omega0/Q) s / (s^2 + (omega0/Q) s + omega0^2)`` with centre
+    gain ``H_bp = A3/A1``; ``LP2 = H_lp omega0^2 / (s^2 + (omega0/Q) s + omega0^2)``
+    with DC gain ``H_lp = A4/A2``.  For the paper's model the semi-symbolic
+    gains of eq. (8) are 1.1135 and 0.7333.
+
+    Attributes
+    ----------
+    omega0 : float
+        Pole frequency sqrt(A2), rad/s.
+    Q : float
+        Pole quality factor sqrt(A2)/A1 (<= 0.5 whenever the poles are real).
+    bandpass_center_gain : float
+        A3/A1, the band-pass gain at omega0.
+    lowpass_dc_gain : float
+        A4/A2, the low-pass gain at DC.
+    tau : float
+        The transport delay, s (realized separately).
+    """
+
+    omega0: float
+    Q: float
+    bandpass_center_gain: float
+    lowpass_dc_gain: float
+    tau: float = 0.0
+
+    @classmethod
+    def from_coeffs(cls, coeffs: PilotCoeffs) -> Decomposition:
+        """Split a coefficient model into BP2 + LP2."""
+        w0 = math.sqrt(coeffs.A2)
+        return cls(omega0=w0, Q=w0 / coeffs.A1, bandpass_center_gain=coeffs.A3 / coeffs.A1,
+                   lowpass_dc_gain=coeffs.A4 / coeffs.A2, tau=coeffs.tau)
+
+    @property
+    def f0_hz(self) -> float:
+        """Pole frequency in Hz."""
+        return self.omega0 / (2.0 * math.pi)
+
+    @property
+    def bandwidth(self) -> float:
+        """omega0/Q = A1, rad/s."""
+        return self.omega0 / self.Q
+
+    def to_coeffs(self) -> PilotCoeffs:
+        """Sum the sections back into one coefficient model."""
+        A1 = self.omega0 / self.Q
+        A2 = self.omega0 ** 2
+        return PilotCoeffs(A1=A1, A2=A2, A3=self.bandpass_center_gain * A1,
+                           A4=self.lowpass_dc_gain * A2, tau=self.tau)
+
+    def bandpass(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """BP2(j omega), no delay."""
+        s = 1j * np.asarray(omega, dtype=np.float64)
+        bw = self.bandwidth
+        return np.asarray(self.bandpass_center_gain * bw * s
+                          / (s * s + bw * s + self.omega0 ** 2), dtype=np.complex128)
+
+    def lowpass(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """LP2(j omega), no delay."""
+        s = 1j * np.asarray(omega, dtype=np.float64)
+        w2 = self.omega0 ** 2
+        return np.asarray(self.lowpass_dc_gain * w2 / (s * s + self.bandwidth * s + w2),
+                          dtype=np.complex128)
+
+    def to_dict(self) -> dict[str, float]:
+        """Return the fields as a plain dict (for JSON)."""
+        return {"omega0": self.omega0, "f0_hz": self.f0_hz, "Q": self.Q,
+                "bandpass_center_gain": self.bandpass_center_gain,
+                "lowpass_dc_gain": self.lowpass_dc_gain, "tau": self.tau}
+
+
+PilotModel = Union[PilotParams, PilotCoeffs]
+
+
+def model_from_dict(data: Mapping[str, Any], *, where: str = "model") -> PilotModel:
+    """Build a model from its JSON form.
+
+    Accepts ``{"K","T1","T2","T3","tau"}`` (a :class:`PilotParams`) or
+    ``{"A1","A2","A3","A4","tau"}`` (a :class:`PilotCoeffs`); ``tau`` defaults
+    to 0.  Keys are matched case-sensitively first, then case-insensitively.
+    Other keys are ignored.
+
+    Raises
+    ------
+    ParameterError
+        When neither key set is complete, or a value breaks its rule.
+    """
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{where}: expected a JSON object, got {type(data).__name__}")
+    lower = {str(k).lower(): v for k, v in data.items()}
+
+    def pick(keys: tuple[str, ...]) -> dict[str, Any] | None:
+        out: dict[str, Any] = {}
+        for k in keys:
+            if k in data:
+                out[k] = data[k]
+            elif k.lower() in lower:
+                out[k] = lower[k.lower()]
+            elif k == "tau":
+                out[k] = 0.0
+            else:
+                return None
+        return out
+
+    try:
+        params = pick(PARAM_KEYS)
+        if params is not None:
+            return PilotParams(**params)
+        coeffs = pick(COEFF_KEYS)
+        if coeffs is not None:
+            return PilotCoeffs(**coeffs)
+    except ParameterError as exc:
+        raise ParameterError(f"{where}: {exc}") from None
+    raise ParameterError(
+        f"{where}: expected the keys K, T1, T2, T3, tau or A1, A2, A3, A4, tau; "
+        f"got {sorted(map(str, data))}"
+    )

@@ -1,0 +1,170 @@
+"""The :class:`Recording` value: one pilot response trial on a uniform time grid."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import frozen_array, uniform_step
+from .errors import DataError
+
+__all__ = ["Provenance", "Recording", "TimeResponse"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Provenance:
+    """Where a recording came from.
+
+    Attributes
+    ----------
+    file : str
+        Path of the source file ("" when made in memory).
+    pilot, session, trial : str
+        Identifiers; "" when unknown.
+    fmt : str
+        The reader that produced it: "csv", "xplane", "mat", "jsbsim", "memory".
+    notes : tuple of str
+        What was done to the data on the way in (dropped NaNs, resampling…).
+    """
+
+    file: str = ""
+    pilot: str = ""
+    session: str = ""
+    trial: str = ""
+    fmt: str = "memory"
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Recording:
+    """A pilot response recording on a uniform time grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time in seconds, uniform and strictly increasing.
+    u : ndarray, shape (n,)
+        Pilot input: the stimulus the pilot sees (e.g. altitude deviation).
+    y : ndarray, shape (n,)
+        Pilot output: the pilot's action (e.g. yoke position).
+    input_unit, output_unit : str
+        Units of ``u`` and ``y``.
+    channels : mapping of str to ndarray
+        Further columns on the same grid (altitude_ft, pitch_deg, …).
+    provenance : Provenance
+        File, pilot, session and trial.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = Recording(t=np.arange(5) * 0.1, u=np.zeros(5), y=np.ones(5))
+    >>> rec.dt, rec.n_samples, round(rec.rate_hz, 6)
+    (0.1, 5, 10.0)
+    """
+
+    t: NDArray[np.float64]
+    u: NDArray[np.float64]
+    y: NDArray[np.float64]
+    input_unit: str = ""
+    output_unit: str = ""
+    channels: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
+    provenance: Provenance = field(default_factory=Provenance)
+
+    def __post_init__(self) -> None:
+        where = f"{self.provenance.file}: " if self.provenance.file else ""
+        t = frozen_array("t", self.t)
+        u = frozen_array("u", self.u)
+        y = frozen_array("y", self.y)
+        for name, arr in (("u", u), ("y", y)):
+            if arr.shape != t.shape:
+                raise DataError(f"{where}{name} has {arr.size} samples but t has {t.size}")
+        try:
+            uniform_step(t)
+        except DataError as exc:
+            raise DataError(f"{where}{exc}") from None
+        chans: dict[str, NDArray[np.float64]] = {}
+        for key, val in dict(self.channels).items():
+            arr = frozen_array(f"channel {key!r}", val, finite=False)
+            if arr.shape != t.shape:
+                raise DataError(f"{where}channel {key!r} has {arr.size} samples but t has {t.size}")
+            chans[str(key)] = arr
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "u", u)
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "channels", MappingProxyType(chans))
+
+    @property
+    def dt(self) -> float:
+        """Sampling step in seconds."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def rate_hz(self) -> float:
+        """Sampling rate in Hz."""
+        return 1.0 / self.dt
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples."""
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        """Length of the recording in seconds (t[-1] - t[0])."""
+        return float(self.t[-1] - self.t[0])
+
+    def replace(self, **changes: Any) -> Recording:
+        """Return a copy with the given fields changed (the original is untouched)."""
+        return replace(self, **changes)
+
+    def window(self, start: float, stop: float) -> Recording:
+        """Return the samples with ``start <= t <= stop`` (seconds)."""
+        keep = (self.t >= start) & (self.t <= stop)
+        if np.count_nonzero(keep) < 2:
+            raise DataError(f"window [{start}, {stop}] s holds fewer than 2 samples")
+        return self.replace(
+            t=self.t[keep], u=self.u[keep], y=self.y[keep],
+            channels={k: v[keep] for k, v in self.channels.items()},
+        )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class TimeResponse:
+    """A time response: the input and output of a simulation on a time grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time in seconds.
+    u : ndarray, shape (n,) or (m, n)
+        Input(s); one row per trial when 2-D.
+    y : ndarray, same shape as ``u``
+        Output(s).
+    label : str
+        What produced it ("exact", "state-space", "step", …).
+    """
+
+    t: NDArray[np.float64]
+    u: NDArray[np.float64]
+    y: NDArray[np.float64]
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        t = frozen_array("t", self.t)
+        u = frozen_array("u", self.u, ndim=(1, 2))
+        y = frozen_array("y", self.y, ndim=(1, 2))
+        if u.shape[-1] != t.size or y.shape != u.shape:
+            raise DataError(f"response shapes disagree: t {t.shape}, u {u.shape}, y {y.shape}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "u", u)
+        object.__setattr__(self, "y", y)
+
+    @property
+    def outputs(self) -> NDArray[np.float64]:
+        """The output array (alias of ``y``)."""
+        return self.y
