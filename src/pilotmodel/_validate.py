@@ -16,6 +16,7 @@ from .errors import DataError, ParameterError
 
 __all__ = [
     "as_float",
+    "checked_array",
     "check_positive",
     "check_nonnegative",
     "frozen_array",
@@ -54,7 +55,24 @@ def check_nonnegative(name: str, value: object) -> float:
 
 def frozen_array(name: str, value: ArrayLike, *, ndim: int | tuple[int, ...] = 1,
                  finite: bool = True) -> NDArray[np.float64]:
-    """Return a read-only float64 copy of ``value``, checked for shape and finiteness."""
+    """Return a read-only float64 copy of ``value`` (see :func:`checked_array`).
+
+    An array that is already a read-only, C-contiguous float64 array (one this
+    function made) is returned as it is, without a copy or a second scan.
+    """
+    if (isinstance(value, np.ndarray) and value.dtype == np.float64 and not value.flags.writeable
+            and value.flags.c_contiguous):
+        dims0 = (ndim,) if isinstance(ndim, int) else ndim
+        if value.ndim in dims0:
+            return value
+    arr = checked_array(name, value, ndim=ndim, finite=finite)
+    arr.setflags(write=False)
+    return arr
+
+
+def checked_array(name: str, value: ArrayLike, *, ndim: int | tuple[int, ...] = 1,
+                  finite: bool = True) -> NDArray[np.float64]:
+    """Return a writeable float64 copy of ``value``, checked for shape and finiteness."""
     try:
         arr = np.array(value, dtype=np.float64, copy=True)
     except (TypeError, ValueError):
@@ -62,10 +80,12 @@ def frozen_array(name: str, value: ArrayLike, *, ndim: int | tuple[int, ...] = 1
     dims = (ndim,) if isinstance(ndim, int) else ndim
     if arr.ndim not in dims:
         raise DataError(f"{name} must have {' or '.join(map(str, dims))} dimension(s), got shape {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    # A sum is non-finite whenever an element is (cheaper than an isfinite scan);
+    # the exact scan runs only to name the first bad element.
+    if finite and arr.size and not math.isfinite(float(np.add.reduce(arr, axis=None))) \
+            and not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0])
         raise DataError(f"{name} must be finite, got {arr.ravel()[bad]!r} at index {bad}")
-    arr.setflags(write=False)
     return arr
 
 
@@ -77,18 +97,30 @@ def uniform_step(t: NDArray[np.float64], *, name: str = "t", rtol: float = 1e-6)
     """
     if t.ndim != 1 or t.size < 2:
         raise DataError(f"{name} must hold at least 2 samples, got {t.size}")
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if math.isfinite(dt) and dt > 0:
+        dev = np.arange(t.size, dtype=np.float64)
+        dev *= dt
+        dev += t[0]
+        np.subtract(t, dev, out=dev)
+        np.abs(dev, out=dev)
+        worst = int(np.argmax(dev))
+        # A deviation below half a step implies a strictly increasing vector.
+        if dev[worst] <= rtol * dt and rtol < 0.5:
+            return float(dt)
+    if not np.all(np.isfinite(t)):
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise DataError(f"{name} must be finite, got {t[i]!r} at sample {i}")
     d = np.diff(t)
-    if np.any(d <= 0):
+    if d.min() <= 0:
         i = int(np.flatnonzero(d <= 0)[0])
         raise DataError(
             f"{name} must increase strictly: sample {i + 1} is {t[i + 1]!r} after {t[i]!r}"
         )
-    dt = (t[-1] - t[0]) / (t.size - 1)
-    dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
+    grid = t[0] + dt * np.arange(t.size)
+    dev = np.abs(t - grid)
     worst = int(np.argmax(dev))
-    if dev[worst] > rtol * dt:
-        raise DataError(
-            f"{name} must be uniformly sampled: sample {worst} deviates from the grid "
-            f"by {dev[worst]:.3g} s (step {dt:.6g} s, tolerance {rtol * dt:.3g} s)"
-        )
-    return float(dt)
+    raise DataError(
+        f"{name} must be uniformly sampled: sample {worst} deviates from the grid "
+        f"by {dev[worst]:.3g} s (step {dt:.6g} s, tolerance {rtol * dt:.3g} s)"
+    )

@@ -147,12 +147,15 @@ class TimeResponse:
         Output(s).
     label : str
         What produced it ("exact", "state-space", "step", …).
+    notes : tuple of str
+        What was done on the way (e.g. resampling and its largest deviation).
     """
 
     t: NDArray[np.float64]
     u: NDArray[np.float64]
     y: NDArray[np.float64]
     label: str = ""
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         t = frozen_array("t", self.t)

@@ -1,0 +1,395 @@
+"""Exact simulation of the pilot model (and any proper rational system) with its delay.
+
+The samples of the input are read either as a piecewise-linear signal
+(``hold="linear"``, first-order hold, the reading of MATLAB's ``lsim(…,'foh')``,
+scipy's ``lsim`` and python-control's ``forced_response``) or as a staircase
+(``hold="zero"``).  For either reading the response at the sample times is
+computed exactly (to rounding) by an exact discretization plus an exact
+fractional-sample delay; the recursion runs in :func:`scipy.signal.lfilter`.
+
+Notes
+-----
+Over one step h with the input linear from u_k to u_{k+1}, the state obeys
+(see simulation.md §3.3)::
+
+    x(t_k + h) = E11 x_k + E12 u_k + E13 (u_{k+1} - u_k) h / dt
+
+where E11, E12, E13 are the blocks of ``expm([[A h, B h, 0], [0, 0, I], [0, 0, 0]])``
+(E13 is the response to a ramp rising from 0 to 1 over the step h).  For h = dt
+this gives ``x_{k+1} = Phi x_k + Ga u_k + Gb u_{k+1}`` with ``Ga = E12 - E13``,
+``Gb = E13``.  With ``xi_k = x_k - Gb u_k`` the
+first-order-hold recursion becomes a standard causal system
+``xi_{k+1} = Phi xi_k + (Phi Gb + Ga) u_k``, ``y_k = C xi_k + (D + C Gb) u_k``,
+which :func:`scipy.signal.lfilter` runs; its initial state is matched to
+``xi_0`` exactly (the plain ``lfilter`` start is wrong when ``u[0] != 0``).
+
+The delay commutes with the LTI system: ``y(t) = y0(t - tau)``.  Write
+``tau = d dt + eps`` with ``0 <= eps < dt``.  When ``eps`` is not zero, the
+undelayed response ``y0`` is evaluated at ``t_j + theta`` (``theta = dt - eps``)
+by one partial step of length ``theta`` from each state ``x_j`` — the same
+recursion with another output matrix plus two vector terms — and shifted by
+``d + 1`` samples.  Exact for any tau, including fractions of a sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import linalg, signal
+
+from .._validate import check_nonnegative, checked_array, frozen_array, uniform_step
+from ..errors import DataError, ParameterError
+from ..model import PilotModel
+from ..signals import TimeResponse
+
+__all__ = ["Hold", "Initial", "resample_uniform", "simulate", "simulate_ss", "simulate_tf"]
+
+Hold = Literal["linear", "zero"]
+Initial = Literal["rest", "steady"]
+
+#: Relative tolerance under which a delay is a whole number of samples.
+_WHOLE_SAMPLE_RTOL = 1e-9
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _Blocks:
+    """Blocks of the augmented matrix exponential for one step length."""
+
+    Phi: NDArray[np.float64]  # state transition
+    G0: NDArray[np.float64]   # response to a constant input over the step
+    G1: NDArray[np.float64]   # response to a unit ramp (0 -> 1) over the step
+
+
+def _blocks(A: NDArray[np.float64], B: NDArray[np.float64], h: float) -> _Blocks:
+    n = A.shape[0]
+    M = np.zeros((n + 2, n + 2))
+    M[:n, :n] = A * h
+    M[:n, n] = B[:, 0] * h
+    M[n, n + 1] = 1.0
+    E = linalg.expm(M)
+    return _Blocks(Phi=E[:n, :n], G0=E[:n, n:n + 1], G1=E[:n, n + 1:n + 2])
+
+
+def _tf2ss(num: NDArray[np.float64], den: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Controllable-canonical realization of a proper num/den (descending powers)."""
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    if den.size == 0 or den[0] == 0.0:
+        raise ParameterError("den must have a non-zero leading coefficient")
+    if num.size == 0:
+        num = np.zeros(1)
+    if num.size > den.size:
+        raise ParameterError(
+            f"the transfer function must be proper: numerator degree {num.size - 1} "
+            f"> denominator degree {den.size - 1}"
+        )
+    num = num / den[0]
+    den = den / den[0]
+    n = den.size - 1
+    num = np.concatenate([np.zeros(n + 1 - num.size), num])
+    D = np.array([[num[0]]])
+    if n == 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), D
+    rem = num[1:] - num[0] * den[1:]  # strictly proper remainder, length n
+    A = np.zeros((n, n))
+    A[0, :] = -den[1:]
+    A[1:, :-1] = np.eye(n - 1)
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = rem.reshape(1, n)
+    return A, B, C, D
+
+
+def _check_hold(hold: str) -> None:
+    if hold not in ("linear", "zero"):
+        raise ParameterError(f"hold must be 'linear' or 'zero', got {hold!r}")
+
+
+def _check_initial(initial: str) -> None:
+    if initial not in ("rest", "steady"):
+        raise ParameterError(f"initial must be 'rest' or 'steady', got {initial!r}")
+
+
+def _prepare(t: ArrayLike, u: ArrayLike, resample: bool) -> tuple[NDArray[np.float64],
+                                                                 NDArray[np.float64], float,
+                                                                 tuple[str, ...]]:
+    tt = frozen_array("t", t)
+    # A private writeable copy: lfilter copies read-only inputs first; it is
+    # frozen in the returned TimeResponse.
+    uu = checked_array("u", u, ndim=(1, 2))
+    if uu.shape[-1] != tt.size:
+        raise DataError(f"u has {uu.shape[-1]} samples per row but t has {tt.size}")
+    notes: tuple[str, ...] = ()
+    try:
+        dt = uniform_step(tt)
+    except DataError:
+        if not resample:
+            raise
+        tt, uu, dev = resample_uniform(tt, uu)
+        dt = float(tt[1] - tt[0])
+        notes = (f"resampled to a uniform grid of {dt:.6g} s; largest deviation of the "
+                 f"original time stamps from that grid {dev:.3g} s",)
+    return tt, uu, dt, notes
+
+
+def resample_uniform(t: NDArray[np.float64], u: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                                              NDArray[np.float64],
+                                                                              float]:
+    """Resample ``u`` (1-D or rows) onto a uniform grid with the same span and count.
+
+    Returns the new grid, the resampled input (linear interpolation) and the
+    largest deviation of the original stamps from the new grid, in seconds.
+    """
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise DataError("t must increase strictly to be resampled")
+    grid = np.linspace(t[0], t[-1], t.size)
+    dev = float(np.max(np.abs(t - grid)))
+    if u.ndim == 1:
+        return grid, np.interp(grid, t, u), dev
+    return grid, np.vstack([np.interp(grid, t, row) for row in u]), dev
+
+
+def _filter(b: NDArray[np.float64], a: NDArray[np.float64], x: NDArray[np.float64],
+            first: NDArray[np.float64]) -> NDArray[np.float64]:
+    """lfilter(b, a, x) along the last axis, started so that its first outputs equal ``first``.
+
+    ``first`` has shape (rows, m) with m = max(len(a), len(b)) - 1 (the filter's
+    state size): the exact first outputs, computed by a direct state recursion.
+    The map from lfilter's ``zi`` to the first m outputs is linear; it is built
+    column by column and solved, so the start is exact whatever u[0] is.
+    """
+    m = max(a.size, b.size) - 1
+    if m == 0:
+        return np.asarray(b[0] / a[0] * x)
+    zero_start = signal.lfilter(b, a, x[:, :m], axis=-1)
+    cols = np.empty((m, m))
+    zeros = np.zeros(m)
+    for i in range(m):
+        e = np.zeros(m)
+        e[i] = 1.0
+        cols[:, i] = signal.lfilter(b, a, zeros, zi=e)[0]
+    zi = np.linalg.solve(cols, (first - zero_start).T).T
+    y, _ = signal.lfilter(b, a, x, axis=-1, zi=zi)
+    return np.asarray(y)
+
+
+def _direct(Phi: NDArray[np.float64], G: NDArray[np.float64], Cw: NDArray[np.float64], Dw: float,
+            g0: float, g1: float, xi0: NDArray[np.float64], u: NDArray[np.float64], count: int,
+            z_before: NDArray[np.float64], lag: bool) -> NDArray[np.float64]:
+    """The first ``count`` outputs z_k by direct state recursion (rows of u).
+
+    ``y0_k = Cw xi_k + (Dw + g0) u_k + g1 u_{k+1}``; ``z_k = y0_{k-1}`` (with
+    ``z_0 = z_before``) when ``lag`` is true, else ``z_k = y0_k``.
+    """
+    rows, N = u.shape
+    out = np.empty((rows, count))
+    xi = xi0.copy()
+    k0 = 0
+    if lag:
+        out[:, 0] = z_before
+        k0 = 1
+    for k in range(count - k0):
+        nxt = u[:, k + 1] if k + 1 < N else u[:, k]
+        out[:, k + k0] = xi @ Cw[0] + (Dw + g0) * u[:, k] + g1 * nxt
+        xi = xi @ Phi.T + np.outer(u[:, k], G[:, 0])
+    return out
+
+
+def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: ArrayLike, u: ArrayLike,
+                *, tau: float = 0.0, hold: Hold = "linear", initial: Initial = "rest",
+                resample: bool = False, label: str = "exact") -> TimeResponse:
+    """Exact response of a SISO state-space system with an input delay.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Continuous-time SISO system ``x' = A x + B v``, ``y = C x + D v`` with
+        ``v(t) = u(t - tau)``.  ``A`` must be invertible when ``initial="steady"``.
+    t : array_like, shape (n,)
+        Uniform, strictly increasing sample times, s.
+    u : array_like, shape (n,) or (m, n)
+        Input samples; one row per trial when 2-D (all rows run in one call).
+    tau : float
+        Transport delay, s (>= 0); any value, fractions of a sample included.
+    hold : {"linear", "zero"}
+        Reading of the samples: piecewise linear (default) or held.
+    initial : {"rest", "steady"}
+        ``"rest"``: zero state and zero input before ``t[0]``.  ``"steady"``: the
+        input equals ``u[0]`` before ``t[0]`` and the system is at its steady state.
+    resample : bool
+        Resample a non-uniform ``t`` to a uniform grid (linear interpolation) instead
+        of refusing it; the largest deviation is reported in ``notes``.
+
+    Returns
+    -------
+    TimeResponse
+        ``t``, ``u`` and the output ``y`` at the sample times.
+    """
+    _check_hold(hold)
+    _check_initial(initial)
+    tau = check_nonnegative("tau", tau)
+    tt, uu, dt, notes = _prepare(t, u, resample)
+    Am = np.atleast_2d(np.asarray(A, float))
+    n = Am.shape[0] if Am.size else 0
+    Am = Am.reshape(n, n)
+    Bm = np.asarray(B, float).reshape(n, 1)
+    Cm = np.asarray(C, float).reshape(1, n)
+    d0 = float(np.asarray(D, float).reshape(()))
+
+    u2 = np.atleast_2d(uu)
+    N = tt.size
+    u0 = u2[:, 0]
+    if initial == "steady":
+        if n:
+            try:
+                xss = -np.linalg.solve(Am, Bm)[:, 0]
+            except np.linalg.LinAlgError:
+                raise ParameterError("initial='steady' needs a system without a pole at s = 0") from None
+        else:
+            xss = np.zeros(0)
+        x0 = np.outer(u0, xss)
+        y_before = u0 * (float(Cm[0] @ xss) + d0 if n else d0)
+    else:
+        x0 = np.zeros((u2.shape[0], n))
+        y_before = np.zeros(u2.shape[0])
+
+    if n == 0:  # a pure gain: y(t) = D u(t - tau), read with the same hold
+        Phi = np.zeros((0, 0))
+        G = np.zeros((0, 1))
+        Gb = np.zeros((0, 1))
+        xi0 = np.zeros((u2.shape[0], 0))
+    else:
+        full = _blocks(Am, Bm, dt)
+        if hold == "linear":
+            Ga, Gb = full.G0 - full.G1, full.G1
+        else:
+            Ga, Gb = full.G0, np.zeros((n, 1))
+        Phi = full.Phi
+        G = Phi @ Gb + Ga
+        xi0 = x0 - u0[:, None] * Gb[:, 0]
+    d = math.floor(tau / dt + _WHOLE_SAMPLE_RTOL)
+    eps = tau - d * dt
+    lag = eps > _WHOLE_SAMPLE_RTOL * dt
+    if lag:
+        # y(t_n) = y0(t_{n-d-1} + theta): one partial step of theta from each x_j.
+        theta = dt - eps
+        r = theta / dt
+        if n:
+            part = _blocks(Am, Bm, theta)
+            Cw = Cm @ part.Phi
+            pg0, pg1 = part.G0[:, 0], part.G1[:, 0]
+            if hold == "linear":
+                g0 = float(Cm[0] @ (pg0 - r * pg1)) + d0 * (1.0 - r)
+                g1 = r * float(Cm[0] @ pg1) + d0 * r
+            else:
+                g0, g1 = float(Cm[0] @ pg0) + d0, 0.0
+        else:
+            Cw = np.zeros((1, 0))
+            g0, g1 = (d0 * (1.0 - r), d0 * r) if hold == "linear" else (d0, 0.0)
+    else:
+        Cw, g0, g1 = Cm, d0, 0.0
+    Dw = float(Cw[0] @ Gb[:, 0]) if n else 0.0
+    # z_k is y0_{k-1} (lag) or y0_k; in both cases y[n] = z[n - d] for n >= d.
+    M = N - d
+    y = np.empty_like(u2)
+    y[:, :min(d, N)] = y_before[:, None]
+    if M > 0:
+        uz = u2[:, :M]
+        if n == 0 or M <= n + 3:
+            z = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
+        else:
+            bb, aa = signal.ss2tf(Phi, G, Cw, np.array([[Dw]]))
+            bb = np.asarray(bb, float).ravel()
+            aa = np.asarray(aa, float).ravel()
+            # Fold the partial-step terms g0 u_k + g1 u_{k+1} (and the one-sample lag)
+            # into the numerator, so that one lfilter pass gives z directly:
+            # Z = [z^-1 B/A + (g1 + g0 z^-1)] U  (lag)  or  Z = [B/A] U + g0 U.
+            if lag:
+                bz = np.concatenate([[0.0], bb]) + np.concatenate([g1 * aa, [0.0]]) \
+                    + np.concatenate([[0.0], g0 * aa])
+            else:
+                bz = bb + g0 * aa if g0 else bb
+            m = max(bz.size, aa.size) - 1
+            first = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, m, y_before, lag)
+            z = _filter(bz, aa, uz, first)
+        y[:, d:] = z
+    if uu.ndim == 1:
+        y = y[0]
+    y.setflags(write=False)
+    uu.setflags(write=False)
+    return TimeResponse(t=tt, u=uu, y=y, label=label, notes=notes)
+
+
+def simulate_tf(num: ArrayLike, den: ArrayLike, t: ArrayLike, u: ArrayLike, *, tau: float = 0.0,
+                hold: Hold = "linear", initial: Initial = "rest", resample: bool = False) -> TimeResponse:
+    """Exact response of any proper rational transfer function num/den with a delay.
+
+    For example F(s) times a Padé approximant of the delay.  Same conventions as
+    :func:`simulate`; coefficients in descending powers of s.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 5, 0.01)
+    >>> r = simulate_tf([1.0], [1.0, 1.0], t, np.ones_like(t))  # 1/(s+1), unit step at t=0
+    >>> bool(abs(r.y[-1] - (1 - np.exp(-t[-1]))) < 1e-12)
+    True
+    """
+    A, B, C, D = _tf2ss(np.asarray(num, float), np.asarray(den, float))
+    return simulate_ss(A, B, C, D, t, u, tau=tau, hold=hold, initial=initial, resample=resample,
+                       label="exact")
+
+
+def simulate(model: PilotModel, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
+             initial: Initial = "rest", resample: bool = False) -> TimeResponse:
+    """Exact response of the pilot model, transport delay included, to a sampled input.
+
+    Parameters
+    ----------
+    model : PilotParams or PilotCoeffs
+        The pilot model F(s) = (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s).
+    t : array_like, shape (n,)
+        Uniform, strictly increasing sample times, s.  A non-uniform grid is
+        refused (DataError) unless ``resample=True``.
+    u : array_like, shape (n,) or (m, n)
+        Input samples (e.g. altitude deviation); one row per trial when 2-D.
+    hold : {"linear", "zero"}
+        ``"linear"`` (default): the input is piecewise linear between samples.
+        ``"zero"``: it is held constant over each sample interval.
+    initial : {"rest", "steady"}
+        ``"rest"`` (default): the system is at rest with zero input before
+        ``t[0]`` (so an input starting at ``u[0] != 0`` is a jump at ``t[0]``).
+        ``"steady"``: the input was ``u[0]`` forever before ``t[0]`` and the
+        system is at the corresponding steady state.
+    resample : bool
+        Resample a non-uniform time vector instead of refusing it.
+
+    Returns
+    -------
+    TimeResponse
+        The output ``y`` at the sample times (same shape as ``u``).
+
+    Notes
+    -----
+    Exact to rounding (about 1e-12 of the signal's scale) for the chosen reading
+    of the samples, for any delay including fractions of a sample; the method is
+    described in the module docstring.  Cost: about two ``lfilter`` passes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 30.0, 0.01)
+    >>> r = simulate(p, t, -np.ones_like(t))
+    >>> round(float(r.y[-1]), 4)
+    -0.7333
+    """
+    c = model.to_coeffs()
+    A, B, C, D = _tf2ss(c.num, c.den)
+    return simulate_ss(A, B, C, D, t, u, tau=c.tau, hold=hold, initial=initial, resample=resample,
+                       label="exact")
