@@ -206,7 +206,9 @@ class Table:
 
     def render(self) -> str:
         cap = f"<caption>{html.escape(self.caption)}</caption>" if self.caption else ""
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
+        numeric = [any(_is_numeric(row[j]) for row in self.rows) for j in range(len(self.columns))]
+        head = "".join(f'<th class="n">{html.escape(c)}</th>' if numeric[j] else f"<th>{html.escape(c)}</th>"
+                       for j, c in enumerate(self.columns))
         body = "".join(
             "<tr>" + "".join(
                 (f'<td class="n">{_inline(c)}</td>' if _is_numeric(c) else f"<td>{_inline(c)}</td>")
@@ -263,9 +265,10 @@ class Figure:
         """The image as a ``data:`` URI."""
         return f"data:{self.mime};base64,{base64.b64encode(self.data).decode('ascii')}"
 
-    def render(self) -> str:
+    def render(self, number: int | None = None) -> str:
         cls = "figure wide" if self.wide else "figure"
-        cap = f"<figcaption>{_inline(self.caption)}</figcaption>" if self.caption else ""
+        label = f"<b>Figure {number}.</b> " if number is not None else ""
+        cap = f"<figcaption>{label}{_inline(self.caption)}</figcaption>" if self.caption or label else ""
         alt = html.escape(self.alt or self.name)
         return (f'<figure class="{cls}" id="fig-{self.name}"><img src="{self.data_uri()}" alt="{alt}">'
                 f"{cap}</figure>")
@@ -285,10 +288,21 @@ class Section:
             raise ParameterError(f"section anchor must be lower-case letters, digits and '-', "
                                  f"got {self.anchor!r}")
 
-    def render(self, level: int = 2) -> str:
+    def render(self, level: int = 2, counter: list[int] | None = None) -> str:
+        """HTML of the section; ``counter`` (a one-item list) numbers the figures across sections."""
         h = min(level, 6)
+        count = counter if counter is not None else [0]
         lead = f'<p class="lead">{html.escape(self.lead)}</p>' if self.lead else ""
-        inner = "".join(b.render(level + 1) if isinstance(b, Section) else b.render() for b in self.blocks)
+        parts = []
+        for b in self.blocks:
+            if isinstance(b, Section):
+                parts.append(b.render(level + 1, count))
+            elif isinstance(b, Figure):
+                count[0] += 1
+                parts.append(b.render(count[0]))
+            else:
+                parts.append(b.render())
+        inner = "".join(parts)
         return (f'<section id="{self.anchor}"><h{h}>{html.escape(self.title)}</h{h}>{lead}{inner}'
                 f"</section>")
 
@@ -355,7 +369,8 @@ def render_page(page: Page) -> str:
     toc = "".join(f'<li><a href="#{s.anchor}">{html.escape(s.title)}</a></li>' for s in page.sections)
     meta = "".join(f"<div><dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd></div>" for k, v in page.meta)
     sub = f'<p class="subtitle">{html.escape(page.subtitle)}</p>' if page.subtitle else ""
-    body = "".join(s.render(2) for s in page.sections)
+    counter = [0]
+    body = "".join(s.render(2, counter) for s in page.sections)
     foot = f"<footer>{html.escape(page.footer)}</footer>" if page.footer else ""
     return (
         "<!DOCTYPE html>\n"
@@ -408,7 +423,7 @@ table{border-collapse:collapse;width:100%;font-size:.92rem}
 caption{text-align:left;color:var(--muted);font-size:.85rem;padding-bottom:4px}
 th,td{padding:6px 10px;border-bottom:1px solid var(--line);text-align:left;vertical-align:top}
 thead th{background:var(--bg);font-weight:600;border-bottom:2px solid var(--line)}
-td.n{text-align:right}
+td.n,th.n{text-align:right}
 tbody tr:nth-child(even){background:#fafbfd}
 figure{margin:14px 0;text-align:center}
 figure img{max-width:100%;height:auto;border:1px solid var(--line);border-radius:6px;background:#fff}
