@@ -1,0 +1,335 @@
+"""State-space realizations of the pilot model (paper section IV) and their verification.
+
+Three realizations of ``F(s) = (A3 s + A4)/(s^2 + A1 s + A2)`` (the delay acts on
+the input, the paper's *Delay Block*):
+
+``"integrator"`` — the paper's integrator synthesis, eq. (3)-(5) and Fig. 4::
+
+    y1' = y2
+    y2' = -A1 y2 - A2 y1 + A3 x' + A4 x,      y = y1
+
+  Its states are the output and its rate; it takes **two inputs**, the delayed
+  input x and its derivative x'.  The derivative of a measured signal amplifies
+  the measurement noise (a high-pass with unbounded gain); on sampled data it is
+  exact only under a reading of the samples (piecewise linear: x' is a
+  staircase of slopes; a step in x is an impulse in x').
+``"controllable"`` — controllable canonical form, no input derivative::
+
+    z1' = z2,   z2' = -A2 z1 - A1 z2 + x,     y = A4 z1 + A3 z2
+
+``"observable"`` — observable canonical form, no input derivative::
+
+    w1' = -A1 w1 + w2 + A3 x,   w2' = -A2 w1 + A4 x,   y = w1
+
+The two canonical forms realize the same transfer function with a single input
+and no differentiator; the observable form is the one an analog computer or an
+op-amp integrator loop builds most directly (the input enters through gains).
+
+:func:`simulate_state_space` steps a realization's **own state equations**
+(exactly, interval by interval, splitting each sample interval where the
+delayed input has a breakpoint) — independent of the transfer-function route of
+:func:`~pilotmodel.simulation.simulate` — and :func:`verify` compares the two,
+as the paper's Fig. 8 does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import linalg, signal
+
+from .._validate import frozen_array, uniform_step
+from ..errors import ParameterError
+from ..model import PilotModel
+from ..signals import TimeResponse
+from .exact import Hold, Initial, simulate
+
+__all__ = ["Form", "StateSpace", "Verification", "realize", "simulate_state_space", "verify"]
+
+Form = Literal["integrator", "controllable", "observable"]
+_FORMS = ("integrator", "controllable", "observable")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class StateSpace:
+    """A state-space realization ``x' = A x + B w``, ``y = C x + D w`` with an input delay.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        System matrices (read-only).  ``B`` and ``D`` have one column per input.
+    tau : float
+        Transport delay on the input, s.
+    form : str
+        "integrator" (the paper's Fig. 4; inputs x and dx/dt), "controllable"
+        or "observable" (input x only).
+    inputs : tuple of str
+        Input names, e.g. ("x", "dx/dt").
+    states : tuple of str
+        State names.
+    gains : mapping of str to float
+        The block diagram's gains (A1..A4) for drawing or building it.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> ss = realize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667))
+    >>> ss.inputs, ss.A.tolist()
+    (('x', 'dx/dt'), [[0.0, 1.0], [-7.1429, -6.4286]])
+    """
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    tau: float
+    form: str
+    inputs: tuple[str, ...]
+    states: tuple[str, ...]
+    gains: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "C", "D"):
+            object.__setattr__(self, name, frozen_array(name, getattr(self, name), ndim=2))
+        object.__setattr__(self, "gains", MappingProxyType(dict(self.gains)))
+
+    @property
+    def uses_derivative(self) -> bool:
+        """True when the realization takes the input's derivative (the integrator form)."""
+        return len(self.inputs) == 2
+
+    def transfer_function(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The realized transfer function y/x as (num, den), descending powers.
+
+        For the integrator form the derivative input is folded back in
+        (``w = [x, s x]``), so every form gives ``(A3 s + A4)/(s^2 + A1 s + A2)``.
+        """
+        n = self.A.shape[0]
+        den = np.real(np.poly(self.A))
+        num = np.zeros(n + self.B.shape[1])
+        for j in range(self.B.shape[1]):
+            b, _ = signal.ss2tf(self.A, self.B[:, j:j + 1], self.C, self.D[:, j:j + 1])
+            term = np.polymul(np.asarray(b, float).ravel(), np.r_[1.0, np.zeros(j)])
+            num[num.size - term.size:] += term
+        scale = float(np.max(np.abs(num))) if np.any(num) else 1.0
+        k = 0
+        while k < num.size - 1 and abs(num[k]) <= 1e-12 * scale:
+            k += 1
+        return num[k:], den
+
+
+def realize(model: PilotModel, form: Form = "integrator") -> StateSpace:
+    """State-space realization of the pilot model.
+
+    Parameters
+    ----------
+    model : PilotParams or PilotCoeffs
+    form : {"integrator", "controllable", "observable"}
+        See the module docstring; "integrator" is the paper's Fig. 4.
+
+    Returns
+    -------
+    StateSpace
+    """
+    c = model.to_coeffs()
+    g = {"A1": c.A1, "A2": c.A2, "A3": c.A3, "A4": c.A4}
+    if form == "integrator":
+        return StateSpace(
+            A=np.array([[0.0, 1.0], [-c.A2, -c.A1]]), B=np.array([[0.0, 0.0], [c.A4, c.A3]]),
+            C=np.array([[1.0, 0.0]]), D=np.zeros((1, 2)), tau=c.tau, form=form,
+            inputs=("x", "dx/dt"), states=("y1 = y", "y2 = dy/dt"), gains=g)
+    if form == "controllable":
+        return StateSpace(
+            A=np.array([[0.0, 1.0], [-c.A2, -c.A1]]), B=np.array([[0.0], [1.0]]),
+            C=np.array([[c.A4, c.A3]]), D=np.zeros((1, 1)), tau=c.tau, form=form,
+            inputs=("x",), states=("z1", "z2 = dz1/dt"), gains=g)
+    if form == "observable":
+        return StateSpace(
+            A=np.array([[-c.A1, 1.0], [-c.A2, 0.0]]), B=np.array([[c.A3], [c.A4]]),
+            C=np.array([[1.0, 0.0]]), D=np.zeros((1, 1)), tau=c.tau, form=form,
+            inputs=("x",), states=("w1 = y", "w2"), gains=g)
+    raise ParameterError(f"form must be one of {', '.join(_FORMS)}; got {form!r}")
+
+
+def _step_blocks(A: NDArray[np.float64], B: NDArray[np.float64], h: float
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Phi, G0 (constant input), G1 (input ramp 0 -> 1) over a step h, for m inputs."""
+    n, m = B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n] = A * h
+    M[:n, n:n + m] = B * h
+    M[n:n + m, n + m:] = np.eye(m)
+    E = linalg.expm(M)
+    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+
+
+def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
+                         initial: Initial = "rest") -> TimeResponse:
+    """Simulate a realization by stepping its own state equations, delay included.
+
+    The delayed input ``v(t) = u(t - tau)`` is piecewise linear (or piecewise
+    constant for ``hold="zero"``) with breakpoints at ``t[0] + tau + k dt``.  Each
+    sample interval is split at the breakpoint it contains, and the state is
+    advanced exactly over each piece (matrix exponential of the augmented system).
+    For the integrator form the derivative input is the slope of each piece, and
+    a jump of the input (the start at rest, or every step of a staircase) is an
+    impulse of the derivative: the state jumps by ``B[:, 1] * jump``.
+
+    Parameters
+    ----------
+    ss : StateSpace
+    t, u : array_like, shape (n,)
+        Uniform time (s) and the (undelayed) input samples.
+    hold, initial
+        As for :func:`~pilotmodel.simulation.simulate`.
+
+    Returns
+    -------
+    TimeResponse
+        Output at the sample times (label "state-space:<form>").
+    """
+    if hold not in ("linear", "zero"):
+        raise ParameterError(f"hold must be 'linear' or 'zero', got {hold!r}")
+    if initial not in ("rest", "steady"):
+        raise ParameterError(f"initial must be 'rest' or 'steady', got {initial!r}")
+    tt = frozen_array("t", t)
+    uu = frozen_array("u", u)
+    dt = uniform_step(tt)
+    if uu.size != tt.size:
+        raise ParameterError(f"u has {uu.size} samples but t has {tt.size}")
+    N = tt.size
+    A, B, C, D = ss.A, ss.B, ss.C, ss.D
+    n = A.shape[0]
+    deriv = ss.uses_derivative
+    pre = float(uu[0]) if initial == "steady" else 0.0
+
+    def value(k: int) -> float:  # u at breakpoint k (u_k), with the pre-history
+        return pre if k < 0 else float(uu[min(k, N - 1)])
+
+    def slope(k: int) -> float:  # slope of the piece from breakpoint k to k+1
+        if hold == "zero" or k < 0 or k + 1 > N - 1:
+            return 0.0
+        return (float(uu[k + 1]) - float(uu[k])) / dt
+
+    def jump(k: int) -> float:  # jump of v at breakpoint k
+        if hold == "zero":
+            return value(k) - value(k - 1) if k <= N - 1 else 0.0
+        return (float(uu[0]) - pre) if k == 0 else 0.0
+
+    def w(vv: float, s: float) -> NDArray[np.float64]:
+        return np.array([vv, s]) if deriv else np.array([vv])
+
+    x = np.zeros(n)
+    if initial == "steady":
+        x = -np.linalg.solve(A, B[:, 0] * pre)  # derivative input is 0 at steady state
+    d = math.floor(ss.tau / dt + 1e-9)
+    eps = ss.tau - d * dt
+    if eps < 1e-9 * dt:
+        eps = 0.0
+    hs = (eps, dt - eps) if eps > 0 else (dt,)
+    blocks = [_step_blocks(A, B, h) for h in hs]
+    y = np.empty(N)
+    # At t_n the delayed input sits on the piece starting at breakpoint k = n - d - 1
+    # (or exactly on breakpoint n - d when eps = 0), a fraction f into it.
+    for i in range(N):
+        if eps > 0:
+            k = i - d - 1
+            f = (dt - eps) / dt
+        else:
+            k = i - d
+            f = 0.0
+            jmp = jump(k)  # t_i sits on breakpoint k: the jump happens now
+            if deriv and jmp:
+                x = x + B[:, 1] * jmp
+        vk = value(k)
+        v_now = vk + (slope(k) * dt * f if hold == "linear" else 0.0)
+        y[i] = float(C[0] @ x) + float(D[0] @ w(v_now, slope(k)))
+        if i == N - 1:
+            break
+        if eps > 0:
+            # piece 1: from t_i to the breakpoint k+1 (length eps), still on piece k
+            Phi, G0, G1 = blocks[0]
+            s = slope(k)
+            v_end = value(k + 1) if hold == "linear" and k >= 0 else vk
+            wa, wb = w(v_now, s), w(v_end, s)
+            x = Phi @ x + G0 @ wa + G1 @ (wb - wa)
+            jmp = jump(k + 1)
+            if deriv and jmp:
+                x = x + B[:, 1] * jmp
+            # piece 2: from the breakpoint to t_{i+1} on piece k+1
+            Phi, G0, G1 = blocks[1]
+            k1 = k + 1
+            s = slope(k1)
+            v0 = value(k1)
+            v1 = v0 + (s * (dt - eps) if hold == "linear" else 0.0)
+            wa, wb = w(v0, s), w(v1, s)
+            x = Phi @ x + G0 @ wa + G1 @ (wb - wa)
+        else:
+            Phi, G0, G1 = blocks[0]
+            s = slope(k)
+            v1 = vk + (s * dt if hold == "linear" else 0.0)
+            wa, wb = w(vk, s), w(v1, s)
+            x = Phi @ x + G0 @ wa + G1 @ (wb - wa)
+    y.setflags(write=False)
+    return TimeResponse(t=tt, u=uu, y=y, label=f"state-space:{ss.form}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Verification:
+    """State-space realization against the ideal transfer function (paper Fig. 8).
+
+    Attributes
+    ----------
+    max_abs_diff : float
+        Largest |y_state_space - y_ideal| over the samples.
+    relative_diff : float
+        ``max_abs_diff`` divided by max |y_ideal| (0 when that is 0).
+    form : str
+        The realization compared.
+    ideal, state_space : TimeResponse
+        The two responses.
+    """
+
+    max_abs_diff: float
+    relative_diff: float
+    form: str
+    ideal: TimeResponse
+    state_space: TimeResponse
+
+    def to_dict(self) -> dict[str, float | str]:
+        """The figures as a plain dict (for JSON)."""
+        return {"form": self.form, "max_abs_diff": self.max_abs_diff,
+                "relative_diff": self.relative_diff}
+
+
+def verify(model: PilotModel, t: ArrayLike, u: ArrayLike, *, form: Form = "integrator",
+           hold: Hold = "linear", initial: Initial = "rest") -> Verification:
+    """Compare a state-space realization with the ideal transfer function on one input.
+
+    The realization is simulated by stepping its own state equations
+    (:func:`simulate_state_space`); the ideal response comes from the exact
+    transfer-function route (:func:`~pilotmodel.simulation.simulate`).  On the
+    paper's model both agree to about 1e-12.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 10.0, 0.02)
+    >>> v = verify(p, t, np.where(t > 1.0, -1.0, 0.0))
+    >>> v.max_abs_diff < 1e-9
+    True
+    """
+    ss = realize(model, form)
+    ideal = simulate(model, t, u, hold=hold, initial=initial)
+    sim = simulate_state_space(ss, t, u, hold=hold, initial=initial)
+    diff = float(np.max(np.abs(sim.y - ideal.y)))
+    scale = float(np.max(np.abs(ideal.y)))
+    return Verification(max_abs_diff=diff, relative_diff=diff / scale if scale > 0 else 0.0,
+                        form=form, ideal=ideal, state_space=sim)
