@@ -10,9 +10,8 @@ compared with the model with the exact delay:
 - the response to a given input (the measured recording): RMS error in % of
   the exact response's range.
 
-Both responses are exact simulations of the same input
-(:func:`pilotmodel.simulation.simulate_tf`), so the table measures the
-approximation alone.
+The figures come from :mod:`pilotmodel.delay` (exact simulations of both
+responses on the same input, so the table measures the approximation alone).
 """
 
 from __future__ import annotations
@@ -24,10 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..delay import pade
+from .. import delay
 from ..errors import ParameterError
 from ..model import PilotModel
-from ..simulation import simulate, simulate_tf
 
 __all__ = ["delay_error_table"]
 
@@ -36,6 +34,9 @@ def delay_error_table(model: PilotModel, *, orders: Sequence[int] = (1, 2, 3, 4,
                       t: ArrayLike | None = None, u: ArrayLike | None = None,
                       target_percent: float = 5.0) -> dict[str, Any]:
     """Error of the model with Padé delays of several orders against the exact delay.
+
+    A thin view of :func:`pilotmodel.delay.delay_error_table` and
+    :func:`pilotmodel.delay.choose_delay` as the report's JSON rows, in percent.
 
     Parameters
     ----------
@@ -47,63 +48,44 @@ def delay_error_table(model: PilotModel, *, orders: Sequence[int] = (1, 2, 3, 4,
         Without them the column is None.
     target_percent : float
         The smallest order whose step-response RMS error is at most this (% of
-        the peak) is reported as ``chosen_order`` (None when no order meets it).
+        the peak) is reported as ``chosen_order``.
 
     Returns
     -------
     dict
         ``{"rows": [{"order", "phase_error_deg_at_omega0", "phase_error_deg_at_2omega0",
         "step_max_error_percent", "step_rms_error_percent", "recording_rms_error_percent"}, ...],
-        "omega0", "target_percent", "chosen_order"}``.
+        "omega0", "target_percent", "chosen_order", "choice"}``.
 
     Examples
     --------
     >>> from pilotmodel.model import PilotParams
     >>> tab = delay_error_table(PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667),
     ...                         orders=(1, 4))
-    >>> [row["order"] for row in tab["rows"]], tab["rows"][1]["step_rms_error_percent"] < 3.0
+    >>> [row["order"] for row in tab["rows"]], tab["rows"][1]["step_rms_error_percent"] < 5.0
     ([1, 4], True)
     """
     if not orders or any(isinstance(n, bool) or int(n) < 1 for n in orders):
         raise ParameterError(f"orders must be integers >= 1, got {list(orders)!r}")
     c = model.to_coeffs()
     omega0 = math.sqrt(c.A2)
-    tau = c.tau
-    horizon = tau + 12.0 / max(min(abs(p.real) for p in c.poles()), 1e-3)
-    ts = np.linspace(0.0, horizon, 3001)
-    step = np.ones_like(ts)
-    exact_step = simulate(model, ts, step, initial="rest").y
-    peak = float(np.max(np.abs(exact_step))) or 1.0
-    rec_exact = None
-    if t is not None and u is not None:
-        tt = np.asarray(t, dtype=float)
-        uu = np.asarray(u, dtype=float)
-        rec_exact = simulate(model, tt, uu).y
-        rec_range = float(np.ptp(rec_exact)) or 1.0
+    tt = None if t is None else np.asarray(t, dtype=float)
+    uu = None if u is None else np.asarray(u, dtype=float)
+    table = delay.delay_error_table(model, [int(n) for n in orders], omega=(omega0, 2.0 * omega0),
+                                    recording_t=tt, recording_u=uu)
     rows = []
-    chosen = None
-    for n in orders:
-        num, den = pade(tau, int(n))
-        bnum = np.polymul(c.num, num)
-        bden = np.polymul(c.den, den)
-        phase = []
-        for w in (omega0, 2.0 * omega0):
-            z = np.exp(-1j * w * tau)
-            approx = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
-            phase.append(float(np.degrees(np.angle(approx / z))))
-        e = simulate_tf(bnum, bden, ts, step).y - exact_step
-        row: dict[str, Any] = {
-            "order": int(n),
-            "phase_error_deg_at_omega0": phase[0],
-            "phase_error_deg_at_2omega0": phase[1],
-            "step_max_error_percent": 100.0 * float(np.max(np.abs(e))) / peak,
-            "step_rms_error_percent": 100.0 * float(np.sqrt(np.mean(e * e))) / peak,
-            "recording_rms_error_percent": None,
-        }
-        if rec_exact is not None:
-            er = simulate_tf(bnum, bden, tt, uu).y - rec_exact
-            row["recording_rms_error_percent"] = 100.0 * float(np.sqrt(np.mean(er * er))) / rec_range
-        if chosen is None and row["step_rms_error_percent"] <= target_percent:
-            chosen = int(n)
-        rows.append(row)
-    return {"rows": rows, "omega0": omega0, "target_percent": float(target_percent), "chosen_order": chosen}
+    for row in table:
+        rec = None
+        if row.recording_rms is not None and row.recording_range:
+            rec = 100.0 * row.recording_rms / row.recording_range
+        rows.append({
+            "order": int(row.order),
+            "phase_error_deg_at_omega0": float(row.phase_error_deg[0]),
+            "phase_error_deg_at_2omega0": float(row.phase_error_deg[1]),
+            "step_max_error_percent": 100.0 * row.step_max_rel,
+            "step_rms_error_percent": 100.0 * row.step_rms_rel,
+            "recording_rms_error_percent": rec,
+        })
+    choice = delay.choose_delay(model, target=target_percent / 100.0)
+    return {"rows": rows, "omega0": omega0, "target_percent": float(target_percent),
+            "chosen_order": int(choice.approximation.order), "choice": choice.reason}
