@@ -1,5 +1,26 @@
 """Reading and writing files: recordings (CSV, X-Plane Data.txt, MATLAB .mat) and model JSON."""
 
+from .csv import read_csv, write_csv
+from .matlab import read_mat
 from .model_json import read_model, write_model
+from .recording import FORMATS, detect_format, read_recording
+from .trial import StepOnset, find_step_onset, prepare_step_trial
+from .xplane import XPLANE_NAMES, read_xplane, split_name, write_xplane
 
-__all__ = ["read_model", "write_model"]
+__all__ = [
+    "FORMATS",
+    "XPLANE_NAMES",
+    "StepOnset",
+    "detect_format",
+    "find_step_onset",
+    "prepare_step_trial",
+    "read_csv",
+    "read_mat",
+    "read_model",
+    "read_recording",
+    "read_xplane",
+    "split_name",
+    "write_csv",
+    "write_model",
+    "write_xplane",
+]

@@ -1,0 +1,235 @@
+"""CSV recordings: a header row, then one row per sample.
+
+Any column names (chosen by the time/input/output options; defaults ``time``,
+``input``, ``output``); comma, semicolon or tab separators, detected from the
+header; ``#`` comment lines and blank lines are skipped; empty cells and
+``nan``/``-nan``/``NA`` read as missing values, which the NaN policy then
+refuses, drops or interpolates.  Every other numeric column becomes a
+channel of the Recording.  :func:`write_csv` writes ``time,input,output``
+then every channel, with full precision (``repr``), so a round trip is
+bit-exact.
+"""
+
+from __future__ import annotations
+
+import csv as _csv
+import io as _io
+import os
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._files import atomic_write
+from ..errors import FileFormatError, ParameterError
+from ..signals import Recording
+from ._table import TIME_TOL, Columns, build_recording, read_text
+
+__all__ = ["read_csv", "write_csv"]
+
+_MISSING = {"", "nan", "-nan", "+nan", "na", "n/a", "null", "none", "nan(ind)", "-nan(ind)"}
+_DELIMS = {",": "comma", ";": "semicolon", "\t": "tab"}
+
+
+def _read_bytes(path: str | os.PathLike[str]) -> tuple[str, bytes]:
+    p = Path(path)
+    where = str(p)
+    try:
+        return where, p.read_bytes()
+    except FileNotFoundError:
+        raise FileFormatError(f"{where}: no such file") from None
+    except IsADirectoryError:
+        raise FileFormatError(f"{where}: is a folder, expected a recording file") from None
+
+
+def _to_float(cell: str, decimal: str) -> float:
+    s = cell.strip()
+    if s.lower() in _MISSING:
+        return float("nan")
+    if decimal == ",":
+        s = s.replace(",", ".")
+    return float(s)
+
+
+def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
+                   decimal: str = ".") -> Columns:
+    """Parse CSV text into numeric columns (see the module docstring for the rules)."""
+    if decimal not in (".", ","):
+        raise ParameterError(f"decimal must be '.' or ',', got {decimal!r}")
+    lines = text.splitlines()
+    hdr_i = next((i for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")), None)
+    if hdr_i is None:
+        raise FileFormatError(f"{where}: no header row (only blank or comment lines)")
+    header_line = lines[hdr_i]
+    if delimiter is None:
+        counts = {d: header_line.count(d) for d in _DELIMS}
+        delimiter = max(counts, key=lambda d: counts[d])
+        if counts[delimiter] == 0:
+            delimiter = ","
+    elif delimiter not in _DELIMS:
+        raise ParameterError(f"delimiter must be one of ',', ';', tab; got {delimiter!r}")
+    if decimal == "," and delimiter == ",":
+        raise ParameterError("decimal ',' needs a semicolon or tab separator, the file uses commas")
+    header = next(_csv.reader([header_line], delimiter=delimiter))
+    names: list[str] = []
+    seen: dict[str, int] = {}
+    for j, h in enumerate(header):
+        h = h.strip().strip('"').strip()
+        if not h:
+            h = f"column {j + 1}"
+        seen[h] = seen.get(h, 0) + 1
+        names.append(h if seen[h] == 1 else f"{h}#{seen[h]}")
+    ncol = len(names)
+    while ncol > 1 and names[-1].startswith("column ") and header[-1].strip() == "":
+        names.pop()  # a trailing separator on the header line
+        ncol -= 1
+    try:
+        float(names[0].replace(",", "."))
+        numeric_header = True
+    except ValueError:
+        numeric_header = False
+    if numeric_header:
+        raise FileFormatError(
+            f"{where} line {hdr_i + 1}: the first row holds numbers ({header_line[:40]!r}), "
+            "expected a header row naming the columns"
+        )
+    body_idx = [i for i in range(hdr_i + 1, len(lines))
+                if lines[i].strip() and not lines[i].lstrip().startswith("#")]
+    body = list(_csv.reader((lines[i] for i in body_idx), delimiter=delimiter))
+    cells: list[list[str]] = []
+    for row, i in zip(body, body_idx, strict=True):
+        if len(row) > ncol and all(not c.strip() for c in row[ncol:]):
+            row = row[:ncol]
+        if len(row) != ncol:
+            raise FileFormatError(
+                f"{where} line {i + 1}: {len(row)} cell(s), expected {ncol} as in the header "
+                f"({delimiter!r}-separated: {', '.join(names[:6])}{'...' if ncol > 6 else ''})"
+            )
+        cells.append(row)
+    data: dict[str, NDArray[np.float64]] = {}
+    text_cols: dict[str, tuple[str, int]] = {}
+    notes: list[str] = []
+    rows = np.array([i + 1 for i in body_idx], dtype=np.int64)
+    for j, name in enumerate(names):
+        col = [r[j] for r in cells]
+        out = np.empty(len(col))
+        text_col = False
+        for k, c in enumerate(col):
+            try:
+                out[k] = _to_float(c, decimal)
+            except ValueError:
+                first_real = next((m for m, cc in enumerate(col) if cc.strip().lower() not in _MISSING), k)
+                if k == first_real and j > 0:
+                    text_col = True  # a text column (labels...): not a channel; judged below if used
+                    break
+                raise FileFormatError(
+                    f"{where} line {rows[k]}: column {name!r} is not a number ({c.strip()[:30]!r})"
+                ) from None
+        if text_col:
+            k0 = next(m for m, cc in enumerate(col) if cc.strip().lower() not in _MISSING)
+            text_cols[name] = (col[k0].strip(), int(rows[k0]))
+            notes.append(f"column {name!r} is text, not read")
+            continue
+        data[name] = out
+    return Columns(where=where, data=data, rows=rows, row_word="line", notes=tuple(notes),
+                   text=text_cols)
+
+
+def read_csv(path: str | os.PathLike[str], *, time_col: str | None = None, input_col: str | None = None,
+             output_col: str | None = None, nan_policy: str = "refuse", resample: bool = False,
+             pilot: str = "", session: str = "", trial: str = "", delimiter: str | None = None,
+             decimal: str = ".", time_tol: float = TIME_TOL, require_output: bool = True,
+             input_unit: str = "", output_unit: str = "") -> Recording:
+    """Read a CSV recording.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+    time_col, input_col, output_col : str, optional
+        Column names (defaults ``time``, ``input``, ``output``); matched exactly, then ignoring
+        case, spaces and underscores.
+    nan_policy : {"refuse", "drop", "interpolate"}
+        What to do with empty or NaN cells in the chosen columns; drops and interpolations are
+        reported in ``provenance.notes``.
+    resample : bool
+        False refuses time stamps that deviate from a uniform grid by more than ``time_tol`` of the
+        step; True resamples linearly onto a uniform grid and notes the largest deviation.
+    pilot, session, trial : str
+        Identifiers stored in the provenance.
+    delimiter : str, optional
+        ``","``, ``";"`` or tab; detected from the header when None.
+    decimal : {".", ","}
+        Decimal mark (a comma needs a semicolon or tab separator).
+    time_tol : float
+        Allowed jitter of the stamps, fraction of the step (stamps within it are snapped, noted).
+    require_output : bool
+        False accepts a file without the output column (y = 0), e.g. an input for simulation.
+    input_unit, output_unit : str
+        Units to record (e.g. "ft", "yoke ratio").
+
+    Returns
+    -------
+    Recording
+
+    Raises
+    ------
+    FileFormatError
+        Missing, empty or binary file; missing column; a cell that is not a number (the message
+        names the line and column).
+    DataError
+        NaN refused, time not increasing, duplicate stamps, non-uniform sampling.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.csv"
+    >>> _ = p.write_text("time;input;output\\n0;0;0\\n0.1;1;0.5\\n0.2;1;0.7\\n")
+    >>> rec = read_csv(p)
+    >>> rec.n_samples, rec.dt, list(rec.y)
+    (3, 0.1, [0.0, 0.5, 0.7])
+    """
+    where, raw = _read_bytes(path)
+    text = read_text(where, raw)
+    cols = parse_csv_text(where, text, delimiter=delimiter, decimal=decimal)
+    tc, ic, oc = time_col or "time", input_col or "input", output_col or "output"
+    if not require_output and oc not in cols.data and output_col is None:
+        oc_use: str | None = None if not any(k.lower() == "output" for k in cols.data) else oc
+    else:
+        oc_use = oc
+    return build_recording(cols, time_col=tc, input_col=ic, output_col=oc_use, nan_policy=nan_policy,
+                           resample=resample, time_tol=time_tol, fmt="csv", pilot=pilot,
+                           session=session, trial=trial, input_unit=input_unit, output_unit=output_unit)
+
+
+def write_csv(path: str | os.PathLike[str], recording: Recording) -> None:
+    """Write a recording as CSV (atomically): ``time,input,output`` then every channel.
+
+    Values are written with ``repr`` (shortest exact form), so reading the file back gives the
+    same arrays bit for bit; NaN in a channel is written as ``nan``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> from pilotmodel.signals import Recording
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.csv"
+    >>> rec = Recording(t=np.arange(3) / 3, u=[0.0, 1 / 3, 2.0], y=[0.0, 0.1, np.pi])
+    >>> write_csv(p, rec)
+    >>> back = read_csv(p)
+    >>> bool(np.array_equal(back.y, rec.y) and np.array_equal(back.t, rec.t))
+    True
+    """
+    names = ["time", "input", "output", *recording.channels]
+    for name in names[3:]:
+        if any(ch in name for ch in ",\"\n\r"):
+            raise ParameterError(
+                f"channel name {name!r} cannot be written to CSV (contains , \" or a newline)")
+    if len(set(names)) != len(names):
+        raise ParameterError(f"channel names clash with time/input/output: {names[3:]}")
+    cols = [recording.t, recording.u, recording.y, *recording.channels.values()]
+    buf = _io.StringIO()
+    buf.write(",".join(names) + "\n")
+    mat = np.column_stack(cols).tolist()
+    buf.writelines(",".join(map(repr, row)) + "\n" for row in mat)
+    with atomic_write(path, newline="") as fh:
+        fh.write(buf.getvalue())

@@ -1,0 +1,85 @@
+"""One entry point for every recording format: :func:`read_recording`."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import ParameterError
+from ..signals import Recording
+from ._table import TIME_TOL
+from .csv import _read_bytes, read_csv
+from .matlab import read_mat
+from .xplane import read_xplane
+
+__all__ = ["FORMATS", "detect_format", "read_recording"]
+
+FORMATS = ("csv", "xplane", "mat")
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """Guess a recording's format: ``.mat`` (or a MAT header) -> "mat"; a text file whose first
+    non-blank line is ``|``-separated -> "xplane"; anything else -> "csv"."""
+    p = Path(path)
+    _, raw = _read_bytes(p)
+    if p.suffix.lower() == ".mat" or raw[:6] == b"MATLAB" or raw[:4] == b"\x89HDF":
+        return "mat"
+    head = raw[:4096].decode("utf-8", errors="replace")
+    first = next((ln for ln in head.splitlines() if ln.strip()), "")
+    if first.count("|") >= 2 and first.rstrip().endswith("|"):
+        return "xplane"
+    return "csv"
+
+
+def read_recording(path: str | os.PathLike[str], *, fmt: str | None = None, time_col: str | None = None,
+                   input_col: str | None = None, output_col: str | None = None,
+                   nan_policy: str = "refuse", resample: bool = False, pilot: str = "",
+                   session: str = "", trial: str = "", time_tol: float = TIME_TOL) -> Recording:
+    """Read a recording in any supported format.
+
+    Parameters
+    ----------
+    path : str or path-like
+    fmt : {"csv", "xplane", "mat"}, optional
+        None: by extension and content (see :func:`detect_format`).
+    time_col, input_col, output_col : str, optional
+        Column (or variable / header-cell) names; each format has its defaults.
+    nan_policy : {"refuse", "drop", "interpolate"}
+        Missing values in the chosen columns: refuse (default), drop the rows, or interpolate
+        linearly; what was done goes into ``provenance.notes``.
+    resample : bool
+        Refuse (False) or resample (True) stamps that deviate from a uniform grid by more than
+        ``time_tol`` of the step; the largest deviation is noted.
+    pilot, session, trial : str
+        Identifiers stored in the provenance.
+    time_tol : float
+        Allowed jitter of the time stamps, as a fraction of the step.
+
+    Returns
+    -------
+    Recording
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.csv"
+    >>> _ = p.write_text("t,alt_dev,yoke\\n0,0,0\\n0.5,-1,0\\n1.0,-1,0.2\\n")
+    >>> rec = read_recording(p, time_col="t", input_col="alt_dev", output_col="yoke", pilot="p01")
+    >>> rec.provenance.fmt, rec.provenance.pilot, rec.n_samples
+    ('csv', 'p01', 3)
+    """
+    if fmt is None:
+        fmt = detect_format(path)
+    if fmt not in FORMATS:
+        raise ParameterError(f"fmt must be one of {FORMATS}, got {fmt!r}")
+    if fmt == "mat":
+        return read_mat(path, time_col=time_col, input_col=input_col, output_col=output_col,
+                        nan_policy=nan_policy, resample=resample, pilot=pilot, session=session,
+                        trial=trial, time_tol=time_tol)
+    if fmt == "xplane":
+        return read_xplane(path, time_col=time_col, input_col=input_col, output_col=output_col,
+                           nan_policy=nan_policy, resample=resample, pilot=pilot, session=session,
+                           trial=trial, time_tol=time_tol)
+    return read_csv(path, time_col=time_col, input_col=input_col, output_col=output_col,
+                    nan_policy=nan_policy, resample=resample, pilot=pilot, session=session,
+                    trial=trial, time_tol=time_tol)
