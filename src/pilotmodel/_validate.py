@@ -98,15 +98,25 @@ def uniform_step(t: NDArray[np.float64], *, name: str = "t", rtol: float = 1e-6)
     if t.ndim != 1 or t.size < 2:
         raise DataError(f"{name} must hold at least 2 samples, got {t.size}")
     dt = (t[-1] - t[0]) / (t.size - 1)
-    if math.isfinite(dt) and dt > 0:
-        dev = np.arange(t.size, dtype=np.float64)
-        dev *= dt
-        dev += t[0]
-        np.subtract(t, dev, out=dev)
-        np.abs(dev, out=dev)
-        worst = int(np.argmax(dev))
-        # A deviation below half a step implies a strictly increasing vector.
-        if dev[worst] <= rtol * dt and rtol < 0.5:
+    if math.isfinite(dt) and dt > 0 and rtol < 0.5:
+        # |t_k - (t_0 + k dt)| <= rtol dt for every k, in cache-sized chunks (one pass
+        # over t; a NaN fails the comparison).  Below half a step it implies that t
+        # increases strictly.
+        chunk = 1 << 14
+        base = np.arange(min(chunk, t.size), dtype=np.float64) * dt
+        buf = np.empty_like(base)
+        tol = rtol * dt
+        ok = True
+        for start in range(0, t.size, chunk):
+            seg = t[start:start + chunk]
+            b = buf[:seg.size]
+            np.add(base[:seg.size], t[0] + start * dt, out=b)
+            np.subtract(seg, b, out=b)
+            np.abs(b, out=b)
+            if not b.max() <= tol:
+                ok = False
+                break
+        if ok:
             return float(dt)
     if not np.all(np.isfinite(t)):
         i = int(np.flatnonzero(~np.isfinite(t))[0])

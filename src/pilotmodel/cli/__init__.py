@@ -13,11 +13,11 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PilotModelError
-from . import _model
+from . import _model, _simulate
 from ._common import OneLineParser
 
 # Subcommand modules, in the order `pilotmodel --help` lists them.
-COMMANDS = [_model]
+COMMANDS = [_model, _simulate]
 
 __all__ = ["build_parser", "main"]
 

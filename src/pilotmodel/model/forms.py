@@ -179,8 +179,8 @@ class PilotCoeffs:
 
     @property
     def has_real_poles(self) -> bool:
-        """True when A1^2 >= 4 A2 (two real lags)."""
-        return self.A1 * self.A1 >= 4.0 * self.A2
+        """True when A1^2 >= 4 A2 (two real lags; a double pole within rounding counts)."""
+        return self.A1 * self.A1 - 4.0 * self.A2 >= -16.0 * np.finfo(float).eps * self.A1 * self.A1
 
     def to_coeffs(self) -> PilotCoeffs:
         """Return self (the coefficient form); for symmetry with PilotParams."""
@@ -189,6 +189,9 @@ class PilotCoeffs:
     def to_params(self) -> PilotParams:
         """Convert to time constants (see :meth:`PilotParams.from_coeffs`)."""
         disc = self.A1 * self.A1 - 4.0 * self.A2
+        # A double pole (T1 = T2) can come out a few ulps negative after rounding.
+        if -16.0 * np.finfo(float).eps * self.A1 * self.A1 <= disc < 0.0:
+            disc = 0.0
         if disc < 0.0:
             raise RealizabilityError(
                 f"coefficients A1={self.A1!r}, A2={self.A2!r} give complex poles "

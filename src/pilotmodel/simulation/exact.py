@@ -117,7 +117,8 @@ def _check_initial(initial: str) -> None:
 def _prepare(t: ArrayLike, u: ArrayLike, resample: bool) -> tuple[NDArray[np.float64],
                                                                  NDArray[np.float64], float,
                                                                  tuple[str, ...]]:
-    tt = frozen_array("t", t)
+    # t's finiteness is part of the uniform-grid check below (a NaN fails it).
+    tt = frozen_array("t", t, finite=False)
     # A private writeable copy: lfilter copies read-only inputs first; it is
     # frozen in the returned TimeResponse.
     uu = checked_array("u", u, ndim=(1, 2))

@@ -1,0 +1,77 @@
+"""``pilotmodel simulate``: the model's exact response to a recorded input."""
+
+from __future__ import annotations
+
+import argparse
+import io as _io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._files import atomic_write
+from ..errors import ParameterError
+from ..io import detect_format, read_csv, read_model, read_recording
+from ..signals import Recording
+from ..simulation import simulate
+from ._common import print_json
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    """Add the ``simulate`` subcommand."""
+    p = sub.add_parser(
+        "simulate", help="simulate a model exactly (with its delay) on a recorded input",
+        description="Simulate the pilot model exactly, transport delay included, on the input "
+                    "column of a recording, and write time,input,output as CSV. The input is read "
+                    "piecewise-linear between samples (--hold linear) or held (--hold zero); the "
+                    "system starts at rest with zero input before the first sample (--initial rest) "
+                    "or at the steady state of the first sample (--initial steady).",
+    )
+    p.add_argument("--model", required=True, metavar="MODEL.json", help="model JSON (either form)")
+    p.add_argument("--input", required=True, metavar="REC", help="recording (CSV, X-Plane Data.txt, .mat)")
+    p.add_argument("--format", choices=["csv", "xplane", "mat"], default=None,
+                   help="file format (default: detected)")
+    p.add_argument("--time-col", default=None, metavar="NAME", help="time column (default: time)")
+    p.add_argument("--input-col", default=None, metavar="NAME", help="input column (default: input)")
+    p.add_argument("--hold", choices=["linear", "zero"], default="linear",
+                   help="reading of the samples (default: linear)")
+    p.add_argument("--initial", choices=["rest", "steady"], default="rest",
+                   help="initial condition (default: rest)")
+    p.add_argument("--resample", action="store_true",
+                   help="resample a non-uniform time vector instead of refusing it (reported)")
+    p.add_argument("--out", required=True, metavar="OUT.csv", help="output CSV: time,input,output")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.set_defaults(func=run)
+
+
+def _read_input(args: argparse.Namespace) -> Recording:
+    fmt = args.format or detect_format(args.input)
+    if fmt == "csv":
+        return read_csv(args.input, time_col=args.time_col, input_col=args.input_col,
+                        require_output=False, resample=args.resample)
+    return read_recording(args.input, fmt=fmt, time_col=args.time_col, input_col=args.input_col,
+                          resample=args.resample)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate and write the CSV (atomically: no file is left on error)."""
+    model = read_model(args.model)
+    rec = _read_input(args)
+    if Path(args.out).is_dir():
+        raise ParameterError(f"--out {args.out} is a folder; give a CSV file name")
+    res = simulate(model, rec.t, rec.u, hold=args.hold, initial=args.initial)
+    buf = _io.StringIO()
+    buf.write("time,input,output\n")
+    for t, u, y in zip(res.t.tolist(), res.u.tolist(), np.asarray(res.y).tolist(), strict=True):
+        buf.write(f"{t!r},{u!r},{y!r}\n")
+    with atomic_write(args.out) as fh:
+        fh.write(buf.getvalue())
+    summary = {"out": str(args.out), "n_samples": rec.n_samples, "dt": rec.dt, "hold": args.hold,
+               "initial": args.initial, "tau": model.to_coeffs().tau,
+               "output_min": float(np.min(res.y)), "output_max": float(np.max(res.y)),
+               "notes": list(rec.provenance.notes) + list(res.notes)}
+    if args.json:
+        print_json(summary)
+    return 0
