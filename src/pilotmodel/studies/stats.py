@@ -53,6 +53,7 @@ __all__ = [
     "analyze",
     "holm",
     "ols_trend",
+    "trend_x",
 ]
 
 _NUM = re.compile(r"[-+]?\d+(?:\.\d+)?")
@@ -99,6 +100,7 @@ class VarianceComponents:
     df_within: int
     p_value: float
     estimation_var: float
+    estimation_sd: float
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -284,8 +286,12 @@ def _number(text: str) -> float | None:
     return float(m.group()) if m else None
 
 
-def _x_values(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.float64], str]:
-    """The trend's abscissa for one pilot's rows."""
+def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.float64], str]:
+    """The trend's abscissa for one pilot's rows, and what it is ("trial", "session" or "order").
+
+    ``by`` "trial" or "session" takes the first number in each row's trial (session) name; when a
+    name holds no number, or ``by`` is "order", the rows are ranked by session, then trial (1, 2…).
+    """
     trial = [_number(r["trial"]) for r in rows]
     sess = [_number(r["session"]) for r in rows]
     if by == "trial" and all(v is not None for v in trial):
@@ -353,7 +359,8 @@ def _variance(param: str, groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> 
         between_sd=math.sqrt(sb2) if math.isfinite(sb2) else math.nan,
         within_sd=math.sqrt(msw) if math.isfinite(msw) else math.nan, icc=icc, f_stat=f,
         df_between=dfb, df_within=max(dfw, 0), p_value=p,
-        estimation_var=float(np.mean(good**2)) if good.size else math.nan)
+        estimation_var=float(np.mean(good**2)) if good.size else math.nan,
+        estimation_sd=float(np.sqrt(np.mean(good**2))) if good.size else math.nan)
 
 
 def _direction(slope: float, p: float, alpha: float) -> str:
@@ -480,7 +487,7 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: str = "auto", outli
         series: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
         raw = []
         for name, rows in groups.items():
-            x, used = _x_values(rows, axis)
+            x, used = trend_x(rows, axis)
             y = np.array([float(r[p]) for r in rows])
             series[name] = (x, y)
             f = _ols(x, y)
