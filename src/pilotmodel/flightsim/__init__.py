@@ -1,0 +1,36 @@
+"""Pilot response tests in JSBSim, with the pilot model in the loop (issue 5).
+
+The paper's protocol (section III) on an open flight dynamics model: trimmed
+straight and level flight, an instructor's 100 ft altitude drop, a modelled
+pilot (any :class:`~pilotmodel.model.PilotParams`) flying the elevator back to
+the reference altitude, recorded like a real test.  Also the pilot-aircraft
+loop's stability from JSBSim's own linearization: margins, critical gain and
+critical delay.
+
+``jsbsim`` is an optional dependency (extra ``flightsim``); it is imported only
+in :mod:`pilotmodel.flightsim._jsbsim`.
+"""
+
+from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint, available_aircraft, jsbsim_version
+from .experiment import CHANNELS, Experiment, Trial, pilot_population, run_experiment, run_trial
+from .pilot_loop import OnlinePilot, colored_noise
+from .spec import AltitudeEvent, ExperimentSpec, ParamDrift
+
+__all__ = [
+    "CHANNELS",
+    "Aircraft",
+    "AircraftLinearization",
+    "AltitudeEvent",
+    "Experiment",
+    "ExperimentSpec",
+    "OnlinePilot",
+    "ParamDrift",
+    "Trial",
+    "TrimPoint",
+    "available_aircraft",
+    "colored_noise",
+    "jsbsim_version",
+    "pilot_population",
+    "run_experiment",
+    "run_trial",
+]

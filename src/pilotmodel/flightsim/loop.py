@@ -1,0 +1,315 @@
+"""Stability of a pilot-vehicle loop with the pilot's delay exact in the frequency domain.
+
+The loop: the pilot ``F(s) = (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s)`` drives the
+vehicle through the yoke, and the vehicle returns the pilot's input,
+``u = P(s) yoke`` with ``P(s) = c^T (sI - A)^-1 b + d`` (a linear plant, e.g.
+JSBSim's linearization with the inner attitude loop closed).  With the loop
+transfer ``L(s) = -F(s) P(s)`` the closed loop is ``1 + L(s) = 0``.
+
+Method (no rational approximation of the delay anywhere):
+
+* **Stability** by the argument principle on the line ``Re s = -sigma``
+  (``sigma = 1e-6`` 1/s, so a mode at the origin such as the altitude
+  integrator counts as open-loop unstable rather than sitting on the contour):
+  the number of closed-loop characteristic roots right of the line is
+  ``Z = P + N``, with ``P`` the eigenvalues of ``A`` right of the line and ``N``
+  the clockwise windings of ``1 + L`` around 0, counted on an adaptively refined
+  frequency grid (every step of the phase below 0.3 rad).  Because the count uses
+  the eigenvalues of ``A`` itself, modes hidden from ``L`` are counted too.
+* **Margins** on the imaginary axis: phase crossovers ``Im L(j w) = 0,
+  Re L < 0`` (gain margin ``-1/Re L``, the factor on K at which a root reaches the
+  axis) and gain crossovers ``|L(j w)| = 1`` (phase margin, and delay margin
+  ``PM/w``: the extra delay that brings the root to the axis; the delay does not
+  change ``|L|``, so this is exact).
+* **Critical gain**: the stable range of the gain factor, from the sorted
+  phase-crossover gains, each interval checked by the winding count.
+* **Critical delay**: ``tau + min(delay margins)``, checked by the count just
+  above it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
+
+from .._validate import frozen_array
+from ..errors import ConvergenceError, DataError
+from ..model import PilotModel
+
+__all__ = ["LinearPlant", "LoopAnalysis", "analyze_loop", "closed_loop_unstable_count"]
+
+#: The stability contour is Re s = -SIGMA (1/s).
+SIGMA = 1e-6
+_W_MIN, _W_MAX = 1e-8, 1e4
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LinearPlant:
+    """A single-input single-output plant ``P(s) = c^T (sI - A)^-1 b + d``.
+
+    In the pilot loop: input the yoke, output the pilot's input ``u``.
+
+    Attributes
+    ----------
+    A : ndarray, shape (n, n)
+    b, c : ndarray, shape (n,)
+    d : float
+    state_names : tuple of str
+    """
+
+    A: NDArray[np.float64]
+    b: NDArray[np.float64]
+    c: NDArray[np.float64]
+    d: float = 0.0
+    state_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        A = frozen_array("A", self.A, ndim=2)
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise DataError(f"A must be square, got shape {A.shape}")
+        b = frozen_array("b", self.b)
+        c = frozen_array("c", self.c)
+        if b.shape != (n,) or c.shape != (n,):
+            raise DataError(f"b and c must have {n} entries, got {b.shape} and {c.shape}")
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "c", c)
+        object.__setattr__(self, "d", float(self.d))
+
+    def poles(self) -> NDArray[np.complex128]:
+        """Eigenvalues of A, 1/s."""
+        return np.asarray(np.linalg.eigvals(self.A), dtype=np.complex128)
+
+    def freqresp(self, s: ArrayLike) -> NDArray[np.complex128]:
+        """``P(s)`` at complex ``s`` (any shape)."""
+        ss = np.asarray(s, dtype=np.complex128)
+        flat = ss.ravel()
+        n = self.A.shape[0]
+        m = flat[:, None, None] * np.eye(n)[None] - self.A[None]
+        rhs = np.broadcast_to(self.b.astype(np.complex128), (flat.size, n))[..., None]
+        x = np.linalg.solve(m, rhs)[..., 0]
+        return np.asarray((x @ self.c + self.d).reshape(ss.shape), dtype=np.complex128)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LoopAnalysis:
+    """Stability margins of the pilot loop (see the module notes for the method).
+
+    Attributes
+    ----------
+    stable : bool
+        True when no closed-loop root lies right of ``Re s = -1e-6``.
+    unstable_roots : int
+        How many closed-loop roots lie right of that line.
+    gain_margin : float or None
+        Factor on the pilot's gain at which the loop becomes unstable (upper end
+        of the stable gain range); None when unstable or when no gain destabilizes.
+    lower_gain_margin : float or None
+        Factor below which the loop is unstable (conditionally stable loops); None if none.
+    phase_crossover_rad_s : float or None
+        Frequency of the gain-margin crossing, rad/s.
+    phase_margin_deg : float or None
+        Smallest phase margin over the gain crossovers, deg.
+    gain_crossover_rad_s : float or None
+        Its frequency, rad/s.
+    delay_margin_s : float or None
+        Extra transport delay that makes the loop unstable, s.
+    critical_frequency_rad_s : float or None
+        Frequency of the oscillation at the critical delay, rad/s.
+    stable_gain_range : tuple of float or None
+        ``(low, high)`` factors on the gain between which the loop is stable
+        (``high`` may be ``inf``): the range holding the nominal gain, or when the
+        loop is unstable, the stable range nearest to it; None when no gain is stable.
+    crossovers : tuple of (float, float)
+        Every phase crossover found: ``(omega rad/s, gain factor)``.
+    """
+
+    stable: bool
+    unstable_roots: int
+    gain_margin: float | None
+    lower_gain_margin: float | None
+    phase_crossover_rad_s: float | None
+    phase_margin_deg: float | None
+    gain_crossover_rad_s: float | None
+    delay_margin_s: float | None
+    critical_frequency_rad_s: float | None
+    stable_gain_range: tuple[float, float] | None
+    crossovers: tuple[tuple[float, float], ...]
+
+
+def _loop(pilot: PilotModel, plant: LinearPlant, s: NDArray[np.complexfloating[Any, Any]],
+          *, gain: float = 1.0, extra_delay: float = 0.0) -> NDArray[np.complex128]:
+    c = pilot.to_coeffs()
+    f = (c.A3 * s + c.A4) / (s * s + c.A1 * s + c.A2) * np.exp(-s * (c.tau + extra_delay))
+    return -gain * f * plant.freqresp(s)
+
+
+def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: float = 1.0,
+                               extra_delay: float = 0.0) -> int:
+    """Closed-loop roots right of ``Re s = -1e-6`` (argument principle, exact delay).
+
+    Parameters
+    ----------
+    pilot : PilotParams or PilotCoeffs
+    plant : LinearPlant
+        From the yoke to the pilot's input.
+    gain : float
+        Factor on the pilot's gain (> 0).
+    extra_delay : float
+        Added transport delay, s.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ConvergenceError
+        When the winding count does not settle on a whole number (a root on the
+        contour, or a grid that cannot be refined enough).
+    """
+    p_open = int(np.count_nonzero(plant.poles().real > -SIGMA))
+    p_open += int(np.count_nonzero(pilot.to_coeffs().poles().real > -SIGMA))
+    w = np.concatenate(([0.0], np.geomspace(_W_MIN, _W_MAX, 3000)))
+
+    def f(om: NDArray[np.float64]) -> NDArray[np.complex128]:
+        return 1.0 + _loop(pilot, plant, -SIGMA + 1j * om, gain=gain, extra_delay=extra_delay)
+
+    vals = f(w)
+    for _ in range(40):
+        step = np.angle(vals[1:] / vals[:-1])
+        bad = np.flatnonzero(np.abs(step) > 0.3)
+        if bad.size == 0:
+            break
+        mid = 0.5 * (w[bad] + w[bad + 1])
+        w = np.insert(w, bad + 1, mid)
+        vals = np.insert(vals, bad + 1, f(mid))
+        if w.size > 2_000_000:
+            break
+    else:  # pragma: no cover - defensive
+        pass
+    step = np.angle(vals[1:] / vals[:-1])
+    if np.any(np.abs(step) > 0.3) or np.any(vals == 0):
+        raise ConvergenceError("stability count: 1 + L(s) passes through 0 on the contour "
+                               "(a closed-loop root on the stability boundary)")
+    tail = np.angle(vals[-1])  # L -> 0 at high frequency: the rest of the contour adds ~ nothing
+    total = float(np.sum(step)) - tail
+    z = p_open - total / math.pi
+    zi = round(z)
+    if abs(z - zi) > 0.05:
+        raise ConvergenceError(f"stability count did not settle on a whole number of roots (got {z:.3f})")
+    return int(zi)
+
+
+def _roots(fun: object, grid: NDArray[np.float64]) -> list[float]:
+    g = np.asarray(fun(grid))  # type: ignore[operator]
+    out: list[float] = []
+    idx = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+    for i in idx:
+        try:
+            out.append(float(brentq(fun, grid[i], grid[i + 1], xtol=1e-14, rtol=1e-12)))  # type: ignore[arg-type]
+        except ValueError:  # pragma: no cover - sign change vanished under refinement
+            continue
+    return out
+
+
+def analyze_loop(pilot: PilotModel, plant: LinearPlant, *, w_min: float = 1e-4,
+                 w_max: float = 100.0) -> LoopAnalysis:
+    """Margins, stable gain range and critical delay of the loop ``1 + L = 0``.
+
+    Parameters
+    ----------
+    pilot : PilotParams or PilotCoeffs
+        The pilot, its delay exact.
+    plant : LinearPlant
+        From the yoke to the pilot's input.
+    w_min, w_max : float
+        Frequency band searched for crossovers, rad/s.
+
+    Returns
+    -------
+    LoopAnalysis
+
+    Examples
+    --------
+    A pilot on a pure integrator ``u = -(1/s) yoke``:
+
+    >>> from pilotmodel.model import PilotParams
+    >>> plant = LinearPlant(A=[[0.0]], b=[1.0], c=[-1.0])
+    >>> a = analyze_loop(PilotParams(K=1.0, T1=0.5, T2=0.1, T3=0.2, tau=0.3), plant)
+    >>> a.stable, round(a.gain_margin, 3), round(a.phase_crossover_rad_s, 3)
+    (True, 4.467, 2.843)
+    >>> round(a.phase_margin_deg, 2), round(a.delay_margin_s, 4)
+    (54.66, 1.0371)
+    """
+    grid = np.geomspace(w_min, w_max, 20000)
+
+    def im_l(w: NDArray[np.float64] | float) -> NDArray[np.float64] | float:
+        return np.imag(_loop(pilot, plant, 1j * np.asarray(w, dtype=np.float64)))
+
+    def mag_l(w: NDArray[np.float64] | float) -> NDArray[np.float64] | float:
+        return np.log(np.abs(_loop(pilot, plant, 1j * np.asarray(w, dtype=np.float64))))
+
+    cross: list[tuple[float, float]] = []
+    for w in _roots(im_l, grid):
+        re = float(np.real(_loop(pilot, plant, np.array([1j * w]))[0]))
+        if re < 0.0:
+            cross.append((w, -1.0 / re))
+    cross.sort(key=lambda x: x[1])
+    z_nom = closed_loop_unstable_count(pilot, plant)
+    stable = z_nom == 0
+
+    gains = sorted({k for _, k in cross})
+    # Stability can change only where a root crosses the axis, i.e. at these gains: probe
+    # each interval between them once, then merge neighbours (a tangential touch is no change).
+    bounds = [0.0, *gains, math.inf]
+    stable_ivs: list[list[float]] = []
+    for lo_b, hi_b in itertools.pairwise(bounds):
+        probe = hi_b / 2.0 if lo_b == 0.0 else (2.0 * lo_b if math.isinf(hi_b) else math.sqrt(lo_b * hi_b))
+        if math.isinf(probe):
+            probe = 1.0
+        if (lo_b < 1.0 < hi_b and stable) or closed_loop_unstable_count(pilot, plant, gain=probe) == 0:
+            if stable_ivs and stable_ivs[-1][1] == lo_b:
+                stable_ivs[-1][1] = hi_b
+            else:
+                stable_ivs.append([lo_b, hi_b])
+    gain_margin = lower = w_pc = None
+    rng: tuple[float, float] | None = None
+    if stable_ivs:
+        best = min(stable_ivs, key=lambda iv: 0.0 if iv[0] <= 1.0 <= iv[1] else
+                   min(abs(math.log(iv[1])) if iv[1] > 0 else math.inf,
+                       abs(math.log(iv[0])) if iv[0] > 0 else math.inf))
+        rng = (best[0], best[1])
+    if stable and rng is not None:
+        if math.isfinite(rng[1]):
+            gain_margin = rng[1]
+            w_pc = next(w for w, k in cross if k == rng[1])
+        lower = rng[0] if rng[0] > 0.0 else None
+
+    pm = wgc = dm = wc = None
+    for w in _roots(mag_l, grid):
+        ang = float(np.angle(_loop(pilot, plant, np.array([1j * w]))[0]))
+        margin = (ang + math.pi) % (2.0 * math.pi)     # in [0, 2 pi): extra lag that reaches -180°
+        signed = margin if margin <= math.pi else margin - 2.0 * math.pi
+        if pm is None or abs(signed) < abs(math.radians(pm)):
+            pm, wgc = math.degrees(signed), w
+        delay = margin / w
+        if dm is None or delay < dm:
+            dm, wc = delay, w
+    if stable and dm is not None and closed_loop_unstable_count(
+            pilot, plant, extra_delay=dm * 1.01 + 1e-6) == 0:
+        raise ConvergenceError(f"delay margin check: the loop is still stable with {dm * 1.01:.6g} s "
+                               "more delay than the margin found")
+    if not stable:
+        dm = wc = None
+    return LoopAnalysis(stable=stable, unstable_roots=z_nom, gain_margin=gain_margin, lower_gain_margin=lower,
+                        phase_crossover_rad_s=w_pc, phase_margin_deg=pm, gain_crossover_rad_s=wgc,
+                        delay_margin_s=dm, critical_frequency_rad_s=wc, stable_gain_range=rng,
+                        crossovers=tuple(cross))

@@ -1,0 +1,311 @@
+"""The test protocol as a value: :class:`ExperimentSpec` and its parts.
+
+The protocol is the paper's (section III): trimmed straight and level flight
+with the throttle fixed at its trim value, an instructor's event that lowers
+the aircraft by 100 ft (velocities kept), and a pilot who returns to the
+reference altitude with the elevator only.  Everything that the paper leaves
+open (yoke gearing and travel, an inner pitch-attitude loop, remnant, sensor
+noise, repetitions, learning or fatigue) is an explicit, documented field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .._validate import as_float, check_nonnegative, check_positive
+from ..errors import ParameterError
+from ..model import PilotParams
+
+__all__ = ["AltitudeEvent", "ExperimentSpec", "ParamDrift"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class AltitudeEvent:
+    """An instructor's event: the aircraft's altitude is changed at once, velocities kept.
+
+    Parameters
+    ----------
+    time_s : float
+        When, in seconds from the start of the trial (> 0).  It acts at the
+        nearest recording sample.
+    delta_ft : float
+        The change of altitude, ft (negative lowers the aircraft).
+    """
+
+    time_s: float
+    delta_ft: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time_s", check_positive("event time_s", self.time_s))
+        d = as_float("event delta_ft", self.delta_ft)
+        if d == 0.0:
+            raise ParameterError("event delta_ft must be non-zero, got 0.0")
+        object.__setattr__(self, "delta_ft", d)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ParamDrift:
+    """Trial-to-trial change of the pilot's parameters (learning or fatigue).
+
+    Trial ``i`` (counted from 0) of a pilot uses ``K (1 + K_rel)^i``,
+    ``T1 (1 + T1_rel)^i``, ``T2 (1 + T2_rel)^i``, ``T3 (1 + T3_rel)^i`` and
+    ``tau + i tau_s``.  The paper notes that its pilots improved as the tests
+    went on: learning is e.g. ``ParamDrift(tau_s=-0.02, T1_rel=-0.03)``; fatigue
+    lengthens the delay, ``ParamDrift(tau_s=+0.03)``.
+
+    Parameters
+    ----------
+    K_rel, T1_rel, T2_rel, T3_rel : float
+        Relative change per trial (> -1), e.g. -0.05 for 5 % less each trial.
+    tau_s : float
+        Change of the transport delay per trial, s.
+    """
+
+    K_rel: float = 0.0
+    T1_rel: float = 0.0
+    T2_rel: float = 0.0
+    T3_rel: float = 0.0
+    tau_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("K_rel", "T1_rel", "T2_rel", "T3_rel"):
+            v = as_float(f"drift {name}", getattr(self, name))
+            if v <= -1.0:
+                raise ParameterError(f"drift {name} must be > -1 (a relative change per trial), got {v!r}")
+            object.__setattr__(self, name, v)
+        object.__setattr__(self, "tau_s", as_float("drift tau_s", self.tau_s))
+
+    @property
+    def is_zero(self) -> bool:
+        """True when no parameter changes between trials."""
+        return not any((self.K_rel, self.T1_rel, self.T2_rel, self.T3_rel, self.tau_s))
+
+    def apply(self, params: PilotParams, trial: int) -> PilotParams:
+        """The parameters of trial ``trial`` (0 = the first trial, unchanged).
+
+        Raises
+        ------
+        ParameterError
+            When the drift takes tau below 0 (the message names the trial).
+        """
+        i = int(trial)
+        tau = params.tau + i * self.tau_s
+        if tau < 0.0:
+            raise ParameterError(
+                f"drift tau_s={self.tau_s!r} s per trial takes tau below 0 at trial {i + 1} "
+                f"(tau {params.tau!r} s + {i} x {self.tau_s!r} s = {tau:.6g} s)"
+            )
+        return PilotParams(K=params.K * (1.0 + self.K_rel) ** i, T1=params.T1 * (1.0 + self.T1_rel) ** i,
+                           T2=params.T2 * (1.0 + self.T2_rel) ** i, T3=params.T3 * (1.0 + self.T3_rel) ** i,
+                           tau=tau)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ExperimentSpec:
+    """Settings of a pilot response test in JSBSim (defaults: the paper's protocol).
+
+    Parameters
+    ----------
+    aircraft : str
+        A JSBSim aircraft shipped with the ``jsbsim`` package (default "c172p",
+        the nearest to the paper's Cessna 152; "c172r" and "c182" also work).
+    altitude_ft : float
+        Trim altitude above sea level, ft; also the pilot's reference altitude.
+    speed_kcas : float
+        Trim calibrated airspeed, kt.  The throttle is held at its trim value.
+    latitude_deg, longitude_deg : float
+        Position of the test (set before the airspeed, see data-formats.md §4.5).
+    drop_ft : float
+        The instructor's altitude change, ft; negative lowers the aircraft (the
+        paper: -100).  Positive raises it.
+    event_time_s : float
+        When the drop happens, s from the start of the trial.
+    further_events : tuple of AltitudeEvent
+        Optional further altitude changes in the same trial.
+    duration_s : float
+        Length of each trial, s.
+    rate_hz : float
+        Recording rate, Hz; the pilot model is stepped at this rate.
+    min_fdm_rate_hz : float
+        JSBSim integrates at the smallest whole multiple of ``rate_hz`` that is
+        at least this rate (120 Hz, JSBSim's usual rate, by default).
+    input_scale_ft : float
+        The pilot's input is ``(reference - altitude)/input_scale_ft``, so one
+        unit is 100 ft by default and the input is positive below the reference.
+    yoke_gain : float
+        Elevator command (``fcs/elevator-cmd-norm``, -1..1) per unit of yoke
+        (pull positive); the elevator command is ``-yoke_gain yoke`` because
+        JSBSim's command is positive nose down.
+    yoke_limit : float or None
+        Yoke travel limit (|yoke| <= limit, in pilot-output units).  None gives
+        ``1/yoke_gain``: the travel that spans the elevator command's full range.
+    pitch_gain_per_deg : float
+        Inner pitch-attitude loop: ``+pitch_gain_per_deg (theta - theta_trim)``
+        is added to the elevator command (0 switches it off).  It acts after the
+        yoke, like a pitch damper, so the recorded yoke stays the pilot model's
+        output and fitting input -> output still aims at the true parameters.
+    remnant : float
+        Pilot remnant: standard deviation of coloured noise added to the pilot
+        model's output (the yoke), in yoke units.
+    remnant_cutoff_hz : float or None
+        Corner of the remnant's first-order filter, Hz (None: white).
+    sensor_noise_ft : float
+        Standard deviation of white noise on the altitude the pilot perceives, ft.
+    n_trials : int
+        Trials per pilot.
+    n_pilots : int
+        Pilots.  Pilot 1 flies the given parameters; pilots 2..N are drawn around
+        them with ``pilot_spread``.
+    pilot_spread : float
+        Between-pilot spread: relative (log-normal) standard deviation of K, T1,
+        T2, T3 and tau for pilots 2..N.
+    drift : ParamDrift
+        Trial-to-trial change of the parameters (learning, fatigue).
+    seed : int
+        Seed of every random draw; equal seeds give bit-identical trials.
+
+    Examples
+    --------
+    >>> spec = ExperimentSpec(n_trials=2, remnant=0.0)
+    >>> spec.fdm_substeps, spec.fdm_rate_hz, spec.effective_yoke_limit
+    (3, 150.0, 5.0)
+    >>> [(e.time_s, e.delta_ft) for e in spec.events]
+    [(5.0, -100.0)]
+    """
+
+    aircraft: str = "c172p"
+    altitude_ft: float = 3000.0
+    speed_kcas: float = 100.0
+    latitude_deg: float = 47.0
+    longitude_deg: float = -122.0
+    drop_ft: float = -100.0
+    event_time_s: float = 5.0
+    further_events: tuple[AltitudeEvent, ...] = ()
+    duration_s: float = 60.0
+    rate_hz: float = 50.0
+    min_fdm_rate_hz: float = 120.0
+    input_scale_ft: float = 100.0
+    yoke_gain: float = 0.2
+    yoke_limit: float | None = None
+    pitch_gain_per_deg: float = 0.01
+    remnant: float = 0.05
+    remnant_cutoff_hz: float | None = 1.0
+    sensor_noise_ft: float = 0.0
+    n_trials: int = 5
+    n_pilots: int = 1
+    pilot_spread: float = 0.1
+    drift: ParamDrift = field(default_factory=ParamDrift)
+    seed: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.aircraft, str) or not self.aircraft.strip():
+            raise ParameterError(f"aircraft must be a JSBSim aircraft name, got {self.aircraft!r}")
+        set_ = object.__setattr__
+        set_(self, "altitude_ft", check_positive("altitude_ft", self.altitude_ft))
+        set_(self, "speed_kcas", check_positive("speed_kcas", self.speed_kcas))
+        lat = as_float("latitude_deg", self.latitude_deg)
+        if abs(lat) >= 90.0:
+            raise ParameterError(f"latitude_deg must be within (-90, 90), got {lat!r}")
+        set_(self, "latitude_deg", lat)
+        set_(self, "longitude_deg", as_float("longitude_deg", self.longitude_deg))
+        if as_float("drop_ft", self.drop_ft) == 0.0:
+            raise ParameterError("drop_ft must be non-zero (negative lowers the aircraft), got 0.0")
+        set_(self, "drop_ft", float(self.drop_ft))
+        set_(self, "event_time_s", check_positive("event_time_s", self.event_time_s))
+        events = tuple(self.further_events)
+        for ev in events:
+            if not isinstance(ev, AltitudeEvent):
+                raise ParameterError(f"further_events must hold AltitudeEvent values, got {ev!r}")
+        set_(self, "further_events", events)
+        set_(self, "duration_s", check_positive("duration_s", self.duration_s))
+        set_(self, "rate_hz", check_positive("rate_hz", self.rate_hz))
+        set_(self, "min_fdm_rate_hz", check_positive("min_fdm_rate_hz", self.min_fdm_rate_hz))
+        if self.rate_hz > 2000.0:
+            raise ParameterError(f"rate_hz must be <= 2000 Hz, got {self.rate_hz!r}")
+        set_(self, "input_scale_ft", check_positive("input_scale_ft", self.input_scale_ft))
+        set_(self, "yoke_gain", check_positive("yoke_gain", self.yoke_gain))
+        if self.yoke_limit is not None:
+            set_(self, "yoke_limit", check_positive("yoke_limit", self.yoke_limit))
+        set_(self, "pitch_gain_per_deg", check_nonnegative("pitch_gain_per_deg", self.pitch_gain_per_deg))
+        set_(self, "remnant", check_nonnegative("remnant", self.remnant))
+        if self.remnant_cutoff_hz is not None:
+            fc = check_positive("remnant_cutoff_hz", self.remnant_cutoff_hz)
+            if fc >= self.rate_hz / 2.0:
+                raise ParameterError(
+                    f"remnant_cutoff_hz must be below the Nyquist frequency {self.rate_hz / 2:g} Hz, "
+                    f"got {fc!r}")
+            set_(self, "remnant_cutoff_hz", fc)
+        set_(self, "sensor_noise_ft", check_nonnegative("sensor_noise_ft", self.sensor_noise_ft))
+        for name in ("n_trials", "n_pilots"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or int(v) < 1:
+                raise ParameterError(f"{name} must be a whole number >= 1, got {v!r}")
+            set_(self, name, int(v))
+        set_(self, "pilot_spread", check_nonnegative("pilot_spread", self.pilot_spread))
+        if not isinstance(self.drift, ParamDrift):
+            raise ParameterError(f"drift must be a ParamDrift, got {self.drift!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or int(self.seed) < 0:
+            raise ParameterError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        set_(self, "seed", int(self.seed))
+        last = self.n_samples - 1
+        for ev in self.events:
+            k = self.sample_of(ev.time_s)
+            if not 0 < k <= last:
+                raise ParameterError(
+                    f"event at {ev.time_s!r} s is outside the trial (0, {self.duration_s:g}] s "
+                    f"at {self.rate_hz:g} Hz")
+
+    # -- derived values ----------------------------------------------------
+    @property
+    def events(self) -> tuple[AltitudeEvent, ...]:
+        """The drop followed by the further events, sorted by time."""
+        first = AltitudeEvent(time_s=self.event_time_s, delta_ft=self.drop_ft)
+        return tuple(sorted((first, *self.further_events), key=lambda e: e.time_s))
+
+    @property
+    def dt(self) -> float:
+        """Recording (and pilot) step, s."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def n_samples(self) -> int:
+        """Samples per trial: ``round(duration_s rate_hz) + 1`` (t = 0 included)."""
+        return round(self.duration_s * self.rate_hz) + 1
+
+    @property
+    def fdm_substeps(self) -> int:
+        """JSBSim steps per recording step."""
+        return max(1, math.ceil(self.min_fdm_rate_hz / self.rate_hz - 1e-9))
+
+    @property
+    def fdm_rate_hz(self) -> float:
+        """JSBSim's integration rate, Hz."""
+        return self.rate_hz * self.fdm_substeps
+
+    @property
+    def effective_yoke_limit(self) -> float:
+        """The yoke travel limit in force (``1/yoke_gain`` when ``yoke_limit`` is None)."""
+        return 1.0 / self.yoke_gain if self.yoke_limit is None else float(self.yoke_limit)
+
+    def sample_of(self, time_s: float) -> int:
+        """The recording sample nearest to ``time_s``."""
+        return round(time_s * self.rate_hz)
+
+    def replace(self, **changes: Any) -> ExperimentSpec:
+        """Return a copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as a JSON-ready dict (derived rates and limits included)."""
+        out = asdict(self)
+        out["further_events"] = [asdict(e) for e in self.further_events]
+        out["events"] = [{"time_s": self.sample_of(e.time_s) / self.rate_hz, "delta_ft": e.delta_ft}
+                         for e in self.events]
+        out["fdm_rate_hz"] = self.fdm_rate_hz
+        out["effective_yoke_limit"] = self.effective_yoke_limit
+        out["n_samples"] = self.n_samples
+        return out
