@@ -416,10 +416,15 @@ def _summary_section(c: ReportContent) -> Section:
             caption="Recovered parameters against the hidden truth (error: % for K…T3, seconds for τ)"))
         if _has(r, "recovery_within_tolerance"):
             ok = bool(lookup(r, "recovery_within_tolerance"))
-            blocks.append(Note(parts=(
-                "Every parameter is within the identification tolerances (K 10 %, T1 15 %, T2 25 %, T3 15 %, "
-                "τ 0.03 s)." if ok else "Some parameters are outside the identification tolerances "
-                "(K 10 %, T1 15 %, T2 25 %, T3 15 %, τ 0.03 s).",), kind="ok" if ok else "warning"))
+            tol: list[Inline] = []
+            for k in PARAM_NAMES:
+                if _has(r, f"recovery_tolerance.{k}"):
+                    tol += [", " if tol else "", "τ " if k == "tau" else f"{k} ",
+                            _n(r, f"recovery_tolerance.{k}", 3, "s") if k == "tau"
+                            else _n(r, f"recovery_tolerance_percent.{k}", 3, "%")]
+            head = ("Every parameter is within the identification tolerances (" if ok
+                    else "Some parameters are outside the identification tolerances (")
+            blocks.append(Note(parts=(head, *tol, ")."), kind="ok" if ok else "warning"))
     if _has(r, "pipeline"):
         stages = lookup(r, "pipeline")
         blocks.append(Paragraph(parts=("Stages run: " + " → ".join(str(s) for s in stages) + ".",)))
