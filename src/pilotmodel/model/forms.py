@@ -58,7 +58,7 @@ class PilotParams:
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> c = p.to_coeffs()
     >>> round(c.A1, 4), round(c.A2, 4), round(c.A3, 4), round(c.A4, 4)
-    (6.4286, 7.1429, 7.1588, 5.2379)
+    (6.4286, 7.1429, 7.1586, 5.2379)
     """
 
     K: float
@@ -180,7 +180,7 @@ class PilotCoeffs:
     @property
     def has_real_poles(self) -> bool:
         """True when A1^2 >= 4 A2 (two real lags; a double pole within rounding counts)."""
-        return self.A1 * self.A1 - 4.0 * self.A2 >= -16.0 * np.finfo(float).eps * self.A1 * self.A1
+        return bool(self.A1 * self.A1 - 4.0 * self.A2 >= -16.0 * np.finfo(float).eps * self.A1 * self.A1)
 
     def to_coeffs(self) -> PilotCoeffs:
         """Return self (the coefficient form); for symmetry with PilotParams."""

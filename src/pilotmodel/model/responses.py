@@ -57,7 +57,7 @@ def step_response(model: PilotModel, t: ArrayLike) -> TimeResponse:
     --------
     >>> from pilotmodel.model import PilotParams
     >>> r = step_response(PilotParams(K=2.0, T1=1.0, T2=0.5, T3=0.1, tau=0.2), [0.0, 0.1, 100.0])
-    >>> [round(v, 9) for v in r.y]
+    >>> [round(float(v), 9) for v in r.y]
     [0.0, 0.0, 2.0]
     """
     tt, ts = _shifted(model, t)

@@ -29,11 +29,10 @@ def rational_tf(model: PilotModel, *, pade_order: int | None = None
     With ``pade_order=None`` the delay is left out.
     """
     c = model.to_coeffs()
-    num, den = c.num, c.den
-    if pade_order is not None:
-        pn, pd = pade(c.tau, pade_order)
-        num, den = np.polymul(num, pn), np.polymul(den, pd)
-    return np.asarray(num, float), np.asarray(den, float)
+    if pade_order is None:
+        return c.num, c.den
+    pn, pd = pade(c.tau, pade_order)
+    return np.asarray(np.polymul(c.num, pn), float), np.asarray(np.polymul(c.den, pd), float)
 
 
 def to_control(model: PilotModel, *, pade_order: int | None = None) -> Any:
@@ -59,7 +58,8 @@ def _from_num_den(num: NDArray[np.float64], den: NDArray[np.float64], tau: float
     num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
     den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
     if den.size != 3:
-        raise ParameterError(f"{what}: the pilot model needs a 2nd-order denominator, got degree {den.size - 1}")
+        raise ParameterError(f"{what}: the pilot model needs a 2nd-order denominator, "
+                             f"got degree {den.size - 1}")
     if num.size > 2:
         raise ParameterError(f"{what}: the pilot model needs a numerator of degree <= 1, "
                              f"got degree {num.size - 1}")

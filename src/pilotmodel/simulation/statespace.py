@@ -226,7 +226,7 @@ def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Ho
 
     x = np.zeros(n)
     if initial == "steady":
-        x = -np.linalg.solve(A, B[:, 0] * pre)  # derivative input is 0 at steady state
+        x = np.asarray(-np.linalg.solve(A, B[:, 0] * pre), float)  # derivative input is 0 at steady state
     d = math.floor(ss.tau / dt + 1e-9)
     eps = ss.tau - d * dt
     if eps < 1e-9 * dt:
