@@ -387,7 +387,7 @@ def _trials_section(c: ReportContent) -> Section:
         "Each parameter fitted trial by trial with its 95 % interval: a trend across trials is "
         "learning (falling τ or T1) or fatigue (rising τ).",), "parameters across trials")
     cols = ["trial", *[f"{k}{' (s)' if PARAM_UNITS[k] else ''}" for k in PARAM_NAMES], "fit"]
-    rows = []
+    rows: list[tuple[Inline, ...]] = []
     for i in range(n):
         base = f"trials.rows[{i}]"
         rows.append((names[i], *[_n(r, f"{base}.{k}.value", 4) for k in PARAM_NAMES],

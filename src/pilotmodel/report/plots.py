@@ -134,7 +134,7 @@ def _style(ax: Axes) -> None:
     ax.yaxis.label.set_fontsize(10)
 
 
-def _legend(ax: Axes, loc: str = "best") -> None:
+def _legend(ax: Axes, loc: Any = "best") -> None:
     ax.legend(loc=loc, fontsize=8.5, frameon=True, framealpha=0.9, edgecolor="#d9dee7")
 
 
