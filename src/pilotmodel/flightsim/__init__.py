@@ -13,8 +13,10 @@ in :mod:`pilotmodel.flightsim._jsbsim`.
 
 from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint, available_aircraft, jsbsim_version
 from .experiment import CHANNELS, Experiment, Trial, pilot_population, run_experiment, run_trial
+from .loop import LinearPlant, LoopAnalysis, analyze_loop, closed_loop_unstable_count
 from .pilot_loop import OnlinePilot, colored_noise
 from .spec import AltitudeEvent, ExperimentSpec, ParamDrift
+from .stability import StabilityResult, linearize, loop_plant, stability, stability_for
 
 __all__ = [
     "CHANNELS",
@@ -23,14 +25,23 @@ __all__ = [
     "AltitudeEvent",
     "Experiment",
     "ExperimentSpec",
+    "LinearPlant",
+    "LoopAnalysis",
     "OnlinePilot",
     "ParamDrift",
+    "StabilityResult",
     "Trial",
     "TrimPoint",
+    "analyze_loop",
     "available_aircraft",
+    "closed_loop_unstable_count",
     "colored_noise",
     "jsbsim_version",
+    "linearize",
+    "loop_plant",
     "pilot_population",
     "run_experiment",
     "run_trial",
+    "stability",
+    "stability_for",
 ]

@@ -83,6 +83,38 @@ class Trial:
         """File stem of the trial, e.g. ``p01_trial03``."""
         return f"p{self.pilot_id:02d}_trial{self.trial_index:02d}"
 
+    def metrics(self, *, band_ft: float = 10.0) -> dict[str, Any]:
+        """How the manoeuvre went: the drop's depth and the return into ``±band_ft``.
+
+        ``return_time_s`` is the time from the first event to the first sample after
+        the deepest point that lies within ``band_ft`` of the reference (None if never);
+        ``settled_time_s`` the time from the first event after which the aircraft stays
+        within the band to the end of the trial (None if it does not).
+        """
+        rec = self.recording
+        dev = np.asarray(rec.channels["altitude_dev_ft"])
+        t = rec.t
+        t0 = self.events[0].time_s if self.events else 0.0
+        after = t >= t0 - 1e-9
+        i_min = int(np.flatnonzero(after)[0] + np.argmax(np.abs(dev[after])))
+        inside = np.abs(dev) <= band_ft
+        back = np.flatnonzero(inside & (np.arange(t.size) > i_min))
+        outside = np.flatnonzero(~inside & after)
+        settled: float | None
+        if not inside[-1]:
+            settled = None
+        elif outside.size == 0:
+            settled = 0.0
+        else:
+            settled = float(t[outside[-1] + 1] - t0)
+        return {
+            "peak_dev_ft": float(dev[i_min]), "peak_time_s": float(t[i_min]),
+            "return_time_s": float(t[back[0]] - t0) if back.size else None,
+            "settled_time_s": settled, "final_dev_ft": float(dev[-1]),
+            "max_abs_yoke": float(np.max(np.abs(rec.y))), "yoke_clipped_samples": self.n_clipped,
+            "min_airspeed_kt": float(np.min(rec.channels["airspeed_kt"])),
+        }
+
     def truth(self) -> dict[str, Any]:
         """The trial's true parameters and what was done to it (JSON-ready)."""
         return {"pilot_id": self.pilot_id, "trial_index": self.trial_index, **self.params.to_dict(),
