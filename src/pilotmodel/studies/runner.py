@@ -12,8 +12,8 @@ KeyboardInterrupt at once.  Workers ignore SIGINT themselves, so a Ctrl-C sent t
 group (a terminal) does not print a traceback per worker.
 
 A worker process that dies (segmentation fault, out of memory) breaks the pool: the pool is started
-again and the tasks that were in flight are resubmitted; a task in flight during two such deaths is
-given up and ``crash_rows(task, reason)`` supplies its rows.
+again and each task that was in flight is rerun alone; one that kills its worker even alone is given
+up and ``crash_rows(task, reason)`` supplies its rows.  The others carry on.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ class RunOutcome:
     reason : str
         Why it stopped early ("" when it did not).
     crashed : int
-        Tasks given up after their worker process died twice.
+        Tasks given up because their worker process died (even when run alone).
     wall_s : float
         Wall time of the run in seconds.
     workers : int
@@ -186,7 +186,7 @@ def run_local(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, workers: 
     stop : StopFlag
         Checked several times a second; when set, the run stops early.
     crash_rows : callable
-        Rows for a task that cannot be run (its worker died twice, or it raised).
+        Rows for a task that cannot be run (its worker died even when run alone, or it raised).
     window : int, optional
         Most tasks in flight at once (default ``2 * workers``): bounds memory and what a stop
         cancels.
@@ -197,12 +197,22 @@ def run_local(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, workers: 
     limit = window or 2 * workers
     pool: _Pool[T] = _Pool(workers)
     queue = list(range(len(tasks)))[::-1]  # indices still to submit, popped from the end
-    crashes = [0] * len(tasks)
+    suspects: list[int] = []  # tasks in flight when a worker died: each is rerun alone
     inflight: dict[Future[list[Row]], int] = {}
+    solo = False  # whether the one task in flight is a suspect running alone
     completed = given_up = 0
 
     def submit() -> None:
-        while queue and len(inflight) < limit and not stop.requested:
+        nonlocal solo
+        if stop.requested or solo:
+            return
+        if suspects:
+            if not inflight:
+                i = suspects.pop()
+                inflight[pool.executor.submit(worker, tasks[i])] = i
+                solo = True
+            return
+        while queue and len(inflight) < limit:
             i = queue.pop()
             inflight[pool.executor.submit(worker, tasks[i])] = i
 
@@ -222,20 +232,23 @@ def run_local(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, workers: 
                 except Exception as exc:  # the worker raised: give the task error rows
                     rows.extend(crash_rows(tasks[i], f"{type(exc).__name__}: {exc}"))
                     completed += 1
+            if done and not broken:
+                solo = False
             if broken:
-                # every other task in flight died with the pool too: collect them all
+                # every task in flight died with the pool: which one killed it is unknown, so each
+                # is rerun alone; one that kills its worker when alone is given up
                 broken.extend(inflight.values())
                 inflight.clear()
                 pool.restart()
-                for i in sorted(set(broken), reverse=True):
-                    crashes[i] += 1
-                    if crashes[i] >= 2:
-                        rows.extend(crash_rows(tasks[i], "the worker process died twice while "
-                                                         "running this task (crash or out of memory)"))
-                        given_up += 1
-                        completed += 1
-                    else:
-                        queue.append(i)
+                if solo:
+                    (i,) = set(broken)
+                    rows.extend(crash_rows(tasks[i], "the worker process died while running this task "
+                                                     "(crash or out of memory)"))
+                    given_up += 1
+                    completed += 1
+                    solo = False
+                else:
+                    suspects.extend(sorted(set(broken), reverse=True))
             if rows:
                 on_rows(rows)
             submit()

@@ -1,0 +1,67 @@
+"""``pilotmodel study``: population statistics of a batch's results, as an HTML page and JSON."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..studies.page import write_study
+from ..studies.store import read_results
+from ._common import Progress, print_json
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    """Add the ``study`` subcommand."""
+    p = sub.add_parser(
+        "study", help="population statistics of batch results (trends, spread, outliers)",
+        description="Per-pilot summaries, between- and within-pilot spread of each parameter (variance "
+                    "components), trends across trials or sessions with significance tests (learning: "
+                    "falling tau or T1; fatigue: rising tau), flagged outliers and plots. Writes "
+                    "study.html, study.json, pilots.csv, trends.csv and the figures into --out.",
+    )
+    p.add_argument("results", metavar="RESULTS",
+                   help="results table from 'pilotmodel batch' (.csv or .parquet)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--alpha", type=float, default=0.05,
+                   help="significance level of the trend tests, family-wise over the pilots (default 0.05)")
+    p.add_argument("--by", choices=("auto", "trial", "session", "order"), default="auto",
+                   help="trend axis: trial number, session number, or order of the recordings "
+                        "(default auto: trial number, or order when pilots have several sessions)")
+    p.add_argument("--outlier-z", type=float, default=3.5,
+                   help="robust z-score above which a trial is flagged (default 3.5)")
+    p.add_argument("--title", default="Pilot study", help="page title")
+    p.add_argument("--no-plots", action="store_true", help="no figures (no matplotlib needed)")
+    p.add_argument("--format", dest="fmt", choices=("csv", "parquet"), default=None,
+                   help="results format (default: from the extension)")
+    p.add_argument("--json", action="store_true", help="print the statistics as JSON on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Analyse and write the study."""
+    prog = Progress(3, "study", quiet=args.quiet)
+    prog.stage(f"reading {args.results}")
+    table = read_results(args.results, fmt=args.fmt)
+    prog.advance()
+    prog.stage("statistics and figures")
+    out = write_study(table, args.out, alpha=args.alpha, by=args.by, outlier_z=args.outlier_z,
+                      title=args.title, plots=not args.no_plots)
+    prog.advance(2)
+    st = out.stats
+    if args.json:
+        print_json(st.to_dict() | {"html": out.html, "json": out.json})
+        return 0
+    print(f"{st.n_ok} fits of {len(st.pilots)} pilot(s) ({st.n_error} error row(s) left out); "
+          f"trend axis: {st.x}, alpha {st.alpha:g}")
+    if st.findings:
+        for f in st.findings:
+            print(f"  {f.text}")
+    else:
+        print("  no significant learning or fatigue trend")
+    if st.outliers:
+        print(f"  {len(st.outliers)} outlier(s) flagged (see the page)")
+    print(f"page: {out.html}\ndata: {out.json}")
+    return 0
