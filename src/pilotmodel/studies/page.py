@@ -240,8 +240,10 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
                                        "(black).",)))
     source = os.path.basename(table.path) if table.path else "results"
     page = build_page(table, stats, title=title, source=source, figures=figures)
-    data = stats.to_dict() | {"n_pilots": len(stats.pilots), "source": table.path,
-                              "pilotmodel_version": __version__}
+    data = stats.to_dict() | {
+        "n_pilots": len(stats.pilots), "source": table.path, "pilotmodel_version": __version__,
+        "errors": [{"file": str(r["file"]), "pilot": str(r["pilot"]), "error": str(r["error"])}
+                   for r in table.errors().rows]}
     fig_paths = []
     for f in figures:
         fpath = out / f"{f.name}.png"

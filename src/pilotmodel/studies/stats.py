@@ -57,6 +57,7 @@ __all__ = [
 ]
 
 _NUM = re.compile(r"[-+]?\d+(?:\.\d+)?")
+_STEP = {"trial": "trial", "session": "session", "order": "recording"}
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -524,7 +525,7 @@ def _findings(trends: Sequence[Trend], population: Sequence[PopulationTrend],
                 out.append(Finding(pilot=t.pilot, kind=kind, param=param, slope=t.slope,
                                    p_value=t.p_adjusted,
                                    text=f"{t.pilot}: {kind} — {what} by {abs(t.slope):.3g} "
-                                        f"{'s' if param != 'K' else ''} per {t.x} "
+                                        f"s per {_STEP[t.x]} "
                                         f"(Holm-adjusted p = {t.p_adjusted:.2g}, n = {t.n})"))
     for pt in population:
         for param, direction, kind, what in rules:
@@ -532,7 +533,7 @@ def _findings(trends: Sequence[Trend], population: Sequence[PopulationTrend],
                 out.append(Finding(pilot="", kind=kind, param=param, slope=pt.mean_slope,
                                    p_value=pt.mean_slope_p,
                                    text=f"all pilots: {kind} — {what} by {abs(pt.mean_slope):.3g} s "
-                                        f"per {pt.x} on average (random-effects p = "
+                                        f"per {_STEP[pt.x]} on average (random-effects p = "
                                         f"{pt.mean_slope_p:.2g}, {pt.n_pilots} pilots)"))
     return tuple(out)
 
