@@ -1,0 +1,197 @@
+"""Global search: the numerator eliminated exactly, (T1, T2, tau) searched on a grid.
+
+For fixed lags (T1, T2) and delay, the output is linear in the two lag responses
+``z_T1``, ``z_T2`` (see ``_kernel``) and in the nuisance regressors (output offset, the two
+free-response modes when the initial state is estimated).  The least-squares cost of every
+grid candidate therefore follows from inner products, and all of them come from a few
+tables: a delay of ``s`` whole samples only shortens the sums, so
+
+    <z_a(t - s dt), z_b(t - s dt)> = sum_{m < N - s} z_a[m] z_b[m]        (a tail sum)
+    <z_a(t - s dt), y>             = sum_m z_a[m] y[m + s]                (a correlation)
+    <z_a(t - s dt), e^(-t/T_c)>    = e^(-s dt/T_c) sum_{m < N - s} z_a[m] e^(-m dt/T_c).
+
+The nuisance parameters are profiled out per recording (Schur complement), the shares of
+several recordings are summed (shared parameters), and the 2 x 2 problem in the numerator is
+solved in closed form for every candidate at once.  The best candidates of the distinct
+delay basins seed the local refinement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._kernel import delayed_lag, lag_responses, split_delay
+from ._prep import Prepared
+
+__all__ = ["Candidate", "grid_search", "t_grid"]
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """A grid point: lags, delay, the numerator it implies, and its profiled cost."""
+
+    T1: float
+    T2: float
+    tau: float
+    K: float
+    T3: float
+    rss: float
+
+
+def t_grid(lo: float, hi: float, per_decade: int) -> NDArray[np.float64]:
+    """Log-spaced time constants from ``lo`` to ``hi`` (both included)."""
+    n = max(2, int(np.ceil(np.log10(hi / lo) * per_decade)) + 1)
+    return np.geomspace(lo, hi, n)
+
+
+def _tail_sums(X: NDArray[np.float64], shifts: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``sum_{m < N - s} X[i, m]`` for every row i and every s in ``shifts``: (nX, K)."""
+    n = X.shape[-1]
+    smax = int(shifts.max())
+    total = X.sum(axis=-1)
+    tail = np.zeros((X.shape[0], smax + 1))
+    if smax:
+        tail[:, 1:] = np.cumsum(X[:, n - smax:][:, ::-1], axis=-1)  # tail[:, j] = last j samples
+    return total[:, None] - tail[:, shifts]
+
+
+def _pair_tail_sums(X: NDArray[np.float64], Y: NDArray[np.float64],
+                    shifts: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``sum_{m < N - s} X[i, m] Y[j, m]`` for every (i, j) and s: (nX, nY, K)."""
+    n = X.shape[-1]
+    smax = int(shifts.max())
+    total = X @ Y.T
+    tail = np.zeros((X.shape[0], Y.shape[0], smax + 1))
+    if smax:
+        xt, yt = X[:, n - smax:][:, ::-1], Y[:, n - smax:][:, ::-1]
+        tail[:, :, 1:] = np.cumsum(xt[:, None, :] * yt[None, :, :], axis=-1)
+    return total[:, :, None] - tail[:, :, shifts]
+
+
+def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDArray[np.int64],
+            taus: NDArray[np.float64], tau_fixed: bool) -> tuple[NDArray[np.float64], ...]:
+    """Profiled normal equations of one recording for every (pair, delay) candidate.
+
+    Returns A (P, K, 2, 2), g (P, K, 2), yy (P,) with the nuisance parameters eliminated.
+    """
+    n, dt, y = p.n, p.dt, p.y
+    if tau_fixed:
+        s0, theta = split_delay(float(taus[0]), dt)
+        base = 0.0 if theta == 0.0 else dt - theta  # fractional part of the delay
+        shifts = np.array([s0 - (1 if theta else 0)], dtype=np.int64)
+    else:
+        base = 0.0
+        shifts = np.rint(taus / dt).astype(np.int64)
+    shifts = np.clip(shifts, 0, n - 2)
+    Z = lag_responses(Tg, p.v, dt)
+    if base > 0.0:
+        Z = np.vstack([delayed_lag(Z[i], p.v, float(Tg[i]), dt, base) for i in range(Tg.size)])
+    ZZ = _pair_tail_sums(Z, Z, shifts)                                # (nT, nT, K)
+    ypad = np.concatenate([y, np.zeros(int(shifts.max()) + 1)])
+    W = np.lib.stride_tricks.sliding_window_view(ypad, n)[shifts]      # (K, N): y[m + s]
+    Zy = Z @ W.T                                                       # (nT, K)
+    A = np.stack([np.stack([ZZ[ia, ia], ZZ[ia, ib]], -1), np.stack([ZZ[ia, ib], ZZ[ib, ib]], -1)], -2)
+    g = np.stack([Zy[ia], Zy[ib]], -1)                                 # (P, K, 2)
+    yy = np.full(ia.size, float(y @ y))
+    cols: list[str] = []
+    if p.offsets:
+        cols.append("one")
+    if p.estimate_initial:
+        cols += ["ea", "eb"]
+    if not cols:
+        return A, g, yy
+    E = np.exp(-(dt * np.arange(n))[None, :] / Tg[:, None])          # (nT, N)
+    blocks_B: list[NDArray[np.float64]] = []   # each (P, K, 2): <z_a, r>, <z_b, r>
+    h_list: list[NDArray[np.float64]] = []     # each (P,)
+    D_idx: list[tuple[str, NDArray[np.int64] | None]] = []
+    if "one" in cols:
+        Z1 = _tail_sums(Z, shifts)                                     # (nT, K)
+        blocks_B.append(np.stack([Z1[ia], Z1[ib]], -1))
+        h_list.append(np.full(ia.size, float(y.sum())))
+        D_idx.append(("one", None))
+    if "ea" in cols:
+        ZE = _pair_tail_sums(Z, E, shifts)                             # (nT, nT, K): z_a vs e_c
+        decay = np.exp(-(shifts[None, :] * dt) / Tg[:, None])          # (nT, K): e_c[s] / e_c[0]
+        Ey = E @ y
+        for idx in (ia, ib):
+            col_a = ZE[ia, idx] * decay[idx]                           # (P, K): <z_a(t - s dt), e_idx>
+            col_b = ZE[ib, idx] * decay[idx]
+            blocks_B.append(np.stack([col_a, col_b], -1))
+            h_list.append(Ey[idx])
+            D_idx.append(("e", idx))
+    B = np.stack(blocks_B, -1)                                         # (P, K, 2, m)
+    h = np.stack(h_list, -1)                                           # (P, m)
+    m = len(D_idx)
+    D = np.empty((ia.size, m, m))
+    EE = E @ E.T
+    E1 = E.sum(axis=1)
+    for i, (ki, xi) in enumerate(D_idx):
+        for j, (kj, xj) in enumerate(D_idx):
+            if ki == "one" and kj == "one":
+                D[:, i, j] = n
+            elif ki == "one":
+                D[:, i, j] = E1[xj]
+            elif kj == "one":
+                D[:, i, j] = E1[xi]
+            else:
+                D[:, i, j] = EE[xi, xj]
+    scale = np.sqrt(np.einsum("pii->pi", D))
+    Dn = D / scale[:, :, None] / scale[:, None, :] + 1e-10 * np.eye(m)
+    Dinv = np.linalg.inv(Dn) / scale[:, :, None] / scale[:, None, :]
+    BDi = np.matmul(B, Dinv[:, None])                                  # (P, K, 2, m)
+    A = A - np.matmul(BDi, np.swapaxes(B, -1, -2))
+    g = g - np.matmul(BDi, h[:, None, :, None])[..., 0]
+    Dh = np.matmul(Dinv, h[:, :, None])[..., 0]
+    yy = yy - np.sum(h * Dh, axis=-1)
+    return A, g, yy
+
+
+def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid: NDArray[np.float64],
+                taus: NDArray[np.float64], tau_fixed: bool, max_starts: int = 3,
+                basin_factor: float = 2.0) -> list[Candidate]:
+    """Evaluate every (T1 > T2, tau) candidate; return the seeds for refinement, best first."""
+    Tg = np.unique(np.concatenate([T1_grid, T2_grid]))
+    i1 = np.searchsorted(Tg, T1_grid)
+    i2 = np.searchsorted(Tg, T2_grid)
+    pa, pb = np.meshgrid(i1, i2, indexing="ij")
+    keep = Tg[pa] > Tg[pb] * (1 + 1e-9)
+    if not keep.any():  # e.g. both lags fixed, or T1 fixed below every T2 candidate
+        keep = Tg[pa] != Tg[pb]
+        if not keep.any():
+            keep = np.ones_like(pa, dtype=bool)
+    ia, ib = pa[keep].astype(np.int64), pb[keep].astype(np.int64)
+    A, g, yy = _shares(preps[0], Tg, ia, ib, taus, tau_fixed)
+    for p in preps[1:]:
+        a, gg, y2 = _shares(p, Tg, ia, ib, taus, tau_fixed)
+        A, g, yy = A + a, g + gg, yy + y2
+    a11, a12, a22 = A[..., 0, 0], A[..., 0, 1], A[..., 1, 1]
+    det = a11 * a22 - a12 * a12
+    ok = det > 1e-12 * np.maximum(a11 * a22, 1e-300)
+    g1, g2 = g[..., 0], g[..., 1]
+    safe = np.where(ok, det, 1.0)
+    quad = np.where(ok, (a22 * g1 * g1 - 2 * a12 * g1 * g2 + a11 * g2 * g2) / safe, 0.0)
+    rss = yy[:, None] - quad                                           # (P, K)
+    c1 = np.where(ok, (a22 * g1 - a12 * g2) / safe, 0.0)
+    c2 = np.where(ok, (a11 * g2 - a12 * g1) / safe, 0.0)
+    best_p = np.argmin(rss, axis=0)                                    # per delay
+    prof = rss[best_p, np.arange(rss.shape[1])]
+    kk = np.arange(prof.size)
+    left = np.r_[np.inf, prof[:-1]]
+    right = np.r_[prof[1:], np.inf]
+    minima = kk[(prof <= left) & (prof <= right)]
+    minima = minima[np.argsort(prof[minima])]
+    top = float(prof[minima[0]])
+    floor = max(top, 1e-300)
+    out: list[Candidate] = []
+    for k in minima:
+        if len(out) >= max_starts or prof[k] > basin_factor * floor:
+            break
+        pidx = int(best_p[k])
+        T1, T2 = float(Tg[ia[pidx]]), float(Tg[ib[pidx]])
+        K = float(c1[pidx, k] + c2[pidx, k])
+        T3 = float((c1[pidx, k] * T2 + c2[pidx, k] * T1) / K) if K != 0.0 else 1.0
+        out.append(Candidate(T1=T1, T2=T2, tau=float(taus[k]), K=K, T3=T3, rss=float(prof[k])))
+    return out

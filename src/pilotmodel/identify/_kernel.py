@@ -1,0 +1,132 @@
+"""Fast exact simulation kernels for the fit (first-order lags, FOH input, fractional delay).
+
+The pilot model splits into two first-order lags: with ``z_T = 1/(T s + 1) [v]``,
+
+    K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) [v] = K ((T1 - T3) z_T1 + (T3 - T2) z_T2) / (T1 - T2),
+
+so the output is linear in two lag responses, each one ``lfilter`` call.  Each lag is
+simulated exactly for a piecewise-linear input (first-order hold): over a step h with
+``phi = exp(-h/T)``, ``x[k+1] = phi x[k] + (1 - phi) u[k] + (u[k+1] - u[k]) (1 - T (1 - phi)/h)``
+(reference simulation.md §3.3, the scalar case of the augmented-exponential blocks), from
+rest at ``t[0]``.  The delay is exact too: an integer shift plus a partial step ``theta``
+from the same formula with h = theta (simulation.md §3.4).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import lfilter
+
+__all__ = ["delayed_lag", "free_basis", "lag_response", "lag_responses", "split_delay"]
+
+#: Below this relative separation the two lags are evaluated at Tm (1 ± SEP) (a central
+#: divided difference: error O(SEP^2) relative, free of cancellation).
+SEP = 1e-4
+
+
+def _coeffs(T: float, h: float) -> tuple[float, float, float]:
+    """(phi, g_prev, g_next) of the FOH step x' = phi x + g_prev u[k] + g_next u[k+1]."""
+    a = h / T
+    phi = math.exp(-a)
+    one_m = -math.expm1(-a)
+    # g_next = 1 - T (1 - phi)/h, written without cancellation for small a
+    g_next = 1.0 - one_m / a if a > 1e-4 else a / 2.0 - a * a / 6.0 + a ** 3 / 24.0
+    return phi, one_m - g_next, g_next
+
+
+def lag_response(T: float, v: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """Response of 1/(T s + 1) to the piecewise-linear input ``v`` from rest (x(t0) = 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = lag_response(1.0, np.ones(4), 0.5)  # the input jumps to 1 at t0, then holds
+    >>> bool(np.allclose(x, [0.0, 1 - np.exp(-0.5), 1 - np.exp(-1.0), 1 - np.exp(-1.5)]))
+    True
+    """
+    phi, g0, g1 = _coeffs(T, dt)
+    x, _ = lfilter([g1, g0], [1.0, -phi], v, zi=[-g1 * v[0]])
+    return np.asarray(x)
+
+
+def lag_responses(Ts: NDArray[np.float64], v: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """Rows: :func:`lag_response` for every T in ``Ts`` (shape (len(Ts), len(v)))."""
+    out = np.empty((len(Ts), v.size))
+    for i, T in enumerate(Ts):
+        out[i] = lag_response(float(T), v, dt)
+    return out
+
+
+def split_delay(tau: float, dt: float) -> tuple[int, float]:
+    """Return (s, theta): ``t_n - tau = (n - s) dt + theta`` with 0 <= theta < dt."""
+    d = math.floor(tau / dt + 1e-12)
+    eps = tau - d * dt
+    if eps <= 1e-12 * dt:
+        return d, 0.0
+    return d + 1, dt - eps
+
+
+def delayed_lag(x: NDArray[np.float64], v: NDArray[np.float64], T: float, dt: float,
+                tau: float) -> NDArray[np.float64]:
+    """The lag state ``x`` (from :func:`lag_response`) read at ``t_n - tau`` (0 before t0).
+
+    Exact for the piecewise-linear input: a partial step of length theta from each sample.
+    """
+    s, theta = split_delay(tau, dt)
+    n = x.size
+    out = np.zeros(n)
+    if s >= n:
+        return out
+    if theta == 0.0:
+        out[s:] = x[: n - s]
+        return out
+    a = theta / T
+    phi = math.exp(-a)
+    one_m = -math.expm1(-a)
+    r = theta / dt
+    # slope term: (u[j+1] - u[j]) (theta - T (1 - phi)) / dt, written as r (1 - (1 - phi)/a)
+    w = r * (1.0 - one_m / a) if a > 1e-4 else r * (a / 2.0 - a * a / 6.0 + a ** 3 / 24.0)
+    j = np.arange(n - s)
+    out[s:] = phi * x[j] + one_m * v[j] + w * (v[j + 1] - v[j])
+    return out
+
+
+def delayed_input(v: NDArray[np.float64], dt: float, tau: float) -> NDArray[np.float64]:
+    """The piecewise-linear input read at ``t_n - tau`` (0 before t0)."""
+    s, theta = split_delay(tau, dt)
+    n = v.size
+    out = np.zeros(n)
+    if s >= n:
+        return out
+    if theta == 0.0:
+        out[s:] = v[: n - s]
+        return out
+    r = theta / dt
+    j = np.arange(n - s)
+    out[s:] = (1.0 - r) * v[j] + r * v[j + 1]
+    return out
+
+
+def separated(T1: float, T2: float) -> tuple[float, float]:
+    """Lags far enough apart for the partial-fraction form (see :data:`SEP`)."""
+    if abs(T1 - T2) >= 2.0 * SEP * max(T1, T2):
+        return T1, T2
+    tm = 0.5 * (T1 + T2)
+    sign = 1.0 if T1 >= T2 else -1.0
+    return tm * (1.0 + sign * SEP), tm * (1.0 - sign * SEP)
+
+
+def free_basis(t_rel: NDArray[np.float64], T1: float, T2: float) -> NDArray[np.float64]:
+    """Two free-response regressors spanning {e^(-t/T1), e^(-t/T2)}, stable for T1 -> T2.
+
+    Rows: ``e^(-t/T1)`` and ``(e^(-t/T1) - e^(-t/T2)) / (1/T2 - 1/T1)`` (-> t e^(-t/T1)).
+    """
+    e1 = np.exp(-t_rel / T1)
+    d = 1.0 / T2 - 1.0 / T1
+    x = d * t_rel
+    small = np.abs(x) < 1e-8
+    phi = np.where(small, 1.0 - x / 2.0, -np.expm1(-x) / np.where(small, 1.0, x))
+    return np.vstack([e1, t_rel * e1 * phi])

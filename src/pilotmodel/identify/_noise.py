@@ -1,0 +1,122 @@
+"""Residual noise models and the covariance of the estimates.
+
+For least squares with residual covariance Sigma, the estimate's covariance is the sandwich
+``(J'J)^-1 J' Sigma J (J'J)^-1``; with white residuals it reduces to ``s^2 (J'J)^-1``.  Each
+recording's residuals get an autoregressive model AR(p), p chosen by BIC (Yule-Walker
+equations), whose spectrum ``S(w) = s_e^2 / |A(e^jw)|^2`` gives ``J' Sigma J`` through
+the FFT of the Jacobian columns (zero-padded to at least 2N, so the lagged products are
+linear, not circular).  This keeps the intervals honest under coloured remnant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_toeplitz
+
+__all__ = ["ARModel", "block_length", "fit_ar", "sandwich"]
+
+
+@dataclass(frozen=True, slots=True)
+class ARModel:
+    """r[n] = sum_k a[k] r[n-k] + e[n], var(e) = sigma2."""
+
+    a: NDArray[np.float64]
+    sigma2: float
+
+    @property
+    def order(self) -> int:
+        return int(self.a.size)
+
+    def spectrum(self, nfft: int) -> NDArray[np.float64]:
+        """Two-sided power spectrum at the nfft FFT frequencies (per sample)."""
+        poly = np.zeros(nfft)
+        poly[0] = 1.0
+        poly[1: self.a.size + 1] = -self.a
+        A = np.fft.fft(poly)
+        return self.sigma2 / np.abs(A) ** 2
+
+    @property
+    def variance(self) -> float:
+        """Variance of r implied by the model (sigma2 / integral of |A|^-2)."""
+        return float(np.mean(self.spectrum(4096)))
+
+    @property
+    def corr_time(self) -> float:
+        """Sum of the autocorrelations (in samples): 1 for white residuals."""
+        if self.order == 0:
+            return 1.0
+        return float(self.spectrum(8)[0] / self.variance)
+
+
+def _acov(r: NDArray[np.float64], pmax: int) -> NDArray[np.float64]:
+    n = r.size
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    f = np.fft.rfft(r - r.mean(), nfft)
+    ac = np.fft.irfft(f * np.conj(f), nfft)[: pmax + 1] / n
+    return np.asarray(ac)
+
+
+def fit_ar(r: NDArray[np.float64], *, pmax: int | None = None) -> ARModel:
+    """AR model of the residuals, order 0..pmax chosen by BIC (Yule-Walker)."""
+    n = r.size
+    if pmax is None:
+        pmax = int(min(30, max(0, n // 20)))
+    ac = _acov(r, pmax)
+    if ac[0] <= 0:
+        return ARModel(a=np.zeros(0), sigma2=0.0)
+    best = ARModel(a=np.zeros(0), sigma2=float(ac[0]))
+    best_bic = n * np.log(ac[0])
+    for p in range(1, pmax + 1):
+        try:
+            a = solve_toeplitz(ac[:p], ac[1: p + 1])
+        except np.linalg.LinAlgError:
+            break
+        s2 = float(ac[0] - a @ ac[1: p + 1])
+        if s2 <= 0:
+            break
+        bic = n * np.log(s2) + p * np.log(n)
+        if bic < best_bic:
+            best, best_bic = ARModel(a=np.asarray(a), sigma2=s2), bic
+    return best
+
+
+def sandwich(J_blocks: Sequence[NDArray[np.float64]], models: Sequence[ARModel],
+             dof_scale: float) -> NDArray[np.float64]:
+    """Covariance of the least-squares estimate: (J'J)^-1 (sum_r J_r' Sigma_r J_r) (J'J)^-1.
+
+    ``J_blocks``: each recording's rows of the Jacobian; ``dof_scale``: N/(N - n_params),
+    the small-sample correction of the residual variance.
+    """
+    npar = J_blocks[0].shape[1]
+    JtJ = np.zeros((npar, npar))
+    M = np.zeros((npar, npar))
+    for J, ar in zip(J_blocks, models, strict=True):
+        JtJ += J.T @ J
+        if ar.order == 0:
+            M += ar.sigma2 * (J.T @ J)
+            continue
+        n = J.shape[0]
+        nfft = 1 << int(np.ceil(np.log2(2 * n)))
+        F = np.fft.rfft(J, nfft, axis=0)
+        S = ar.spectrum(nfft)[: F.shape[0]]
+        w = np.full(F.shape[0], 2.0)
+        w[0] = 1.0
+        if nfft % 2 == 0:
+            w[-1] = 1.0
+        M += np.real((np.conj(F) * (w * S)[:, None]).T @ F) / nfft
+    scale = np.sqrt(np.diag(JtJ))
+    scale[scale == 0] = 1.0
+    JtJn = JtJ / np.outer(scale, scale)
+    inv = np.linalg.pinv(JtJn, rcond=1e-13) / np.outer(scale, scale)
+    cov = inv @ M @ inv * dof_scale
+    return np.asarray(0.5 * (cov + cov.T))
+
+
+def block_length(models: Sequence[ARModel], n: int) -> int:
+    """Block length for the moving-block bootstrap: a few correlation times, >= n^(1/3)."""
+    ct = max(m.corr_time for m in models) if models else 1.0
+    return int(max(1, min(n // 4, max(round(n ** (1 / 3)), round(3 * ct)))))

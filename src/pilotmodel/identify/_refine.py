@@ -1,0 +1,205 @@
+"""Joint local refinement of every free parameter (output error, exact simulation).
+
+Parameters: the shared ``K, T1, T2, T3, tau`` (those not fixed) followed by each
+recording's nuisance parameters (output offset; free-response coefficients when the
+initial state is estimated, else the input offset).  The Jacobian is analytic in K, T3,
+tau and the nuisance parameters (d/dtau of a delayed lag is ``-(v(t - tau) - z)/T``) and a
+central difference in T1, T2.  Solved with ``scipy.optimize.least_squares`` (trust-region
+reflective, bounds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from ._kernel import delayed_input, delayed_lag, free_basis, lag_response, separated
+from ._prep import Prepared
+
+__all__ = ["NAMES", "Layout", "Refined", "evaluate", "refine"]
+
+NAMES = ("K", "T1", "T2", "T3", "tau")
+
+
+@dataclass(frozen=True, slots=True)
+class Layout:
+    """Which shared parameters are free, and where each recording's nuisance sits."""
+
+    free: tuple[str, ...]
+    fixed: Mapping[str, float]
+    starts: tuple[int, ...]       # index of each recording's first nuisance parameter
+    sizes: tuple[int, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.free) + sum(self.sizes)
+
+    @classmethod
+    def build(cls, preps: Sequence[Prepared], fixed: Mapping[str, float]) -> Layout:
+        free = tuple(k for k in NAMES if k not in fixed)
+        starts, sizes, at = [], [], len(free)
+        for p in preps:
+            starts.append(at)
+            sizes.append(len(p.nuisance_names))
+            at += sizes[-1]
+        return cls(free=free, fixed=dict(fixed), starts=tuple(starts), sizes=tuple(sizes))
+
+    def shared(self, x: NDArray[np.float64]) -> dict[str, float]:
+        out = dict(self.fixed)
+        out.update({k: float(x[i]) for i, k in enumerate(self.free)})
+        return out
+
+    def nuisance(self, x: NDArray[np.float64], r: int) -> NDArray[np.float64]:
+        return x[self.starts[r]: self.starts[r] + self.sizes[r]]
+
+
+def _lag_pair(p: Prepared, T1: float, T2: float, T3: float, tau: float, v: NDArray[np.float64]
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                         NDArray[np.float64], float, float]:
+    """(m, z1, z2, vd, T1s, T2s): unit-gain model output and its parts for input ``v``."""
+    T1s, T2s = separated(T1, T2)
+    z1 = delayed_lag(lag_response(T1s, v, p.dt), v, T1s, p.dt, tau)
+    z2 = delayed_lag(lag_response(T2s, v, p.dt), v, T2s, p.dt, tau)
+    m = ((T1s - T3) * z1 + (T3 - T2s) * z2) / (T1s - T2s)
+    return m, z1, z2, delayed_input(v, p.dt, tau), T1s, T2s
+
+
+def predict(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Model output on recording ``p`` for shared parameters ``th`` and nuisance ``nu``."""
+    K, T1, T2, T3, tau = (th[k] for k in NAMES)
+    m = _lag_pair(p, T1, T2, T3, tau, p.v)[0]
+    y = K * m
+    i = 0
+    if p.offsets:
+        y = y + nu[0]
+        i = 1
+    if p.estimate_initial:
+        f = free_basis(p.t_rel, T1, T2)
+        y = y + nu[i] * f[0] + nu[i + 1] * f[1]
+    elif p.offsets:
+        m1 = _lag_pair(p, T1, T2, T3, tau, np.ones(p.n))[0]
+        y = y - K * nu[i] * m1
+    return np.asarray(y)
+
+
+def _jac_block(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64], free: tuple[str, ...]
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(prediction, d/d shared-free (N, nf), d/d nuisance (N, nn)) for one recording."""
+    K, T1, T2, T3, tau = (th[k] for k in NAMES)
+    m, z1, z2, vd, T1s, T2s = _lag_pair(p, T1, T2, T3, tau, p.v)
+    den = T1s - T2s
+    yhat = predict(p, th, nu)
+    cols: dict[str, NDArray[np.float64]] = {}
+    u_off = None
+    if not p.estimate_initial and p.offsets:
+        u_off = float(nu[-1])
+        m1, w1, w2, vd1, _, _ = _lag_pair(p, T1, T2, T3, tau, np.ones(p.n))
+    if "K" in free:
+        cols["K"] = m if u_off is None else m - u_off * m1
+    if "T3" in free:
+        d3 = (z2 - z1) / den
+        if u_off is not None:
+            d3 = d3 - u_off * (w2 - w1) / den
+        cols["T3"] = K * d3
+    if "tau" in free:
+        dt_ = -((T1s - T3) * (vd - z1) / T1s + (T3 - T2s) * (vd - z2) / T2s) / den
+        if u_off is not None:
+            dt_ = dt_ + u_off * ((T1s - T3) * (vd1 - w1) / T1s + (T3 - T2s) * (vd1 - w2) / T2s) / den
+        cols["tau"] = K * dt_
+    for name in ("T1", "T2"):
+        if name in free:
+            h = 1e-5 * th[name]
+            up, dn = dict(th), dict(th)
+            up[name] += h
+            dn[name] -= h
+            cols[name] = (predict(p, up, nu) - predict(p, dn, nu)) / (2 * h)
+    shared = np.column_stack([cols[k] for k in free]) if free else np.zeros((p.n, 0))
+    nus: list[NDArray[np.float64]] = []
+    if p.offsets:
+        nus.append(np.ones(p.n))
+    if p.estimate_initial:
+        f = free_basis(p.t_rel, T1, T2)
+        nus += [f[0], f[1]]
+    elif p.offsets:
+        nus.append(-K * m1)
+    nuis = np.column_stack(nus) if nus else np.zeros((p.n, 0))
+    return yhat, shared, nuis
+
+
+def evaluate(preps: Sequence[Prepared], lay: Layout, x: NDArray[np.float64]
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(stacked residuals y - yhat, Jacobian of the residuals)."""
+    th = lay.shared(x)
+    nf = len(lay.free)
+    N = sum(p.n for p in preps)
+    J = np.zeros((N, lay.n))
+    r = np.empty(N)
+    at = 0
+    for i, p in enumerate(preps):
+        yhat, js, jn = _jac_block(p, th, lay.nuisance(x, i), lay.free)
+        sl = slice(at, at + p.n)
+        r[sl] = p.y - yhat
+        J[sl, :nf] = -js
+        J[sl, lay.starts[i]: lay.starts[i] + lay.sizes[i]] = -jn
+        at += p.n
+    return r, J
+
+
+@dataclass(frozen=True, slots=True)
+class Refined:
+    x: NDArray[np.float64]
+    cost: float          # residual sum of squares
+    residuals: NDArray[np.float64]
+    jac: NDArray[np.float64]
+    converged: bool
+    nfev: int
+    message: str
+
+
+def initial_nuisance(preps: Sequence[Prepared], lay: Layout, th: Mapping[str, float]
+                     ) -> NDArray[np.float64]:
+    """Least-squares nuisance values for fixed shared parameters (u_off starts at 0)."""
+    x = np.zeros(lay.n)
+    for i, k in enumerate(lay.free):
+        x[i] = th[k]
+    for i, p in enumerate(preps):
+        if not lay.sizes[i]:
+            continue
+        base = predict(p, th, np.zeros(lay.sizes[i]))
+        _, _, jn = _jac_block(p, th, np.zeros(lay.sizes[i]), ())  # linear in them given K
+        coef, *_ = np.linalg.lstsq(jn, p.y - base, rcond=None)
+        x[lay.starts[i]: lay.starts[i] + coef.size] = coef
+    return x
+
+
+def refine(preps: Sequence[Prepared], lay: Layout, x0: NDArray[np.float64],
+           bounds: Mapping[str, tuple[float, float]], *, max_nfev: int = 100) -> Refined:
+    """Minimise the residual sum of squares from ``x0`` within ``bounds``."""
+    lo = np.full(lay.n, -np.inf)
+    hi = np.full(lay.n, np.inf)
+    for i, k in enumerate(lay.free):
+        lo[i], hi[i] = bounds[k]
+    fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+    inner_lo, inner_hi = lo.copy(), hi.copy()
+    inner_lo[fin_lo] += 1e-12 * np.abs(lo[fin_lo]) + 1e-15   # least_squares wants x0 strictly inside
+    inner_hi[fin_hi] -= 1e-12 * np.abs(hi[fin_hi]) + 1e-15
+    x0 = np.clip(x0, inner_lo, inner_hi)
+    cache: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+
+    def both(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = evaluate(preps, lay, x)
+        return cache[key]
+
+    sol = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], bounds=(lo, hi),
+                        method="trf", x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12,
+                        max_nfev=max_nfev)
+    r, J = both(sol.x)
+    return Refined(x=sol.x, cost=float(r @ r), residuals=r, jac=J, converged=bool(sol.status > 0),
+                   nfev=int(sol.nfev), message=str(sol.message))

@@ -1,0 +1,367 @@
+"""Fit the pilot model to recordings: global search, joint refinement, honest uncertainty.
+
+Output error in the time domain.  Step 1 (``_grid``): for every lag pair on a log grid and
+every delay on a one-sample grid, the numerator (K, K T3) and the nuisance parameters are
+eliminated exactly by linear least squares; this global search needs no starting guess, finds
+K of either sign and cannot be trapped by the delay.  Step 2 (``_refine``): the best grid
+points of the distinct delay basins seed a joint refinement of every parameter with the
+exact simulation (fractional delay included); the lowest cost wins.  Step 3 (``_noise``):
+the covariance is the sandwich form under an AR model of the residuals, so coloured remnant
+does not make the intervals too narrow; a moving-block bootstrap is available on request.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ConvergenceError, DataError, ParameterError
+from ..model import PilotParams
+from ..signals import Recording
+from ._grid import grid_search, t_grid
+from ._noise import ARModel, block_length, fit_ar, sandwich
+from ._prep import Prepared, prepare
+from ._refine import NAMES, Layout, Refined, initial_nuisance, refine
+from .result import FitResult, RecordingFit, metrics
+from .spec import FitSpec
+
+__all__ = ["fit", "fit_local", "fit_trials"]
+
+ProgressFn = Callable[[int, int], None]
+
+
+def _as_list(recordings: Recording | Sequence[Recording]) -> list[Recording]:
+    if isinstance(recordings, Recording):
+        return [recordings]
+    recs = list(recordings)
+    if not recs:
+        raise ParameterError("fit needs at least one recording, got none")
+    for i, r in enumerate(recs):
+        if not isinstance(r, Recording):
+            raise ParameterError(f"recordings[{i}] must be a Recording, got {type(r).__name__}")
+    return recs
+
+
+def _prepare_all(recs: list[Recording], spec: FitSpec) -> list[Prepared]:
+    preps = [prepare(r, offsets=spec.offsets, estimate_initial=spec.initial == "estimate") for r in recs]
+    n_shared = len(spec.free)
+    for r, p in zip(recs, preps, strict=True):
+        where = r.provenance.file or "recording"
+        k = n_shared + len(p.nuisance_names)
+        need = max(20, 4 * k)
+        if p.n < need:
+            raise DataError(f"{where}: {p.n} samples are too few for the model: at least {need} "
+                            f"needed for {k} parameters")
+        if np.ptp(r.u) == 0:
+            raise DataError(f"{where}: the input is constant ({r.u[0]!r}): nothing excites the pilot")
+        if np.ptp(r.y) == 0:
+            raise DataError(f"{where}: the output is constant ({r.y[0]!r}): no response to fit")
+        tau_min = spec.fixed.get("tau", spec.bounds["tau"][0])
+        if tau_min >= 0.9 * r.duration:
+            raise DataError(f"{where}: the recording ({r.duration:.3g} s) is too short for a delay "
+                            f"of {tau_min:.3g} s")
+    return preps
+
+
+def _bounds_for(spec: FitSpec, dur: float) -> dict[str, tuple[float, float]]:
+    b = dict(spec.bounds)
+    lo, hi = b["tau"]
+    b["tau"] = (lo, min(hi, 0.9 * dur))
+    return b
+
+
+def _start_vector(preps: list[Prepared], lay: Layout, th: dict[str, float],
+                  bounds: dict[str, tuple[float, float]]) -> NDArray[np.float64]:
+    th = dict(th)
+    for k in lay.free:
+        lo, hi = bounds[k]
+        if k == "T3" and not th[k] > 0:
+            th[k] = math.sqrt(lo * hi) if math.isfinite(hi) else 1.0
+        th[k] = float(np.clip(th[k], lo, hi))
+    if abs(th["K"]) < 1e-12:
+        th["K"] = 1e-6
+    return initial_nuisance(preps, lay, th)
+
+
+def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float, float]],
+            lay: Layout) -> tuple[Refined, int]:
+    fixed = spec.fixed
+    T1g = np.array([fixed["T1"]]) if "T1" in fixed else t_grid(*bounds["T1"], spec.grid_per_decade)
+    T2g = np.array([fixed["T2"]]) if "T2" in fixed else t_grid(*bounds["T2"], spec.grid_per_decade)
+    if "tau" in fixed:
+        taus, tau_fixed = np.array([fixed["tau"]]), True
+    else:
+        lo, hi = bounds["tau"]
+        step = spec.tau_step or max(min(p.dt for p in preps), 0.01)
+        taus, tau_fixed = np.arange(lo, hi + 1e-9 * step, step), False
+    cands = grid_search(preps, T1_grid=T1g, T2_grid=T2g, taus=taus, tau_fixed=tau_fixed,
+                        max_starts=spec.max_starts)
+    best: Refined | None = None
+    for c in cands:
+        th = {"K": c.K, "T1": c.T1, "T2": c.T2, "T3": c.T3, "tau": c.tau}
+        th.update(fixed)
+        res = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds)
+        if best is None or res.cost < best.cost:
+            best = res
+    if best is None:  # pragma: no cover - the grid always yields a candidate
+        raise ConvergenceError("the global search found no candidate")
+    return best, len(cands)
+
+
+def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
+        progress: ProgressFn | None = None) -> FitResult:
+    """Fit ``F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s)`` to one or several recordings.
+
+    Several recordings (of one pilot) share K, T1, T2, T3 and tau; each has its own offsets and
+    initial state.  No starting guess is needed: a global search over the lags and the delay
+    (numerator eliminated exactly) precedes a joint refinement (see the module docstring).
+
+    Parameters
+    ----------
+    recordings : Recording or sequence of Recording
+        Input ``u`` (the stimulus, e.g. altitude deviation), output ``y`` (the yoke).
+    spec : FitSpec, optional
+        Bounds, fixed parameters, offsets, initial state, bootstrap (defaults: :class:`FitSpec`).
+    progress : callable, optional
+        ``progress(done, total)`` after each bootstrap draw.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    DataError
+        Too few samples for the model, a constant input or output, a recording shorter than
+        the delay.
+    ParameterError
+        Bad options or inputs.
+
+    Notes
+    -----
+    Cost: ``sum_r sum_n (y_r[n] - yhat_r[n])^2``, the model simulated exactly for a
+    piecewise-linear input with the exact fractional delay.  With ``initial="estimate"``,
+    ``yhat = y_off + F[u - u[0]] + c1 e^(-t/T1) + c2 (e^(-t/T1) - e^(-t/T2))/(1/T2 - 1/T1)``;
+    with ``initial="rest"``, ``yhat = y_off + F[u - u_off]`` from rest.
+
+    Examples
+    --------
+    See :class:`~pilotmodel.identify.FitResult`.
+    """
+    spec = spec or FitSpec()
+    recs = _as_list(recordings)
+    preps = _prepare_all(recs, spec)
+    bounds = _bounds_for(spec, min(r.duration for r in recs))
+    lay = Layout.build(preps, spec.fixed)
+    best, n_starts = _global(preps, spec, bounds, lay)
+    method = f"global grid ({n_starts} start(s)) + joint refinement ({best.nfev} evaluations)"
+    return _finish(recs, preps, spec, lay, bounds, best, method, progress)
+
+
+def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
+              spec: FitSpec | None = None) -> FitResult:
+    """Local refinement only, started at ``start`` (no global search).
+
+    For checks and benchmarks (e.g. the globality test: a fit started at the true
+    parameters); :func:`fit` needs no start.
+    """
+    spec = spec or FitSpec()
+    recs = _as_list(recordings)
+    preps = _prepare_all(recs, spec)
+    bounds = _bounds_for(spec, min(r.duration for r in recs))
+    lay = Layout.build(preps, spec.fixed)
+    th = start.to_dict()
+    th.update(spec.fixed)
+    best = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds)
+    return _finish(recs, preps, spec, lay, bounds, best, f"local refinement ({best.nfev} evaluations)", None)
+
+
+def fit_trials(recordings: Sequence[Recording], spec: FitSpec | None = None) -> tuple[FitResult, ...]:
+    """Fit each recording on its own (per-trial estimates); same options for all."""
+    return tuple(fit(r, spec) for r in _as_list(recordings))
+
+
+# -- assembling the result ------------------------------------------------------------------
+
+def _noise_models(preps: list[Prepared], r: NDArray[np.float64], spec: FitSpec) -> list[ARModel]:
+    out, at = [], 0
+    for p in preps:
+        rr = r[at: at + p.n]
+        at += p.n
+        white = ARModel(a=np.zeros(0), sigma2=float(rr @ rr / rr.size))
+        out.append(fit_ar(rr) if spec.noise == "ar" else white)
+    return out
+
+
+def _shared_cov(cov: NDArray[np.float64], lay: Layout) -> NDArray[np.float64]:
+    full = np.zeros((5, 5))
+    idx = [NAMES.index(k) for k in lay.free]
+    nf = len(lay.free)
+    full[np.ix_(idx, idx)] = cov[:nf, :nf]
+    return full
+
+
+def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: Layout,
+            bounds: dict[str, tuple[float, float]], best: Refined, method: str,
+            progress: ProgressFn | None) -> FitResult:
+    x = best.x
+    th = lay.shared(x)
+    N = sum(p.n for p in preps)
+    k = lay.n
+    models = _noise_models(preps, best.residuals, spec)
+    blocks, at = [], 0
+    for p in preps:
+        blocks.append(best.jac[at: at + p.n])
+        at += p.n
+    cov = _shared_cov(sandwich(blocks, models, N / max(N - k, 1)), lay)
+    # per-recording pieces, computed in the (possibly unswapped) basis of the refinement
+    per: list[RecordingFit] = []
+    at = 0
+    for i, (r, p) in enumerate(zip(recs, preps, strict=True)):
+        nu = lay.nuisance(x, i)
+        res = best.residuals[at: at + p.n]
+        at += p.n
+        yhat = p.y - res
+        fp, vaf, rmse = metrics(p.y, yhat)
+        y_off = float(nu[0]) if p.offsets else 0.0
+        if p.estimate_initial:
+            c1, c2 = float(nu[-2]), float(nu[-1])
+            init_out, init_slope, u_off = c1, -c1 / th["T1"] + c2, p.u_ref
+        else:
+            init_out, init_slope = 0.0, 0.0
+            u_off = float(nu[-1]) if p.offsets else 0.0
+        per.append(RecordingFit(file=r.provenance.file, n_samples=p.n, output_offset=y_off,
+                                input_offset=u_off, initial_output=init_out, initial_slope=init_slope,
+                                fit_percent=fp, vaf=vaf, rmse=rmse, y_model=yhat, residuals=res))
+    swapped = "T1" not in spec.fixed and "T2" not in spec.fixed and th["T1"] < th["T2"]
+    if swapped:
+        th["T1"], th["T2"] = th["T2"], th["T1"]
+        perm = [0, 2, 1, 3, 4]
+        cov = cov[np.ix_(perm, perm)]
+    params = PilotParams(**{k_: th[k_] for k_ in NAMES})
+    std = {k_: float(math.sqrt(max(cov[i, i], 0.0))) for i, k_ in enumerate(NAMES)}
+    warnings: list[str] = []
+    if not best.converged:
+        warnings.append(f"the refinement stopped before converging ({best.message})")
+    if not all(math.isfinite(s) for s in std.values()) or any(
+            cov[i, i] <= 0 for i, k_ in enumerate(NAMES) if k_ in lay.free):
+        warnings.append("the Jacobian is singular: some parameters are not identifiable from these data")
+    boot = None
+    ci95 = _wald(params, std)
+    if spec.bootstrap:
+        boot, std_b, ci_b = _bootstrap(preps, lay, bounds, best, models, spec, progress)
+        boot["jacobian_std"] = std
+        boot["jacobian_ci95"] = {k_: list(v) for k_, v in ci95.items()}
+        # a percentile interval must hold the estimate itself
+        ci95 = {k_: (min(lo, getattr(params, k_)), max(hi, getattr(params, k_)))
+                for k_, (lo, hi) in ci_b.items()}
+        std = std_b
+    y_all = [p.y for p in preps]
+    r_all = best.residuals
+    dev = float(sum(np.sum((y - y.mean()) ** 2) for y in y_all))
+    rss = float(r_all @ r_all)
+    fitp = 100.0 * (1.0 - math.sqrt(rss / dev)) if dev > 0 else math.nan
+    var_r = float(sum(p.n * np.var(rf.residuals) for p, rf in zip(preps, per, strict=True)))
+    vaf = 100.0 * (1.0 - var_r / dev) if dev > 0 else math.nan
+    rmse = math.sqrt(rss / N)
+    ll = N * math.log(2 * math.pi * max(rss, 1e-300) / N) + N
+    warnings += _identifiability(params, std, cov, ci95, lay, bounds, spec)
+    if fitp < 0:
+        warnings.append(f"fit {fitp:.1f} %: the model explains less than the output's mean does")
+    noise = {"ar_order": [m.order for m in models], "innovation_variance": [m.sigma2 for m in models],
+             "correlation_time_samples": [m.corr_time for m in models]}
+    return FitResult(params=params, std=std, ci95=ci95, fit_percent=fitp, vaf=vaf, rmse=rmse,
+                     aic=ll + 2 * k, bic=ll + k * math.log(N), n_samples=N, warnings=tuple(warnings),
+                     recordings=tuple(per), cov=cov, spec=spec, cost=rss, n_params=k, noise=noise,
+                     method=method, bootstrap=boot)
+
+
+def _wald(params: PilotParams, std: dict[str, float]) -> dict[str, tuple[float, float]]:
+    out = {}
+    for k in NAMES:
+        v = getattr(params, k)
+        lo, hi = v - 1.959963984540054 * std[k], v + 1.959963984540054 * std[k]
+        out[k] = (lo if k == "K" else max(lo, 0.0), hi)
+    return out
+
+
+def _identifiability(params: PilotParams, std: dict[str, float], cov: NDArray[np.float64],
+                     ci95: dict[str, tuple[float, float]], lay: Layout,
+                     bounds: dict[str, tuple[float, float]], spec: FitSpec) -> list[str]:
+    out: list[str] = []
+    v = params.to_dict()
+    for k in lay.free:
+        lo, hi = bounds[k]
+        span = (hi - lo) if math.isfinite(hi - lo) else abs(v[k]) + 1.0
+        tol = max(1e-4 * span, 1e-9)
+        for side, b in (("lower", lo), ("upper", hi)):
+            if math.isfinite(b) and abs(v[k] - b) <= tol:
+                out.append(f"{k} = {v[k]:.4g} is on its {side} bound ({b:.4g}): the best fit may lie "
+                           "outside; widen the bounds or fix it")
+    i1, i2, i3 = 1, 2, 3
+
+    def sd_diff(i: int, j: int) -> float:
+        return math.sqrt(max(cov[i, i] + cov[j, j] - 2 * cov[i, j], 0.0))
+
+    if "T1" in lay.free and "T2" in lay.free:
+        d = abs(v["T1"] - v["T2"])
+        if d <= 1.96 * sd_diff(i1, i2) or d <= 0.05 * max(v["T1"], v["T2"]):
+            out.append(f"T1 = {v['T1']:.4g} s and T2 = {v['T2']:.4g} s are close: the two lags are hard "
+                       "to tell apart with these data")
+    for name, i in (("T1", i1), ("T2", i2)):
+        if "T3" in lay.free and name in lay.free:
+            d = abs(v["T3"] - v[name])
+            if d <= 1.96 * sd_diff(i3, i) or d <= 0.05 * v[name]:
+                out.append(f"T3 = {v['T3']:.4g} s is close to {name} = {v[name]:.4g} s: the lead nearly "
+                           f"cancels that lag, so both are poorly determined")
+    for k in lay.free:
+        lo, hi = ci95[k]
+        if hi - lo > 2 * abs(v[k]) and v[k] != 0:
+            out.append(f"the 95 % interval of {k} [{lo:.4g}, {hi:.4g}] is wider than the estimate "
+                       f"{v[k]:.4g}: {k} is poorly determined by these data")
+    return out
+
+
+def _bootstrap(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float, float]],
+               best: Refined, models: list[ARModel], spec: FitSpec, progress: ProgressFn | None
+               ) -> tuple[dict[str, object], dict[str, float], dict[str, tuple[float, float]]]:
+    rng = np.random.default_rng(spec.seed)
+    N_max = max(p.n for p in preps)
+    L = block_length(models, N_max)
+    draws: list[list[float]] = []
+    failed = 0
+    yhat_all = [p.y - best.residuals[a: a + p.n]
+                for p, a in zip(preps, np.cumsum([0] + [p.n for p in preps])[:-1], strict=True)]
+    res_all = [p.y - yh for p, yh in zip(preps, yhat_all, strict=True)]
+    for b in range(spec.bootstrap):
+        boot_preps = []
+        for p, yh, r in zip(preps, yhat_all, res_all, strict=True):
+            rc = r - r.mean()
+            nb = -(-p.n // L)
+            starts = rng.integers(0, p.n - L + 1, size=nb)
+            rs = np.concatenate([rc[s: s + L] for s in starts])[: p.n]
+            boot_preps.append(Prepared(t_rel=p.t_rel, dt=p.dt, v=p.v, y=yh + rs, u_ref=p.u_ref,
+                                       offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name))
+        try:
+            res = refine(boot_preps, lay, best.x.copy(), bounds)
+        except (ValueError, np.linalg.LinAlgError):
+            failed += 1
+            continue
+        th = lay.shared(res.x)
+        if "T1" not in spec.fixed and "T2" not in spec.fixed and th["T1"] < th["T2"]:
+            th["T1"], th["T2"] = th["T2"], th["T1"]
+        draws.append([th[k] for k in NAMES])
+        if progress is not None:
+            progress(b + 1, spec.bootstrap)
+    arr = np.array(draws) if draws else np.zeros((0, 5))
+    if arr.shape[0] < 2:
+        raise ConvergenceError(f"bootstrap: only {arr.shape[0]} of {spec.bootstrap} refits succeeded")
+    std = {k: float(np.std(arr[:, i], ddof=1)) for i, k in enumerate(NAMES)}
+    ci = {k: (float(np.percentile(arr[:, i], 2.5)), float(np.percentile(arr[:, i], 97.5)))
+          for i, k in enumerate(NAMES)}
+    info: dict[str, object] = {"draws": int(arr.shape[0]), "failed": failed, "block_length": L,
+                               "method": "moving-block residual bootstrap, refits from the estimate"}
+    return info, std, ci

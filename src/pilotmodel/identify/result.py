@@ -1,0 +1,274 @@
+"""The result of a fit: :class:`FitResult` (estimates, uncertainty, metrics, warnings)."""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import norm
+
+from ..errors import ParameterError
+from ..model import PilotParams
+from .spec import PARAM_NAMES, FitSpec
+
+__all__ = ["FitResult", "RecordingFit"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class RecordingFit:
+    """What the fit found on one recording besides the shared parameters.
+
+    Attributes
+    ----------
+    file : str
+        The recording's file ("" when made in memory).
+    n_samples : int
+    output_offset : float
+        Constant added to the model output (output unit); 0 when offsets are off.
+    input_offset : float
+        Input level the model treats as zero (input unit): estimated with ``initial="rest"``
+        and offsets on; ``u[0]`` (the level held before the record) with ``initial="estimate"``.
+    initial_output, initial_slope : float
+        The free response of the state at ``t[0]``: its value and slope (output unit, per s);
+        0 when the initial state is not estimated.
+    fit_percent, vaf, rmse : float
+        This recording's NRMSE fit (%), VAF (%) and RMSE (output unit).
+    y_model, residuals : ndarray
+        Model output and ``y - y_model`` on this recording's samples.
+    """
+
+    file: str
+    n_samples: int
+    output_offset: float
+    input_offset: float
+    initial_output: float
+    initial_slope: float
+    fit_percent: float
+    vaf: float
+    rmse: float
+    y_model: NDArray[np.float64]
+    residuals: NDArray[np.float64]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"file": self.file, "n_samples": self.n_samples, "output_offset": self.output_offset,
+                "input_offset": self.input_offset, "initial_output": self.initial_output,
+                "initial_slope": self.initial_slope, "fit_percent": self.fit_percent,
+                "vaf": self.vaf, "rmse": self.rmse}
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FitResult:
+    """Estimates of the pilot model from one or several recordings, with their uncertainty.
+
+    Attributes
+    ----------
+    params : PilotParams
+        The estimate, canonical (T1 >= T2 unless a lag was fixed).
+    std : dict of str to float
+        Standard errors of K, T1, T2, T3, tau (0 for fixed parameters).  From the Jacobian with
+        the sandwich covariance under an AR model of the residuals (or from the bootstrap,
+        when it was asked for).
+    ci95 : dict of str to (float, float)
+        95 % confidence intervals (Wald from ``std``; bootstrap percentiles with a bootstrap).
+        Time constants and the delay are clipped at 0.
+    fit_percent : float
+        NRMSE fit, 100 (1 - ||y - y_model|| / ||y - mean(y)||), %, as MATLAB reports it.
+    vaf : float
+        Variance accounted for, 100 (1 - var(y - y_model) / var(y)), %.
+    rmse : float
+        Root mean square of the residuals (output unit).
+    aic, bic : float
+        Gaussian log-likelihood criteria, ``N ln(2 pi RSS/N) + N + 2k`` and ``... + k ln N``,
+        k counting every estimated parameter (offsets and initial states included).
+    n_samples : int
+        Samples used, all recordings together.
+    warnings : tuple of str
+        Identifiability warnings (T1 ~ T2, T3 ~ a lag, a parameter on its bound, an interval
+        wider than the estimate) and fit problems.
+    recordings : tuple of RecordingFit
+        Per recording: offsets, initial state, metrics, model output and residuals.
+    cov : ndarray, shape (5, 5)
+        Covariance of (K, T1, T2, T3, tau); zero rows/columns for fixed parameters.
+    spec : FitSpec
+        The options used.
+    cost : float
+        Residual sum of squares at the estimate.
+    n_params : int
+        Number of estimated parameters (shared and per recording).
+    noise : dict
+        The residual model used for the intervals: AR order and innovation variance per
+        recording.
+    method : str
+        How the estimate was found (global grid + refinement, starts, evaluations).
+    bootstrap : dict or None
+        Bootstrap summary (draws, block length, failures) when one was run.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> from pilotmodel.signals import Recording
+    >>> from pilotmodel.identify import fit
+    >>> from pilotmodel.identify._kernel import lag_response, delayed_lag
+    >>> t = np.arange(0, 30, 0.02)
+    >>> u = np.where(t > 2, -1.0, 0.0) + 0.3 * np.sin(0.7 * t) * (t > 2)
+    >>> true = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> z = [delayed_lag(lag_response(T, u, 0.02), u, T, 0.02, true.tau) for T in (0.7, 0.2)]
+    >>> y = true.K * ((0.7 - 1.3667) * z[0] + (1.3667 - 0.2) * z[1]) / 0.5
+    >>> res = fit(Recording(t=t, u=u, y=y + 0.001 * np.random.default_rng(0).standard_normal(t.size)))
+    >>> round(res.params.K, 2), round(res.params.T1, 2), round(res.params.tau, 2)
+    (0.73, 0.7, 0.67)
+    >>> sorted(res.to_dict())[:5]
+    ['K', 'T1', 'T2', 'T3', 'aic']
+    """
+
+    params: PilotParams
+    std: Mapping[str, float]
+    ci95: Mapping[str, tuple[float, float]]
+    fit_percent: float
+    vaf: float
+    rmse: float
+    aic: float
+    bic: float
+    n_samples: int
+    warnings: tuple[str, ...]
+    recordings: tuple[RecordingFit, ...]
+    cov: NDArray[np.float64]
+    spec: FitSpec
+    cost: float
+    n_params: int
+    noise: Mapping[str, Any] = field(default_factory=dict)
+    method: str = ""
+    bootstrap: Mapping[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "std", MappingProxyType(dict(self.std)))
+        object.__setattr__(self, "ci95", MappingProxyType(dict(self.ci95)))
+        cov = np.array(self.cov, dtype=float)
+        cov.setflags(write=False)
+        object.__setattr__(self, "cov", cov)
+
+    # -- views -------------------------------------------------------------------
+    @property
+    def y_model(self) -> tuple[NDArray[np.float64], ...]:
+        """Model output on each recording."""
+        return tuple(r.y_model for r in self.recordings)
+
+    @property
+    def residuals(self) -> tuple[NDArray[np.float64], ...]:
+        """``y - y_model`` on each recording."""
+        return tuple(r.residuals for r in self.recordings)
+
+    @property
+    def offsets(self) -> tuple[dict[str, float], ...]:
+        """Input and output offsets of each recording."""
+        return tuple({"input": r.input_offset, "output": r.output_offset} for r in self.recordings)
+
+    @property
+    def initial_state(self) -> tuple[dict[str, float], ...]:
+        """Free response at each recording's start: value and slope."""
+        return tuple({"output": r.initial_output, "slope": r.initial_slope} for r in self.recordings)
+
+    def conf_int(self, alpha: float = 0.05) -> dict[str, tuple[float, float]]:
+        """Confidence intervals at level 1 - alpha from the standard errors (Wald).
+
+        Time constants and the delay are clipped at 0.  For ``alpha = 0.05`` with a bootstrap,
+        use :attr:`ci95` (percentile intervals).
+        """
+        if not 0.0 < alpha < 1.0:
+            raise ParameterError(f"alpha must be in (0, 1), got {alpha!r}")
+        z = float(norm.ppf(1.0 - alpha / 2.0))
+        out: dict[str, tuple[float, float]] = {}
+        for k in PARAM_NAMES:
+            v, s = getattr(self.params, k), self.std[k]
+            lo, hi = v - z * s, v + z * s
+            if k != "K":
+                lo = max(lo, 0.0)
+            out[k] = (lo, hi)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The CLI's ``--json`` object.
+
+        Keys: ``K, T1, T2, T3, tau, std, ci95, fit_percent, vaf, rmse, aic, bic, n_samples,
+        warnings`` (the contract), plus ``coefficients``, ``recordings`` (offsets, initial
+        state and metrics per recording), ``cov``, ``n_params``, ``cost``, ``noise``,
+        ``method``, ``spec`` and ``bootstrap``.
+        """
+        out: dict[str, Any] = dict(self.params.to_dict())
+        out["std"] = {k: float(self.std[k]) for k in PARAM_NAMES}
+        out["ci95"] = {k: [float(a), float(b)] for k, (a, b) in self.ci95.items()}
+        out.update(fit_percent=self.fit_percent, vaf=self.vaf, rmse=self.rmse, aic=self.aic,
+                   bic=self.bic, n_samples=self.n_samples, warnings=list(self.warnings))
+        out["coefficients"] = self.params.to_coeffs().to_dict()
+        out["recordings"] = [r.to_dict() for r in self.recordings]
+        out["cov"] = {"names": list(PARAM_NAMES), "matrix": self.cov.tolist()}
+        out.update(n_params=self.n_params, cost=self.cost, noise=dict(self.noise), method=self.method,
+                   spec=self.spec.to_dict(),
+                   bootstrap=None if self.bootstrap is None else dict(self.bootstrap))
+        return out
+
+    def _rows(self) -> list[tuple[str, str, str, str, str]]:
+        units = {"K": "", "T1": "s", "T2": "s", "T3": "s", "tau": "s"}
+        rows = []
+        for k in PARAM_NAMES:
+            v, s = getattr(self.params, k), self.std[k]
+            lo, hi = self.ci95[k]
+            fixed = k in self.spec.fixed
+            rows.append((k, f"{v:.5g}", "fixed" if fixed else f"{s:.3g}",
+                         "" if fixed else f"[{lo:.5g}, {hi:.5g}]", units[k]))
+        return rows
+
+    def summary(self) -> str:
+        """A text report: estimates, intervals, metrics, per-recording offsets, warnings."""
+        lines = ["Pilot model fit  F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)",
+                 f"  recordings: {len(self.recordings)}   samples: {self.n_samples}   "
+                 f"parameters: {self.n_params}   method: {self.method}",
+                 f"  {'param':6s} {'estimate':>11s} {'std':>10s}   95% interval         unit"]
+        for k, v, s, ci, u in self._rows():
+            lines.append(f"  {k:6s} {v:>11s} {s:>10s}   {ci:20s} {u}")
+        lines.append(f"  fit {self.fit_percent:.2f} % (NRMSE)   VAF {self.vaf:.2f} %   "
+                     f"RMSE {self.rmse:.4g}   AIC {self.aic:.2f}   BIC {self.bic:.2f}")
+        orders = self.noise.get("ar_order", [])
+        if orders:
+            lines.append(f"  residual model: AR order {', '.join(map(str, orders))} "
+                         f"({'sandwich' if any(orders) else 'white'} covariance)"
+                         + (f"; bootstrap of {self.bootstrap['draws']} draws" if self.bootstrap else ""))
+        for r in self.recordings:
+            lines.append(f"  {r.file or 'recording'}: n={r.n_samples} fit {r.fit_percent:.1f} % "
+                         f"offsets in {r.input_offset:.4g} out {r.output_offset:.4g}; initial "
+                         f"output {r.initial_output:.4g} slope {r.initial_slope:.4g}")
+        for w in self.warnings:
+            lines.append(f"  warning: {w}")
+        return "\n".join(lines)
+
+    def summary_html(self) -> str:
+        """The same report as an HTML fragment (a table and lists; no scripts or styles)."""
+        e = html.escape
+        head = "".join(f"<th>{h}</th>" for h in ("parameter", "estimate", "std", "95 % interval", "unit"))
+        body = "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in row) + "</tr>" for row in self._rows())
+        metrics = (f"<p>fit {self.fit_percent:.2f} % (NRMSE), VAF {self.vaf:.2f} %, RMSE {self.rmse:.4g}, "
+                   f"AIC {self.aic:.2f}, BIC {self.bic:.2f}; {self.n_samples} samples, "
+                   f"{len(self.recordings)} recording(s), {self.n_params} parameters.</p>")
+        warn = ""
+        if self.warnings:
+            warn = "<ul class=\"warnings\">" + "".join(f"<li>{e(w)}</li>" for w in self.warnings) + "</ul>"
+        return (f"<div class=\"pilotmodel-fit\"><table><thead><tr>{head}</tr></thead>"
+                f"<tbody>{body}</tbody></table>{metrics}{warn}</div>")
+
+
+def metrics(y: NDArray[np.float64], yhat: NDArray[np.float64]) -> tuple[float, float, float]:
+    """(fit_percent, vaf, rmse) of one output."""
+    r = y - yhat
+    dev = y - y.mean()
+    den = float(np.linalg.norm(dev))
+    fitp = 100.0 * (1.0 - float(np.linalg.norm(r)) / den) if den > 0 else math.nan
+    vy = float(np.var(y))
+    vaf = 100.0 * (1.0 - float(np.var(r)) / vy) if vy > 0 else math.nan
+    return fitp, vaf, float(np.sqrt(np.mean(r * r)))
