@@ -144,16 +144,20 @@ def _poly(*c: float) -> NDArray[np.float64]:
     return np.array(c, dtype=np.float64)
 
 
+def _f(x: object) -> NDArray[np.float64]:
+    return np.asarray(x, dtype=np.float64)
+
+
 def rat_mul(a: Rational, b: Rational) -> Rational:
     """Product of two rational functions (descending coefficients)."""
-    return np.polymul(a[0], b[0]), np.polymul(a[1], b[1])
+    return _f(np.polymul(a[0], b[0])), _f(np.polymul(a[1], b[1]))
 
 
 def rat_add(a: Rational, b: Rational) -> Rational:
     """Sum of two rational functions; equal denominators are kept as they are."""
     if a[1].shape == b[1].shape and np.array_equal(a[1], b[1]):
-        return np.polyadd(a[0], b[0]), a[1]
-    return np.polyadd(np.polymul(a[0], b[1]), np.polymul(b[0], a[1])), np.polymul(a[1], b[1])
+        return _f(np.polyadd(a[0], b[0])), a[1]
+    return _f(np.polyadd(np.polymul(a[0], b[1]), np.polymul(b[0], a[1]))), _f(np.polymul(a[1], b[1]))
 
 
 def _sk_lp(v: Mapping[str, float]) -> dict[str, list[Rational]]:
@@ -169,8 +173,10 @@ def _sk_lp(v: Mapping[str, float]) -> dict[str, list[Rational]]:
 def _mfb(v: Mapping[str, float]) -> Rational:
     r1, ca, cb, r3 = v["R1"], v["Ca"], v["Cb"], v["R3"]
     g2 = 1.0 / v["R2"] if "R2" in v else 0.0
-    return (_poly(-1.0 / (r1 * ca), 0.0),
-            _poly(1.0, (ca + cb) / (ca * cb * r3), (1.0 / r1 + g2) / (ca * cb * r3)))
+    return (
+        _poly(-1.0 / (r1 * ca), 0.0),
+        _poly(1.0, (ca + cb) / (ca * cb * r3), (1.0 / r1 + g2) / (ca * cb * r3)),
+    )
 
 
 def _mfb_bp(v: Mapping[str, float]) -> dict[str, list[Rational]]:
@@ -180,7 +186,7 @@ def _mfb_bp(v: Mapping[str, float]) -> dict[str, list[Rational]]:
 def _allpass2(v: Mapping[str, float]) -> dict[str, list[Rational]]:
     num, den = _mfb(v)
     ga, gb = v["Rf"] / v["Ra"], v["Rf"] / v["Rb"]
-    return {"out": [(np.polyadd(-ga * den, -gb * num), den)]}
+    return {"out": [(_f(np.polyadd(-ga * den, -gb * num)), den)]}
 
 
 def _allpass1(v: Mapping[str, float]) -> dict[str, list[Rational]]:
@@ -216,14 +222,19 @@ def _buffer(v: Mapping[str, float]) -> dict[str, list[Rational]]:
 
 
 _FORMULAS = {
-    "buffer": _buffer, "sk_lp": _sk_lp, "mfb_bp": _mfb_bp, "allpass2": _allpass2,
-    "allpass1": _allpass1, "tow_thomas": _tow_thomas, "diff_amp": _diff_amp,
-    "summer": _summer, "inverter": _inverter,
+    "buffer": _buffer,
+    "sk_lp": _sk_lp,
+    "mfb_bp": _mfb_bp,
+    "allpass2": _allpass2,
+    "allpass1": _allpass1,
+    "tow_thomas": _tow_thomas,
+    "diff_amp": _diff_amp,
+    "summer": _summer,
+    "inverter": _inverter,
 }
 
 
-def stage_transfer(stage: Stage, values: Mapping[str, float] | None = None
-                   ) -> dict[str, list[Rational]]:
+def stage_transfer(stage: Stage, values: Mapping[str, float] | None = None) -> dict[str, list[Rational]]:
     """Closed-form transfer of each output port from each input (ideal op-amps).
 
     Parameters
@@ -245,8 +256,9 @@ def stage_transfer(stage: Stage, values: Mapping[str, float] | None = None
     return _FORMULAS[stage.kind](v)
 
 
-def chain_transfer(stages: tuple[Stage, ...], source: str, sink: str,
-                   values: Mapping[str, Mapping[str, float]] | None = None) -> Rational:
+def chain_transfer(
+    stages: tuple[Stage, ...], source: str, sink: str, values: Mapping[str, Mapping[str, float]] | None = None
+) -> Rational:
     """Transfer function from node ``source`` to node ``sink`` through ``stages`` (in order).
 
     ``values`` maps a stage label to role -> value overrides.

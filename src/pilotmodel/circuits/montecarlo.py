@@ -1,0 +1,235 @@
+"""Monte Carlo over part tolerances: our own seeded sampling, run in ngspice and analytically.
+
+Each resistor and capacitor is drawn as ``nominal (1 + tol z)``, z a standard
+normal with the tolerance taken as 3 sigma and truncated at +-tol (so no part
+is outside its tolerance band).  The SPICE runs share one ngspice process: the
+deck holds the nominal circuit and its ``.control`` block ``alter``s every part
+before each transient (ngspice's own loop; the values are ours, so a seed
+reproduces them).  The error of a run is the NRMSE of its output against the
+model with the same rational delay (fraction of the output's range); the yield
+is the fraction of runs within a user limit.  The same samples are also
+evaluated analytically (ideal op-amps, exact rational response) in a few
+milliseconds each, which separates tolerance effects from op-amp effects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..delay import model_factors, simulate_factors
+from ..errors import ParameterError
+from .ngspice import SpiceRunner
+from .opamps import OpAmpSpec
+from .spice import Deck, design_deck
+from .synthesis import Design
+from .verify import nrmse, parse_wrdata, tran_settings
+
+__all__ = ["MonteCarlo", "draw_samples", "monte_carlo"]
+
+
+def draw_samples(design: Design, n: int, *, seed: int | None = 0) -> dict[str, NDArray[np.float64]]:
+    """``n`` draws of every passive part: reference -> values (Ω or F)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ParameterError(f"number of Monte Carlo runs must be an integer >= 1, got {n!r}")
+    rng = np.random.default_rng(seed)
+    out: dict[str, NDArray[np.float64]] = {}
+    for p in design.parts:
+        if p.kind == "OPAMP":
+            continue
+        z = np.clip(rng.standard_normal(int(n)), -3.0, 3.0)
+        out[p.ref] = p.value * (1.0 + p.tolerance * z / 3.0)
+    return out
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class MonteCarlo:
+    """Monte Carlo result.
+
+    Attributes
+    ----------
+    n_runs : int
+    errors : ndarray
+        NRMSE of each SPICE run against the rational-delay model (fraction of range).
+    errors_analytic : ndarray
+        Same for the exact rational response of the drawn values (ideal op-amps).
+    limit : float
+        Yield limit on the NRMSE.
+    yield_fraction, yield_analytic : float
+        Fraction of runs with error <= limit.
+    seed : int or None
+    model_kind : str
+        Op-amp model used in the SPICE runs.
+    r_tolerance, c_tolerance : float
+    """
+
+    n_runs: int
+    errors: NDArray[np.float64]
+    errors_analytic: NDArray[np.float64]
+    limit: float
+    yield_fraction: float
+    yield_analytic: float
+    seed: int | None
+    model_kind: str
+    r_tolerance: float
+    c_tolerance: float
+    elapsed: float = 0.0
+
+    def to_dict(self) -> dict[str, object]:
+        """Summary figures (the ``monte_carlo`` block of summary.json)."""
+
+        def stats(e: NDArray[np.float64]) -> dict[str, float]:
+            if e.size == 0:
+                return {}
+            return {
+                "median": float(np.median(e)),
+                "p95": float(np.percentile(e, 95)),
+                "max": float(np.max(e)),
+                "mean": float(np.mean(e)),
+            }
+
+        return {
+            "n_runs": self.n_runs,
+            "limit_nrmse": self.limit,
+            "yield": self.yield_fraction,
+            "yield_analytic": self.yield_analytic,
+            "seed": self.seed,
+            "opamp_model": self.model_kind,
+            "r_tolerance": self.r_tolerance,
+            "c_tolerance": self.c_tolerance,
+            "nrmse_vs_rational": stats(self.errors),
+            "nrmse_vs_rational_analytic": stats(self.errors_analytic),
+            "ngspice_seconds": self.elapsed,
+        }
+
+
+def monte_carlo_deck(
+    design: Design,
+    samples: dict[str, NDArray[np.float64]],
+    *,
+    t: ArrayLike,
+    u: ArrayLike,
+    opamp: OpAmpSpec | None,
+    model_kind: str,
+    max_step: float,
+) -> Deck:
+    """One deck running every sample: ``alter`` the parts, ``tran``, write ``mc_NNNN.txt``."""
+    tt, uu = np.asarray(t, float), np.asarray(u, float)
+    tran = tran_settings(tt, max_step=max_step)
+    base = design_deck(
+        design,
+        opamp=opamp,
+        model_kind=model_kind,
+        t=tt,
+        u=uu,
+        tran=tran,
+        ac=None,
+        name="montecarlo.cir",
+        title="pilotmodel Monte Carlo",
+    )
+    n = len(next(iter(samples.values())))
+    ctrl = [".control", "set wr_singlescale", "set wr_vecnames", "option numdgt=10"]
+    outputs = []
+    for i in range(n):
+        for ref, vals in samples.items():
+            ctrl.append(f"alter {ref[0].lower()}.xdut.{ref.lower()} = {vals[i]:.9g}")
+        ctrl += [
+            f"tran {tran.tstep:.9g} {tran.tstop:.9g} 0 {tran.tstep:.9g}",
+            "linearize v(out)",
+            f"wrdata mc_{i:04d}.txt v(out)",
+            "destroy all",
+        ]
+        outputs.append(f"mc_{i:04d}.txt")
+    ctrl += ["quit 0", ".endc"]
+    head = base.text.split(".control\n")[0]
+    return Deck(
+        text=head + "\n".join(ctrl) + "\n.end\n",
+        files=base.files,
+        outputs=tuple(outputs),
+        name="montecarlo.cir",
+    )
+
+
+def monte_carlo(
+    design: Design,
+    t: ArrayLike,
+    u: ArrayLike,
+    *,
+    n: int = 200,
+    seed: int | None = 0,
+    limit: float = 0.02,
+    runner: SpiceRunner | None,
+    opamp: OpAmpSpec | None,
+    model_kind: str = "single-pole",
+    max_step: float = 5e-3,
+) -> MonteCarlo:
+    """Monte Carlo of the design over its part tolerances.
+
+    Parameters
+    ----------
+    design : Design
+    t, u : array_like
+        Uniform input samples.
+    n : int
+        Number of runs (>= 200 recommended).
+    seed : int or None
+        Seed of the draws (reproducible).
+    limit : float
+        Yield limit on the NRMSE against the rational-delay model (default 2 % of range).
+    runner : SpiceRunner or None
+        None: analytic runs only (``errors`` is then empty).
+    opamp : OpAmpSpec or None
+    model_kind : str
+        Op-amp model in the SPICE runs; default ``"single-pole"`` (A0, GBW, Ro), since at
+        sub-hertz frequencies the spread comes from the passives and the macromodel would
+        make each run about ten times slower.
+    max_step : float
+        Output/integration step, s.
+
+    Returns
+    -------
+    MonteCarlo
+    """
+    if not (isinstance(limit, int | float) and limit > 0):
+        raise ParameterError(f"Monte Carlo yield limit must be > 0, got {limit!r}")
+    tt, uu = np.asarray(t, float), np.asarray(u, float)
+    samples = draw_samples(design, n, seed=seed)
+    tran = tran_settings(tt, max_step=max_step)
+    m = round(tran.tstop / tran.tstep) + 1
+    grid = np.arange(m) * tran.tstep
+    ug = np.interp(grid, tt - tt[0], uu)
+    ref = simulate_factors(model_factors(design.target, design.delay), grid, ug, initial="steady")
+    # analytic: exact rational response of each drawn circuit (ideal op-amps)
+    ea = np.empty(n)
+    for i in range(n):
+        num, den = design.transfer({k: v[i] for k, v in samples.items()})
+        y = simulate_factors([(num, den)], grid, ug, initial="steady")
+        ea[i] = nrmse(y, ref)
+    es = np.empty(0)
+    elapsed = 0.0
+    if runner is not None:
+        deck = monte_carlo_deck(
+            design, samples, t=tt, u=uu, opamp=opamp, model_kind=model_kind, max_step=max_step
+        )
+        run = runner.run(deck)
+        elapsed = run.elapsed
+        es = np.empty(n)
+        for i in range(n):
+            tab = parse_wrdata(run.outputs[f"mc_{i:04d}.txt"], what=f"mc_{i:04d}.txt")
+            es[i] = nrmse(np.interp(grid, tab[:, 0], tab[:, 1]), ref)
+    spec = design.spec
+    return MonteCarlo(
+        n_runs=int(n),
+        errors=es,
+        errors_analytic=ea,
+        limit=float(limit),
+        yield_fraction=float(np.mean(es <= limit)) if es.size else float(np.mean(ea <= limit)),
+        yield_analytic=float(np.mean(ea <= limit)),
+        seed=seed,
+        model_kind=model_kind,
+        r_tolerance=spec.resistor_tolerance,
+        c_tolerance=spec.capacitor_tolerance,
+        elapsed=elapsed,
+    )

@@ -1,0 +1,265 @@
+"""Verification: the circuit in ngspice against the exact model and the rational-delay model.
+
+The transient is resampled by ngspice (``linearize``) onto a uniform grid that
+contains every input sample, so the references are exact for the same
+piecewise-linear input: the exact model (true delay) via
+:func:`pilotmodel.simulate` and the model with the chosen rational delay via
+:func:`pilotmodel.delay.simulate_factors`, both from the steady state of the
+first input sample (ngspice's operating point).  Errors are NRMSE: RMS of the
+difference divided by the range (max - min) of the reference output.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import frozen_array
+from ..delay import model_factors, simulate_factors
+from ..errors import ExternalToolError, ParameterError
+from ..simulation import simulate
+from .ngspice import SpiceRun, SpiceRunner
+from .opamps import OpAmpSpec
+from .spice import Deck, TranSettings, design_deck
+from .synthesis import Design
+
+__all__ = ["AcComparison", "SpiceVerification", "nrmse", "parse_wrdata", "spice_grid", "verify_spice"]
+
+
+def nrmse(y: ArrayLike, ref: ArrayLike) -> float:
+    """RMS of ``y - ref`` divided by the range of ``ref`` (a fraction)."""
+    a, b = np.asarray(y, float), np.asarray(ref, float)
+    rng = float(np.ptp(b))
+    return float(np.sqrt(np.mean((a - b) ** 2)) / rng) if rng > 0 else math.inf
+
+
+def parse_wrdata(text: str, *, what: str) -> NDArray[np.float64]:
+    """The numeric table of a ``wrdata`` file (header line of vector names skipped)."""
+    try:
+        arr = np.loadtxt(io.StringIO(text), skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise ExternalToolError(f"ngspice output {what} is not a numeric table: {exc}") from None
+    if arr.shape[0] < 2:
+        raise ExternalToolError(f"ngspice output {what} has {arr.shape[0]} rows, expected many")
+    return arr
+
+
+def spice_grid(t: ArrayLike, *, max_step: float = 2e-3) -> tuple[float, int]:
+    """Output step for ngspice and the number of sub-steps per input sample.
+
+    The step divides the input's sampling step, so every PWL corner is a grid point.
+    """
+    tt = np.asarray(t, float)
+    dt = float(tt[1] - tt[0])
+    m = max(1, math.ceil(dt / max_step - 1e-9))
+    return dt / m, m
+
+
+def _references(
+    design: Design, t: NDArray[np.float64], u: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    c = design.target
+    exact = simulate(c, t, u, initial="steady").y
+    rational = simulate_factors(model_factors(c, design.delay), t, u, initial="steady")
+    return np.asarray(exact), rational
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class AcComparison:
+    """AC sweep of the circuit against the model's frequency response.
+
+    ``h_*`` are complex; ``max_rel_dev_*`` are max |h_spice - h_ref| / max |h_ref|;
+    ``max_gain_error_db`` and ``max_phase_error_deg`` against the rational model.
+    """
+
+    f_hz: NDArray[np.float64]
+    h_spice: NDArray[np.complex128]
+    h_rational: NDArray[np.complex128]
+    h_exact: NDArray[np.complex128]
+    max_rel_dev_vs_rational: float
+    max_gain_error_db: float
+    max_phase_error_deg: float
+
+    def to_dict(self) -> dict[str, float]:
+        """Summary figures."""
+        return {
+            "max_rel_dev_vs_rational": self.max_rel_dev_vs_rational,
+            "max_gain_error_db": self.max_gain_error_db,
+            "max_phase_error_deg": self.max_phase_error_deg,
+            "f_min_hz": float(self.f_hz[0]),
+            "f_max_hz": float(self.f_hz[-1]),
+            "n_points": int(self.f_hz.size),
+        }
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SpiceVerification:
+    """The ngspice transient beside the exact and the rational-delay model, and the AC sweep.
+
+    Attributes
+    ----------
+    t, u : ndarray
+        Uniform output grid (s, from 0) and the input on it.
+    y_spice, y_rational, y_exact : ndarray
+        Circuit output, F(s) P(s) model, exact F(s) e^(-s tau) model.
+    nrmse_vs_rational, nrmse_vs_exact : float
+        Fractions of the reference output's range.
+    max_abs_vs_rational, max_abs_vs_exact : float
+        Output units.
+    ac : AcComparison or None
+    deck : Deck
+    log : str
+    elapsed : float
+        ngspice wall time, s.
+    """
+
+    t: NDArray[np.float64]
+    u: NDArray[np.float64]
+    y_spice: NDArray[np.float64]
+    y_rational: NDArray[np.float64]
+    y_exact: NDArray[np.float64]
+    nrmse_vs_rational: float
+    nrmse_vs_exact: float
+    max_abs_vs_rational: float
+    max_abs_vs_exact: float
+    ac: AcComparison | None
+    deck: Deck
+    log: str
+    elapsed: float
+
+    def to_dict(self) -> dict[str, object]:
+        """Summary figures (the ``spice`` block of summary.json)."""
+        out: dict[str, object] = {
+            "nrmse_vs_rational": self.nrmse_vs_rational,
+            "nrmse_vs_exact": self.nrmse_vs_exact,
+            "max_abs_vs_rational": self.max_abs_vs_rational,
+            "max_abs_vs_exact": self.max_abs_vs_exact,
+            "output_range": float(np.ptp(self.y_exact)),
+            "n_points": int(self.t.size),
+            "t_step": float(self.t[1] - self.t[0]),
+            "t_stop": float(self.t[-1]),
+            "ngspice_seconds": self.elapsed,
+            "delay_gap_nrmse": nrmse(self.y_rational, self.y_exact),
+        }
+        if self.ac is not None:
+            out["ac"] = self.ac.to_dict()
+        return out
+
+
+def tran_settings(t: NDArray[np.float64], *, max_step: float = 2e-3) -> TranSettings:
+    """Transient settings covering ``t`` on a grid that contains every input sample."""
+    h, _ = spice_grid(t, max_step=max_step)
+    return TranSettings(tstep=h, tstop=float(t[-1] - t[0]))
+
+
+def verify_spice(
+    design: Design,
+    t: ArrayLike,
+    u: ArrayLike,
+    *,
+    runner: SpiceRunner,
+    opamp: OpAmpSpec | None,
+    model_kind: str = "boyle",
+    ac: bool = True,
+    max_step: float = 2e-3,
+    title: str = "pilotmodel ARC realization",
+    deck: Deck | None = None,
+) -> SpiceVerification:
+    """Run the design in SPICE on the input ``u(t)`` and compare with the models.
+
+    Parameters
+    ----------
+    design : Design
+    t, u : array_like
+        Uniform input samples (s; any start, shifted to 0).
+    runner : SpiceRunner
+        :class:`~pilotmodel.circuits.ngspice.NgspiceRunner` or a fake.
+    opamp : OpAmpSpec or None
+    model_kind : {"ideal", "single-pole", "boyle"}
+    ac : bool
+        Also run and compare the AC sweep (0.001 .. 100 Hz).
+    max_step : float
+        Largest output/integration step, s.
+    deck : Deck, optional
+        A deck already built for the same input (else built here).
+
+    Returns
+    -------
+    SpiceVerification
+    """
+    tt = frozen_array("t", t)
+    uu = frozen_array("u", u)
+    if tt.shape != uu.shape or tt.size < 2:
+        raise ParameterError(f"t and u must be 1-D of the same length >= 2, got {tt.shape} and {uu.shape}")
+    tran = tran_settings(tt, max_step=max_step)
+    if deck is None:
+        deck = design_deck(
+            design,
+            opamp=opamp,
+            model_kind=model_kind,
+            t=tt,
+            u=uu,
+            tran=tran,
+            ac=(1e-3, 100.0) if ac else None,
+            title=title,
+        )
+    run: SpiceRun = runner.run(deck)
+    tab = parse_wrdata(run.outputs["tran.txt"], what="tran.txt")
+    ts, ys = tab[:, 0], tab[:, 2]
+    n = round(tran.tstop / tran.tstep) + 1
+    grid = np.asarray(np.arange(n) * tran.tstep, dtype=np.float64)
+    # ngspice's linearized grid equals ours; interpolate anyway to be robust to a last-point rounding
+    y_spice = np.interp(grid, ts, ys)
+    u_grid = np.asarray(np.interp(grid, tt - tt[0], uu), dtype=np.float64)
+    y_exact, y_rat = _references(design, grid, u_grid)
+    acc = None
+    if ac and "ac.txt" in run.outputs:
+        at = parse_wrdata(run.outputs["ac.txt"], what="ac.txt")
+        f = at[:, 0]
+        hs = at[:, 1] + 1j * at[:, 2]
+        w = 2 * np.pi * f
+        num, den = design.target_transfer()
+        hr = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
+        he = design.target.freqresp(w)
+        dev = float(np.max(np.abs(hs - hr)) / np.max(np.abs(hr)))
+        gain_db = float(np.max(np.abs(20 * np.log10(np.abs(hs) / np.abs(hr)))))
+        ph = float(np.max(np.abs(np.degrees(np.angle(hs / hr)))))
+        acc = AcComparison(
+            f_hz=f,
+            h_spice=hs,
+            h_rational=hr,
+            h_exact=he,
+            max_rel_dev_vs_rational=dev,
+            max_gain_error_db=gain_db,
+            max_phase_error_deg=ph,
+        )
+    for a in (grid, u_grid, y_spice, y_exact, y_rat):
+        a.setflags(write=False)
+    return SpiceVerification(
+        t=grid,
+        u=u_grid,
+        y_spice=y_spice,
+        y_rational=y_rat,
+        y_exact=y_exact,
+        nrmse_vs_rational=nrmse(y_spice, y_rat),
+        nrmse_vs_exact=nrmse(y_spice, y_exact),
+        max_abs_vs_rational=float(np.max(np.abs(y_spice - y_rat))),
+        max_abs_vs_exact=float(np.max(np.abs(y_spice - y_exact))),
+        ac=acc,
+        deck=deck,
+        log=run.log,
+        elapsed=run.elapsed,
+    )
+
+
+def model_outputs(design: Design, t: ArrayLike, u: ArrayLike) -> Mapping[str, NDArray[np.float64]]:
+    """Exact and rational-delay model outputs on ``u(t)`` (for fakes and reports)."""
+    tt = np.asarray(t, float)
+    uu = np.asarray(u, float)
+    e, r = _references(design, tt - tt[0], uu)
+    return {"exact": e, "rational": r}

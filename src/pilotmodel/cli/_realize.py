@@ -1,0 +1,230 @@
+"""``pilotmodel realize``: synthesize the op-amp circuit, verify it in ngspice, write the folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import warnings
+from typing import Any
+
+import numpy as np
+
+from ..circuits import OPAMPS, SERIES, TOPOLOGIES, NgspiceRunner, SynthesisSpec, realize, write_realization
+from ..errors import ParameterError, PilotModelWarning
+from ..io import read_csv, read_model, read_recording
+from ._common import Progress, print_json
+
+__all__ = ["register"]
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def register(sub: Any) -> None:
+    """Add the ``realize`` subcommand."""
+    p = sub.add_parser(
+        "realize",
+        help="synthesize the analog op-amp circuit and verify it in ngspice",
+        description="Synthesize the pilot model as an active-RC op-amp circuit with standard (E-series) "
+        "parts, the delay as all-pass sections; write circuit.cir (runs with ngspice -b), "
+        "bom.csv, schematic.svg and summary.json into --out; with --spice run it in ngspice "
+        "on the input and compare with the exact and the rational-delay model.",
+    )
+    p.add_argument("model", metavar="MODEL.json", help="model JSON (K,T1,T2,T3,tau or A1..A4,tau)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument(
+        "--series",
+        default="E96",
+        type=str.upper,
+        choices=sorted(SERIES),
+        help="resistor E-series (default E96)",
+    )
+    p.add_argument(
+        "--cap-series",
+        default="E24",
+        type=str.upper,
+        choices=sorted(SERIES),
+        help="capacitor E-series (default E24)",
+    )
+    p.add_argument(
+        "--opamp", default="TL072", type=str.upper, choices=sorted(OPAMPS), help="op-amp part (default TL072)"
+    )
+    p.add_argument(
+        "--opamp-model",
+        default="boyle",
+        choices=("boyle", "single-pole", "ideal"),
+        help="op-amp model in the decks (default boyle: macromodel from datasheet figures)",
+    )
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--delay-order", type=_count, default=None, metavar="N", help="order of the delay approximation"
+    )
+    g.add_argument(
+        "--delay-error",
+        type=_positive,
+        default=0.05,
+        metavar="E",
+        help="choose the lowest order with RMS step error <= E of its peak (default 0.05)",
+    )
+    p.add_argument(
+        "--delay-kind",
+        default="pade",
+        choices=("pade", "cascade"),
+        help="Padé approximant or cascade of equal 2nd-order sections (default pade)",
+    )
+    p.add_argument(
+        "--topology",
+        default="paper",
+        choices=TOPOLOGIES,
+        help="paper: SK LP + MFB BP + summer; state-variable: Tow-Thomas (default paper)",
+    )
+    p.add_argument("--r-min", type=_positive, default=10e3, metavar="OHM", help="smallest resistor (10k)")
+    p.add_argument("--r-max", type=_positive, default=1e6, metavar="OHM", help="largest resistor (1M)")
+    p.add_argument(
+        "--capacitor",
+        type=_positive,
+        default=None,
+        metavar="F",
+        help="impedance level: capacitors from [F, 10 F] (default: search 10 nF .. 10 uF)",
+    )
+    p.add_argument(
+        "--input",
+        metavar="REC.csv",
+        default=None,
+        help="drive the circuit with this recording's input (default: a unit step)",
+    )
+    p.add_argument("--input-col", default=None, metavar="C", help="input column of --input (default 'input')")
+    p.add_argument("--time-col", default=None, metavar="C", help="time column of --input (default 'time')")
+    p.add_argument("--spice", action="store_true", help="run ngspice and compare with the models")
+    p.add_argument("--no-ac", action="store_true", help="skip the AC sweep")
+    p.add_argument("--monte-carlo", type=_count, default=0, metavar="N", help="Monte Carlo runs (e.g. 200)")
+    p.add_argument(
+        "--mc-limit",
+        type=_positive,
+        default=0.02,
+        metavar="E",
+        help="Monte Carlo yield limit on the NRMSE vs the rational model (default 0.02)",
+    )
+    p.add_argument(
+        "--r-tol", type=_positive, default=None, metavar="F", help="resistor tolerance (default series)"
+    )
+    p.add_argument(
+        "--c-tol", type=_positive, default=None, metavar="F", help="capacitor tolerance (default series)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (default 0)")
+    p.add_argument("--ltspice", action="store_true", help="also write an LTspice netlist")
+    p.add_argument(
+        "--timeout", type=_positive, default=300.0, metavar="S", help="ngspice timeout per run (s)"
+    )
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Realize the model and write the folder."""
+    model = read_model(args.model)
+    spec = SynthesisSpec(
+        topology=args.topology,
+        series=args.series,
+        cap_series=args.cap_series,
+        r_min=args.r_min,
+        r_max=args.r_max,
+        capacitor=args.capacitor,
+        delay_order=args.delay_order,
+        delay_error=args.delay_error,
+        delay_kind=args.delay_kind,
+        r_tolerance=args.r_tol,
+        c_tolerance=args.c_tol,
+    )
+    t = u = None
+    label = ""
+    if args.input is not None:
+        if str(args.input).lower().endswith(".csv"):
+            rec = read_csv(args.input, time_col=args.time_col, input_col=args.input_col, require_output=False)
+        else:
+            rec = read_recording(args.input, time_col=args.time_col, input_col=args.input_col)
+        t, u = rec.t, rec.u
+        label = f"{args.input} (column {args.input_col or 'input'})"
+    elif args.input_col is not None:
+        raise ParameterError("--input-col goes with --input")
+    steps = 2 + int(args.spice) + int(bool(args.monte_carlo))
+    prog = Progress(steps, "realize", quiet=args.quiet or args.json)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PilotModelWarning)
+        r = realize(
+            model,
+            spec,
+            opamp=args.opamp,
+            opamp_model=args.opamp_model,
+            recording_t=t,
+            recording_u=u,
+            input_label=label,
+            runner=NgspiceRunner(timeout=args.timeout),
+            spice=args.spice,
+            ac=not args.no_ac,
+            monte_carlo_runs=args.monte_carlo,
+            monte_carlo_limit=args.mc_limit,
+            seed=args.seed,
+            ltspice=args.ltspice,
+            progress=prog,
+        )
+    prog.stage("writing the output folder")
+    write_realization(args.out, r)
+    with open(os.path.join(args.out, "summary.json"), encoding="utf-8") as fh:
+        summary = json.load(fh)
+    if not args.json:
+        for w in caught:
+            print(f"pilotmodel realize: warning: {w.message}", file=sys.stderr)
+    if args.json:
+        print_json(summary)
+        return 0
+    d = r.design
+    print(
+        f"{d.topology} topology: {d.n_opamps} op-amps ({r.opamp.name}), "
+        f"{sum(p.kind == 'R' for p in d.parts)} resistors ({d.spec.series}), "
+        f"{sum(p.kind == 'C' for p in d.parts)} capacitors ({d.spec.cap_series})"
+    )
+    print(f"delay: {d.delay.kind} order {d.delay.order} ({r.delay.reason})")
+    rz = r.realized
+    print(
+        "realized coefficients: "
+        + ", ".join(f"{k} = {v:.5g} ({rz.coefficient_errors[k]:+.2%})" for k, v in rz.coefficients.items())
+        + f"; delay {rz.delay:.5g} s; response deviation {rz.response_deviation:.2%}"
+    )
+    if r.spice is not None:
+        s = r.spice
+        print(
+            f"ngspice: NRMSE vs rational-delay model {s.nrmse_vs_rational:.3%}, vs exact delay "
+            f"{s.nrmse_vs_exact:.3%} (of the output's range {float(np.ptp(s.y_exact)):.4g})"
+        )
+        if s.ac is not None:
+            print(
+                f"AC: max deviation {s.ac.max_rel_dev_vs_rational:.3%}, "
+                f"gain {s.ac.max_gain_error_db:.3g} dB, "
+                f"phase {s.ac.max_phase_error_deg:.3g} deg vs the rational model"
+            )
+    if r.monte_carlo is not None:
+        m = r.monte_carlo
+        print(f"Monte Carlo: {m.n_runs} runs, yield {m.yield_fraction:.1%} at NRMSE <= {m.limit:g}")
+    print(f"wrote {args.out}/: {', '.join(summary['files'])}")
+    return 0
