@@ -1,0 +1,145 @@
+"""``pilotmodel fit``: identify the pilot model from recordings (argument parsing only)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from .._files import atomic_write_text
+from ..errors import ParameterError
+from ..identify import PARAM_NAMES, FitResult, FitSpec, fit, fit_trials
+from ..io import prepare_step_trial, read_recording
+from ..signals import Recording
+from ._common import Progress, print_json, to_jsonable
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    """Add the ``fit`` subcommand."""
+    p = sub.add_parser(
+        "fit", help="fit the pilot model to recordings",
+        description="Fit F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s) to one or several recordings "
+                    "of one pilot (shared parameters; --per-trial fits each alone). Output error, global "
+                    "search over lags and delay (no start needed), joint refinement, standard errors and "
+                    "95%% intervals honest under coloured residuals.",
+    )
+    p.add_argument("recordings", nargs="+", metavar="REC", help="recording files (CSV, X-Plane Data.txt, .mat)")
+    p.add_argument("--format", choices=("csv", "xplane", "mat"), default=None,
+                   help="file format (default: from the extension and content)")
+    p.add_argument("--time-col", default=None, help="time column / variable (default: per format)")
+    p.add_argument("--input-col", default=None, help="input column (default 'input'; X-Plane '__alt,ftmsl')")
+    p.add_argument("--output-col", default=None, help="output column (default 'output'; X-Plane '_elev,yoke1')")
+    p.add_argument("--nan-policy", choices=("refuse", "drop", "interpolate"), default="refuse",
+                   help="missing values: refuse (default), drop the rows, or interpolate")
+    p.add_argument("--resample", action="store_true", help="resample non-uniform time stamps (reported)")
+    p.add_argument("--step-trial", action="store_true",
+                   help="cut each recording around its altitude step (onset, window, pre-step offsets "
+                        "removed); a recording without a step is refused")
+    p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter, e.g. --fix tau=0.2 (repeatable; K, T1, T2, T3, tau)")
+    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
+                   help="search bounds, e.g. --bound tau=0:1 (defaults: tau 0-1.5 s, T 0.01-10 s)")
+    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
+    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
+                   help="initial state: estimate it (default) or assume rest")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="N moving-block bootstrap refits for the standard errors and intervals")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    p.add_argument("--noise", choices=("ar", "white"), default="ar",
+                   help="residual model for the intervals (default: AR, honest under coloured remnant)")
+    p.add_argument("--per-trial", action="store_true", help="fit each recording on its own")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--out", metavar="MODEL.json",
+                   help="write the fitted model JSON (with std, ci95, metrics); with --per-trial a folder")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=run)
+
+
+def _pairs(items: list[str], flag: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        for part in item.split(","):
+            name, sep, val = part.partition("=")
+            name = name.strip()
+            if not sep or name not in PARAM_NAMES or not val.strip():
+                raise ParameterError(f"{flag} {part!r}: expected NAME=VALUE with NAME one of "
+                                     f"{', '.join(PARAM_NAMES)}")
+            out[name] = val.strip()
+    return out
+
+
+def spec_from_args(args: argparse.Namespace) -> FitSpec:
+    """Build the FitSpec named by the options."""
+    fixed = {}
+    for k, v in _pairs(args.fix, "--fix").items():
+        try:
+            fixed[k] = float(v)
+        except ValueError:
+            raise ParameterError(f"--fix {k}={v!r}: not a number") from None
+    bounds = {}
+    for k, v in _pairs(args.bound, "--bound").items():
+        lo, sep, hi = v.partition(":")
+        try:
+            bounds[k] = (float(lo), float(hi))
+        except ValueError:
+            raise ParameterError(f"--bound {k}={v!r}: expected LO:HI numbers") from None
+        if not sep:
+            raise ParameterError(f"--bound {k}={v!r}: expected LO:HI")
+    return FitSpec(fixed=fixed, bounds=bounds, offsets=not args.no_offsets, initial=args.initial,
+                   bootstrap=args.bootstrap, seed=args.seed, noise=args.noise)
+
+
+def _read(args: argparse.Namespace) -> list[Recording]:
+    recs = []
+    for path in args.recordings:
+        rec = read_recording(path, fmt=args.format, time_col=args.time_col, input_col=args.input_col,
+                             output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample)
+        if args.step_trial:
+            rec = prepare_step_trial(rec, pre=args.pre)
+        recs.append(rec)
+    return recs
+
+
+def _model_json(res: FitResult) -> str:
+    data = res.to_dict()
+    data["files"] = [r.file for r in res.recordings]
+    return json.dumps(to_jsonable(data), indent=2) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read, fit, print (and write the model)."""
+    spec = spec_from_args(args)
+    if args.bootstrap < 0:
+        raise ParameterError(f"--bootstrap must be >= 0, got {args.bootstrap}")
+    recs = _read(args)
+    quiet = args.quiet
+    if args.per_trial:
+        prog = Progress(len(recs), "fit", quiet=quiet or len(recs) < 2)
+        results = []
+        for rec in recs:
+            results.append(fit_trials([rec], spec)[0])
+            prog.advance(note=Path(rec.provenance.file).name)
+        if args.out:
+            folder = Path(args.out)
+            for rec, res in zip(recs, results, strict=True):
+                atomic_write_text(folder / f"{Path(rec.provenance.file).stem or 'trial'}.json", _model_json(res))
+        if args.json:
+            print_json({"trials": [dict(r.to_dict(), file=r.recordings[0].file) for r in results]})
+        else:
+            print("\n\n".join(r.summary() for r in results))
+        return 0
+    prog = Progress(spec.bootstrap, "bootstrap", quiet=quiet or spec.bootstrap == 0)
+    res = fit(recs, spec, progress=lambda done, total: prog.advance())
+    if args.out:
+        atomic_write_text(args.out, _model_json(res))
+    if args.json:
+        out = res.to_dict()
+        out["files"] = [r.file for r in res.recordings]
+        print_json(out)
+    else:
+        print(res.summary())
+    return 0
