@@ -114,6 +114,9 @@ def register(sub: Any) -> None:
                        ("T2", "relative per trial"), ("T3", "relative per trial")):
         p.add_argument(f"--drift-{name}", type=float, default=0.0, metavar="D",
                        help=f"trial-to-trial change of {name}, {unit} (learning < 0, fatigue > 0)")
+    p.add_argument("--abort-deviation", type=float, default=1000.0, metavar="FT",
+                   help="stop (exit 2) when the altitude leaves the reference by more than this: the "
+                        "loop diverged (default: 1000; 0 = only on NaN or ground contact)")
     p.add_argument("--seed", type=int, default=1, help="random seed (default: 1); equal seeds, equal files")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
@@ -132,6 +135,7 @@ def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
         pitch_gain_per_deg=args.pitch_gain, remnant=args.remnant, remnant_cutoff_hz=args.remnant_cutoff,
         sensor_noise_ft=args.sensor_noise, n_trials=args.trials, n_pilots=args.pilots,
         pilot_spread=args.pilot_spread, drift=drift, seed=args.seed,
+        abort_deviation_ft=args.abort_deviation if args.abort_deviation else None,
     )
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -200,6 +201,7 @@ _READ = {
     "vc": "velocities/vc-kts",
     "hdot": "velocities/h-dot-fps",
     "alpha": "aero/alpha-deg",
+    "wow": "gear/wow",
 }
 
 
@@ -232,17 +234,32 @@ class Aircraft:
 
     def __init__(self, aircraft: str, *, altitude_ft: float, speed_kcas: float, dt: float,
                  latitude_deg: float = 47.0, longitude_deg: float = -122.0) -> None:
-        jsbsim = _jsbsim()
         _check_aircraft(aircraft)
         self.dt = check_positive("dt", dt)
         self.log: list[tuple[int, str]] = []
+        # disable_output() does not stop c172x's output.xml from creating JSBout172B.csv at
+        # run_ic (seen on jsbsim 1.3.3), so JSBSim's output path is a scratch folder removed
+        # with this object (close() or garbage collection).
+        self._scratch = tempfile.TemporaryDirectory(prefix="pilotmodel-jsbsim-", ignore_cleanup_errors=True)
+        try:
+            self._start(aircraft, altitude_ft=altitude_ft, speed_kcas=speed_kcas,
+                        latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+        except BaseException:
+            self._scratch.cleanup()
+            raise
+
+    def _start(self, aircraft: str, *, altitude_ft: float, speed_kcas: float, latitude_deg: float,
+               longitude_deg: float) -> None:
+        jsbsim = _jsbsim()
         with _captured_log() as log:
             try:
                 fdm = jsbsim.FGFDMExec(None)
                 fdm.set_debug_level(0)
+                fdm.set_output_path(self._scratch.name)   # an aircraft's own <output> files land here
                 fdm.disable_output()
                 if not fdm.load_model(aircraft):
                     raise ExternalToolError(f"JSBSim could not load aircraft {aircraft!r}: {_errors(log)}")
+                fdm.disable_output()        # again: the model's own <output> directives load with it
                 fdm.set_dt(self.dt)
                 fdm["ic/lat-geod-deg"] = float(latitude_deg)       # position first (pitfall 1)
                 fdm["ic/long-gc-deg"] = float(longitude_deg)
@@ -285,6 +302,17 @@ class Aircraft:
                 f"JSBSim trim of {aircraft!r} at {altitude_ft:g} ft, {speed_kcas:g} KCAS ended off the "
                 f"condition (airspeed {self.trim.airspeed_kcas:.4g} kt, vertical speed "
                 f"{self.trim.vertical_speed_fpm:.4g} ft/min)")
+
+    def close(self) -> None:
+        """Release JSBSim and remove its scratch folder."""
+        self._fdm = None
+        self._scratch.cleanup()
+
+    def __enter__(self) -> Aircraft:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     @property
     def fdm(self) -> Any:

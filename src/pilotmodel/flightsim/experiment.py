@@ -257,6 +257,7 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
     nodes = ac.nodes
     get_h = nodes["h"].get_double_value
     get_agl = nodes["agl"].get_double_value
+    get_wow = nodes["wow"].get_double_value
     get_th = nodes["theta"].get_double_value
     get_el = nodes["elev"].get_double_value
     get_vc = nodes["vc"].get_double_value
@@ -268,12 +269,13 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
     gy = spec.yoke_gain
     gp = spec.pitch_gain_per_deg
     fracs = [m / sub for m in range(sub)]
+    abort = spec.abort_deviation_ft
     n_clipped = 0
 
     def clip(v: float) -> float:
         return lim if v > lim else (-lim if v < -lim else v)
 
-    with ac.captured():
+    with ac, ac.captured():
         for k in range(n):
             if k in shifts:
                 ac.shift_altitude(shifts[k])
@@ -284,7 +286,12 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
                     f"trial {pilot_id}.{trial_index}: the loop diverged: JSBSim's state became "
                     f"non-finite at t = {k * dt:.3f} s (altitude {h!r} ft, pitch {th!r} deg) with "
                     f"aircraft {spec.aircraft!r} and pilot K={params.K:g}, tau={params.tau:g} s")
-            if get_agl() <= 0.0:
+            if abort is not None and abs(h - h_ref) > abort:
+                raise ConvergenceError(
+                    f"trial {pilot_id}.{trial_index}: the loop diverged: the altitude left the reference "
+                    f"by {h - h_ref:+.0f} ft (abort_deviation_ft {abort:g}) at t = {k * dt:.3f} s with "
+                    f"pilot K={params.K:g}, tau={params.tau:g} s")
+            if get_agl() <= 0.0 or get_wow() > 0.0:
                 raise ConvergenceError(
                     f"trial {pilot_id}.{trial_index}: the loop diverged: the aircraft reached the ground "
                     f"at t = {k * dt:.3f} s with pilot K={params.K:g}, tau={params.tau:g} s")

@@ -17,7 +17,7 @@ Method (no rational approximation of the delay anywhere):
   frequency grid (every step of the phase below 0.3 rad).  Because the count uses
   the eigenvalues of ``A`` itself, modes hidden from ``L`` are counted too.
 * **Margins** on the imaginary axis: phase crossovers ``Im L(j w) = 0,
-  Re L < 0`` (gain margin ``-1/Re L``, the factor on K at which a root reaches the
+  Re L < 0``, ``w = 0`` included (gain margin ``-1/Re L``, the factor on K at which a root reaches the
   axis) and gain crossovers ``|L(j w)| = 1`` (phase margin, and delay margin
   ``PM/w``: the extra delay that brings the root to the axis; the delay does not
   change ``|L|``, so this is exact).
@@ -262,6 +262,13 @@ def analyze_loop(pilot: PilotModel, plant: LinearPlant, *, w_min: float = 1e-4,
         re = float(np.real(_loop(pilot, plant, np.array([1j * w]))[0]))
         if re < 0.0:
             cross.append((w, -1.0 / re))
+    # a real root crossing at s = 0 (open-loop unstable real modes): L(0) real and negative
+    try:
+        l0 = complex(_loop(pilot, plant, np.array([0j]))[0])
+    except np.linalg.LinAlgError:       # a pole at the origin: L(0) is infinite
+        l0 = complex(math.nan)
+    if math.isfinite(l0.real) and l0.real < 0.0:
+        cross.append((0.0, -1.0 / l0.real))
     cross.sort(key=lambda x: x[1])
     z_nom = closed_loop_unstable_count(pilot, plant)
     stable = z_nom == 0

@@ -167,6 +167,10 @@ class ExperimentSpec:
         Trial-to-trial change of the parameters (learning, fatigue).
     seed : int
         Seed of every random draw; equal seeds give bit-identical trials.
+    abort_deviation_ft : float or None
+        A trial is stopped with :class:`~pilotmodel.errors.ConvergenceError` when
+        the altitude leaves the reference by more than this (the loop diverged);
+        None stops it only on a non-finite state or ground contact.
 
     Examples
     --------
@@ -200,6 +204,7 @@ class ExperimentSpec:
     pilot_spread: float = 0.1
     drift: ParamDrift = field(default_factory=ParamDrift)
     seed: int = 1
+    abort_deviation_ft: float | None = 1000.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.aircraft, str) or not self.aircraft.strip():
@@ -251,6 +256,8 @@ class ExperimentSpec:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or int(self.seed) < 0:
             raise ParameterError(f"seed must be a whole number >= 0, got {self.seed!r}")
         set_(self, "seed", int(self.seed))
+        if self.abort_deviation_ft is not None:
+            set_(self, "abort_deviation_ft", check_positive("abort_deviation_ft", self.abort_deviation_ft))
         last = self.n_samples - 1
         for ev in self.events:
             k = self.sample_of(ev.time_s)

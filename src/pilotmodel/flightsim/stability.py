@@ -48,9 +48,9 @@ def linearize(*, aircraft: str = "c172p", altitude_ft: float = 3000.0, speed_kca
     >>> "Alt" in lin.x_names and "Theta" in lin.x_names
     True
     """
-    ac = Aircraft(aircraft, altitude_ft=altitude_ft, speed_kcas=speed_kcas, dt=dt,
-                  latitude_deg=latitude_deg, longitude_deg=longitude_deg)
-    return ac.linearize()
+    with Aircraft(aircraft, altitude_ft=altitude_ft, speed_kcas=speed_kcas, dt=dt,
+                  latitude_deg=latitude_deg, longitude_deg=longitude_deg) as ac:
+        return ac.linearize()
 
 
 def loop_plant(lin: AircraftLinearization, *, yoke_gain: float = 0.2, pitch_gain_per_deg: float = 0.01,
@@ -167,6 +167,13 @@ class StabilityResult:
         ]
         if a.lower_gain_margin is not None:
             lines.append(f"  unstable below {a.lower_gain_margin:.4g} x K (conditionally stable)")
+        if a.stable_gain_range is not None:
+            k = self.pilot.dc_gain
+            lo, hi = sorted((a.stable_gain_range[0] * k, a.stable_gain_range[1] * k))
+            top = "∞" if math.isinf(hi) else f"{hi:.4g}"
+            lines.append(f"  stable for pilot gains K in ({lo:.4g}, {top})")
+        else:
+            lines.append("  no pilot gain makes this loop stable")
         return "\n".join(lines)
 
 
