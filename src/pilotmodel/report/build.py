@@ -35,8 +35,8 @@ class CircuitSeries:
     ----------
     t : ndarray
         Time of the transient, s.
-    spice : ndarray
-        The circuit's output simulated by ngspice on the measured input.
+    spice : ndarray, optional
+        The circuit's output simulated by ngspice on the measured input (None: not simulated).
     rational : ndarray
         The model's response with the circuit's rational delay approximation.
     exact : ndarray
@@ -60,7 +60,7 @@ class CircuitSeries:
     """
 
     t: NDArray[np.float64]
-    spice: NDArray[np.float64]
+    spice: NDArray[np.float64] | None = None
     rational: NDArray[np.float64] | None = None
     exact: NDArray[np.float64] | None = None
     ac_omega: NDArray[np.float64] | None = None
@@ -292,6 +292,46 @@ def _bode_section(c: ReportContent) -> Section:
                    blocks=tuple(blocks))
 
 
+def _spice_figure(r: Mapping[str, Any], cs: CircuitSeries, spice: NDArray[np.float64]) -> Figure:
+    series: dict[str, Any] = {}
+    if cs.exact is not None:
+        series["model, exact delay"] = cs.exact
+    if cs.rational is not None:
+        series["model, rational delay"] = cs.rational
+    series["ngspice: ARC circuit"] = spice
+    canvas = plots.new_figure(nrows=2, sharex=True, height=5.8, height_ratios=[2.6, 1.2])
+    plots.plot_overlay(cs.t, series, ax=canvas.axes[0], ylabel="output (V)")
+    canvas.axes[0].set_xlabel("")
+    ref = cs.rational if cs.rational is not None else cs.exact
+    if ref is not None:
+        plots.plot_difference(cs.t, spice - ref, ax=canvas.axes[1], label="SPICE − model (rational delay)")
+    cap: list[Inline] = ["SPICE (ngspice) transient of the synthesized circuit on the measured input "
+                         "against the model, as in the paper's Fig. 12"]
+    if _has(r, "circuit.spice_nrmse_vs_rational_percent"):
+        cap += ["; NRMSE against the model with the same rational delay ",
+                _n(r, "circuit.spice_nrmse_vs_rational_percent", 3, "%"), ", against the exact delay ",
+                _n(r, "circuit.spice_nrmse_vs_exact_percent", 3, "%"), " (of the output's range)"]
+    return _png(canvas, "spice_transient", (*cap, "."), "SPICE response against the model")
+
+
+_BOM_COLUMNS = ("reference", "value", "series", "tolerance", "dielectric")
+
+
+def _bom_table(bom: Sequence[Mapping[str, Any]], per_row: int = 2) -> Table:
+    """The bill of materials, ``per_row`` parts side by side (it is long and narrow)."""
+    cells = [tuple(str(row.get(col, "")) for col in _BOM_COLUMNS) for row in bom]
+    height = -(-len(cells) // per_row)
+    rows = []
+    for i in range(height):
+        row: list[Inline] = []
+        for j in range(per_row):
+            k = j * height + i
+            row += list(cells[k]) if k < len(cells) else [""] * len(_BOM_COLUMNS)
+        rows.append(tuple(row))
+    return Table(columns=_BOM_COLUMNS * per_row, rows=tuple(rows),
+                 caption="Bill of materials (E-series values, as written to circuit/bom.csv)")
+
+
 def _circuit_section(c: ReportContent) -> Section:
     assert c.circuit is not None
     r = c.results
@@ -312,29 +352,12 @@ def _circuit_section(c: ReportContent) -> Section:
                                       "all-pass delay sections (paper section V).",),
                              alt="circuit schematic"))
     if _has(r, "circuit.bom"):
-        bom = lookup(r, "circuit.bom")
-        rows = tuple(tuple(str(row.get(col, "")) for col in ("reference", "value", "series", "tolerance",
-                                                             "dielectric")) for row in bom)
-        blocks.append(Table(columns=("reference", "value", "series", "tolerance", "dielectric"), rows=rows,
-                            caption="Bill of materials (E-series values, as written to bom.csv)"))
-    series: dict[str, Any] = {}
-    if cs.exact is not None:
-        series["model, exact delay"] = cs.exact
-    if cs.rational is not None:
-        series["model, rational delay"] = cs.rational
-    series["ngspice: ARC circuit"] = cs.spice
-    canvas = plots.new_figure(nrows=2, sharex=True, height=5.8, height_ratios=[2.6, 1.2])
-    plots.plot_overlay(cs.t, series, ax=canvas.axes[0], ylabel="output (V)")
-    canvas.axes[0].set_xlabel("")
-    ref = cs.rational if cs.rational is not None else cs.exact
-    if ref is not None:
-        plots.plot_difference(cs.t, cs.spice - ref, ax=canvas.axes[1], label="SPICE − model (rational delay)")
-    cap: list[Inline] = ["SPICE (ngspice) transient of the synthesized circuit on the measured input "
-                         "against the model, as in the paper's Fig. 12"]
-    if _has(r, "circuit.spice_nrmse_vs_rational_percent"):
-        cap += ["; NRMSE against the model with the same rational delay ",
-                _n(r, "circuit.spice_nrmse_vs_rational_percent", 3, "%")]
-    blocks.append(_png(canvas, "spice_transient", (*cap, "."), "SPICE response against the model"))
+        blocks.append(_bom_table(lookup(r, "circuit.bom")))
+    if cs.spice is not None:
+        blocks.append(_spice_figure(r, cs, cs.spice))
+    else:
+        blocks.append(Note(parts=("The circuit was not simulated (run with --spice for the ngspice "
+                                  "verification).",)))
     if cs.ac_omega is not None and cs.ac_spice is not None:
         canvas = plots.new_figure(nrows=2, sharex=True, height=5.4)
         w = cs.ac_omega
@@ -357,7 +380,13 @@ def _circuit_section(c: ReportContent) -> Section:
         cap2: list[Inline] = ["Spread of the error over component tolerances (Monte Carlo"]
         if _has(r, "circuit.monte_carlo_runs"):
             cap2 += [", ", _n(r, "circuit.monte_carlo_runs"), " runs"]
-        blocks.append(_png(canvas, "monte_carlo", (*cap2, ")."), "Monte Carlo error spread"))
+        cap2.append(")")
+        if _has(r, "circuit.monte_carlo_median_percent"):
+            cap2 += [": median ", _n(r, "circuit.monte_carlo_median_percent", 3, "%"), ", 95th percentile ",
+                     _n(r, "circuit.monte_carlo_p95_percent", 3, "%"), ", yield ",
+                     _n(r, "circuit.monte_carlo_yield_percent", 3, "%"), " within the limit ",
+                     _n(r, "circuit.monte_carlo_limit_percent", 3, "%")]
+        blocks.append(_png(canvas, "monte_carlo", (*cap2, "."), "Monte Carlo error spread"))
     return Section(title="The analog circuit", anchor="circuit",
                    lead="Paper section V: BP2 + LP2 active RC sections and an all-pass delay, built from "
                         "E-series parts and verified in SPICE.", blocks=tuple(blocks))

@@ -1,0 +1,67 @@
+"""``pilotmodel report``: fit (or take) the model and write a self-contained HTML report."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..io import read_model, read_recording
+from ..report.pipeline import ReportSpec, make_report, write_report
+from ._common import Progress, print_json
+
+__all__ = ["register", "run"]
+
+
+def register(sub: Any) -> None:
+    """Add the ``report`` subcommand."""
+    p = sub.add_parser(
+        "report", help="fit the model to recordings and write an HTML report",
+        description="Fit the pilot model to one or more recordings of one pilot (or take --model) and "
+                    "write DIR/report.html — one self-contained page: the recordings, measured vs model "
+                    "with residuals, the parameter table with intervals, the state-space check, the Bode "
+                    "plot with the delay-approximation table, the circuit with --realize/--spice, and the "
+                    "parameters across trials — plus DIR/results.json (every number on the page) and "
+                    "PNG copies of the figures in DIR/figures/.",
+    )
+    p.add_argument("recordings", nargs="+", metavar="REC",
+                   help="recording files (CSV, X-Plane Data.txt, .mat)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--model", metavar="MODEL.json", help="report this model instead of fitting one")
+    p.add_argument("--realize", action="store_true", help="synthesize the ARC op-amp circuit")
+    p.add_argument("--spice", action="store_true", help="verify the circuit in ngspice (implies --realize)")
+    p.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                   help="Monte Carlo runs over component tolerances (with --spice; default 0)")
+    p.add_argument("--series", default="E96", help="resistor E-series (default E96)")
+    p.add_argument("--cap-series", default="E24", help="capacitor E-series (default E24)")
+    p.add_argument("--opamp", default="TL072", help="op-amp model (default TL072)")
+    p.add_argument("--format", dest="fmt", choices=("csv", "xplane", "mat"), default=None,
+                   help="recording format (default: by extension and content)")
+    p.add_argument("--time-col", default=None, metavar="C", help="time column")
+    p.add_argument("--input-col", default=None, metavar="C", help="input column (altitude deviation)")
+    p.add_argument("--output-col", default=None, metavar="C", help="output column (yoke)")
+    p.add_argument("--no-trials", action="store_true", help="skip the per-trial fits")
+    p.add_argument("--title", default="Pilot model report", help="page title")
+    p.add_argument("--json", action="store_true", help="print results.json on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read, fit, build and write the report."""
+    progress = Progress(len(args.recordings), "report", quiet=args.quiet)
+    recs = []
+    for path in args.recordings:
+        recs.append(read_recording(path, fmt=args.fmt, time_col=args.time_col, input_col=args.input_col,
+                                   output_col=args.output_col))
+        progress.advance(note=f"read {path}")
+    model = read_model(args.model) if args.model else None
+    spec = ReportSpec(realize=args.realize or args.spice, spice=args.spice, monte_carlo=args.monte_carlo,
+                      series=args.series, cap_series=args.cap_series, opamp=args.opamp,
+                      per_trial=not args.no_trials, title=args.title)
+    report = make_report(recs, spec=spec, model=model, progress=progress.stage,
+                         meta=(("recordings", str(len(recs))),))
+    files = write_report(report, args.out)
+    if args.json:
+        print_json(report.results)
+    progress.stage(f"wrote {files.html} ({len(files.figures)} figures, results in {files.results.name})")
+    return 0

@@ -1,0 +1,196 @@
+"""The whole research system in one call: JSBSim tests → identification → realizations → report.
+
+:func:`run_demo` flies the paper's protocol in JSBSim with the paper's pilot as
+the hidden truth (remnant on, a few trials), writes the recordings, fits the
+model to them, checks the state-space realization against the ideal transfer
+function, synthesizes the ARC circuit with E-series parts, verifies it in
+ngspice with a macromodel op-amp, and writes ``report.html`` and
+``results.json``, with the recovered parameters against the truth.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from .._files import atomic_write_text
+from ..errors import ParameterError
+from ..flightsim import ExperimentSpec, run_experiment
+from ..io import write_csv
+from ..model import PilotParams
+from .pipeline import RECOVERY_TOLERANCE, ReportFiles, ReportSpec, make_report, write_report
+from .results import PARAM_NAMES
+
+__all__ = ["PAPER_PILOT", "DemoOutcome", "DemoSpec", "run_demo"]
+
+#: The paper's pilot (section IV: A1 = 6.4286, A2 = 7.1429, A3 = 7.1587, A4 = 5.2381, tau = 0.66667 s),
+#: in time-constant form: K 0.7333, T1 0.7 s, T2 0.2 s, T3 1.3667 s.
+PAPER_PILOT = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DemoSpec:
+    """Settings of the demo.
+
+    Attributes
+    ----------
+    trials : int
+        Pilot response tests flown (>= 1).
+    quick : bool
+        A shorter run: shorter trials, fewer Monte Carlo runs (for tests).
+    seed : int
+        Seed of the flight tests (remnant); equal seeds give identical recordings.
+    remnant : float
+        Pilot remnant (yoke units, RMS) in the flight tests.
+    duration_s : float, optional
+        Length of each trial, s (default 40 s; 30 s when ``quick``).
+    monte_carlo : int, optional
+        Monte Carlo runs of the circuit over tolerances (default 200; 20 when ``quick``).
+    pilot : PilotParams
+        The hidden truth (default: the paper's pilot).
+    """
+
+    trials: int = 3
+    quick: bool = False
+    seed: int = 1
+    remnant: float = 0.05
+    duration_s: float | None = None
+    monte_carlo: int | None = None
+    pilot: PilotParams = PAPER_PILOT
+
+    def __post_init__(self) -> None:
+        if isinstance(self.trials, bool) or int(self.trials) < 1:
+            raise ParameterError(f"trials must be an integer >= 1, got {self.trials!r}")
+        if self.monte_carlo is not None and int(self.monte_carlo) < 0:
+            raise ParameterError(f"monte_carlo must be >= 0, got {self.monte_carlo!r}")
+        if self.duration_s is not None and not self.duration_s >= 15.0:
+            raise ParameterError(f"duration_s must be >= 15 s (the drop and its recovery), "
+                                 f"got {self.duration_s!r}")
+
+    @property
+    def trial_seconds(self) -> float:
+        """Length of each trial, s."""
+        if self.duration_s is not None:
+            return float(self.duration_s)
+        return 30.0 if self.quick else 40.0
+
+    @property
+    def monte_carlo_runs(self) -> int:
+        """Monte Carlo runs of the circuit."""
+        if self.monte_carlo is not None:
+            return int(self.monte_carlo)
+        return 20 if self.quick else 200
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DemoOutcome:
+    """What the demo made.
+
+    Attributes
+    ----------
+    files : ReportFiles
+        The report, results.json, figures and circuit files.
+    recordings : tuple of Path
+        The trial recordings (CSV) and ``truth.json``.
+    truth, recovered : dict
+        The hidden and the recovered K, T1, T2, T3, tau.
+    errors : dict
+        Recovery errors: relative for K…T3, seconds for tau.
+    within_tolerance : bool
+        Every error within the identification tolerances.
+    run_s : float
+        Wall time of the demo, s.
+    stage_s : dict
+        Wall time of each stage, s.
+    """
+
+    files: ReportFiles
+    recordings: tuple[Path, ...]
+    truth: dict[str, float]
+    recovered: dict[str, float]
+    errors: dict[str, float]
+    within_tolerance: bool
+    run_s: float
+    stage_s: dict[str, float]
+
+
+def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
+             progress: Callable[[str], None] | None = None, setup_s: float | None = None) -> DemoOutcome:
+    """Run the whole chain and write the report to ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder: ``report.html``, ``results.json``, ``figures/``, ``circuit/``,
+        ``recordings/`` (the flight tests and their ``truth.json``).
+    spec : DemoSpec, optional
+    progress : callable, optional
+        Called with a line of text at each stage.
+    setup_s : float, optional
+        Set-up time measured by the caller (``make``), recorded in results.json.
+
+    Returns
+    -------
+    DemoOutcome
+    """
+    spec = spec or DemoSpec()
+    say = progress or (lambda _text: None)
+    out = Path(out_dir)
+    t_start = time.perf_counter()
+    stage_s: dict[str, float] = {}
+
+    say(f"flight tests: {spec.trials} trial(s) of the paper's protocol in JSBSim (c172p, 100 ft drop, "
+        f"remnant {spec.remnant:g})")
+    t0 = time.perf_counter()
+    xspec = ExperimentSpec(n_trials=int(spec.trials), duration_s=spec.trial_seconds, remnant=spec.remnant,
+                           seed=int(spec.seed))
+    experiment = run_experiment(xspec, spec.pilot,
+                                progress=lambda done, total: say(f"flight test {done}/{total} flown"))
+    stage_s["flight_tests_s"] = time.perf_counter() - t0
+    rec_dir = out / "recordings"
+    paths = []
+    recordings = []
+    for trial in experiment.trials:
+        path = rec_dir / f"trial_{trial.trial_index:02d}.csv"
+        write_csv(path, trial.recording)
+        paths.append(path)
+        prov = replace(trial.recording.provenance, file=str(path), trial=str(trial.trial_index))
+        recordings.append(trial.recording.replace(provenance=prov))
+    truth_path = rec_dir / "truth.json"
+    atomic_write_text(truth_path, json.dumps(experiment.truth(), indent=2) + "\n")
+    paths.append(truth_path)
+
+    rspec = ReportSpec(realize=True, spice=True, monte_carlo=spec.monte_carlo_runs,
+                       title="pilotmodel demo: from pilot response tests to an analog circuit")
+    demo_info: dict[str, Any] = {
+        "trials": int(spec.trials), "quick": bool(spec.quick), "seed": int(spec.seed),
+        "remnant": float(spec.remnant), "trial_duration_s": spec.trial_seconds,
+        "aircraft": xspec.aircraft, "drop_ft": xspec.drop_ft,
+        "recordings": [str(p.relative_to(out)) for p in paths],
+    }
+    report = make_report(recordings, spec=rspec, truth=spec.pilot, progress=say,
+                         extra={"demo": demo_info},
+                         meta=(("flight tests", f"JSBSim {xspec.aircraft}, {spec.trials} trials"),
+                               ("hidden truth", "the paper's pilot")))
+    stage_s.update({k: float(v) for k, v in report.results["timings"].items()})
+    run_s = time.perf_counter() - t_start
+    timings = dict(report.results["timings"])
+    timings.update(stage_s)
+    timings["demo_run_s"] = run_s
+    if setup_s is not None:
+        timings["setup_s"] = float(setup_s)
+    results = {**report.results, "timings": timings}
+    report = replace(report, results=results)
+    say("writing the report")
+    files = write_report(report, out)
+    truth = spec.pilot.to_dict()
+    recovered = {k: float(results["model"][k]) for k in PARAM_NAMES}
+    errors = {k: float(v) for k, v in results["recovery"].items()}
+    ok = all(abs(errors[k]) <= RECOVERY_TOLERANCE[k] for k in PARAM_NAMES)
+    return DemoOutcome(files=files, recordings=tuple(paths), truth=truth, recovered=recovered, errors=errors,
+                       within_tolerance=ok, run_s=time.perf_counter() - t_start, stage_s=stage_s)
