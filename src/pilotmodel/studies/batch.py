@@ -1,0 +1,264 @@
+"""Batch identification: every recording of a study fitted, resumably, into one tidy table.
+
+:func:`run_batch` finds the recordings, skips those already in the results table, fits the rest
+on a local process pool (or inline, or on a Dask cluster) and appends one row per recording as
+soon as its fit is done.  With ``joint=True`` it then fits each pilot's recordings together
+(shared parameters) into a second table beside the first (``results_joint.csv``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import ParameterError
+from .dask_backend import check_scheduler_address, run_dask
+from .discovery import StudyItem, discover
+from .parquet import journal_path
+from .runner import RunOutcome, StopFlag, default_workers, run_inline, run_local, stop_on_signals
+from .store import ResultsStore, open_store, output_format
+from .work import BatchSpec, BatchTask, error_row, joint_key, run_task
+
+__all__ = ["BatchProgress", "BatchResult", "joint_path", "run_batch"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class BatchProgress:
+    """A progress event handed to the caller's ``progress`` callback.
+
+    ``kind`` is "start" (``total`` tasks to run, ``skipped`` already done), "row" (one more task
+    done; ``file`` and ``status`` of its row) or "stage" (``text`` says what starts now).
+    """
+
+    kind: str
+    stage: str = "trials"
+    done: int = 0
+    total: int = 0
+    skipped: int = 0
+    file: str = ""
+    status: str = ""
+    text: str = ""
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class BatchResult:
+    """What a batch did.
+
+    Attributes
+    ----------
+    path : str
+        The results table.
+    joint_path : str
+        The joint-fit table ("" without ``joint``).
+    n_files : int
+        Recordings found.
+    n_skipped : int
+        Recordings already in the table (not fitted again).
+    n_fitted : int
+        Rows written by this run (ok and error).
+    n_ok, n_error : int
+        Rows of the found recordings in the table, after this run, by status.
+    error_files : tuple of str
+        Files of the error rows.
+    n_joint : int
+        Joint rows written by this run.
+    interrupted : bool
+        Whether the run stopped early (Ctrl-C, SIGTERM); rerun the same command to finish.
+    reason : str
+        Why it stopped early.
+    wall_s : float
+        Wall time of the fits in seconds (discovery and table opening excluded).
+    backend : str
+        "inline", "process-pool" or "dask".
+    workers : int
+        Worker processes (Dask: worker threads).
+    """
+
+    path: str
+    joint_path: str
+    n_files: int
+    n_skipped: int
+    n_fitted: int
+    n_ok: int
+    n_error: int
+    error_files: tuple[str, ...]
+    n_joint: int
+    interrupted: bool
+    reason: str
+    wall_s: float
+    backend: str
+    workers: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return {k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in ((n, getattr(self, n)) for n in self.__slots__)}  # type: ignore[attr-defined]
+
+
+def joint_path(path: str | os.PathLike[str]) -> Path:
+    """Where the joint-fit table of the results table at ``path`` goes (``<stem>_joint<ext>``)."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}_joint{p.suffix}")
+
+
+def _crash_rows(task: BatchTask, reason: str) -> list[dict[str, Any]]:
+    return [error_row(task, reason)]
+
+
+def _run(tasks: Sequence[BatchTask], *, workers: int, scheduler: str | None, stop: StopFlag,
+         on_rows: Callable[[list[dict[str, Any]]], None]) -> RunOutcome:
+    if not tasks:
+        return RunOutcome(completed=0, interrupted=False, workers=workers,
+                          backend="dask" if scheduler else ("inline" if workers == 1 else "process-pool"))
+    if scheduler is not None:
+        return run_dask(tasks, run_task, scheduler=scheduler, on_rows=on_rows, stop=stop,
+                        crash_rows=_crash_rows)
+    if workers == 1:
+        return run_inline(tasks, run_task, on_rows=on_rows, stop=stop)
+    return run_local(tasks, run_task, workers=min(workers, len(tasks)), on_rows=on_rows, stop=stop,
+                     crash_rows=_crash_rows)
+
+
+def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[str],
+              pattern: str | None = None, manifest: str | os.PathLike[str] | None = None,
+              spec: BatchSpec | None = None, workers: int | None = None, scheduler: str | None = None,
+              joint: bool = False, fmt: str | None = None, retry_errors: bool = False,
+              progress: Callable[[BatchProgress], None] | None = None, stop: StopFlag | None = None,
+              handle_signals: bool = True) -> BatchResult:
+    """Fit every recording of a study into the results table ``out``, resuming where it stopped.
+
+    Parameters
+    ----------
+    source : str, path or None
+        Folder (searched recursively), file or glob of recordings; None with ``manifest``.
+    out : path
+        Results table, ``.csv`` or ``.parquet`` (or as ``fmt`` says).  Rows already there are kept
+        and their files are not fitted again.
+    pattern, manifest
+        Where pilot, session and trial come from (see :func:`pilotmodel.studies.discover`).
+    spec : BatchSpec, optional
+        How to read and fit each recording.
+    workers : int, optional
+        Local worker processes (default: the usable CPU cores).  1 runs the fits in this process.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://HOST:PORT``); the fits then run on that
+        cluster and ``workers`` is ignored.
+    joint : bool
+        Also fit each pilot's successfully fitted recordings jointly, into :func:`joint_path`.
+    fmt : {"csv", "parquet"}, optional
+        Table format; by default from the extension of ``out``.
+    retry_errors : bool
+        Drop the table's error rows first, so those files are tried again.
+    progress : callable, optional
+        Called with a :class:`BatchProgress` on start, after each row and at each stage.
+    stop : StopFlag, optional
+        Set it (from another thread) to stop the batch early.
+    handle_signals : bool
+        While running, let SIGINT/SIGTERM stop the batch cleanly (main thread only).
+
+    Returns
+    -------
+    BatchResult
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "p01_trial01.csv").write_text("time,input,output\\n")   # empty: an error row
+    >>> res = run_batch(d, out=d / "results.csv", workers=1)
+    >>> res.n_files, res.n_error, res.error_files == (str(d / "p01_trial01.csv"),)
+    (1, 1, True)
+    """
+    spec = spec or BatchSpec()
+    kind = output_format(out, fmt)
+    if scheduler is not None:
+        scheduler = check_scheduler_address(scheduler)
+    n_workers = default_workers() if workers is None else int(workers)
+    if n_workers < 1:
+        raise ParameterError(f"--workers must be >= 1, got {workers}")
+    out_p = Path(out)
+    jpath = joint_path(out_p)
+    exclude = [out_p, journal_path(out_p), jpath, journal_path(jpath)]
+    items = discover(source, pattern=pattern, manifest=manifest, exclude=exclude)
+    stop = stop or StopFlag()
+    emit = progress or (lambda ev: None)
+
+    store = open_store(out_p, fmt=kind)
+    jstore: ResultsStore | None = None
+    n_fitted = n_joint = n_skipped = 0
+    outcome: RunOutcome | None = None
+    wall = 0.0
+    try:
+        if retry_errors:
+            store.rewrite([r for r in store.rows if r["status"] == "ok"])
+        done_files = {str(r["file"]) for r in store.rows}
+        todo = [i for i in items if i.file not in done_files]
+        n_skipped = len(items) - len(todo)
+        tasks = [BatchTask(items=(i,), spec=spec) for i in todo]
+        emit(BatchProgress(kind="start", total=len(tasks), skipped=n_skipped))
+        count = 0
+
+        def on_rows(rows: list[dict[str, Any]], stage: str = "trials") -> None:
+            nonlocal count
+            store_ = store if stage == "trials" else jstore
+            assert store_ is not None
+            store_.append(rows)
+            for r in rows:
+                count += 1
+                emit(BatchProgress(kind="row", stage=stage, done=count, total=len(tasks),
+                                   file=str(r["file"]), status=str(r["status"])))
+
+        t0 = time.perf_counter()
+        with stop_on_signals(stop) if handle_signals else contextlib.nullcontext(stop):
+            outcome = _run(tasks, workers=n_workers, scheduler=scheduler, stop=stop, on_rows=on_rows)
+            n_fitted = count
+            if joint and not stop.requested:
+                jstore = open_store(jpath, fmt=kind)
+                jtasks = _joint_tasks(items, store.rows, jstore, spec)
+                emit(BatchProgress(kind="stage", stage="joint", total=len(jtasks),
+                                   text=f"joint fits of {len(jtasks)} pilot(s)"))
+                count = 0
+                tasks = jtasks
+                jout = _run(jtasks, workers=n_workers, scheduler=scheduler, stop=stop,
+                            on_rows=lambda rows: on_rows(rows, "joint"))
+                n_joint = count
+                if jout.interrupted:
+                    outcome = jout
+        wall = time.perf_counter() - t0
+    finally:
+        store.close()
+        if jstore is not None:
+            jstore.close()
+    found = {i.file for i in items}
+    mine = [r for r in store.rows if str(r["file"]) in found]
+    errs = tuple(str(r["file"]) for r in mine if r["status"] != "ok")
+    assert outcome is not None
+    return BatchResult(path=str(out_p), joint_path=str(jpath) if joint else "", n_files=len(items),
+                       n_skipped=n_skipped, n_fitted=n_fitted, n_ok=len(mine) - len(errs),
+                       n_error=len(errs), error_files=errs,
+                       n_joint=n_joint, interrupted=stop.requested, reason=stop.reason, wall_s=wall,
+                       backend=outcome.backend, workers=outcome.workers)
+
+
+def _joint_tasks(items: Sequence[StudyItem], rows: Sequence[Mapping[str, Any]], jstore: ResultsStore,
+                 spec: BatchSpec) -> list[BatchTask]:
+    """One joint task per pilot with at least two good recordings, unless its joint row is current."""
+    good = {str(r["file"]) for r in rows if r["status"] == "ok"}
+    by_pilot: dict[str, list[StudyItem]] = {}
+    for i in items:
+        if i.file in good:
+            by_pilot.setdefault(i.pilot, []).append(i)
+    have = {str(r["file"]): r for r in jstore.rows}
+    stale = [k for k, r in have.items() if k.startswith("joint:") and k[6:] in by_pilot
+             and int(r["n_recordings"]) != len(by_pilot[k[6:]])]
+    if stale:
+        jstore.rewrite([r for k, r in have.items() if k not in stale])
+        have = {k: r for k, r in have.items() if k not in stale}
+    return [BatchTask(items=tuple(group), spec=spec, joint=True)
+            for pilot, group in sorted(by_pilot.items())
+            if len(group) >= 2 and joint_key(pilot) not in have]

@@ -1,0 +1,176 @@
+"""The work of one batch task: read the recording(s), fit, and make the result row.
+
+:func:`run_task` is a picklable top-level function, the same for the local pool, the inline run
+and the Dask workers.  It never raises: a file that cannot be read or fitted gives an error row
+(``status`` "error" and the reason in ``error``), so one bad file never stops a batch.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import PilotModelError
+from ..identify import FitSpec, fit
+from ..io import read_recording
+from ..signals import Recording
+from .discovery import StudyItem
+from .table import PARAMS, empty_row
+
+__all__ = ["BatchSpec", "BatchTask", "error_row", "joint_key", "run_task"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class BatchSpec:
+    """How every recording of a batch is read and fitted.
+
+    Attributes
+    ----------
+    input_format : {"csv", "xplane", "mat"} or None
+        Reader; None picks it from each file's extension and content.
+    time_col, input_col, output_col : str or None
+        Column (variable) names; None takes each reader's defaults.
+    nan_policy : {"refuse", "drop", "interpolate"}
+        What to do with missing values (see :func:`pilotmodel.io.read_recording`).
+    resample : bool
+        Resample slightly non-uniform time stamps instead of refusing them.
+    fit_spec : FitSpec or None
+        Options of the fit (bounds, fixed parameters, offsets); None for the defaults.
+    """
+
+    input_format: str | None = None
+    time_col: str | None = None
+    input_col: str | None = None
+    output_col: str | None = None
+    nan_policy: str = "refuse"
+    resample: bool = False
+    fit_spec: FitSpec | None = None
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # FitSpec holds read-only mappings, which pickle cannot copy: it travels as its dict
+        fit = self.fit_spec.to_dict() if self.fit_spec is not None else None
+        return (_rebuild_spec, (self.input_format, self.time_col, self.input_col, self.output_col,
+                                self.nan_policy, self.resample, fit))
+
+
+def _fit_spec_from_dict(d: Mapping[str, Any]) -> FitSpec:
+    def num(x: float | None, default: float) -> float:
+        return default if x is None else float(x)
+
+    bounds = {k: (num(lo, -math.inf), num(hi, math.inf)) for k, (lo, hi) in d["bounds"].items()}
+    return FitSpec(bounds=bounds, fixed=dict(d["fixed"]), offsets=d["offsets"], initial=d["initial"],
+                   bootstrap=d["bootstrap"], seed=d["seed"], noise=d["noise"],
+                   grid_per_decade=d["grid_per_decade"], tau_step=d["tau_step"], max_starts=d["max_starts"])
+
+
+def _rebuild_spec(input_format: str | None, time_col: str | None, input_col: str | None,
+                  output_col: str | None, nan_policy: str, resample: bool,
+                  fit: Mapping[str, Any] | None) -> BatchSpec:
+    return BatchSpec(input_format=input_format, time_col=time_col, input_col=input_col,
+                     output_col=output_col, nan_policy=nan_policy, resample=resample,
+                     fit_spec=None if fit is None else _fit_spec_from_dict(fit))
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class BatchTask:
+    """One unit of work: one recording (a per-trial fit) or a pilot's recordings (a joint fit)."""
+
+    items: tuple[StudyItem, ...]
+    spec: BatchSpec
+    joint: bool = False
+
+
+def joint_key(pilot: str) -> str:
+    """The ``file`` value of a pilot's joint-fit row."""
+    return f"joint:{pilot}"
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def error_row(task: BatchTask, reason: str, *, wall_s: float = math.nan) -> dict[str, Any]:
+    """The error row of a task that could not be read or fitted."""
+    first = task.items[0]
+    row = empty_row()
+    row.update(
+        file=joint_key(first.pilot) if task.joint else first.file, pilot=first.pilot,
+        session="" if task.joint else first.session, trial="" if task.joint else first.trial,
+        n_recordings=len(task.items), wall_time_s=wall_s, status="error",
+        error=_one_line(reason) or "unknown error",
+    )
+    return row
+
+
+def _read(item: StudyItem, spec: BatchSpec) -> Recording:
+    return read_recording(item.file, fmt=spec.input_format, time_col=spec.time_col,
+                          input_col=spec.input_col, output_col=spec.output_col,
+                          nan_policy=spec.nan_policy, resample=spec.resample, pilot=item.pilot,
+                          session=item.session, trial=item.trial)
+
+
+def _fit_row(task: BatchTask, recs: Sequence[Recording]) -> dict[str, Any]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = fit(list(recs), task.spec.fit_spec)
+    params = res.params
+    values = {p: float(getattr(params, p)) for p in PARAMS}
+    bad = [p for p, v in values.items() if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"the fit returned non-finite {', '.join(bad)}")
+    row = empty_row()
+    first = task.items[0]
+    row.update(file=joint_key(first.pilot) if task.joint else first.file, pilot=first.pilot,
+               session="" if task.joint else first.session, trial="" if task.joint else first.trial)
+    for p in PARAMS:
+        row[p] = values[p]
+        row[f"{p}_std"] = float(res.std.get(p, math.nan))
+        lo, hi = res.ci95.get(p, (math.nan, math.nan))
+        row[f"{p}_lo"], row[f"{p}_hi"] = float(lo), float(hi)
+    for m in ("fit_percent", "vaf", "rmse", "aic", "bic"):
+        row[m] = float(getattr(res, m))
+    row["n_samples"] = int(res.n_samples)
+    row["n_recordings"] = len(recs)
+    row["rate_hz"] = float(recs[0].rate_hz)
+    row["duration_s"] = float(sum(r.duration for r in recs))
+    notes: list[str] = [_one_line(w) for w in res.warnings]
+    notes += [_one_line(str(w.message)) for w in caught]
+    for r in recs:
+        notes += [f"note: {_one_line(n)}" for n in r.provenance.notes]
+    for i in task.items:
+        if i.note:
+            notes.append(f"note: {i.note}")
+    row["warnings"] = " | ".join(dict.fromkeys(n for n in notes if n))
+    row["status"] = "ok"
+    return row
+
+
+def run_task(task: BatchTask) -> list[dict[str, Any]]:
+    """Read and fit one task; return its row (an error row on any failure).  Never raises.
+
+    For a per-trial task, the one recording is fitted alone; for a joint task, all the pilot's
+    recordings are fitted together with shared parameters.
+    """
+    t0 = time.perf_counter()
+    problems = [i.problem for i in task.items if i.problem]
+    if problems:
+        return [error_row(task, "; ".join(problems), wall_s=0.0)]
+    try:
+        recs = [_read(i, task.spec) for i in task.items]
+        row = _fit_row(task, recs)
+    except PilotModelError as exc:
+        return [error_row(task, f"{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - t0)]
+    except (OSError, ValueError, ArithmeticError) as exc:
+        where = getattr(exc, "filename", None) or os.path.basename(task.items[0].file)
+        return [error_row(task, f"{type(exc).__name__}: {where}: {exc}", wall_s=time.perf_counter() - t0)]
+    except Exception as exc:  # an unexpected failure inside the reader or fit: record, never stop
+        return [error_row(task, f"internal error ({type(exc).__name__}): {exc}",
+                          wall_s=time.perf_counter() - t0)]
+    row["wall_time_s"] = time.perf_counter() - t0
+    return [row]
+
