@@ -154,10 +154,6 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--out {out} exists and is not a folder")
     total = spec.n_pilots * spec.n_trials
     bar = Progress(total, "experiment", quiet=args.quiet)
-    bar.stage(f"{spec.aircraft} at {spec.altitude_ft:g} ft, {spec.speed_kcas:g} KCAS; "
-              f"{spec.n_pilots} pilot(s) x {spec.n_trials} trial(s) of {spec.duration_s:g} s "
-              f"at {spec.rate_hz:g} Hz "
-              f"(JSBSim {spec.fdm_rate_hz:g} Hz)")
     exp = run_experiment(spec, pilot, progress=lambda done, _total: bar.advance())
     files = write_experiment(exp, out)
     rows = []
@@ -168,7 +164,9 @@ def run(args: argparse.Namespace) -> int:
         print_json({"out": str(out), "files": [str(f) for f in files], "trials": rows,
                     "settings": spec.to_dict()})
         return 0
-    print(f"wrote {len(files)} files to {out}")
+    print(f"{spec.aircraft} at {spec.altitude_ft:g} ft, {spec.speed_kcas:g} KCAS, {spec.n_pilots} pilot(s) x "
+          f"{spec.n_trials} trial(s) of {spec.duration_s:g} s at {spec.rate_hz:g} Hz "
+          f"(JSBSim at {spec.fdm_rate_hz:g} Hz); wrote {len(files)} files to {out}")
     print(f"{'trial':<13} {'K':>7} {'tau':>6} {'peak ft':>8} {'back in 10 ft':>14} {'final ft':>9} "
           f"{'max yoke':>9} {'clipped':>8}")
     for r in rows:
