@@ -198,8 +198,8 @@ def series_state_space(factors: list[tuple[ArrayLike, ArrayLike]]
     """
     blocks = []
     for num, den in factors:
-        a, b, c, d = signal.tf2ss(np.atleast_1d(np.asarray(num, float)),
-                                  np.atleast_1d(np.asarray(den, float)))
+        nn = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+        a, b, c, d = signal.tf2ss(nn if nn.size else np.zeros(1), np.atleast_1d(np.asarray(den, float)))
         blocks.append((np.atleast_2d(a) if a.size else np.zeros((0, 0)),
                        b.reshape(-1, 1), c.reshape(1, -1), float(np.asarray(d).reshape(()))))
     n = sum(b[0].shape[0] for b in blocks)

@@ -1,0 +1,133 @@
+"""ngspice integration: the runner's failure paths, the circuit against the models, op-amp models,
+Monte Carlo.  ngspice is installed by the Makefile; these tests run (never skip) in CI.
+
+Targets (issue 4): paper model, E96/E24, TL072 macromodel: transient NRMSE vs the same-rational-
+delay model <= 1 % of the output's range; here it is ~2e-4, so the test limit 2e-3 keeps a wide
+margin for other ngspice builds while failing on any wiring or sign error (those give >= 5 %).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pilotmodel.circuits import (
+    Deck,
+    NgspiceRunner,
+    SynthesisSpec,
+    get_opamp,
+    monte_carlo,
+    opamp_subckt,
+    realize,
+    synthesize,
+    verify_spice,
+)
+from pilotmodel.circuits.montecarlo import draw_samples
+from pilotmodel.errors import ExternalToolError
+from pilotmodel.model import PilotCoeffs
+
+pytestmark = pytest.mark.ngspice
+
+PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+RUNNER = NgspiceRunner(timeout=120)
+
+
+def _step(t_end: float = 6.0, dt: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    t = np.round(np.arange(0.0, t_end + dt / 2, dt), 12)
+    return t, (t >= 0.3).astype(float)
+
+
+def test_runner_missing_program() -> None:
+    with pytest.raises(ExternalToolError, match="not found"):
+        NgspiceRunner(executable="ngspice-does-not-exist").run(Deck(text="* x\n.end\n"))
+
+
+def test_runner_error_in_deck() -> None:
+    deck = Deck(text="* bad deck\nR1 a 0 1k\nX1 a b nosuchsubckt\n.tran 1m 10m\n.end\n")
+    with pytest.raises(ExternalToolError, match="error"):
+        RUNNER.run(deck)
+
+
+def test_runner_missing_output_file() -> None:
+    deck = Deck(
+        text="* no output\nR1 a 0 1k\nV1 a 0 1\n.control\nop\nquit 0\n.endc\n.end\n", outputs=("tran.txt",)
+    )
+    with pytest.raises(ExternalToolError, match=r"wrote no tran\.txt"):
+        RUNNER.run(deck)
+
+
+def test_runner_timeout() -> None:
+    deck = Deck(
+        text="* slow\nV1 a 0 SIN(0 1 1k)\nR1 a b 1k\nC1 b 0 1u\n.control\n"
+        "tran 1n 10 0 1n\nquit 0\n.endc\n.end\n"
+    )
+    with pytest.raises(ExternalToolError, match="timed out"):
+        NgspiceRunner(timeout=1.0).run(deck)
+
+
+@pytest.mark.parametrize("topology", ["paper", "state-variable"])
+def test_tl072_circuit_matches_the_rational_model(topology: str) -> None:
+    t, u = _step()
+    d = synthesize(PAPER, SynthesisSpec(topology=topology, delay_order=2))
+    v = verify_spice(d, t, u, runner=RUNNER, opamp=get_opamp("TL072"), model_kind="boyle")
+    # the realized (snapped) circuit differs from the target by its response deviation (<= 1.5 %)
+    assert v.nrmse_vs_rational < (2e-3 if topology == "paper" else 6e-3), v.nrmse_vs_rational
+    # Padé [2/2] vs the true delay: the gap is the approximation's, 2-5 % NRMSE on a step
+    assert 0.02 < v.nrmse_vs_exact < 0.08
+    assert v.ac is not None and v.ac.max_rel_dev_vs_rational < 0.02
+    assert abs(v.y_spice[-1] - PAPER.dc_gain) < 5e-3
+
+
+def test_ideal_opamps_and_laplace_sources() -> None:
+    t, u = _step()
+    r = realize(
+        PAPER,
+        SynthesisSpec(delay_order=2),
+        opamp_model="ideal",
+        recording_t=t,
+        recording_u=u,
+        runner=RUNNER,
+        ac=False,
+    )
+    assert r.spice is not None and r.spice.nrmse_vs_rational < 2e-3
+    assert r.laplace is not None
+    # s_xfer + lossless line: first-order accurate in the step (circuits.md §7.1), here 2 ms max step
+    assert r.laplace.nrmse_exact_delay < 2e-3 and r.laplace.nrmse_rational_delay < 2e-3
+
+
+@pytest.mark.parametrize("part", ["TL072", "LM358"])
+def test_boyle_model_follower_slew_and_bias(part: str) -> None:
+    """A follower fed through 1 MOhm: DC error = Ib x 1 MOhm; slope of a 10 V step = the slew rate."""
+    spec = get_opamp(part)
+    text = (
+        "* follower\n.global vcc vee\nVcc vcc 0 15\nVee vee 0 -15\n"
+        + opamp_subckt(spec, kind="boyle")
+        + "Vin in 0 PWL(0 0 10u 0 10.01u 5)\nRs in p 1e6\nX1 p out out opamp\nRl out 0 10k\n"
+        + ".control\nset wr_singlescale\nset wr_vecnames\noption numdgt=12\n"
+        + "tran 10n 200u 0 10n\nlinearize v(out)\nwrdata f.txt v(out)\nquit 0\n.endc\n.end\n"
+    )
+    run = RUNNER.run(Deck(text=text, outputs=("f.txt",)))
+    tab = np.loadtxt(run.outputs["f.txt"].splitlines()[1:])
+    t, y = tab[:, 0], tab[:, 1]
+    dc_err = abs(y[t < 9e-6].mean())
+    assert dc_err == pytest.approx(spec.ib * 1e6, rel=0.3, abs=1e-4)
+    mid = (y > 1.0) & (y < 4.0)
+    slope = np.polyfit(t[mid], y[mid], 1)[0]
+    # GBW and SR both matter for the rise; a slew-limited rise gives SR within ~35 %
+    assert slope / 1e6 == pytest.approx(spec.slew_v_per_us, rel=0.35)
+    assert abs(y[-1] - 5.0) < 0.05
+
+
+def test_monte_carlo_in_ngspice_agrees_with_the_analytic_runs() -> None:
+    t, u = _step(5.0, 0.02)
+    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+    mc = monte_carlo(d, t, u, n=3, seed=7, runner=RUNNER, opamp=get_opamp("TL072"))
+    assert mc.errors.shape == (3,) and mc.errors_analytic.shape == (3,)
+    # single-pole op-amps (GBW 3 MHz) vs ideal: the difference is far below the tolerance spread
+    np.testing.assert_allclose(mc.errors, mc.errors_analytic, rtol=0.2, atol=2e-4)
+    again = draw_samples(d, 3, seed=7)
+    first = draw_samples(d, 3, seed=7)
+    for k in again:
+        np.testing.assert_array_equal(again[k], first[k])
+        p = next(p for p in d.parts if p.ref == k)
+        assert np.all(np.abs(again[k] / p.value - 1) <= p.tolerance + 1e-12)

@@ -1,0 +1,153 @@
+"""Deck text: sanitizing, structure, fake runner, writer (no ngspice needed)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Mapping
+
+import numpy as np
+import pytest
+
+from pilotmodel.circuits import (
+    BOM_COLUMNS,
+    Deck,
+    FakeSpiceRunner,
+    SynthesisSpec,
+    TranSettings,
+    design_deck,
+    error_lines,
+    get_opamp,
+    in_series,
+    realize,
+    sanitize_name,
+    sanitize_title,
+    synthesize,
+    write_realization,
+)
+from pilotmodel.circuits.verify import model_outputs
+from pilotmodel.errors import ExternalToolError, ParameterError
+from pilotmodel.model import PilotCoeffs
+
+PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+
+
+def test_titles_cannot_inject_lines_or_commands() -> None:
+    evil = 'x\n.control\nshell rm -rf ~\n.endc\r\n* `$(reboot)`; "quote"'
+    s = sanitize_title(evil)
+    assert "\n" not in s and "\r" not in s and "`" not in s and "$" not in s and '"' not in s
+    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+    t = np.array([0.0, 1.0, 2.0])
+    deck = design_deck(
+        d,
+        opamp=get_opamp("TL072"),
+        t=t,
+        u=np.array([0.0, 1.0, 1.0]),
+        tran=TranSettings(tstep=1e-2, tstop=2.0),
+        title=evil,
+    )
+    lines = deck.text.splitlines()
+    assert lines[0].startswith("* ")
+    assert sum(ln.strip().lower() == ".control" for ln in lines) == 1
+    assert not any(ln.lower().startswith("shell") for ln in lines)
+
+
+@pytest.mark.parametrize("bad", ["a b", "x\n.tran", "../etc", "n-1", ""])
+def test_node_names_are_checked(bad: str) -> None:
+    with pytest.raises(ParameterError):
+        sanitize_name(bad)
+
+
+@pytest.mark.parametrize("bad", ["../x.txt", "/tmp/x", ".hidden", "-rf", "a b.txt", 'q".txt'])
+def test_deck_file_names_are_checked(bad: str) -> None:
+    with pytest.raises(ParameterError, match="file name"):
+        Deck(text="* x\n.end\n", files={bad: ""})
+
+
+def test_deck_structure() -> None:
+    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+    t = np.linspace(0, 5, 251)
+    deck = design_deck(
+        d, opamp=get_opamp("TL072"), t=t, u=np.ones_like(t), tran=TranSettings(tstep=2e-3, tstop=5.0)
+    )
+    text = deck.text
+    assert text.endswith(".end\n")
+    assert ".global vcc vee" in text and ".subckt pilot_arc in out" in text and ".include input.pwl" in text
+    assert "quit 0\n.endc" in text
+    assert set(deck.files) == {"input.pwl"} and deck.outputs == ("tran.txt", "ac.txt")
+    assert deck.files["input.pwl"].count("\n+ ") == t.size + 1  # one line per sample and "+ )"
+    assert "Meg" not in text and " 1M" not in text  # values are plain numbers (SPICE 'M' is milli)
+
+
+def test_error_lines_are_found() -> None:
+    log = "Circuit: x\nError: unknown subckt: foo\nwarning: something\nNote: all fine\n"
+    assert error_lines(log) == ["Error: unknown subckt: foo"]
+    assert error_lines("doAnalyses: TRAN:  Timestep too small\n")
+
+
+def _fake(design_for_outputs: list) -> FakeSpiceRunner:  # type: ignore[type-arg]
+    """A fake ngspice that answers with the exact rational model (perfect circuit)."""
+
+    def respond(deck: Deck, files: Mapping[str, str]) -> dict[str, str]:
+        design = design_for_outputs[0]
+        out: dict[str, str] = {}
+        if "tran.txt" in deck.outputs:
+            rows = [
+                ln.split()
+                for ln in files["input.pwl"].splitlines()
+                if ln.startswith("+ ") and len(ln.split()) == 3
+            ]
+            ti = np.array([float(r[1]) for r in rows])
+            ui = np.array([float(r[2]) for r in rows])
+            h = 2e-3 if (ti[1] - ti[0]) <= 2e-3 else (ti[1] - ti[0]) / np.ceil((ti[1] - ti[0]) / 2e-3)
+            g = np.arange(round(ti[-1] / h) + 1) * h
+            ug = np.interp(g, ti, ui)
+            y = model_outputs(design, g, ug)["rational"]
+            out["tran.txt"] = "time v(in) v(out)\n" + "\n".join(
+                f"{a} {b} {c}" for a, b, c in zip(g, ug, y, strict=True)
+            )
+        if "ac.txt" in deck.outputs:
+            f = np.logspace(-3, 2, 201)
+            num, den = design.target_transfer()
+            hh = np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f)
+            out["ac.txt"] = "frequency hre him\n" + "\n".join(
+                f"{a} {b.real} {b.imag}" for a, b in zip(f, hh, strict=True)
+            )
+        if "laplace.txt" in deck.outputs:
+            raise ExternalToolError("fake: no laplace")
+        return out
+
+    return FakeSpiceRunner(respond=respond)
+
+
+def test_realize_with_a_fake_runner_and_the_writer(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    holder: list = []  # type: ignore[type-arg]
+    fake = _fake(holder)
+    spec = SynthesisSpec(delay_order=2)
+    holder.append(synthesize(PAPER, spec))
+    r = realize(PAPER, spec, runner=fake, laplace=False)
+    assert len(fake.calls) == 1
+    s = r.summary()
+    assert s["spice"]["nrmse_vs_rational"] < 1e-3  # the fake is the rational model itself
+    assert 0.01 < s["spice"]["nrmse_vs_exact"] < 0.1
+    assert s["spice"]["ac"]["max_rel_dev_vs_rational"] < 1e-9
+    files = write_realization(tmp_path, r)
+    assert {"circuit.cir", "input.pwl", "bom.csv", "summary.json"} <= set(files)
+    with open(tmp_path / "bom.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0].keys()) == BOM_COLUMNS
+    for row in rows:
+        if row["reference"].startswith(("R", "C")):
+            v = row["value"]
+            mult = {"k": 1e3, "M": 1e6, "n": 1e-9, "u": 1e-6, "p": 1e-12, "m": 1e-3}
+            x = float(v[:-1]) * mult[v[-1]] if v[-1] in mult else float(v)
+            assert in_series(x, row["series"], rel=0.005), row
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert "nrmse_vs_rational" in summary["spice"] and "nrmse_vs_exact" in summary["spice"]
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_fake_runner_reports_missing_outputs() -> None:
+    fake = FakeSpiceRunner(respond=lambda deck, files: {})
+    with pytest.raises(ExternalToolError, match=r"tran\.txt"):
+        fake.run(Deck(text="* x\n.end\n", outputs=("tran.txt",)))
