@@ -26,12 +26,14 @@ def register(sub: Any) -> None:
                     "search over lags and delay (no start needed), joint refinement, standard errors and "
                     "95%% intervals honest under coloured residuals.",
     )
-    p.add_argument("recordings", nargs="+", metavar="REC", help="recording files (CSV, X-Plane Data.txt, .mat)")
+    p.add_argument("recordings", nargs="+", metavar="REC",
+                   help="recording files (CSV, X-Plane Data.txt, .mat)")
     p.add_argument("--format", choices=("csv", "xplane", "mat"), default=None,
                    help="file format (default: from the extension and content)")
     p.add_argument("--time-col", default=None, help="time column / variable (default: per format)")
     p.add_argument("--input-col", default=None, help="input column (default 'input'; X-Plane '__alt,ftmsl')")
-    p.add_argument("--output-col", default=None, help="output column (default 'output'; X-Plane '_elev,yoke1')")
+    p.add_argument("--output-col", default=None,
+                   help="output column (default 'output'; X-Plane '_elev,yoke1')")
     p.add_argument("--nan-policy", choices=("refuse", "drop", "interpolate"), default="refuse",
                    help="missing values: refuse (default), drop the rows, or interpolate")
     p.add_argument("--resample", action="store_true", help="resample non-uniform time stamps (reported)")
@@ -126,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
         if args.out:
             folder = Path(args.out)
             for rec, res in zip(recs, results, strict=True):
-                atomic_write_text(folder / f"{Path(rec.provenance.file).stem or 'trial'}.json", _model_json(res))
+                name = f"{Path(rec.provenance.file).stem or 'trial'}.json"
+                atomic_write_text(folder / name, _model_json(res))
         if args.json:
             print_json({"trials": [dict(r.to_dict(), file=r.recordings[0].file) for r in results]})
         else:

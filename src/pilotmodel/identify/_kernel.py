@@ -127,6 +127,9 @@ def free_basis(t_rel: NDArray[np.float64], T1: float, T2: float) -> NDArray[np.f
     e1 = np.exp(-t_rel / T1)
     d = 1.0 / T2 - 1.0 / T1
     x = d * t_rel
-    small = np.abs(x) < 1e-8
-    phi = np.where(small, 1.0 - x / 2.0, -np.expm1(-x) / np.where(small, 1.0, x))
-    return np.vstack([e1, t_rel * e1 * phi])
+    near = np.abs(x) < 0.5           # e1 * t * (1 - e^(-x))/x, free of cancellation
+    xs = np.where(near, x, 1.0)
+    tiny = np.abs(xs) < 1e-8
+    phi = np.where(tiny, 1.0 - xs / 2.0, -np.expm1(-xs) / np.where(tiny, 1.0, xs))
+    far = (e1 - np.exp(-t_rel / T2)) / (d if d != 0.0 else 1.0)
+    return np.vstack([e1, np.where(near, t_rel * e1 * phi, far)])

@@ -6,12 +6,12 @@ import html
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from statistics import NormalDist
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import norm
 
 from ..errors import ParameterError
 from ..model import PilotParams
@@ -183,7 +183,7 @@ class FitResult:
         """
         if not 0.0 < alpha < 1.0:
             raise ParameterError(f"alpha must be in (0, 1), got {alpha!r}")
-        z = float(norm.ppf(1.0 - alpha / 2.0))
+        z = NormalDist().inv_cdf(1.0 - alpha / 2.0)
         out: dict[str, tuple[float, float]] = {}
         for k in PARAM_NAMES:
             v, s = getattr(self.params, k), self.std[k]

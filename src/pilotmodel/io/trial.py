@@ -53,8 +53,9 @@ def _robust_noise(u: NDArray[np.float64]) -> float:
     d = np.diff(u)
     if d.size == 0:
         return 0.0
-    mad = float(np.median(np.abs(d - np.median(d))))
-    return 1.4826 * mad / math.sqrt(2.0)
+    # median |sample-to-sample change| of white noise of sd s is 0.6745 sqrt(2) s; a step or a slow
+    # trend barely moves the median
+    return float(np.median(np.abs(d))) / (0.6744897501960817 * math.sqrt(2.0))
 
 
 def find_step_onset(t: NDArray[np.float64], u: NDArray[np.float64], *,
