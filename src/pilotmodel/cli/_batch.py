@@ -10,6 +10,7 @@ from typing import Any
 from ..studies.batch import BatchProgress, run_batch
 from ..studies.work import BatchSpec
 from ._common import Progress, print_json
+from ._fit import spec_from_args
 
 __all__ = ["register"]
 
@@ -43,11 +44,27 @@ def register(sub: Any) -> None:
     p.add_argument("--time-col", metavar="C", default=None, help="time column (default: the reader's)")
     p.add_argument("--input-col", metavar="C", default=None, help="input column (default: the reader's)")
     p.add_argument("--output-col", metavar="C", default=None, help="output column (default: the reader's)")
-    p.add_argument("--nan", dest="nan_policy", choices=("refuse", "drop", "interpolate"), default="refuse",
-                   help="missing values in a recording: refuse the file (default), drop the rows, or "
-                        "interpolate")
+    p.add_argument("--nan-policy", choices=("refuse", "drop", "interpolate"), default="refuse",
+                   help="missing values in a recording: refuse the file (an error row; default), drop the "
+                        "rows, or interpolate")
     p.add_argument("--resample", action="store_true",
                    help="resample slightly non-uniform time stamps instead of refusing the file")
+    p.add_argument("--step-trial", action="store_true",
+                   help="cut each recording around its altitude step first; one without a step becomes "
+                        "an error row")
+    p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter in every fit, e.g. --fix tau=0.2 (repeatable)")
+    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
+                   help="search bounds, e.g. --bound tau=0:1 (defaults: tau 0-1.5 s, T 0.01-10 s)")
+    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
+    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
+                   help="initial state: estimate it (default) or assume rest")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="N moving-block bootstrap refits per fit for the intervals (slow)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    p.add_argument("--noise", choices=("ar", "white"), default="ar",
+                   help="residual model for the intervals (default: AR)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPU cores; 1 runs in this process)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
@@ -91,7 +108,8 @@ class _Display:
 def run(args: argparse.Namespace) -> int:
     """Run the batch and report."""
     spec = BatchSpec(input_format=args.input_format, time_col=args.time_col, input_col=args.input_col,
-                     output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample)
+                     output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample,
+                     step_trial=args.step_trial, pre_s=args.pre, fit_spec=spec_from_args(args))
     res = run_batch(args.source, out=args.out, pattern=args.pattern, manifest=args.manifest, spec=spec,
                     workers=args.workers, scheduler=args.scheduler, joint=args.joint, fmt=args.fmt,
                     retry_errors=args.retry_errors, progress=_Display(args.quiet))

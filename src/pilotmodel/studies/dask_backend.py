@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from ..errors import ExternalToolError, ParameterError, missing_dependency
-from .runner import RunOutcome, StopFlag
+from .runner import RunOutcome, StopFlag, limit_blas_threads
 
 __all__ = ["check_scheduler_address", "run_dask"]
 
@@ -87,6 +87,7 @@ def run_dask(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, scheduler:
             raise ExternalToolError(f"--scheduler {address}: the cluster has no worker "
                                     f"(waited {connect_timeout_s:g} s)") from None
         nthreads = max(1, sum(client.nthreads().values()))
+        client.run(limit_blas_threads, 1)  # one BLAS thread per worker (see limit_blas_threads)
         limit = window or 4 * nthreads
         tag = uuid.uuid4().hex[:8]
         queue = list(range(len(tasks)))[::-1]

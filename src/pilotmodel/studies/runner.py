@@ -19,6 +19,7 @@ up and ``crash_rows(task, reason)`` supplies its rows.  The others carry on.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import multiprocessing
 import os
 import signal
@@ -33,7 +34,8 @@ from typing import Any, Generic, TypeVar
 
 from ..errors import ParameterError
 
-__all__ = ["RunOutcome", "StopFlag", "default_workers", "run_inline", "run_local", "stop_on_signals"]
+__all__ = ["RunOutcome", "StopFlag", "default_workers", "limit_blas_threads", "run_inline", "run_local",
+           "single_threaded_blas", "stop_on_signals"]
 
 T = TypeVar("T")
 Row = dict[str, Any]
@@ -118,18 +120,76 @@ def run_inline(tasks: Sequence[T], worker: Callable[[T], list[Row]], *,
     """Run the tasks one after the other in this process (``--workers 1``)."""
     t0 = time.perf_counter()
     done = 0
-    for task in tasks:
-        if stop.requested:
-            break
-        on_rows(worker(task))
-        done += 1
+    with single_threaded_blas():
+        for task in tasks:
+            if stop.requested:
+                break
+            on_rows(worker(task))
+            done += 1
     return RunOutcome(completed=done, interrupted=stop.requested and done < len(tasks),
                       reason=stop.reason if done < len(tasks) else "",
                       wall_s=time.perf_counter() - t0, workers=1, backend="inline")
 
 
-def _ignore_sigint() -> None:
+def _blas_handles() -> list[tuple[Any, Any]]:
+    """(set, get) thread-count functions of every OpenBLAS loaded in this process (numpy's, scipy's)."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            paths = sorted({line.split()[-1] for line in fh
+                            if "openblas" in line.lower() and ".so" in line.split()[-1]})
+    except OSError:  # pragma: no cover - not Linux: leave the BLAS alone
+        return []
+    out = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:  # pragma: no cover
+            continue
+        for prefix in ("", "scipy_"):
+            for suffix in ("", "64_", "_64"):
+                setter = getattr(lib, f"{prefix}openblas_set_num_threads{suffix}", None)
+                getter = getattr(lib, f"{prefix}openblas_get_num_threads{suffix}", None)
+                if setter is not None and getter is not None:
+                    out.append((setter, getter))
+                    break
+            else:
+                continue
+            break
+    return out
+
+
+def limit_blas_threads(n: int) -> list[int]:
+    """Set the thread count of every loaded OpenBLAS to ``n``; return the previous counts.
+
+    A fit works on small matrices, where a multi-threaded BLAS spends more time synchronizing its
+    threads than computing: measured on the project's 2-core machine, 20 fits took 14 s with
+    OpenBLAS's default threads and 1.0 s with one thread.  Parallelism belongs to the batch's
+    processes, so each worker (and an inline run) uses one BLAS thread.
+    """
+    previous = []
+    for setter, getter in _blas_handles():
+        previous.append(int(getter()))
+        setter(int(n))
+    return previous
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Within the block, every loaded OpenBLAS uses one thread (restored after)."""
+    handles = _blas_handles()
+    previous = [int(g()) for _, g in handles]
+    for setter, _ in handles:
+        setter(1)
+    try:
+        yield
+    finally:
+        for (setter, _), n in zip(handles, previous, strict=True):
+            setter(n)
+
+
+def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    limit_blas_threads(1)
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -158,12 +218,12 @@ class _Pool(Generic[T]):
     def __init__(self, workers: int) -> None:
         self.workers = workers
         self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                                            initializer=_ignore_sigint)
+                                            initializer=_worker_init)
 
     def restart(self) -> None:
         _terminate(self.executor)
         self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                            initializer=_ignore_sigint)
+                                            initializer=_worker_init)
 
 
 def run_local(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, workers: int,

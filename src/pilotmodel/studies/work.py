@@ -17,7 +17,7 @@ from typing import Any
 
 from ..errors import PilotModelError
 from ..identify import FitSpec, fit
-from ..io import read_recording
+from ..io import prepare_step_trial, read_recording
 from ..signals import Recording
 from .discovery import StudyItem
 from .table import PARAMS, empty_row
@@ -39,6 +39,11 @@ class BatchSpec:
         What to do with missing values (see :func:`pilotmodel.io.read_recording`).
     resample : bool
         Resample slightly non-uniform time stamps instead of refusing them.
+    step_trial : bool
+        Cut each recording around its altitude step first (:func:`pilotmodel.io.prepare_step_trial`);
+        a recording without a step becomes an error row.
+    pre_s : float
+        With ``step_trial``: seconds kept before the step's onset.
     fit_spec : FitSpec or None
         Options of the fit (bounds, fixed parameters, offsets); None for the defaults.
     """
@@ -49,13 +54,15 @@ class BatchSpec:
     output_col: str | None = None
     nan_policy: str = "refuse"
     resample: bool = False
+    step_trial: bool = False
+    pre_s: float = 1.0
     fit_spec: FitSpec | None = None
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         # FitSpec holds read-only mappings, which pickle cannot copy: it travels as its dict
         fit = self.fit_spec.to_dict() if self.fit_spec is not None else None
         return (_rebuild_spec, (self.input_format, self.time_col, self.input_col, self.output_col,
-                                self.nan_policy, self.resample, fit))
+                                self.nan_policy, self.resample, self.step_trial, self.pre_s, fit))
 
 
 def _fit_spec_from_dict(d: Mapping[str, Any]) -> FitSpec:
@@ -69,10 +76,11 @@ def _fit_spec_from_dict(d: Mapping[str, Any]) -> FitSpec:
 
 
 def _rebuild_spec(input_format: str | None, time_col: str | None, input_col: str | None,
-                  output_col: str | None, nan_policy: str, resample: bool,
-                  fit: Mapping[str, Any] | None) -> BatchSpec:
+                  output_col: str | None, nan_policy: str, resample: bool, step_trial: bool,
+                  pre_s: float, fit: Mapping[str, Any] | None) -> BatchSpec:
     return BatchSpec(input_format=input_format, time_col=time_col, input_col=input_col,
                      output_col=output_col, nan_policy=nan_policy, resample=resample,
+                     step_trial=step_trial, pre_s=pre_s,
                      fit_spec=None if fit is None else _fit_spec_from_dict(fit))
 
 
@@ -108,10 +116,11 @@ def error_row(task: BatchTask, reason: str, *, wall_s: float = math.nan) -> dict
 
 
 def _read(item: StudyItem, spec: BatchSpec) -> Recording:
-    return read_recording(item.file, fmt=spec.input_format, time_col=spec.time_col,
-                          input_col=spec.input_col, output_col=spec.output_col,
-                          nan_policy=spec.nan_policy, resample=spec.resample, pilot=item.pilot,
-                          session=item.session, trial=item.trial)
+    rec = read_recording(item.file, fmt=spec.input_format, time_col=spec.time_col,
+                         input_col=spec.input_col, output_col=spec.output_col,
+                         nan_policy=spec.nan_policy, resample=spec.resample, pilot=item.pilot,
+                         session=item.session, trial=item.trial)
+    return prepare_step_trial(rec, pre=spec.pre_s) if spec.step_trial else rec
 
 
 def _fit_row(task: BatchTask, recs: Sequence[Recording]) -> dict[str, Any]:

@@ -1,0 +1,115 @@
+"""Benchmark of batch identification (issue 7): N synthetic recordings (60 s at 30 Hz) fitted with
+1 local worker, 2 local workers, and a local Dask cluster of 2 worker processes, in the same run.
+
+Reports wall time, fits per second, speed-up against one worker, the mean time of one fit (from the
+table's ``wall_time_s``), the overhead per task (wall x workers - the fits' own time, per task) and
+the time 10,000 fits would take at the measured rate.  Each configuration writes its own results
+table; the tables are checked to hold the same estimates.
+
+    .venv/bin/python benchmarks/studies_batch.py --n 200          # a quick run
+    .venv/bin/python benchmarks/studies_batch.py --n 10000        # the issue's size
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from pilotmodel.studies.batch import run_batch
+from pilotmodel.studies.store import read_results
+from pilotmodel.studies.synthetic import make_study
+
+
+def _make_chunk(args: tuple[str, int, int, int]) -> int:
+    folder, first_pilot, n_pilots, n_trials = args
+    make_study(folder, n_pilots=n_pilots, n_trials=n_trials, duration_s=60.0, rate_hz=30.0,
+               seed=first_pilot, name=f"q{first_pilot:05d}_{{pilot:02d}}_trial{{trial:02d}}.csv")
+    return n_pilots * n_trials
+
+
+def make_data(folder: Path, n: int, trials_per_pilot: int = 20) -> None:
+    """n recordings, 20 per pilot, written by 2 processes."""
+    pilots = max(1, n // trials_per_pilot)
+    jobs = []
+    for i in range(0, pilots, 10):
+        k = min(10, pilots - i)
+        jobs.append((str(folder), i, k, trials_per_pilot))
+    rest = n - pilots * trials_per_pilot
+    if rest > 0:
+        jobs.append((str(folder), pilots + 1, 1, rest))
+    with ProcessPoolExecutor(2) as ex:
+        made = sum(ex.map(_make_chunk, jobs))
+    assert made == n, (made, n)
+
+
+def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
+             scheduler: str | None = None) -> dict[str, float | str]:
+    t0 = time.perf_counter()
+    res = run_batch(data, out=out, workers=workers, scheduler=scheduler, handle_signals=False)
+    wall = time.perf_counter() - t0
+    tab = read_results(out)
+    fit_s = tab.column("wall_time_s")
+    n = tab.n_rows
+    used = res.workers
+    return {"label": label, "n": n, "errors": res.n_error, "wall": wall, "rate": n / wall,
+            "fit_mean": float(np.mean(fit_s)), "overhead": (wall * used - float(np.sum(fit_s))) / n,
+            "workers": used, "table": str(out)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=200, help="number of recordings (default 200)")
+    ap.add_argument("--only", nargs="+", choices=("w1", "w2", "dask"), default=["w1", "w2", "dask"],
+                    help="configurations to run (default all: 1 worker, 2 workers, Dask)")
+    ap.add_argument("--keep", metavar="DIR", help="keep the data and tables in DIR")
+    args = ap.parse_args(argv)
+    root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="pm-bench-studies-"))
+    data = root / "data"
+    data.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    make_data(data, args.n)
+    print(f"made {args.n} recordings (60 s at 30 Hz) in {time.perf_counter() - t0:.1f} s under {root}",
+          file=sys.stderr)
+    rows = []
+    if "w1" in args.only:
+        rows.append(_measure("1 local worker (in process)", data, root / "w1.csv", workers=1))
+    if "w2" in args.only:
+        rows.append(_measure("2 local workers (process pool)", data, root / "w2.csv", workers=2))
+    if "dask" in args.only:
+        import distributed  # the 'dask' extra
+
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address=None, silence_logs=40) as cluster:
+            rows.append(_measure("Dask LocalCluster, 2 workers", data, root / "dask.csv",
+                                 scheduler=cluster.scheduler_address))
+    # the same estimates in every table
+    ref = {r["file"]: r["tau"] for r in read_results(rows[0]["table"]).rows}
+    for r in rows[1:]:
+        other = {x["file"]: x["tau"] for x in read_results(r["table"]).rows}
+        worst = max(abs(other[f] - ref[f]) for f in ref)
+        assert worst < 1e-9, (r["label"], worst)
+    base = float(rows[0]["wall"])
+    print(f"\nN = {args.n} recordings, 60 s at 30 Hz (1801 samples), {os.cpu_count()} CPU(s)\n")
+    print("| configuration | wall s | fits/s | speed-up vs 1 worker | mean fit s | overhead per task ms "
+          "| 10,000 fits would take |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        est = 10_000 / float(r["rate"])
+        print(f"| {r['label']} | {float(r['wall']):.1f} | {float(r['rate']):.2f} | "
+              f"{(base / float(r['wall'])) if rows[0]['workers'] == 1 else math.nan:.2f}× | "
+              f"{float(r['fit_mean']):.3f} | "
+              f"{1e3 * float(r['overhead']):.1f} | {est / 60:.1f} min |")
+    print("\nAll tables hold the same estimates (max |Δτ| < 1e-9 s).")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
