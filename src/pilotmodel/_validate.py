@@ -16,9 +16,9 @@ from .errors import DataError, ParameterError
 
 __all__ = [
     "as_float",
-    "checked_array",
-    "check_positive",
     "check_nonnegative",
+    "check_positive",
+    "checked_array",
     "frozen_array",
     "uniform_step",
 ]

@@ -13,11 +13,11 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PilotModelError
-from . import _batch, _demo, _fit, _model, _report, _simulate, _study
+from . import _batch, _demo, _experiment, _fit, _model, _realize, _report, _simulate, _stability, _study
 from ._common import OneLineParser
 
 # Subcommand modules, in the order `pilotmodel --help` lists them.
-COMMANDS = [_model, _simulate, _fit, _batch, _study, _report, _demo]
+COMMANDS = [_model, _simulate, _fit, _experiment, _stability, _batch, _study, _realize, _report, _demo]
 
 __all__ = ["build_parser", "main"]
 
