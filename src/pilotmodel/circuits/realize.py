@@ -372,7 +372,7 @@ def realize(
     if ldeck is not None:
         extra.append(ldeck)
     if ltspice:
-        extra.append(ltspice_netlist(design, opamp=ops, model_kind=opamp_model, tran=tran))
+        extra.append(ltspice_netlist(design, opamp=ops, model_kind=opamp_model, t=t, u=u, tran=tran))
     ver = lap = mc = None
     if spice or monte_carlo_runs:
         runner = runner or NgspiceRunner()

@@ -320,6 +320,8 @@ def ltspice_netlist(
     *,
     opamp: OpAmpSpec | None,
     model_kind: str = "boyle",
+    t: ArrayLike,
+    u: ArrayLike,
     tran: TranSettings,
     title: str = "pilotmodel ARC realization",
 ) -> Deck:
@@ -336,4 +338,8 @@ def ltspice_netlist(
         + "Vin in 0 PWL file=input_ltspice.txt\nXdut in out pilot_arc\nRload out 0 10k\n"
         + f".tran 0 {_v(tran.tstop)} 0 {_v(tran.tstep)}\n.end\n"
     )
-    return Deck(text=text, files={}, outputs=(), name="circuit_ltspice.net")
+    tt = np.asarray(t, dtype=np.float64)
+    data = (
+        "\n".join(f"{a:.12g} {b:.12g}" for a, b in zip(tt - tt[0], np.asarray(u, float), strict=True)) + "\n"
+    )
+    return Deck(text=text, files={"input_ltspice.txt": data}, outputs=(), name="circuit_ltspice.net")

@@ -1,0 +1,140 @@
+"""Circuits benchmark (issue 4): accuracy and cost of the analog realization and its delay.
+
+Run: ``.venv/bin/python benchmarks/circuits_realize.py`` (about a minute on 2 cores).
+
+Measured in one run, on the paper's model (A1..A4 = 6.4286, 7.1429, 7.1587, 5.2381,
+tau = 0.66667 s), E96 resistors, E24 capacitors:
+
+1. Delay approximations: our Padé vs python-control's ``control.pade`` (coefficients and time),
+   and the response of F(s) times an order-n Padé to a step, computed three ways: our series
+   realization (``pilotmodel.delay.simulate_factors``), ``scipy.signal.lsim`` on the expanded
+   polynomial, and ``pilotmodel.simulation.simulate_tf`` on the expanded polynomial; each against
+   a reference that splits the same system into sections and runs it on a 10x finer grid.
+2. The circuit in ngspice on the default step input, for both topologies and each op-amp model:
+   NRMSE against the model with the same rational delay and against the exact delay, and the
+   ngspice wall time.
+3. Monte Carlo, 200 runs (R 1 %, C 5 %): ngspice runs (single-pole op-amps, one process,
+   ``alter``) vs the analytic (exact rational) evaluation of the same draws: time per run and
+   agreement of the error figures.
+"""
+
+from __future__ import annotations
+
+import time
+
+import control
+import numpy as np
+from scipy import signal
+
+from pilotmodel.circuits import (
+    NgspiceRunner,
+    SynthesisSpec,
+    default_input,
+    get_opamp,
+    monte_carlo,
+    realized,
+    synthesize,
+    verify_spice,
+)
+from pilotmodel.delay import model_factors, pade, pade_approximation, simulate_factors, step_window
+from pilotmodel.model import PilotCoeffs
+from pilotmodel.simulation import simulate_tf
+
+PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+
+
+def best_of(fn, n: int = 5) -> float:  # type: ignore[no-untyped-def]
+    """Best wall time of ``n`` calls, s."""
+    out = np.inf
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        out = min(out, time.perf_counter() - t0)
+    return float(out)
+
+
+def delay_section() -> None:
+    print("## 1. Delay approximations\n")
+    print(
+        "| n | coeff. rel. diff vs control.pade | ours µs | control.pade µs | ratio | step max err: "
+        "series (ours) | lsim on polynomial | simulate_tf on polynomial |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    t = step_window(PAPER)
+    tf = np.linspace(t[0], t[-1], 10 * (t.size - 1) + 1)
+    one = np.ones_like(t)
+    for n in (2, 3, 4, 6, 8, 10):
+        num, den = pade(PAPER.tau, n)
+        cn, cd = control.pade(PAPER.tau, n)
+        diff = max(np.max(np.abs(num - cn) / np.abs(cd).max()), np.max(np.abs(den - cd) / np.abs(cd).max()))
+        t_ours = best_of(lambda n=n: pade(PAPER.tau, n), 50)
+        t_ctrl = best_of(lambda n=n: control.pade(PAPER.tau, n), 50)
+        approx = pade_approximation(PAPER.tau, n)
+        factors = model_factors(PAPER, approx)
+        ref = simulate_factors(factors, tf, np.ones_like(tf))[::10]
+        y_ser = simulate_factors(factors, t, one)
+        pn = np.polymul(PAPER.num, approx.num)
+        pd = np.polymul(PAPER.den, approx.den)
+        _, y_lsim, _ = signal.lsim((pn, pd), one, t, interp=True)
+        y_stf = simulate_tf(pn, pd, t, one).y
+        errs = [float(np.max(np.abs(y - ref))) for y in (y_ser, y_lsim, y_stf)]
+        print(
+            f"| {n} | {diff:.1e} | {t_ours * 1e6:.1f} | {t_ctrl * 1e6:.1f} | {t_ctrl / t_ours:.1f}x | "
+            + " | ".join(f"{e:.1e}" for e in errs)
+            + " |"
+        )
+    print()
+
+
+def spice_section(runner: NgspiceRunner) -> None:
+    print("## 2. Circuit in ngspice vs the models (default step input, delay Padé order 3)\n")
+    print(
+        "| topology | op-amps | op-amp model | NRMSE vs rational | NRMSE vs exact | response deviation "
+        "(snapped values) | ngspice s |"
+    )
+    print("|---|---:|---|---:|---:|---:|---:|")
+    t, u = default_input(PAPER)
+    for topo in ("paper", "state-variable"):
+        d = synthesize(PAPER, SynthesisSpec(topology=topo))
+        dev = realized(d).response_deviation
+        for kind in ("ideal", "single-pole", "boyle"):
+            v = verify_spice(d, t, u, runner=runner, opamp=get_opamp("TL072"), model_kind=kind, ac=False)
+            print(
+                f"| {topo} | {d.n_opamps} | TL072 {kind} | {v.nrmse_vs_rational:.2e} | "
+                f"{v.nrmse_vs_exact:.3f} | {dev:.2e} | {v.elapsed:.2f} |"
+            )
+    print()
+
+
+def mc_section(runner: NgspiceRunner) -> None:
+    print("## 3. Monte Carlo, 200 runs (R 1 %, C 5 %), paper topology\n")
+    t, u = default_input(PAPER)
+    d = synthesize(PAPER, SynthesisSpec())
+    t0 = time.perf_counter()
+    mc = monte_carlo(d, t, u, n=200, seed=1, runner=runner, opamp=get_opamp("TL072"))
+    total = time.perf_counter() - t0
+    analytic = total - mc.elapsed
+    agree = float(np.max(np.abs(mc.errors - mc.errors_analytic)))
+    print(
+        "| runs | ngspice s (all runs, one process) | ngspice ms/run | analytic ms/run | ratio | "
+        "median NRMSE | p95 | max | yield (NRMSE <= 2 %) | max |spice - analytic| |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print(
+        f"| {mc.n_runs} | {mc.elapsed:.1f} | {mc.elapsed / mc.n_runs * 1e3:.0f} | "
+        f"{analytic / mc.n_runs * 1e3:.1f} | {mc.elapsed / max(analytic, 1e-9):.0f}x | "
+        f"{np.median(mc.errors):.2e} | {np.percentile(mc.errors, 95):.2e} | {np.max(mc.errors):.2e} | "
+        f"{mc.yield_fraction:.1%} | {agree:.1e} |"
+    )
+    print()
+
+
+def main() -> None:
+    runner = NgspiceRunner(timeout=600)
+    delay_section()
+    spice_section(runner)
+    mc_section(runner)
+
+
+if __name__ == "__main__":
+    main()
