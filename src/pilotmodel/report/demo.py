@@ -20,7 +20,7 @@ from typing import Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ..flightsim import ExperimentSpec, run_experiment
+from ..flightsim import AltitudeEvent, ExperimentSpec, run_experiment
 from ..io import write_csv
 from ..model import PilotParams
 from .pipeline import RECOVERY_TOLERANCE, ReportFiles, ReportSpec, make_report, write_report
@@ -46,9 +46,16 @@ class DemoSpec:
     seed : int
         Seed of the flight tests (remnant); equal seeds give identical recordings.
     remnant : float
-        Pilot remnant (yoke units, RMS) in the flight tests.
+        Pilot remnant (yoke units, RMS; coloured, the flight simulator's default 1 Hz corner).
+        The default 0.02 is a tenth of the yoke's RMS in these tests.  The remnant acts inside
+        the pilot-aircraft loop, so it biases an output-error fit of closed-loop data: with
+        0.05 we measured T1 up to +50 % off on 3 trials of 40 s (seed 1), with 0.02 and the
+        second disturbance within a tolerance's 0.7 on ten seeds.
+    second_disturbance_ft : float
+        A further altitude change (ft) half-way through each trial (0: none), which excites
+        the pilot a second time, as in the identification issue's recordings.
     duration_s : float, optional
-        Length of each trial, s (default 40 s; 30 s when ``quick``).
+        Length of each trial, s (default 60 s; 30 s when ``quick``).
     monte_carlo : int, optional
         Monte Carlo runs of the circuit over tolerances (default 200; 20 when ``quick``).
     pilot : PilotParams
@@ -58,7 +65,8 @@ class DemoSpec:
     trials: int = 3
     quick: bool = False
     seed: int = 1
-    remnant: float = 0.05
+    remnant: float = 0.02
+    second_disturbance_ft: float = 60.0
     duration_s: float | None = None
     monte_carlo: int | None = None
     pilot: PilotParams = PAPER_PILOT
@@ -77,7 +85,7 @@ class DemoSpec:
         """Length of each trial, s."""
         if self.duration_s is not None:
             return float(self.duration_s)
-        return 30.0 if self.quick else 40.0
+        return 30.0 if self.quick else 60.0
 
     @property
     def monte_carlo_runs(self) -> int:
@@ -147,8 +155,11 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
     say(f"flight tests: {spec.trials} trial(s) of the paper's protocol in JSBSim (c172p, 100 ft drop, "
         f"remnant {spec.remnant:g})")
     t0 = time.perf_counter()
+    events: tuple[AltitudeEvent, ...] = ()
+    if spec.second_disturbance_ft:
+        events = (AltitudeEvent(time_s=spec.trial_seconds / 2.0 + 2.0, delta_ft=spec.second_disturbance_ft),)
     xspec = ExperimentSpec(n_trials=int(spec.trials), duration_s=spec.trial_seconds, remnant=spec.remnant,
-                           seed=int(spec.seed))
+                           seed=int(spec.seed), further_events=events)
     experiment = run_experiment(xspec, spec.pilot,
                                 progress=lambda done, total: say(f"flight test {done}/{total} flown"))
     stage_s["flight_tests_s"] = time.perf_counter() - t0
@@ -165,12 +176,13 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
     atomic_write_text(truth_path, json.dumps(experiment.truth(), indent=2) + "\n")
     paths.append(truth_path)
 
-    rspec = ReportSpec(realize=True, spice=True, monte_carlo=spec.monte_carlo_runs,
+    rspec = ReportSpec(realize=True, spice=True, monte_carlo=spec.monte_carlo_runs, circuit_window_s=30.0,
                        title="pilotmodel demo: from pilot response tests to an analog circuit")
     demo_info: dict[str, Any] = {
         "trials": int(spec.trials), "quick": bool(spec.quick), "seed": int(spec.seed),
         "remnant": float(spec.remnant), "trial_duration_s": spec.trial_seconds,
         "aircraft": xspec.aircraft, "drop_ft": xspec.drop_ft,
+        "second_disturbance_ft": float(spec.second_disturbance_ft),
         "recordings": [str(p.relative_to(out)) for p in paths],
     }
     report = make_report(recordings, spec=rspec, truth=spec.pilot, progress=say,

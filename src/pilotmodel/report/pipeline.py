@@ -75,6 +75,9 @@ class ReportSpec:
         Padé orders in the delay-approximation table.
     delay_target_percent : float
         Step-response RMS error target (% of peak) that picks the table's suggested order.
+    circuit_window_s : float, optional
+        Drive the circuit (SPICE transient and Monte Carlo) with only the first this-many
+        seconds of the first recording (the Monte Carlo cost grows with the length); None: all of it.
     title : str
         Page title.
     """
@@ -89,9 +92,12 @@ class ReportSpec:
     opamp: str = "TL072"
     delay_orders: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
     delay_target_percent: float = 5.0
+    circuit_window_s: float | None = None
     title: str = "Pilot model report"
 
     def __post_init__(self) -> None:
+        if self.circuit_window_s is not None and not self.circuit_window_s > 0:
+            raise ParameterError(f"circuit_window_s must be > 0 s, got {self.circuit_window_s!r}")
         if isinstance(self.monte_carlo, bool) or int(self.monte_carlo) < 0:
             raise ParameterError(f"monte_carlo must be an integer >= 0, got {self.monte_carlo!r}")
         if self.monte_carlo and not self.spice:
@@ -308,7 +314,10 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     circuit_series: CircuitSeries | None = None
     if spec.realize or spec.spice:
         t0 = time.perf_counter()
-        circuit = circuit_stage.run_circuit(model, first, series=spec.series, cap_series=spec.cap_series,
+        drive = first
+        if spec.circuit_window_s is not None and first.duration > spec.circuit_window_s:
+            drive = first.window(float(first.t[0]), float(first.t[0]) + spec.circuit_window_s)
+        circuit = circuit_stage.run_circuit(model, drive, series=spec.series, cap_series=spec.cap_series,
                                             opamp=spec.opamp, spice=spec.spice, monte_carlo=spec.monte_carlo,
                                             progress=progress)
         timings["circuit_s"] = time.perf_counter() - t0

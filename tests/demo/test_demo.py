@@ -1,0 +1,88 @@
+"""A reduced `pilotmodel demo` end to end: real JSBSim, real fit, real ngspice, the page checked and rendered.
+
+Marked jsbsim and ngspice: both are installed by the Makefile, so this runs (not skips) in CI.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from pilotmodel.report.browser import screenshot
+from pilotmodel.report.check import check_report, read_page
+
+pytestmark = [pytest.mark.jsbsim, pytest.mark.ngspice, pytest.mark.slow]
+
+TRUTH = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
+#: Identification tolerances of the project (relative for K..T3, seconds for tau).
+TOL = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T3": 0.15, "tau": 0.03}
+SECTIONS = ["summary", "recording", "fit", "parameters", "state-space", "bode", "circuit", "trials"]
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str]:
+    from tests.conftest import run_cli
+
+    out = tmp_path_factory.mktemp("demo") / "out"
+    r = run_cli(["demo", "--out", out, "--quick"], timeout=600)
+    assert r.rc == 0, r.err[-2000:]
+    return out, r.out, r.err
+
+
+def test_demo_prints_where_the_report_is_and_the_recovery(demo: tuple[Path, str, str]) -> None:
+    out, stdout, stderr = demo
+    assert f"report: {(out / 'report.html').resolve()}" in stdout
+    assert "all within the identification tolerances" in stdout
+    assert "run time:" in stdout
+    # the progress display names every stage of the chain
+    for stage in ("flight tests", "fitting the model", "state-space", "circuit: synthesizing",
+                  "circuit: ngspice transient", "circuit: Monte Carlo", "writing the report"):
+        assert stage in stderr
+
+
+def test_recovered_parameters_within_tolerance(demo: tuple[Path, str, str]) -> None:
+    out, _, _ = demo
+    results = json.loads((out / "results.json").read_text())
+    assert results["truth"] == pytest.approx(TRUTH)
+    for k, tol in TOL.items():
+        est = results["model"][k]
+        err = est - TRUTH[k] if k == "tau" else (est - TRUTH[k]) / TRUTH[k]
+        assert abs(err) <= tol, (k, est)
+    assert results["recovery_within_tolerance"] is True
+    assert results["pipeline"] == ["recordings", "identification", "per-trial fits",
+                                   "state-space verification", "ARC synthesis", "ngspice verification"]
+    # the circuit meets the analog realization's target against the same rational delay (1 % of range)
+    assert results["circuit"]["spice_nrmse_vs_rational_percent"] <= 1.0
+    assert results["state_space"]["relative_max_diff"] < 1e-9
+
+
+def test_report_page_sections_figures_and_numbers(demo: tuple[Path, str, str]) -> None:
+    out, _, _ = demo
+    html = (out / "report.html").read_text(encoding="utf-8")
+    results = json.loads((out / "results.json").read_text())
+    assert check_report(html, results) == []
+    facts = read_page(html)
+    assert facts.section_ids == SECTIONS
+    assert len(facts.images) >= 8 and facts.scripts == 0 and facts.external == []
+    assert "SPICE" in html and "ngspice" in html
+    for png in sorted((out / "figures").glob("*.png")):
+        img = imread(png)
+        # non-empty: a real plot has ink on a white canvas (a blank figure has a pixel std of 0)
+        assert img.shape[0] > 200 and float(np.std(img[..., :3])) > 0.05, png.name
+    for name in ("circuit.cir", "bom.csv", "summary.json", "schematic.svg"):
+        assert (out / "circuit" / name).stat().st_size > 0
+    for name in ("trial_01.csv", "trial_02.csv", "trial_03.csv", "truth.json"):
+        assert (out / "recordings" / name).stat().st_size > 0
+
+
+def test_report_renders_in_headless_chromium_without_console_errors(demo: tuple[Path, str, str],
+                                                                   tmp_path: Path) -> None:
+    out, _, _ = demo
+    shot = screenshot(out / "report.html", tmp_path / "report.png", width=1280, height=3000)
+    assert shot.console == ()
+    img = imread(shot.png)
+    assert img.shape[:2] == (3000, 1280) and float(np.std(img[..., :3])) > 0.05

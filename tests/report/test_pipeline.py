@@ -1,0 +1,139 @@
+"""`pilotmodel report` end to end on simulated recordings: the real fit, the page and results.json agree."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pilotmodel.io import write_csv, write_model
+from pilotmodel.model import PilotParams
+from pilotmodel.report.check import check_report, read_page
+from pilotmodel.report.pipeline import ReportSpec, make_report, write_report
+from pilotmodel.signals import Provenance, Recording
+from pilotmodel.simulation import simulate
+
+TRUTH = PilotParams(K=1.15, T1=0.9, T2=0.12, T3=2.1, tau=0.42)
+#: Identification tolerances of the project (relative for K..T3, seconds for tau).
+TOL = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T3": 0.15, "tau": 0.03}
+
+
+def _first_params(tree: object) -> dict[str, float]:
+    """The first dict holding K, T1, T2, T3, tau found breadth-first (as the acceptance check reads it)."""
+    queue = [tree]
+    while queue:
+        node = queue.pop(0)
+        if isinstance(node, dict):
+            if all(k in node for k in TOL):
+                return {k: (node[k]["value"] if isinstance(node[k], dict) else node[k]) for k in TOL}
+            queue.extend(node.values())
+        elif isinstance(node, list):
+            queue.extend(node)
+    raise AssertionError("no parameter set in results")
+
+
+def _trials(n: int = 3, seed: int = 7) -> list[Recording]:
+    """Step plus a second disturbance, 50 Hz, 40 s, 30 dB SNR white noise (like the acceptance data)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 40.0 + 1e-9, 0.02)
+    recs = []
+    for i in range(n):
+        t1, t2 = 2.0 + i, 22.0 + 1.5 * i
+        u = (-np.where(t >= t1, np.exp(-np.clip(t - t1 - 1.0, 0, None) / 3.0), 0.0)
+             + 0.5 * np.where(t >= t2, np.exp(-np.clip(t - t2, 0, None) / 2.0), 0.0) * (-1) ** i)
+        y = simulate(TRUTH, t, u).y
+        noise = np.sqrt(np.mean(y ** 2)) / 10 ** (30 / 20)
+        recs.append(Recording(t=t, u=u, y=y + noise * rng.standard_normal(t.size),
+                              provenance=Provenance(file=f"/data/trial_{i + 1:02d}.csv", fmt="csv")))
+    return recs
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    out = tmp_path_factory.mktemp("report")
+    rep = make_report(_trials(), spec=ReportSpec())
+    files = write_report(rep, out)
+    return out, (rep, files)
+
+
+def test_results_hold_the_fitted_parameters_within_tolerance(report_dir: tuple[Path, object]) -> None:
+    out, _ = report_dir
+    results = json.loads((out / "results.json").read_text())
+    est = _first_params(results)
+    assert est == {k: results["model"][k] for k in TOL}  # the first set found is the fitted model
+    truth = TRUTH.to_dict()
+    for k, tol in TOL.items():
+        err = est[k] - truth[k] if k == "tau" else (est[k] - truth[k]) / truth[k]
+        assert abs(err) <= tol, (k, est[k], truth[k])
+    for k in TOL:
+        entry = results["fit"]["params"][k]
+        assert entry["std"] >= 0 and entry["ci95"][0] <= entry["value"] <= entry["ci95"][1]
+    assert len(results["trials"]["rows"]) == 3
+    assert results["state_space"]["max_abs_diff"] < 1e-9 * results["state_space"]["peak_output"] + 1e-12
+
+
+def test_every_number_on_the_page_is_from_results_json(report_dir: tuple[Path, object]) -> None:
+    out, _ = report_dir
+    html = (out / "report.html").read_text(encoding="utf-8")
+    results = json.loads((out / "results.json").read_text())
+    assert check_report(html, results) == []
+    facts = read_page(html)
+    keys = {k for k, _, _ in facts.numbers}
+    # the headline numbers are there and tied to results.json
+    assert {"fit.params.K.value", "fit.params.tau.ci95[1]", "fit.fit_percent", "fit.vaf",
+            "state_space.max_abs_diff", "delay_approximation.rows[0].step_rms_error_percent",
+            "trials.rows[2].tau.value"} <= keys
+    # tampering with one number in results.json is detected
+    results["fit"]["params"]["T2"]["value"] *= 1.5
+    assert any(p.startswith("fit.params.T2.value shows") for p in check_report(html, results))
+
+
+def test_sections_figures_and_png_copies(report_dir: tuple[Path, object]) -> None:
+    out, _ = report_dir
+    html = (out / "report.html").read_text(encoding="utf-8")
+    facts = read_page(html)
+    assert facts.section_ids == ["summary", "recording", "fit", "parameters", "state-space", "bode", "trials"]
+    assert len(facts.images) == 5 and facts.scripts == 0 and facts.external == []
+    pngs = sorted((out / "figures").glob("*.png"))
+    assert [p.stem for p in pngs] == sorted(["recording", "fit", "state_space", "bode", "trials"])
+    pattern = r'<figure[^>]*id="fig-([\w-]+)"><img src="data:image/png;base64,([^"]+)"'
+    inline = {m.group(1): base64.b64decode(m.group(2)) for m in re.finditer(pattern, html)}
+    for p in pngs:
+        data = p.read_bytes()
+        assert data == inline[p.stem] and len(data) > 20_000  # a real plot, not an empty canvas
+    assert not list(out.glob(".*.tmp"))  # no temporary files left behind
+
+
+def test_a_given_model_is_checked_not_fitted(tmp_path: Path) -> None:
+    rec = _trials(1)[0]
+    rep = make_report([rec], model=TRUTH)
+    assert rep.results["source"] == "given" and rep.fit is None
+    assert rep.results["model"] == pytest.approx(TRUTH.to_dict())
+    assert "trials" not in rep.results and "params" not in rep.results["fit"]
+    assert rep.results["fit"]["fit_percent"] > 90.0  # the truth explains 30 dB data
+    assert check_report(rep.html, rep.results) == []
+
+
+def test_cli_report_writes_the_report_and_refuses_bad_input(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    paths = []
+    for i, rec in enumerate(_trials(2)):
+        p = tmp_path / f"trial_{i + 1:02d}.csv"
+        write_csv(p, rec)
+        paths.append(p)
+    model = tmp_path / "m.json"
+    write_model(model, TRUTH)
+    r = cli(["report", *paths, "--model", model, "--json", "--quiet", "--out", tmp_path / "out"])
+    assert r.rc == 0, r.err
+    printed = json.loads(r.out)
+    assert printed["source"] == "given"
+    assert json.loads((tmp_path / "out" / "results.json").read_text()) == printed
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,input\n0,1\n0.1,2\n")
+    r = cli(["report", bad, "--out", tmp_path / "out2"])
+    assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
+    assert "bad.csv" in r.err
+    assert not (tmp_path / "out2" / "report.html").exists()
