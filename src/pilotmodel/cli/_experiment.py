@@ -91,8 +91,8 @@ def register(sub: Any) -> None:
                    help="between-pilot relative spread of K, T1, T2, T3, tau (default: 0.1)")
     p.add_argument("--remnant", type=float, default=0.05,
                    help="pilot remnant: std of filtered noise on the yoke, yoke units (default: 0.05)")
-    p.add_argument("--remnant-cutoff", type=float, default=1.0, metavar="HZ",
-                   help="remnant first-order filter corner, Hz (default: 1)")
+    p.add_argument("--remnant-cutoff", type=float, default=1.6, metavar="HZ",
+                   help="remnant first-order filter corner, Hz (default: 1.6, i.e. 10 rad/s)")
     p.add_argument("--sensor-noise", type=float, default=0.0, metavar="FT",
                    help="std of white noise on the perceived altitude, ft (default: 0)")
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="recording rate, Hz (default: 50)")

@@ -152,7 +152,12 @@ class ExperimentSpec:
         Pilot remnant: standard deviation of coloured noise added to the pilot
         model's output (the yoke), in yoke units.
     remnant_cutoff_hz : float or None
-        Corner of the remnant's first-order filter, Hz (None: white).
+        Corner of the remnant's first-order filter, Hz (None: white).  Default
+        1.6 Hz (10 rad/s), the order of the neuromuscular bandwidth through which
+        motor noise passes in manual-control models; the paper gives no remnant.
+        A lower corner puts more remnant where the closed loop feeds it back into
+        the input, which biases the fitted lead-lag pair (T1, T3) more (see
+        BENCHMARKS.md, flightsim).
     sensor_noise_ft : float
         Standard deviation of white noise on the altitude the pilot perceives, ft.
     n_trials : int
@@ -197,7 +202,7 @@ class ExperimentSpec:
     yoke_limit: float | None = None
     pitch_gain_per_deg: float = 0.01
     remnant: float = 0.05
-    remnant_cutoff_hz: float | None = 1.0
+    remnant_cutoff_hz: float | None = 1.6
     sensor_noise_ft: float = 0.0
     n_trials: int = 5
     n_pilots: int = 1
