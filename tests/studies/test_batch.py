@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from pilotmodel.cli import main
 from pilotmodel.studies.batch import BatchProgress, run_batch
 from pilotmodel.studies.runner import StopFlag
 from pilotmodel.studies.store import read_results
@@ -111,8 +112,9 @@ def test_sigint_stops_cleanly_and_the_rerun_completes(study_copy: Path, clean_ru
 
 def test_hard_kill_and_rerun_equals_one_clean_run(study_copy: Path, clean_run: ResultsTable) -> None:
     out = study_copy.parent / "results.csv"
-    with subprocess.Popen(_cli("batch", str(study_copy), "--workers", "2", "--out", str(out), "--quiet"),
-                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True) as proc:
+    cmd = _cli("batch", str(study_copy), "--workers", "2", "--out", str(out), "--quiet")
+    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                          start_new_session=True) as proc:
         _wait_rows(out, 2, proc)
         os.killpg(proc.pid, signal.SIGKILL)  # the whole process group, workers included: a crash
         proc.wait(30)
@@ -130,9 +132,6 @@ def test_parquet_output_matches_csv(study_copy: Path, clean_run: ResultsTable) -
     _same(_canon(read_results(out)), _canon(clean_run))
 
 
-@pytest.mark.xfail(reason="identify: fit() of several recordings can fail in _noise.AutoRegressive.spectrum "
-                          "('could not broadcast input array from shape (8,) into shape (7,)'); reported",
-                   strict=False)
 def test_joint_fits_per_pilot(study_copy: Path) -> None:
     out = study_copy.parent / "results.csv"
     res = run_batch(study_copy, out=out, workers=2, joint=True, handle_signals=False)
@@ -157,17 +156,25 @@ def test_manifest_gives_the_identifiers(study_copy: Path) -> None:
     assert rows["p01_trial01.csv"]["pilot"] == "anna" and rows["p91_trial01.csv"]["status"] == "error"
 
 
-def test_cli_bad_arguments_are_one_line_and_exit_2(study_copy: Path) -> None:
+def test_cli_bad_arguments_are_one_line_and_exit_2(study_copy: Path, capsys: pytest.CaptureFixture[str],
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(study_copy.parent)
     cases = [
-        (["batch", str(study_copy), "--out", str(study_copy.parent / "r.xlsx")], "cannot tell the format"),
-        (["batch", str(study_copy.parent / "nowhere"), "--out", str(study_copy.parent / "r.csv")], "no such"),
+        (["batch", str(study_copy), "--out", "r.xlsx"], "cannot tell the format"),
+        (["batch", str(study_copy.parent / "nowhere"), "--out", "r.csv"], "no such"),
         (["batch", str(study_copy), "--scheduler", "localhost:8786", "--out", "r.csv"], "tcp://HOST:PORT"),
-        (["batch", str(study_copy), "--workers", "0", "--out", str(study_copy.parent / "r.csv")], ">= 1"),
-        (["batch", str(study_copy), "--pattern", "{trail}", "--out", str(study_copy.parent / "r.csv")],
-         "unknown field"),
+        (["batch", str(study_copy), "--workers", "0", "--out", "r.csv"], ">= 1"),
+        (["batch", str(study_copy), "--pattern", "{trail}", "--out", "r.csv"], "unknown field"),
+        (["batch", str(study_copy), "--fix", "tau=abc", "--out", "r.csv"], "not a number"),
+        (["batch", str(study_copy), "--out", str(study_copy / "p01_trial01.csv")], "not a pilotmodel"),
     ]
     for args, why in cases:
-        r = subprocess.run(_cli(*args), capture_output=True, text=True, timeout=60)
-        assert r.returncode == 2, (args, r.stderr)
-        assert why in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        rc = main(args)
+        err = capsys.readouterr().err
+        assert rc == 2, (args, err)
+        assert why in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (study_copy.parent / "r.csv").exists()
+    # the real entry point, once: same one line, exit 2
+    r = subprocess.run(_cli("batch", str(study_copy), "--out", "r.xlsx"), capture_output=True, text=True,
+                       timeout=60, cwd=study_copy.parent)
+    assert r.returncode == 2 and "cannot tell the format" in r.stderr and len(r.stderr.splitlines()) == 1

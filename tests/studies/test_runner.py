@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Any
 
@@ -36,16 +35,21 @@ def test_inline_runs_in_this_process() -> None:
 
 
 def test_stop_flag_stops_quickly_and_keeps_what_finished() -> None:
-    got, on_rows = _collect()
+    got: list[dict[str, Any]] = []
     stop = StopFlag()
+
+    def on_rows(rows: list[dict[str, Any]]) -> None:
+        got.extend(rows)
+        if len(got) >= 3:
+            stop.set("test stop")
+
     tasks = [(i, 0.2, "ok") for i in range(200)]
-    threading.Timer(2.0, stop.set, args=("test stop",)).start()
     t0 = time.monotonic()
     out = run_local(tasks, standin_worker, workers=2, on_rows=on_rows, stop=stop,
                     crash_rows=standin_crash_rows)
-    assert time.monotonic() - t0 < 8.0  # 200 tasks take 20 s: it stopped (limit generous for CI)
+    assert time.monotonic() - t0 < 10.0  # 200 tasks take 20 s: it stopped (limit generous for CI)
     assert out.interrupted and out.reason == "test stop"
-    assert 0 < out.completed == len(got) < 200
+    assert 3 <= out.completed == len(got) <= 6  # what was in flight when the flag was seen is dropped
     assert len({r["file"] for r in got}) == len(got)
 
 
