@@ -202,11 +202,11 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     Examples
     --------
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
-    >>> exp = run_experiment(ExperimentSpec(n_trials=1, duration_s=25.0), p)
+    >>> exp = run_experiment(ExperimentSpec(n_trials=1, duration_s=25.0, remnant=0.0), p)
     >>> rec = exp.trials[0].recording
     >>> rec.n_samples, round(float(rec.channels["altitude_dev_ft"].min()))
     (1251, -100)
-    >>> bool(abs(rec.channels["altitude_dev_ft"][-1]) < 10)
+    >>> exp.trials[0].metrics()["return_time_s"] < 20.0       # back within 10 ft
     True
     """
     if not isinstance(pilot, PilotParams):

@@ -82,12 +82,12 @@ class OnlinePilot:
     --------
     >>> from pilotmodel.model import PilotParams, step_response
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
-    >>> pilot = OnlinePilot(p, dt=0.02, n_samples=500)
-    >>> y = [pilot.push(0.0 if k == 0 else 1.0) for k in range(500)]
-    >>> # a unit step read piecewise-linearly is a ramp over the first step:
-    >>> # the exact answer is the step response shifted by dt/2 to O(dt^2)
-    >>> abs(y[-1] - 0.7333) < 1e-6
-    True
+    >>> pilot = OnlinePilot(p, dt=0.02, n_samples=1000)
+    >>> y = [pilot.push(0.0 if k == 0 else 1.0) for k in range(1000)]
+    >>> y[33], y[34] > 0.0          # nothing before tau = 33.33 samples
+    (0.0, True)
+    >>> round(y[-1], 6)             # the DC gain K after 20 s
+    0.7333
     """
 
     __slots__ = ("_c", "_dt", "_full", "_g", "_k", "_m", "_n", "_sub", "_u", "_x1", "_x2")
@@ -111,9 +111,10 @@ class OnlinePilot:
         self._full = _Propagator.build(c.A1, c.A2, h)
         self._sub = _Propagator.build(c.A1, c.A2, g * h) if g > 0.0 else None
         self._n = int(n_samples)
-        self._x1 = np.zeros(self._n)
-        self._x2 = np.zeros(self._n)
-        self._u = np.zeros(self._n)
+        # plain lists: scalar access is several times faster than numpy indexing here
+        self._x1 = [0.0] * self._n
+        self._x2 = [0.0] * self._n
+        self._u = [0.0] * self._n
         self._k = -1
 
     @property
@@ -220,7 +221,7 @@ def colored_noise(rng: np.random.Generator, n: int, *, std: float, dt: float,
     Examples
     --------
     >>> x = colored_noise(np.random.default_rng(0), 200_000, std=0.5, dt=0.02, cutoff_hz=1.0)
-    >>> abs(x.std() - 0.5) < 0.01
+    >>> bool(abs(x.std() - 0.5) < 0.01)
     True
     """
     s = check_nonnegative("std", std)
