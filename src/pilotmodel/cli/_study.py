@@ -42,14 +42,12 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Analyse and write the study."""
-    prog = Progress(3, "study", quiet=args.quiet)
-    prog.stage(f"reading {args.results}")
     table = read_results(args.results, fmt=args.fmt)
-    prog.advance()
-    prog.stage("statistics and figures")
+    prog = Progress(1, "study", quiet=args.quiet)
+    prog.stage(f"{table.n_rows} rows read; statistics" + ("" if args.no_plots else " and figures"))
     out = write_study(table, args.out, alpha=args.alpha, by=args.by, outlier_z=args.outlier_z,
                       title=args.title, plots=not args.no_plots)
-    prog.advance(2)
+    prog.stage(f"wrote {out.html}")
     st = out.stats
     if args.json:
         print_json(st.to_dict() | {"html": out.html, "json": out.json})
