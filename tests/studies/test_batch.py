@@ -178,3 +178,16 @@ def test_cli_bad_arguments_are_one_line_and_exit_2(study_copy: Path, capsys: pyt
     r = subprocess.run(_cli("batch", str(study_copy), "--out", "r.xlsx"), capture_output=True, text=True,
                        timeout=60, cwd=study_copy.parent)
     assert r.returncode == 2 and "cannot tell the format" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
+def test_retry_errors_fits_a_repaired_file_again(study_copy: Path) -> None:
+    out = study_copy.parent / "results.csv"
+    run_batch(study_copy, out=out, workers=2, handle_signals=False)
+    (study_copy / "p90_trial01.csv").write_bytes((study_copy / "p01_trial01.csv").read_bytes())  # repaired
+    kept = run_batch(study_copy, out=out, workers=2, handle_signals=False)
+    assert kept.n_fitted == 0 and kept.n_error == 3  # without the option, error rows count as done
+    again = run_batch(study_copy, out=out, workers=2, retry_errors=True, handle_signals=False)
+    assert again.n_fitted == 3 and again.n_error == 2
+    tab = read_results(out)
+    assert tab.n_rows == N_GOOD + 3 and len(set(tab.files())) == tab.n_rows
+    assert {os.path.basename(f) for f in tab.errors().files()} == {"p91_trial01.csv", "p92_trial01.csv"}

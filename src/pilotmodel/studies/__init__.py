@@ -1,31 +1,47 @@
 """Studies at scale: batch identification over many recordings, and population statistics.
 
-* :mod:`~pilotmodel.studies.discovery` finds the recordings and whose trial each one is
-  (manifest CSV or file-name pattern);
-* :mod:`~pilotmodel.studies.table` and :mod:`~pilotmodel.studies.store` hold the tidy results
-  table, appended atomically one row at a time (CSV, or Parquet through a journal);
-* :mod:`~pilotmodel.studies.runner` (local process pool) and
-  :mod:`~pilotmodel.studies.dask_backend` (Dask distributed) run the fits;
-* :mod:`~pilotmodel.studies.stats` computes per-pilot summaries, variance components, trends
-  with significance tests, and outliers.
+* :func:`run_batch` fits every recording of a study into one tidy results table (resumable,
+  appended atomically one row at a time; local process pool, inline, or a Dask cluster);
+* :func:`discover` finds the recordings and whose trial each one is (manifest CSV or file-name
+  pattern);
+* :func:`read_results` reads the table back (CSV, or Parquet with its append journal);
+* :func:`analyze` computes per-pilot summaries, variance components, trends with significance
+  tests (learning, fatigue) and outliers; :func:`write_study` writes them as ``study.html`` +
+  ``study.json``;
+* :func:`make_study` writes a synthetic study with known parameters and planted trends.
 """
 
+from .batch import BatchProgress, BatchResult, joint_path, run_batch
 from .discovery import FilePattern, StudyItem, discover, find_files, read_manifest
+from .page import StudyOutput, write_study
+from .runner import StopFlag
 from .stats import StudyStats, analyze
 from .store import open_store, read_results
+from .synthetic import SyntheticStudy, make_study
 from .table import COLUMNS, PARAMS, ResultsTable
+from .work import BatchSpec
 
 __all__ = [
     "COLUMNS",
     "PARAMS",
+    "BatchProgress",
+    "BatchResult",
+    "BatchSpec",
     "FilePattern",
     "ResultsTable",
+    "StopFlag",
     "StudyItem",
+    "StudyOutput",
     "StudyStats",
+    "SyntheticStudy",
     "analyze",
     "discover",
     "find_files",
+    "joint_path",
+    "make_study",
     "open_store",
     "read_manifest",
     "read_results",
+    "run_batch",
+    "write_study",
 ]
