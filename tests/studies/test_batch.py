@@ -15,9 +15,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy.io import savemat
 
 from pilotmodel.cli import main
+from pilotmodel.io import read_recording, write_xplane
+from pilotmodel.signals import Recording
 from pilotmodel.studies.batch import BatchProgress, run_batch
 from pilotmodel.studies.runner import StopFlag
 from pilotmodel.studies.store import read_results
@@ -191,3 +195,24 @@ def test_retry_errors_fits_a_repaired_file_again(study_copy: Path) -> None:
     tab = read_results(out)
     assert tab.n_rows == N_GOOD + 3 and len(set(tab.files())) == tab.n_rows
     assert {os.path.basename(f) for f in tab.errors().files()} == {"p91_trial01.csv", "p92_trial01.csv"}
+
+
+def test_every_reader_format_in_one_batch(tmp_path: Path, study_dir: tuple[Path, SyntheticStudy]) -> None:
+    src = study_dir[1].trials[0].file
+    rec = read_recording(src)
+    data = tmp_path / "mixed"
+    data.mkdir()
+    (data / "anna_trial1.csv").write_bytes(Path(src).read_bytes())
+    savemat(data / "anna_trial2.mat", {"time": rec.t, "input": rec.u, "output": rec.y})
+    # X-Plane Data.txt: altitude in ft (input -1 = 100 ft below), yoke as output
+    write_xplane(data / "anna_trial3.txt", Recording(t=rec.t, u=100.0 * rec.u, y=rec.y))
+    out = tmp_path / "r.csv"
+    res = run_batch(data, out=out, workers=2, handle_signals=False)
+    assert res.n_error == 0, read_results(out).errors().rows
+    rows = {Path(str(r["file"])).suffix: r for r in read_results(out).rows}
+    assert set(rows) == {".csv", ".mat", ".txt"} and all(r["trial"] in "123" for r in rows.values())
+    for p in ("K", "T1", "T2", "T3", "tau"):  # the same numbers through the MAT reader
+        assert rows[".mat"][p] == pytest.approx(rows[".csv"][p], rel=1e-9)
+    # through X-Plane's 5-decimal cells and the ft input: K per ft, the dynamics unchanged
+    assert 100 * rows[".txt"]["K"] == pytest.approx(rows[".csv"]["K"], rel=0.02)
+    assert np.isclose(rows[".txt"]["tau"], rows[".csv"]["tau"], atol=0.01)
