@@ -137,3 +137,39 @@ def test_cli_report_writes_the_report_and_refuses_bad_input(tmp_path: Path, cli)
     assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "Traceback" not in r.err
     assert "bad.csv" in r.err
     assert not (tmp_path / "out2" / "report.html").exists()
+
+
+@pytest.mark.ngspice
+def test_realize_without_spice_shows_the_circuit_but_no_simulation(tmp_path: Path) -> None:
+    rep = make_report(_trials(1), model=TRUTH, spec=ReportSpec(realize=True))
+    facts = read_page(rep.html)
+    assert "circuit" in facts.section_ids
+    assert rep.results["pipeline"][-1] == "ARC synthesis"
+    assert "spice_nrmse_vs_rational_percent" not in rep.results["circuit"]
+    assert "not simulated" in rep.html and check_report(rep.html, rep.results) == []
+    files = write_report(rep, tmp_path)
+    names = {p.name for p in files.circuit}
+    assert {"circuit.cir", "bom.csv", "summary.json"} <= names
+    assert [f.name for f in rep.page.figures()] == ["recording", "fit", "state_space", "bode", "schematic"]
+
+
+def test_bad_specs_are_refused() -> None:
+    from pilotmodel.errors import DataError, ParameterError
+    from pilotmodel.report.demo import DemoSpec
+
+    with pytest.raises(ParameterError, match="monte_carlo needs spice"):
+        ReportSpec(monte_carlo=10)
+    with pytest.raises(ParameterError, match="circuit_window_s"):
+        ReportSpec(circuit_window_s=0.0)
+    with pytest.raises(ParameterError, match="trials must be"):
+        DemoSpec(trials=0)
+    with pytest.raises(ParameterError, match="duration_s"):
+        DemoSpec(duration_s=5.0)
+    with pytest.raises(DataError, match="at least one recording"):
+        make_report([])
+
+
+def test_cli_demo_refuses_bad_arguments(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    r = cli(["demo", "--out", tmp_path / "d", "--trials", "0"])
+    assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "trials" in r.err
+    assert not (tmp_path / "d").exists()

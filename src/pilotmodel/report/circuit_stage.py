@@ -107,7 +107,7 @@ def run_circuit(model: PilotModel, recording: Recording, *, series: str = "E96",
         "series": series,
         "cap_series": cap_series,
         "description": (
-            f"{design.topology} topology: {len(design.stages)} stages "
+            f"Topology '{design.topology}': {len(design.stages)} stages "
             f"({', '.join(s.label for s in design.stages)}) with {design.n_opamps} op-amps "
             f"({real.opamp.name}, {real.opamp_model} macromodel in SPICE), {n_r} resistors ({series}) and "
             f"{n_c} capacitors ({cap_series}); the delay is a {approx.kind} all-pass approximation of "

@@ -412,7 +412,7 @@ p{margin:8px 0}
 .num{font-variant-numeric:tabular-nums;white-space:nowrap}
 .metrics{display:flex;flex-wrap:wrap;gap:12px;margin:12px 0}
 .metric{flex:1 1 140px;background:var(--bg);border:1px solid var(--line);border-radius:8px;padding:10px 14px}
-.metric .label{font-size:.78rem;color:var(--muted);text-transform:uppercase;letter-spacing:.5px}
+.metric .label{font-size:.8rem;color:var(--muted);letter-spacing:.3px}
 .metric .value{font-size:1.45rem;font-weight:600;color:#163f73}
 .note{border-radius:8px;padding:9px 14px;margin:10px 0;font-size:.95rem;border-left:4px solid}
 .note.info{background:var(--infobg);border-color:var(--accent)}

@@ -173,8 +173,13 @@ def plot_recording(recording: Recording, *, ax: Axes, input_label: str | None = 
         u = recording.u
         unit = f" ({recording.input_unit})" if recording.input_unit else ""
         ulab = input_label or f"input: altitude deviation{unit}"
-    unit = f" ({recording.output_unit})" if recording.output_unit else ""
-    ylab = output_label or f"output: yoke{unit}"
+    ounit = recording.output_unit
+    if output_label:
+        ylab = output_label
+    elif "yoke" in ounit.lower():
+        ylab = f"output: {ounit}"
+    else:
+        ylab = f"output: yoke ({ounit})" if ounit else "output: yoke"
     ax.plot(t, u, color=COLORS["input"], linewidth=1.6, label=ulab)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ulab, color=COLORS["input"])
