@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import lfilter
 
 from ..errors import ParameterError
 from ..io import write_csv
@@ -108,11 +109,7 @@ def altitude_input(t: NDArray[np.float64], *, kind: str = "step", rng: np.random
     dt = float(t[1] - t[0])
     a = np.exp(-dt / 2.0)
     w = rng.standard_normal(t.size) * np.sqrt(1 - a**2) * 0.025
-    drift = np.empty(t.size)
-    acc = 0.0
-    for i in range(t.size):
-        acc = a * acc + w[i]
-        drift[i] = acc
+    drift = lfilter([1.0], [1.0, -a], w)
     u = u + drift - drift[0]
     u[0] = 0.0
     return np.asarray(u, dtype=np.float64)
