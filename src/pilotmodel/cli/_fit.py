@@ -51,8 +51,9 @@ def register(sub: Any) -> None:
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="N moving-block bootstrap refits for the standard errors and intervals")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    p.add_argument("--noise", choices=("ar", "white"), default="ar",
-                   help="residual model for the intervals (default: AR, honest under coloured remnant)")
+    p.add_argument("--noise", choices=("ar", "sandwich", "white"), default="ar",
+                   help="noise model: ar (default; AR noise model, prediction-error refinement when the "
+                        "residuals are coloured), sandwich (output error, AR sandwich intervals), white")
     p.add_argument("--per-trial", action="store_true", help="fit each recording on its own")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="MODEL.json",

@@ -33,6 +33,8 @@ class ARModel:
 
     def spectrum(self, nfft: int) -> NDArray[np.float64]:
         """Two-sided power spectrum at the nfft FFT frequencies (per sample)."""
+        if nfft <= self.a.size:
+            raise ValueError(f"nfft {nfft} must exceed the AR order {self.a.size}")
         poly = np.zeros(nfft)
         poly[0] = 1.0
         poly[1: self.a.size + 1] = -self.a
@@ -49,7 +51,8 @@ class ARModel:
         """Sum of the autocorrelations (in samples): 1 for white residuals."""
         if self.order == 0:
             return 1.0
-        return float(self.spectrum(8)[0] / self.variance)
+        s0 = self.sigma2 / (1.0 - float(self.a.sum())) ** 2  # spectrum at frequency 0
+        return float(s0 / self.variance)
 
 
 def _acov(r: NDArray[np.float64], pmax: int) -> NDArray[np.float64]:

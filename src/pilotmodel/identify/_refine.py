@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
+from scipy.signal import lfilter
 
 from ._kernel import delayed_input, delayed_lag, free_basis, lag_response, separated
 from ._prep import Prepared
@@ -151,13 +152,41 @@ def evaluate(preps: Sequence[Prepared], lay: Layout, x: NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class Refined:
+    """A refinement's end point.
+
+    ``residuals``: y - yhat stacked over the recordings; ``wres``/``wjac``: the objective's
+    residuals and Jacobian (prediction errors through each recording's whitening filter
+    ``A(q)`` when one was given, else the residuals themselves); ``blocks``: the objective's
+    rows per recording; ``cost = wres @ wres``.
+    """
+
     x: NDArray[np.float64]
-    cost: float          # residual sum of squares
+    cost: float
     residuals: NDArray[np.float64]
-    jac: NDArray[np.float64]
+    wres: NDArray[np.float64]
+    wjac: NDArray[np.float64]
+    blocks: tuple[int, ...]
+    whiten: tuple[NDArray[np.float64], ...] | None
     converged: bool
     nfev: int
     message: str
+
+
+def _whitened(preps: Sequence[Prepared], r: NDArray[np.float64], J: NDArray[np.float64],
+              whiten: Sequence[NDArray[np.float64]]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Prediction errors e = A(q) r of each recording (first p samples dropped) and their Jacobian."""
+    rs, js, at = [], [], 0
+    for p, a in zip(preps, whiten, strict=True):
+        sl = slice(at, at + p.n)
+        at += p.n
+        if a.size == 0:
+            rs.append(r[sl])
+            js.append(J[sl])
+            continue
+        filt = np.concatenate([[1.0], -a])
+        rs.append(lfilter(filt, [1.0], r[sl])[a.size:])
+        js.append(lfilter(filt, [1.0], J[sl], axis=0)[a.size:])
+    return np.concatenate(rs), np.vstack(js)
 
 
 def initial_nuisance(preps: Sequence[Prepared], lay: Layout, th: Mapping[str, float]
@@ -177,8 +206,10 @@ def initial_nuisance(preps: Sequence[Prepared], lay: Layout, th: Mapping[str, fl
 
 
 def refine(preps: Sequence[Prepared], lay: Layout, x0: NDArray[np.float64],
-           bounds: Mapping[str, tuple[float, float]], *, max_nfev: int = 100) -> Refined:
-    """Minimise the residual sum of squares from ``x0`` within ``bounds``."""
+           bounds: Mapping[str, tuple[float, float]], *, max_nfev: int = 100,
+           whiten: Sequence[NDArray[np.float64]] | None = None) -> Refined:
+    """Minimise the sum of squared residuals (or, with ``whiten``, of the prediction errors of
+    an AR noise model ``A(q) r = e``: the Gaussian likelihood) from ``x0`` within ``bounds``."""
     lo = np.full(lay.n, -np.inf)
     hi = np.full(lay.n, np.inf)
     for i, k in enumerate(lay.free):
@@ -188,18 +219,23 @@ def refine(preps: Sequence[Prepared], lay: Layout, x0: NDArray[np.float64],
     inner_lo[fin_lo] += 1e-12 * np.abs(lo[fin_lo]) + 1e-15   # least_squares wants x0 strictly inside
     inner_hi[fin_hi] -= 1e-12 * np.abs(hi[fin_hi]) + 1e-15
     x0 = np.clip(x0, inner_lo, inner_hi)
-    cache: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    cache: dict[bytes, tuple[NDArray[np.float64], ...]] = {}
+    wl = None if whiten is None else [np.asarray(a, dtype=float) for a in whiten]
 
-    def both(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def both(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = evaluate(preps, lay, x)
+            r, J = evaluate(preps, lay, x)
+            wr, wJ = (r, J) if wl is None else _whitened(preps, r, J, wl)
+            cache[key] = (r, wr, wJ)
         return cache[key]
 
-    sol = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], bounds=(lo, hi),
+    sol = least_squares(lambda x: both(x)[1], x0, jac=lambda x: both(x)[2], bounds=(lo, hi),
                         method="trf", x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12,
                         max_nfev=max_nfev)
-    r, J = both(sol.x)
-    return Refined(x=sol.x, cost=float(r @ r), residuals=r, jac=J, converged=bool(sol.status > 0),
+    r, wr, wJ = both(sol.x)
+    blocks = tuple(p.n - (0 if wl is None else wl[i].size) for i, p in enumerate(preps))
+    return Refined(x=sol.x, cost=float(wr @ wr), residuals=r, wres=wr, wjac=wJ, blocks=blocks,
+                   whiten=None if wl is None else tuple(wl), converged=bool(sol.status > 0),
                    nfev=int(sol.nfev), message=str(sol.message))

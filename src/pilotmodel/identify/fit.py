@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import lfilter
 
 from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotParams
@@ -87,8 +88,24 @@ def _start_vector(preps: list[Prepared], lay: Layout, th: dict[str, float],
 
 
 def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float, float]],
-            lay: Layout) -> tuple[Refined, int]:
+            lay: Layout, *, whiten: Sequence[NDArray[np.float64]] | None = None,
+            extra: Sequence[NDArray[np.float64]] = ()) -> tuple[Refined, int]:
+    """Grid search, then a refinement from each seed (and from ``extra`` start vectors).
+
+    With ``whiten`` (AR noise-model filters), the grid runs on the prefiltered input and output
+    (the lags commute with the filter; the nuisance regressors are then exact after the first
+    p samples, which is enough to choose the seeds) and the refinements minimise the prediction
+    errors exactly.
+    """
     fixed = spec.fixed
+    gpreps = preps
+    if whiten is not None:
+        gpreps = []
+        for p, a in zip(preps, whiten, strict=True):
+            filt = np.concatenate([[1.0], -np.asarray(a)])
+            gpreps.append(Prepared(t_rel=p.t_rel, dt=p.dt, v=lfilter(filt, [1.0], p.v),
+                                   y=lfilter(filt, [1.0], p.y), u_ref=p.u_ref, offsets=p.offsets,
+                                   estimate_initial=p.estimate_initial, name=p.name))
     T1g = np.array([fixed["T1"]]) if "T1" in fixed else t_grid(*bounds["T1"], spec.grid_per_decade)
     T2g = np.array([fixed["T2"]]) if "T2" in fixed else t_grid(*bounds["T2"], spec.grid_per_decade)
     if "tau" in fixed:
@@ -97,13 +114,16 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
         lo, hi = bounds["tau"]
         step = spec.tau_step or max(min(p.dt for p in preps), 0.01)
         taus, tau_fixed = np.arange(lo, hi + 1e-9 * step, step), False
-    cands = grid_search(preps, T1_grid=T1g, T2_grid=T2g, taus=taus, tau_fixed=tau_fixed,
+    cands = grid_search(gpreps, T1_grid=T1g, T2_grid=T2g, taus=taus, tau_fixed=tau_fixed,
                         max_starts=spec.max_starts)
-    best: Refined | None = None
+    starts = list(extra)
     for c in cands:
         th = {"K": c.K, "T1": c.T1, "T2": c.T2, "T3": c.T3, "tau": c.tau}
         th.update(fixed)
-        res = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds)
+        starts.append(_start_vector(preps, lay, th, bounds))
+    best: Refined | None = None
+    for x0 in starts:
+        res = refine(preps, lay, x0, bounds, whiten=whiten)
         if best is None or res.cost < best.cost:
             best = res
     if best is None:  # pragma: no cover - the grid always yields a candidate
@@ -158,7 +178,8 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     lay = Layout.build(preps, spec.fixed)
     best, n_starts = _global(preps, spec, bounds, lay)
     method = f"global grid ({n_starts} start(s)) + joint refinement ({best.nfev} evaluations)"
-    return _finish(recs, preps, spec, lay, bounds, best, method, progress)
+    best, how = _noise_refine(preps, lay, bounds, best, spec)
+    return _finish(recs, preps, spec, lay, bounds, best, method + how, progress)
 
 
 def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
@@ -176,7 +197,9 @@ def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
     th = start.to_dict()
     th.update(spec.fixed)
     best = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds)
-    return _finish(recs, preps, spec, lay, bounds, best, f"local refinement ({best.nfev} evaluations)", None)
+    best, how = _noise_refine(preps, lay, bounds, best, spec)
+    return _finish(recs, preps, spec, lay, bounds, best, f"local refinement ({best.nfev} evaluations){how}",
+                   None)
 
 
 def fit_trials(recordings: Sequence[Recording], spec: FitSpec | None = None) -> tuple[FitResult, ...]:
@@ -186,14 +209,31 @@ def fit_trials(recordings: Sequence[Recording], spec: FitSpec | None = None) -> 
 
 # -- assembling the result ------------------------------------------------------------------
 
-def _noise_models(preps: list[Prepared], r: NDArray[np.float64], spec: FitSpec) -> list[ARModel]:
+def _noise_models(r: NDArray[np.float64], blocks: Sequence[int], white: bool) -> list[ARModel]:
     out, at = [], 0
-    for p in preps:
-        rr = r[at: at + p.n]
-        at += p.n
-        white = ARModel(a=np.zeros(0), sigma2=float(rr @ rr / rr.size))
-        out.append(fit_ar(rr) if spec.noise == "ar" else white)
+    for n in blocks:
+        rr = r[at: at + n]
+        at += n
+        out.append(ARModel(a=np.zeros(0), sigma2=float(rr @ rr / rr.size)) if white else fit_ar(rr))
     return out
+
+
+def _noise_refine(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float, float]],
+                  best: Refined, spec: FitSpec) -> tuple[Refined, str]:
+    """With ``noise="ar"``: fit an AR model to the output-error residuals and, when they are
+    coloured, refine again on the prediction errors (the Gaussian likelihood with that noise
+    model, as a prediction-error method does), re-estimating the AR model once more."""
+    if spec.noise != "ar":
+        return best, ""
+    models = _noise_models(best.residuals, [p.n for p in preps], white=False)
+    if all(m.order == 0 for m in models):
+        return best, ""
+    # the likelihood with the noise model may have its optimum in another basin: search again
+    best, _ = _global(preps, spec, bounds, lay, whiten=[m.a for m in models], extra=[best.x])
+    models = _noise_models(best.residuals, [p.n for p in preps], white=False)
+    best = refine(preps, lay, best.x, bounds, whiten=[m.a for m in models])
+    orders = ", ".join(str(a.size) for a in best.whiten or ())
+    return best, f"; AR({orders}) noise model, prediction-error refinement"
 
 
 def _shared_cov(cov: NDArray[np.float64], lay: Layout) -> NDArray[np.float64]:
@@ -211,12 +251,14 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
     th = lay.shared(x)
     N = sum(p.n for p in preps)
     k = lay.n
-    models = _noise_models(preps, best.residuals, spec)
+    n_ar = sum(a.size for a in best.whiten or ())
+    N_eff = sum(best.blocks)
+    models = _noise_models(best.wres, best.blocks, white=spec.noise == "white")
     blocks, at = [], 0
-    for p in preps:
-        blocks.append(best.jac[at: at + p.n])
-        at += p.n
-    cov = _shared_cov(sandwich(blocks, models, N / max(N - k, 1)), lay)
+    for n in best.blocks:
+        blocks.append(best.wjac[at: at + n])
+        at += n
+    cov = _shared_cov(sandwich(blocks, models, N_eff / max(N_eff - k - n_ar, 1)), lay)
     # per-recording pieces, computed in the (possibly unswapped) basis of the refinement
     per: list[RecordingFit] = []
     at = 0
@@ -267,15 +309,23 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
     var_r = float(sum(p.n * np.var(rf.residuals) for p, rf in zip(preps, per, strict=True)))
     vaf = 100.0 * (1.0 - var_r / dev) if dev > 0 else math.nan
     rmse = math.sqrt(rss / N)
-    ll = N * math.log(2 * math.pi * max(rss, 1e-300) / N) + N
+    k_all = k + n_ar  # AR coefficients of the noise model count as parameters too
+    ll = N_eff * math.log(2 * math.pi * max(best.cost, 1e-300) / N_eff) + N_eff
     warnings += _identifiability(params, std, cov, ci95, lay, bounds, spec)
     if fitp < 0:
         warnings.append(f"fit {fitp:.1f} %: the model explains less than the output's mean does")
-    noise = {"ar_order": [m.order for m in models], "innovation_variance": [m.sigma2 for m in models],
-             "correlation_time_samples": [m.corr_time for m in models]}
+    noise = {"model": "AR" if best.whiten is not None else "white",
+             "ar_order": [a.size for a in best.whiten] if best.whiten is not None else [0] * len(preps),
+             "ar_coefficients": [a.tolist() for a in best.whiten] if best.whiten is not None else [],
+             "innovation_variance": [float(best.wres[a: a + n] @ best.wres[a: a + n] / n) for a, n in
+                                     zip(np.cumsum((0, *best.blocks))[:-1], best.blocks, strict=True)],
+             "leftover_ar_order": [m.order for m in models],
+             "covariance": "white" if spec.noise == "white" or all(m.order == 0 for m in models)
+             else "sandwich"}
     return FitResult(params=params, std=std, ci95=ci95, fit_percent=fitp, vaf=vaf, rmse=rmse,
-                     aic=ll + 2 * k, bic=ll + k * math.log(N), n_samples=N, warnings=tuple(warnings),
-                     recordings=tuple(per), cov=cov, spec=spec, cost=rss, n_params=k, noise=noise,
+                     aic=ll + 2 * k_all, bic=ll + k_all * math.log(N_eff), n_samples=N,
+                     warnings=tuple(warnings), recordings=tuple(per), cov=cov, spec=spec, cost=best.cost,
+                     n_params=k_all, noise=noise,
                      method=method, bootstrap=boot)
 
 
@@ -330,7 +380,7 @@ def _bootstrap(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float
                ) -> tuple[dict[str, object], dict[str, float], dict[str, tuple[float, float]]]:
     rng = np.random.default_rng(spec.seed)
     N_max = max(p.n for p in preps)
-    L = block_length(models, N_max)
+    L = block_length(_noise_models(best.residuals, [p.n for p in preps], white=False), N_max)
     draws: list[list[float]] = []
     failed = 0
     yhat_all = [p.y - best.residuals[a: a + p.n]
@@ -346,7 +396,7 @@ def _bootstrap(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float
             boot_preps.append(Prepared(t_rel=p.t_rel, dt=p.dt, v=p.v, y=yh + rs, u_ref=p.u_ref,
                                        offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name))
         try:
-            res = refine(boot_preps, lay, best.x.copy(), bounds)
+            res = refine(boot_preps, lay, best.x.copy(), bounds, whiten=best.whiten)
         except (ValueError, np.linalg.LinAlgError):
             failed += 1
             continue

@@ -237,8 +237,8 @@ class FitResult:
                      f"RMSE {self.rmse:.4g}   AIC {self.aic:.2f}   BIC {self.bic:.2f}")
         orders = self.noise.get("ar_order", [])
         if orders:
-            lines.append(f"  residual model: AR order {', '.join(map(str, orders))} "
-                         f"({'sandwich' if any(orders) else 'white'} covariance)"
+            kind = "AR(" + ", ".join(map(str, orders)) + ")" if any(orders) else "white"
+            lines.append(f"  noise model: {kind}, {self.noise.get('covariance', 'white')} covariance"
                          + (f"; bootstrap of {self.bootstrap['draws']} draws" if self.bootstrap else ""))
         for r in self.recordings:
             lines.append(f"  {r.file or 'recording'}: n={r.n_samples} fit {r.fit_percent:.1f} % "

@@ -49,10 +49,14 @@ class FitSpec:
         are respected) for bootstrap standard errors and percentile intervals; 0: none.
     seed : int
         Seed of the bootstrap's random generator.
-    noise : {"ar", "white"}
-        Residual model for the Jacobian intervals: "ar" (default) fits an autoregressive
-        model (order by BIC) and uses the sandwich covariance, honest under coloured
-        residuals; "white" assumes independent residuals.
+    noise : {"ar", "sandwich", "white"}
+        Noise model.  "ar" (default): an autoregressive model of the output-error residuals
+        (order by BIC); when they are coloured the fit is refined on its prediction errors
+        (the Gaussian likelihood with that noise model, as a prediction-error method does), so
+        it stays efficient under coloured remnant, and the intervals use the sandwich
+        covariance of what is left.  "sandwich": plain output error, intervals from the
+        sandwich covariance under an AR model of the residuals.  "white": plain output error,
+        intervals for independent residuals.
     grid_per_decade : int
         Density of the global search grid of the lags (points per decade, default 12).
     tau_step : float, optional
@@ -110,8 +114,8 @@ class FitSpec:
             fixed[k] = x
         if self.initial not in ("estimate", "rest"):
             raise ParameterError(f"initial must be 'estimate' or 'rest', got {self.initial!r}")
-        if self.noise not in ("ar", "white"):
-            raise ParameterError(f"noise must be 'ar' or 'white', got {self.noise!r}")
+        if self.noise not in ("ar", "sandwich", "white"):
+            raise ParameterError(f"noise must be 'ar', 'sandwich' or 'white', got {self.noise!r}")
         for name in ("bootstrap", "seed", "grid_per_decade", "max_starts"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int):
