@@ -237,33 +237,16 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
     dt = spec.dt
     sub = spec.fdm_substeps
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(pilot_id, trial_index)))
-    remnant = colored_noise(rng, n, std=spec.remnant, dt=dt, cutoff_hz=spec.remnant_cutoff_hz)
-    sensor = rng.standard_normal(n) * spec.sensor_noise_ft
-    ac = Aircraft(spec.aircraft, altitude_ft=spec.altitude_ft, speed_kcas=spec.speed_kcas,
-                  dt=1.0 / spec.fdm_rate_hz, latitude_deg=spec.latitude_deg, longitude_deg=spec.longitude_deg)
-    trim = ac.trim
-    h_ref, theta0 = trim.altitude_ft, trim.theta_deg
+    remnant = colored_noise(rng, n, std=spec.remnant, dt=dt, cutoff_hz=spec.remnant_cutoff_hz).tolist()
+    sensor = (rng.standard_normal(n) * spec.sensor_noise_ft).tolist()
     pilot = OnlinePilot(params, dt=dt, n_samples=n)
-
     shifts: dict[int, float] = {}
     for ev in spec.events:
         k = spec.sample_of(ev.time_s)
         shifts[k] = shifts.get(k, 0.0) + ev.delta_ft
     applied = tuple(AltitudeEvent(time_s=k * dt, delta_ft=d) for k, d in sorted(shifts.items()) if d != 0.0)
-
-    out = {name: np.empty(n) for name in ("u", "y", "h", "elev", "theta", "vc", "hdot")}
-    u_arr, y_arr, h_arr = out["u"], out["y"], out["h"]
-    el_arr, th_arr, vc_arr, hd_arr = out["elev"], out["theta"], out["vc"], out["hdot"]
-    nodes = ac.nodes
-    get_h = nodes["h"].get_double_value
-    get_agl = nodes["agl"].get_double_value
-    get_wow = nodes["wow"].get_double_value
-    get_th = nodes["theta"].get_double_value
-    get_el = nodes["elev"].get_double_value
-    get_vc = nodes["vc"].get_double_value
-    get_hd = nodes["hdot"].get_double_value
-    set_cmd = ac.elevator_cmd.set_double_value
-    run = ac.fdm.run
+    name = f"p{pilot_id:02d}_trial{trial_index:02d}"
+    who = f"with aircraft {spec.aircraft!r} and pilot K={params.K:g}, tau={params.tau:g} s"
     scale = spec.input_scale_ft
     lim = spec.effective_yoke_limit
     gy = spec.yoke_gain
@@ -271,11 +254,27 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
     fracs = [m / sub for m in range(sub)]
     abort = spec.abort_deviation_ft
     n_clipped = 0
+    u_arr, y_arr, h_arr = np.empty(n), np.empty(n), np.empty(n)
+    el_arr, th_arr, vc_arr, hd_arr = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
 
     def clip(v: float) -> float:
         return lim if v > lim else (-lim if v < -lim else v)
 
-    with ac, ac.captured():
+    with Aircraft(spec.aircraft, altitude_ft=spec.altitude_ft, speed_kcas=spec.speed_kcas,
+                  dt=1.0 / spec.fdm_rate_hz, latitude_deg=spec.latitude_deg,
+                  longitude_deg=spec.longitude_deg) as ac, ac.captured():
+        trim = ac.trim
+        h_ref, theta0 = trim.altitude_ft, trim.theta_deg
+        nodes = ac.nodes
+        get_h = nodes["h"].get_double_value
+        get_agl = nodes["agl"].get_double_value
+        get_wow = nodes["wow"].get_double_value
+        get_th = nodes["theta"].get_double_value
+        get_el = nodes["elev"].get_double_value
+        get_vc = nodes["vc"].get_double_value
+        get_hd = nodes["hdot"].get_double_value
+        set_cmd = ac.elevator_cmd.set_double_value
+        run = ac.fdm.run
         for k in range(n):
             if k in shifts:
                 ac.shift_altitude(shifts[k])
@@ -283,18 +282,15 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
             th = get_th()
             if not (math.isfinite(h) and math.isfinite(th)):
                 raise ConvergenceError(
-                    f"trial {pilot_id}.{trial_index}: the loop diverged: JSBSim's state became "
-                    f"non-finite at t = {k * dt:.3f} s (altitude {h!r} ft, pitch {th!r} deg) with "
-                    f"aircraft {spec.aircraft!r} and pilot K={params.K:g}, tau={params.tau:g} s")
+                    f"{name}: the loop diverged: JSBSim's state became non-finite at t = {k * dt:.3f} s "
+                    f"(altitude {h!r} ft, pitch {th!r} deg) {who}")
             if abort is not None and abs(h - h_ref) > abort:
                 raise ConvergenceError(
-                    f"trial {pilot_id}.{trial_index}: the loop diverged: the altitude left the reference "
-                    f"by {h - h_ref:+.0f} ft (abort_deviation_ft {abort:g}) at t = {k * dt:.3f} s with "
-                    f"pilot K={params.K:g}, tau={params.tau:g} s")
+                    f"{name}: the loop diverged: the altitude left the reference by {h - h_ref:+.0f} ft "
+                    f"(abort_deviation_ft {abort:g}) at t = {k * dt:.3f} s {who}")
             if get_agl() <= 0.0 or get_wow() > 0.0:
                 raise ConvergenceError(
-                    f"trial {pilot_id}.{trial_index}: the loop diverged: the aircraft reached the ground "
-                    f"at t = {k * dt:.3f} s with pilot K={params.K:g}, tau={params.tau:g} s")
+                    f"{name}: the loop diverged: the aircraft reached the ground at t = {k * dt:.3f} s {who}")
             uk = (h_ref - (h + sensor[k])) / scale
             yk = pilot.push(uk) + remnant[k]
             yoke = clip(yk)
@@ -336,6 +332,6 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
                    f"tau={params.tau:.6g}",
                    f"JSBSim at {spec.fdm_rate_hz:g} Hz, pilot and recording at {spec.rate_hz:g} Hz")),
     )
-    rms = float(np.sqrt(np.mean(remnant * remnant)))
+    rms = float(np.sqrt(np.mean(np.square(remnant))))
     return Trial(pilot_id=pilot_id, trial_index=trial_index, params=params, recording=rec,
                  events=applied, n_clipped=n_clipped, remnant_rms=rms, trim=trim)
