@@ -193,14 +193,13 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
         vals = np.insert(vals, bad + 1, f(mid))
         if w.size > 2_000_000:
             break
-    else:  # pragma: no cover - defensive
-        pass
     step = np.angle(vals[1:] / vals[:-1])
     if np.any(np.abs(step) > 0.3) or np.any(vals == 0):
         raise ConvergenceError("stability count: 1 + L(s) passes through 0 on the contour "
                                "(a closed-loop root on the stability boundary)")
-    tail = np.angle(vals[-1])  # L -> 0 at high frequency: the rest of the contour adds ~ nothing
-    total = float(np.sum(step)) - tail
+    # beyond w_max, f -> 1 (L is strictly proper): that last stretch adds -arg f(w_max); by the
+    # real-coefficient symmetry the negative half of the line adds as much again (hence / pi).
+    total = float(np.sum(step)) - float(np.angle(vals[-1]))
     z = p_open - total / math.pi
     zi = round(z)
     if abs(z - zi) > 0.05:
