@@ -112,3 +112,19 @@ def test_bias_check_flags_bipolar_inputs_on_high_resistances() -> None:
     d = synthesize(PAPER, SynthesisSpec(delay_order=2))
     assert not any(b.warn for b in bias_check(d, get_opamp("TL072")))  # 65 pA x < 1 MOhm
     assert any(b.warn for b in bias_check(d, get_opamp("LM358")))  # 20 nA x 750 kOhm = 15 mV
+
+
+def test_series_pairs_break_the_e_series_lattice() -> None:
+    """A1 = 1/(R2 C1) of the Tow-Thomas is one R C product: E96 x E24 products lie on a lattice
+    ~2.4 % apart, so one part per resistor leaves up to 1.2 %; two series parts reach ~0.05 %."""
+    single = synthesize(PAPER, SynthesisSpec(topology="state-variable", delay_order=2, series_pairs=False))
+    paired = synthesize(PAPER, SynthesisSpec(topology="state-variable", delay_order=2))
+    assert realized(single).response_deviation > 0.005
+    assert realized(paired).response_deviation < 0.003
+    seconds = [p for p in paired.parts if p.role.endswith("_2")]
+    assert seconds
+    for p2 in seconds:
+        p1 = next(p for p in paired.parts if p.stage == p2.stage and p.role == p2.role[:-2])
+        assert in_series(p1.value, "E96") and in_series(p2.value, "E96")
+        assert set(p1.nodes) & set(p2.nodes)  # in series through their mid node
+        assert abs((p1.value + p2.value) / (p1.ideal + p2.ideal) - 1) < 2e-3

@@ -329,19 +329,33 @@ def snap(value: float, series: str) -> float:
 
 
 def snap_array(values: np.ndarray, series: str) -> np.ndarray:
-    """Vectorized :func:`snap` for an array of positive values (NaN where not positive)."""
+    """Vectorized :func:`snap` for an array of positive values (NaN where not positive).
+
+    The result is the correctly rounded double of the decimal value (integer mantissa
+    times an exact power of ten), the same number :func:`snap` returns.
+    """
     table = _check_series(series)
     v = np.asarray(values, dtype=np.float64)
     digits = len(str(table[0]))
     ok = np.isfinite(v) & (v > 0)
     safe = np.where(ok, v, 1.0)
     dec = np.floor(np.log10(safe))
-    mant = np.asarray(table, dtype=np.float64) / 10.0 ** (digits - 1)
-    cand = np.concatenate([mant / 10.0, mant, mant * 10.0])
-    x = safe / 10.0**dec
-    idx = np.argmin(np.abs(np.log(x[..., None] / cand)), axis=-1)
-    out = cand[idx] * 10.0**dec
-    out = np.array([float(f"{y:.6g}") for y in out.ravel()]).reshape(out.shape)
+    mant = np.asarray(table, dtype=np.float64)
+    n = mant.size
+    # log10 positions of the candidates around one decade: last of the decade below, the decade,
+    # first of the decade above; a value's nearest member (on a log scale) is one of two neighbours
+    lm = np.log10(mant) - (digits - 1)
+    grid = np.concatenate([[lm[-1] - 1.0], lm, [lm[0] + 1.0]])
+    m_all = np.concatenate([[mant[-1]], mant, [mant[0]]])
+    off_all = np.concatenate([[-1], np.zeros(n, dtype=int), [1]])
+    frac = np.log10(safe) - dec
+    j = np.clip(np.searchsorted(grid, frac), 1, n + 1)
+    pick = np.where(frac - grid[j - 1] <= grid[j] - frac, j - 1, j)
+    e = dec - digits + 1 + off_all[pick]
+    m = m_all[pick]
+    pos = np.maximum(e, 0.0)
+    neg = np.maximum(-e, 0.0)
+    out = m * 10.0**pos / 10.0**neg
     return np.where(ok, out, np.nan)
 
 

@@ -253,6 +253,8 @@ def stage_transfer(stage: Stage, values: Mapping[str, float] | None = None) -> d
     v = stage.values()
     if values:
         v.update(values)
+    for k in [k for k in v if k.endswith("_2") and k[:-2] in v]:  # a resistor built as a series pair
+        v[k[:-2]] += v.pop(k)
     return _FORMULAS[stage.kind](v)
 
 

@@ -70,6 +70,9 @@ class SynthesisSpec:
         Part tolerances (fractions); default the series' (E96 1 %, E24 5 %).
     dielectric : str
         Capacitor dielectric for the bill of materials (default polypropylene film).
+    series_pairs : bool
+        Allow a resistor to be built as two series parts (``R2`` + ``R2_2``) where one
+        standard value per resistor misses the stage coefficients by more than 0.2 %.
     """
 
     topology: str = "paper"
@@ -87,6 +90,7 @@ class SynthesisSpec:
     r_tolerance: float | None = None
     c_tolerance: float | None = None
     dielectric: str = "PP film"
+    series_pairs: bool = True
 
     def __post_init__(self) -> None:
         if self.topology not in TOPOLOGIES:
@@ -214,6 +218,8 @@ class Design:
 #: Realized-coefficient error a candidate may give up against the best one to use smaller
 #: capacitors (cheaper, smaller film parts): 0.05 %, a tenth of an E96 step.
 _ERROR_SLACK = 5e-4
+#: Stage coefficient error above which series pairs of resistors are tried (0.2 %).
+_PAIR_THRESHOLD = 2e-3
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -224,24 +230,37 @@ class _Choice:
     in_range: bool
 
 
-def _pick(
+def _pair_array(x: NDArray[np.float64], series: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Two series values a + b closest to x, each about x/2 (a series pair breaks the E-series lattice)."""
+    n = len(SERIES[series])
+    base = snap_array(x / 2.0, series)
+    best_a, best_b = base, snap_array(np.maximum(x - base, 1e-30), series)
+    best_e = np.abs(best_a + best_b - x)
+    for k in range(-8, 9):
+        a = snap_array(base * 10.0 ** (k / n), series)
+        rest = x - a
+        b = snap_array(np.where(rest > 0, rest, 1.0), series)
+        e = np.where(rest > 0, np.abs(a + b - x), np.inf)
+        better = e < best_e
+        best_a, best_b, best_e = (
+            np.where(better, a, best_a),
+            np.where(better, b, best_b),
+            np.minimum(e, best_e),
+        )
+    return best_a, best_b
+
+
+def _select(
     spec: SynthesisSpec,
     caps: dict[str, NDArray[np.float64]],
-    ideal: dict[str, NDArray[np.float64]],
-    realized: Callable[[dict[str, NDArray[np.float64]]], NDArray[np.float64]],
-    what: str,
-) -> _Choice:
-    """Snap every resistor in ``ideal``, evaluate ``realized`` error, keep the best candidate."""
-    shape = next(iter(caps.values())).shape
-    feasible = np.ones(shape, dtype=bool)
-    for v in ideal.values():
-        feasible &= np.isfinite(v) & (v > 0)
-    snapped = {k: snap_array(np.where(feasible, v, 1.0), spec.series) for k, v in ideal.items()}
-    allv = {**caps, **snapped}
-    err = np.where(feasible, realized(allv), np.inf)
+    physical: dict[str, NDArray[np.float64]],
+    err: NDArray[np.float64],
+    feasible: NDArray[np.bool_],
+) -> tuple[int, bool]:
+    """Index of the best candidate: in range, lowest error, then the smallest capacitors."""
     lo, hi = spec.r_min, spec.r_max
-    viol = np.zeros(shape)
-    for v in snapped.values():
+    viol = np.zeros(err.shape)
+    for v in physical.values():
         viol = np.maximum(viol, np.maximum(np.log(lo / v), np.log(v / hi)))
     ok = feasible & (viol <= 1e-12)
     if np.any(ok):
@@ -249,23 +268,63 @@ def _pick(
         # among near-best candidates prefer the smallest capacitors (cheaper film parts)
         best = float(np.min(score))
         csum = sum(caps.values())
-        i = int(np.argmin(np.where(score <= best + _ERROR_SLACK, csum, np.inf)))
-        in_range = True
-    elif np.any(feasible):
-        i = int(np.argmin(np.where(feasible, viol * 1e3 + err, np.inf)))
-        in_range = False
-    else:
+        return int(np.argmin(np.where(score <= best + _ERROR_SLACK, csum, np.inf))), True
+    return int(np.argmin(np.where(feasible, viol * 1e3 + err, np.inf))), False
+
+
+def _pick(
+    spec: SynthesisSpec,
+    caps: dict[str, NDArray[np.float64]],
+    ideal: dict[str, NDArray[np.float64]],
+    realized: Callable[[dict[str, NDArray[np.float64]]], NDArray[np.float64]],
+    what: str,
+) -> _Choice:
+    """Snap every resistor in ``ideal``, evaluate ``realized`` error, keep the best candidate.
+
+    When the best single-resistor candidate misses the stage coefficients by more than
+    ``_PAIR_THRESHOLD`` (products R C of E96 and E24 values lie on a lattice 2.4 % apart, so a
+    coefficient set by one R C product can be 1.2 % off whatever the capacitor) and
+    ``spec.series_pairs`` is on, every resistor may be built as two series parts of about half
+    the value each, which brings the error to a few 0.01 %.
+    """
+    shape = next(iter(caps.values())).shape
+    feasible = np.ones(shape, dtype=bool)
+    for v in ideal.values():
+        feasible &= np.isfinite(v) & (v > 0)
+    if not np.any(feasible):
         raise RealizabilityError(
             f"{what}: no capacitor pair from {spec.cap_series} in the searched range "
             "gives positive resistor values"
         )
+    safe = {k: np.where(feasible, v, 1.0) for k, v in ideal.items()}
+    snapped = {k: snap_array(v, spec.series) for k, v in safe.items()}
+    allv = {**caps, **snapped}
+    err = np.where(feasible, realized(allv), np.inf)
+    i, in_range = _select(spec, caps, snapped, err, feasible)
     idx = np.unravel_index(i, shape)
-    return _Choice(
-        values={k: float(v[idx]) for k, v in allv.items()},
-        ideal={**{k: float(v[idx]) for k, v in caps.items()}, **{k: float(v[idx]) for k, v in ideal.items()}},
-        error=float(err[idx]),
-        in_range=in_range,
-    )
+    ideal_out = {
+        **{k: float(v[idx]) for k, v in caps.items()},
+        **{k: float(v[idx]) for k, v in ideal.items()},
+    }
+    values = {k: float(v[idx]) for k, v in allv.items()}
+    error = float(err[idx])
+    if spec.series_pairs and error > _PAIR_THRESHOLD:
+        pairs = {k: _pair_array(v, spec.series) for k, v in safe.items()}
+        phys = {**{k: a for k, (a, _) in pairs.items()}, **{k + "_2": b for k, (_, b) in pairs.items()}}
+        sums = {k: a + b for k, (a, b) in pairs.items()}
+        err2 = np.where(feasible, realized({**caps, **sums}), np.inf)
+        j, ok2 = _select(spec, caps, phys, err2, feasible)
+        jdx = np.unravel_index(j, shape)
+        if (ok2 or not in_range) and float(err2[jdx]) < error / 2:
+            idx, in_range, error = jdx, ok2, float(err2[jdx])
+            values = {k: float(v[idx]) for k, v in caps.items()}
+            ideal_out = {k: float(v[idx]) for k, v in caps.items()}
+            for k, (a, b) in pairs.items():
+                values[k], values[k + "_2"] = float(a[idx]), float(b[idx])
+                x = float(ideal[k][idx])
+                ideal_out[k] = x * values[k] / (values[k] + values[k + "_2"])
+                ideal_out[k + "_2"] = x - ideal_out[k]
+    return _Choice(values=values, ideal=ideal_out, error=error, in_range=in_range)
 
 
 def _rel(a: NDArray[np.float64], b: float) -> NDArray[np.float64]:
@@ -383,6 +442,28 @@ def _el(
     return Element(role=role, kind=kind, nodes=nodes, value=v, ideal=ideal)
 
 
+def _with_pairs(els: list[Element] | tuple[Element, ...], ch: _Choice) -> tuple[Element, ...]:
+    """Split each resistor the design built as a series pair into ``R`` and ``R_2`` (mid node ``Rm``)."""
+    out: list[Element] = []
+    for e in els:
+        second = f"{e.role}_2"
+        if e.kind == "R" and second in ch.values:
+            mid = f"{e.role}m"
+            out.append(Element(role=e.role, kind="R", nodes=(e.nodes[0], mid), value=e.value, ideal=e.ideal))
+            out.append(
+                Element(
+                    role=second,
+                    kind="R",
+                    nodes=(mid, e.nodes[1]),
+                    value=ch.values[second],
+                    ideal=ch.ideal[second],
+                )
+            )
+        else:
+            out.append(e)
+    return tuple(out)
+
+
 def _buffer(src: str, dst: str) -> Stage:
     return Stage(
         label="buf",
@@ -409,7 +490,7 @@ def _sk_stage(ch: _Choice, src: str, dst: str) -> Stage:
         kind="sk_lp",
         inputs=(src,),
         outputs={"out": dst},
-        elements=tuple(els),
+        elements=_with_pairs(els, ch),
         purpose="LP2: Sallen-Key low-pass, unity gain, R1a/R1b divider sets A4/A2",
     )
 
@@ -443,7 +524,7 @@ def _mfb_stage(ch: _Choice, src: str, dst: str) -> Stage:
         kind="mfb_bp",
         inputs=(src,),
         outputs={"out": dst},
-        elements=tuple(els),
+        elements=_with_pairs(els, ch),
         purpose="BP2: multiple-feedback band-pass (inverting), Cb = m Ca for the centre gain",
     )
 
@@ -461,7 +542,7 @@ def _allpass2_stage(label: str, ch: _Choice, unit: float, src: str, dst: str) ->
         kind="allpass2",
         inputs=(src,),
         outputs={"out": dst},
-        elements=tuple(els),
+        elements=_with_pairs(els, ch),
         purpose="2nd-order all-pass (delay): MFB band-pass, centre gain 2, + inverting summer",
     )
 
@@ -479,7 +560,7 @@ def _allpass1_stage(label: str, ch: _Choice, unit: float, src: str, dst: str) ->
         kind="allpass1",
         inputs=(src,),
         outputs={"out": dst},
-        elements=els,
+        elements=_with_pairs(els, ch),
         purpose="1st-order all-pass (delay)",
     )
 
@@ -720,18 +801,21 @@ def synthesize(
             kind="tow_thomas",
             inputs=("buf",),
             outputs={"bp": "bpn", "lp": "lp", "lpn": "lpn"},
-            elements=(
-                _el("R1", ("in0", "n1"), ch),
-                _el("R2", ("n1", "bp"), ch),
-                _el("C1", ("n1", "bp"), ch),
-                _el("R4", ("lpn", "n1"), ch),
-                _el("U1", ("0", "n1", "bp")),
-                _el("R3", ("bp", "n2"), ch),
-                _el("C2", ("n2", "lp"), ch),
-                _el("U2", ("0", "n2", "lp")),
-                _el("R5", ("lp", "n3"), value=u),
-                _el("R6", ("n3", "lpn"), value=u),
-                _el("U3", ("0", "n3", "lpn")),
+            elements=_with_pairs(
+                (
+                    _el("R1", ("in0", "n1"), ch),
+                    _el("R2", ("n1", "bp"), ch),
+                    _el("C1", ("n1", "bp"), ch),
+                    _el("R4", ("lpn", "n1"), ch),
+                    _el("U1", ("0", "n1", "bp")),
+                    _el("R3", ("bp", "n2"), ch),
+                    _el("C2", ("n2", "lp"), ch),
+                    _el("U2", ("0", "n2", "lp")),
+                    _el("R5", ("lp", "n3"), value=u),
+                    _el("R6", ("n3", "lpn"), value=u),
+                    _el("U3", ("0", "n3", "lpn")),
+                ),
+                ch,
             ),
             purpose="Tow-Thomas state-variable biquad: BP and LP share one denominator",
         )

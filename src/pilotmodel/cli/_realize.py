@@ -107,6 +107,11 @@ def register(sub: Any) -> None:
         help="impedance level: capacitors from [F, 10 F] (default: search 10 nF .. 10 uF)",
     )
     p.add_argument(
+        "--no-series-pairs",
+        action="store_true",
+        help="one standard part per resistor (default: a series pair where one value misses by > 0.2 %%)",
+    )
+    p.add_argument(
         "--input",
         metavar="REC.csv",
         default=None,
@@ -153,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
         delay_order=args.delay_order,
         delay_error=args.delay_error,
         delay_kind=args.delay_kind,
+        series_pairs=not args.no_series_pairs,
         r_tolerance=args.r_tol,
         c_tolerance=args.c_tol,
     )
