@@ -58,8 +58,7 @@ def run(args: argparse.Namespace) -> int:
     spec = ReportSpec(realize=args.realize or args.spice, spice=args.spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
                       per_trial=not args.no_trials, title=args.title)
-    report = make_report(recs, spec=spec, model=model, progress=progress.stage,
-                         meta=(("recordings", str(len(recs))),))
+    report = make_report(recs, spec=spec, model=model, progress=progress.stage)
     files = write_report(report, args.out)
     if args.json:
         print_json(report.results)

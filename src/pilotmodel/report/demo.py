@@ -187,7 +187,7 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
     }
     report = make_report(recordings, spec=rspec, truth=spec.pilot, progress=say,
                          extra={"demo": demo_info},
-                         meta=(("flight tests", f"JSBSim {xspec.aircraft}, {spec.trials} trials"),
+                         meta=(("flight tests", f"JSBSim {xspec.aircraft}"),
                                ("hidden truth", "the paper's pilot")))
     stage_s.update({k: float(v) for k, v in report.results["timings"].items()})
     run_s = time.perf_counter() - t_start

@@ -239,6 +239,21 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     Returns
     -------
     Report
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> from pilotmodel.signals import Recording
+    >>> from pilotmodel.simulation import simulate
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 20.0, 0.05)
+    >>> u = np.where(t >= 1.0, 1.0, 0.0)
+    >>> rep = make_report([Recording(t=t, u=u, y=simulate(p, t, u).y)], model=p)
+    >>> rep.results["source"], round(rep.results["fit"]["fit_percent"], 6)
+    ('given', 100.0)
+    >>> [f.name for f in rep.page.figures()]
+    ['recording', 'fit', 'state_space', 'bode']
     """
     spec = spec or ReportSpec()
     recs = tuple(recordings)
@@ -344,10 +359,10 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
 
 
 def _subtitle(results: Mapping[str, Any]) -> str:
-    n = len(results["recordings"])
+    # no counts here: every number on the page is a results.json number shown through format_number
     how = "fitted to" if results["source"] == "fit" else "checked on"
-    return (f"F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(−τ s), {how} {n} recording"
-            f"{'s' if n != 1 else ''}")
+    what = "a recording" if len(results["recordings"]) == 1 else "the recordings"
+    return f"F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(−τ s), {how} {what}"
 
 
 def write_report(report: Report, out_dir: str | os.PathLike[str]) -> ReportFiles:
