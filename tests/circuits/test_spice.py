@@ -25,6 +25,7 @@ from pilotmodel.circuits import (
     synthesize,
     write_realization,
 )
+from pilotmodel.circuits.schematic import _columns, draw_schematic
 from pilotmodel.circuits.verify import model_outputs
 from pilotmodel.errors import ExternalToolError, ParameterError
 from pilotmodel.model import PilotCoeffs
@@ -151,3 +152,14 @@ def test_fake_runner_reports_missing_outputs() -> None:
     fake = FakeSpiceRunner(respond=lambda deck, files: {})
     with pytest.raises(ExternalToolError, match=r"tran\.txt"):
         fake.run(Deck(text="* x\n.end\n", outputs=("tran.txt",)))
+
+
+def test_schematic_is_svg_with_every_part_and_the_parallel_branches() -> None:
+    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+    svg = draw_schematic(d, opamp_name="TL072")
+    assert svg.lstrip().startswith("<svg") or "<svg" in svg[:200]
+    for p in d.parts:
+        if p.kind != "OPAMP":
+            assert f"{p.ref} ({p.role})" in svg
+    cols = _columns(d)
+    assert cols["lp"][0] == cols["bp"][0] and cols["lp"][1] != cols["bp"][1]  # LP2 and BP2 in parallel

@@ -14,6 +14,8 @@ milliseconds each, which separates tolerance effects from op-amp effects.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -164,6 +166,9 @@ def monte_carlo(
     opamp: OpAmpSpec | None,
     model_kind: str = "single-pole",
     max_step: float = 5e-3,
+    chunk: int = 25,
+    workers: int = 2,
+    progress: Callable[[int], None] | None = None,
 ) -> MonteCarlo:
     """Monte Carlo of the design over its part tolerances.
 
@@ -187,6 +192,10 @@ def monte_carlo(
         make each run about ten times slower.
     max_step : float
         Output/integration step, s.
+    chunk, workers : int
+        Runs per ngspice process, and processes at a time.
+    progress : callable, optional
+        Called with the number of runs finished after each chunk.
 
     Returns
     -------
@@ -210,15 +219,29 @@ def monte_carlo(
     es = np.empty(0)
     elapsed = 0.0
     if runner is not None:
-        deck = monte_carlo_deck(
-            design, samples, t=tt, u=uu, opamp=opamp, model_kind=model_kind, max_step=max_step
-        )
-        run = runner.run(deck)
-        elapsed = run.elapsed
+        # chunks of runs, each one ngspice process, two at a time (ngspice is single-threaded)
+        starts = list(range(0, n, max(1, int(chunk))))
+
+        def one(lo: int) -> tuple[int, NDArray[np.float64], float]:
+            hi = min(lo + max(1, int(chunk)), n)
+            part = {k: v[lo:hi] for k, v in samples.items()}
+            deck = monte_carlo_deck(
+                design, part, t=tt, u=uu, opamp=opamp, model_kind=model_kind, max_step=max_step
+            )
+            run = runner.run(deck)
+            out = np.empty(hi - lo)
+            for i in range(hi - lo):
+                tab = parse_wrdata(run.outputs[f"mc_{i:04d}.txt"], what=f"mc_{i:04d}.txt")
+                out[i] = nrmse(np.interp(grid, tab[:, 0], tab[:, 1]), ref)
+            return lo, out, run.elapsed
+
         es = np.empty(n)
-        for i in range(n):
-            tab = parse_wrdata(run.outputs[f"mc_{i:04d}.txt"], what=f"mc_{i:04d}.txt")
-            es[i] = nrmse(np.interp(grid, tab[:, 0], tab[:, 1]), ref)
+        with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
+            for lo, errs, el in pool.map(one, starts):
+                es[lo : lo + errs.size] = errs
+                elapsed += el
+                if progress is not None:
+                    progress(errs.size)
     spec = design.spec
     return MonteCarlo(
         n_runs=int(n),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -264,6 +265,7 @@ def realize(
     ltspice: bool = False,
     bias_threshold: float = 1e-3,
     progress: object = None,
+    mc_progress: Callable[[int], None] | None = None,
 ) -> Realization:
     """Synthesize, build the decks and (optionally) verify the analog realization of ``model``.
 
@@ -298,6 +300,8 @@ def realize(
         DC error (V) above which the bias-current check warns (PilotModelWarning).
     progress : object, optional
         Anything with ``stage(text)`` (the CLI's Progress).
+    mc_progress : callable, optional
+        Called with the number of Monte Carlo runs finished, after each chunk.
 
     Returns
     -------
@@ -398,6 +402,7 @@ def realize(
             runner=runner if spice else None,
             opamp=ops,
             model_kind=monte_carlo_model,
+            progress=mc_progress,
         )
     return Realization(
         design=design,

@@ -191,6 +191,9 @@ def run(args: argparse.Namespace) -> int:
             monte_carlo_runs=args.monte_carlo,
             monte_carlo_limit=args.mc_limit,
             seed=args.seed,
+            mc_progress=Progress(args.monte_carlo, "monte carlo", quiet=args.quiet or args.json).advance
+            if args.monte_carlo
+            else None,
             ltspice=args.ltspice,
             progress=prog,
         )
