@@ -199,6 +199,8 @@ def summarize(rows: list[dict], label: str) -> dict:
     out["accuracy_identifiable_pct"] = 100 * float(np.mean([r["within"] for r in idf])) if idf else None
     out["time_median_s"] = float(np.median([r["time"] for r in rows]))
     out["time_mean_s"] = float(np.mean([r["time"] for r in rows]))
+    out["cpu_median_s"] = float(np.median([r["cpu"] for r in rows]))
+    out["cpu_mean_s"] = float(np.mean([r["cpu"] for r in rows]))
     return out
 
 
@@ -212,16 +214,20 @@ def speed_check(n_repeat: int) -> dict:
     y = y + np.sqrt(np.mean(y ** 2)) / 10 ** (20 / 20) * rng.standard_normal(t.size)
     rec = Recording(t=t, u=u, y=y)
     fit(rec)  # warm-up
-    ours = []
+    ours, ours_cpu = [], []
     for _ in range(n_repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = fit(rec)
         ours.append(time.perf_counter() - t0)
-    t0 = time.perf_counter()
+        ours_cpu.append(time.process_time() - c0)
+    t0, c0 = time.perf_counter(), time.process_time()
     bx, _ = baseline_fit(rec, BASE_START)
-    base = time.perf_counter() - t0
+    base, base_cpu = time.perf_counter() - t0, time.process_time() - c0
     return {"n_samples": rec.n_samples, "fit_best_s": min(ours), "fit_median_s": float(np.median(ours)),
-            "baseline_s": base, "speedup_vs_baseline_median": base / float(np.median(ours)),
+            "fit_cpu_best_s": min(ours_cpu), "fit_cpu_median_s": float(np.median(ours_cpu)),
+            "baseline_s": base, "baseline_cpu_s": base_cpu,
+            "speedup_vs_baseline_median": base / float(np.median(ours)),
+            "speedup_cpu_vs_baseline_median": base_cpu / float(np.median(ours_cpu)),
             "fit_within_tol": within(res.params.to_dict(), truth),
             "baseline_within_tol": within(dict(zip(NAMES, bx, strict=True)), truth)}
 
@@ -248,9 +254,9 @@ def main(argv: list[str] | None = None) -> int:
         for cond in CONDITIONS:
             case = make_case(cid, cond, rng)
             cid += 1
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = fit(case.rec, spec)
-            el = time.perf_counter() - t0
+            el, cpu = time.perf_counter() - t0, time.process_time() - c0
             local = local_from_truth(case, spec, res.noise["ar_coefficients"])
             cov, sd = crb(case, spec)
             est = res.params.to_dict()
@@ -259,22 +265,23 @@ def main(argv: list[str] | None = None) -> int:
             row = {"cid": case.cid, "condition": cond, "global": res.cost <= local * (1 + 1e-6),
                    "z": z, "covered": float(np.mean(covered)),
                    "identifiable": identifiable(case, cov, screen_rng),
-                   "within": within(est, case.truth), "time": el, "n": case.rec.n_samples,
+                   "within": within(est, case.truth), "time": el, "cpu": cpu, "n": case.rec.n_samples,
                    "kind": case.kind, "fs": case.fs, "snr": case.snr, "truth": case.truth.to_dict(),
                    "est": est, "crb_sd": sd.tolist(), "cost": res.cost, "local_cost": local,
                    "method": res.method, "ar": res.noise["ar_order"]}
             rows.append(row)
             if ci < n_base // len(CONDITIONS) + (1 if ci < n_base % len(CONDITIONS) else 0):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 bx, bcost = baseline_fit(case.rec, BASE_START)
-                bel = time.perf_counter() - t0
+                bel, bcpu = time.perf_counter() - t0, time.process_time() - c0
                 _, bcost_true = baseline_fit(case.rec, np.array([case.truth.to_dict()[k] for k in NAMES]))
                 best = dict(zip(NAMES, bx, strict=True))
                 bz = [(best[k] - getattr(case.truth, k)) / sd[i] for i, k in enumerate(NAMES)]
                 base_rows.append({"cid": case.cid, "condition": cond,
                                   "global": bcost <= bcost_true * (1 + 1e-6),
                                   "z": bz, "identifiable": row["identifiable"],
-                                  "within": within(best, case.truth), "time": bel, "ours_time": el,
+                                  "within": within(best, case.truth), "time": bel, "cpu": bcpu,
+                                  "ours_time": el,
                                   "ours_global": row["global"], "ours_within": row["within"]})
             done = len(rows)
             if done % 20 == 0 or done == total:

@@ -64,18 +64,22 @@ def _pair_tail_sums(X: NDArray[np.float64], Y: NDArray[np.float64],
     n = X.shape[-1]
     smax = int(shifts.max())
     total = X @ Y.T
-    tail = np.zeros((X.shape[0], Y.shape[0], smax + 1))
+    tail = np.zeros((smax + 1, X.shape[0], Y.shape[0]))               # summed axis first: contiguous
     if smax:
-        xt, yt = X[:, n - smax:][:, ::-1], Y[:, n - smax:][:, ::-1]
-        tail[:, :, 1:] = np.cumsum(xt[:, None, :] * yt[None, :, :], axis=-1)
-    return total[:, :, None] - tail[:, :, shifts]
+        xt = np.ascontiguousarray(X[:, n - smax:][:, ::-1].T)
+        yt = np.ascontiguousarray(Y[:, n - smax:][:, ::-1].T)
+        np.cumsum(xt[:, :, None] * yt[:, None, :], axis=0, out=tail[1:])
+    return np.moveaxis(total[None, :, :] - tail[shifts], 0, -1)
 
 
 def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDArray[np.int64],
-            taus: NDArray[np.float64], tau_fixed: bool) -> tuple[NDArray[np.float64], ...]:
+            taus: NDArray[np.float64], tau_fixed: bool) -> tuple[tuple[NDArray[np.float64], ...],
+                                                                  tuple[NDArray[np.float64], ...],
+                                                                  NDArray[np.float64]]:
     """Profiled normal equations of one recording for every (pair, delay) candidate.
 
-    Returns A (P, K, 2, 2), g (P, K, 2), yy (P,) with the nuisance parameters eliminated.
+    Returns (A11, A12, A22), (g1, g2) as (P, K) arrays and yy (P,), the nuisance parameters
+    eliminated.
     """
     n, dt, y = p.n, p.dt, p.y
     if tau_fixed:
@@ -93,43 +97,42 @@ def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDA
     ypad = np.concatenate([y, np.zeros(int(shifts.max()) + 1)])
     W = np.lib.stride_tricks.sliding_window_view(ypad, n)[shifts]      # (K, N): y[m + s]
     Zy = Z @ W.T                                                       # (nT, K)
-    A = np.stack([np.stack([ZZ[ia, ia], ZZ[ia, ib]], -1), np.stack([ZZ[ia, ib], ZZ[ib, ib]], -1)], -2)
-    g = np.stack([Zy[ia], Zy[ib]], -1)                                 # (P, K, 2)
+    # Normal equations of the two lag regressors, one (P, K) array per entry (tiny matrices in
+    # batched matmul are slow; elementwise arithmetic on (P, K) arrays is not).
+    A11, A12, A22 = ZZ[ia, ia], ZZ[ia, ib], ZZ[ib, ib]
+    g1, g2 = Zy[ia], Zy[ib]
     yy = np.full(ia.size, float(y @ y))
-    cols: list[str] = []
+    Ba: list[NDArray[np.float64]] = []    # <z_a(t - s dt), nuisance_m>, (P, K) each
+    Bb: list[NDArray[np.float64]] = []
+    h: list[NDArray[np.float64]] = []     # <y, nuisance_m>, (P,) each
+    kinds: list[tuple[str, NDArray[np.int64] | None]] = []
     if p.offsets:
-        cols.append("one")
-    if p.estimate_initial:
-        cols += ["ea", "eb"]
-    if not cols:
-        return A, g, yy
-    E = np.exp(-(dt * np.arange(n))[None, :] / Tg[:, None])          # (nT, N)
-    blocks_B: list[NDArray[np.float64]] = []   # each (P, K, 2): <z_a, r>, <z_b, r>
-    h_list: list[NDArray[np.float64]] = []     # each (P,)
-    D_idx: list[tuple[str, NDArray[np.int64] | None]] = []
-    if "one" in cols:
         Z1 = _tail_sums(Z, shifts)                                     # (nT, K)
-        blocks_B.append(np.stack([Z1[ia], Z1[ib]], -1))
-        h_list.append(np.full(ia.size, float(y.sum())))
-        D_idx.append(("one", None))
-    if "ea" in cols:
+        Ba.append(Z1[ia])
+        Bb.append(Z1[ib])
+        h.append(np.full(ia.size, float(y.sum())))
+        kinds.append(("one", None))
+    E = None
+    if p.estimate_initial:
+        E = np.exp(-(dt * np.arange(n))[None, :] / Tg[:, None])      # (nT, N)
         ZE = _pair_tail_sums(Z, E, shifts)                             # (nT, nT, K): z_a vs e_c
         decay = np.exp(-(shifts[None, :] * dt) / Tg[:, None])          # (nT, K): e_c[s] / e_c[0]
         Ey = E @ y
         for idx in (ia, ib):
-            col_a = ZE[ia, idx] * decay[idx]                           # (P, K): <z_a(t - s dt), e_idx>
-            col_b = ZE[ib, idx] * decay[idx]
-            blocks_B.append(np.stack([col_a, col_b], -1))
-            h_list.append(Ey[idx])
-            D_idx.append(("e", idx))
-    B = np.stack(blocks_B, -1)                                         # (P, K, 2, m)
-    h = np.stack(h_list, -1)                                           # (P, m)
-    m = len(D_idx)
+            dec = decay[idx]
+            Ba.append(ZE[ia, idx] * dec)                               # <z_a(t - s dt), e_idx>
+            Bb.append(ZE[ib, idx] * dec)
+            h.append(Ey[idx])
+            kinds.append(("e", idx))
+    m = len(kinds)
+    if m == 0:
+        return (A11, A12, A22), (g1, g2), yy
     D = np.empty((ia.size, m, m))
-    EE = E @ E.T
-    E1 = E.sum(axis=1)
-    for i, (ki, xi) in enumerate(D_idx):
-        for j, (kj, xj) in enumerate(D_idx):
+    if E is not None:
+        EE = E @ E.T
+        E1 = E.sum(axis=1)
+    for i, (ki, xi) in enumerate(kinds):
+        for j, (kj, xj) in enumerate(kinds):
             if ki == "one" and kj == "one":
                 D[:, i, j] = n
             elif ki == "one":
@@ -140,13 +143,18 @@ def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDA
                 D[:, i, j] = EE[xi, xj]
     scale = np.sqrt(np.einsum("pii->pi", D))
     Dn = D / scale[:, :, None] / scale[:, None, :] + 1e-10 * np.eye(m)
-    Dinv = np.linalg.inv(Dn) / scale[:, :, None] / scale[:, None, :]
-    BDi = np.matmul(B, Dinv[:, None])                                  # (P, K, 2, m)
-    A = A - np.matmul(BDi, np.swapaxes(B, -1, -2))
-    g = g - np.matmul(BDi, h[:, None, :, None])[..., 0]
-    Dh = np.matmul(Dinv, h[:, :, None])[..., 0]
-    yy = yy - np.sum(h * Dh, axis=-1)
-    return A, g, yy
+    Dinv = np.linalg.inv(Dn) / scale[:, :, None] / scale[:, None, :]   # (P, m, m), per pair only
+    Wa = [sum(Ba[k] * Dinv[:, k, j][:, None] for k in range(m)) for j in range(m)]
+    Wb = [sum(Bb[k] * Dinv[:, k, j][:, None] for k in range(m)) for j in range(m)]
+    for j in range(m):
+        A11 = A11 - Wa[j] * Ba[j]
+        A12 = A12 - Wa[j] * Bb[j]
+        A22 = A22 - Wb[j] * Bb[j]
+        g1 = g1 - Wa[j] * h[j][:, None]
+        g2 = g2 - Wb[j] * h[j][:, None]
+    hv = np.stack(h, -1)
+    yy = yy - np.einsum("pm,pmn,pn->p", hv, Dinv, hv)
+    return (A11, A12, A22), (g1, g2), yy
 
 
 def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid: NDArray[np.float64],
@@ -163,14 +171,12 @@ def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid:
         if not keep.any():
             keep = np.ones_like(pa, dtype=bool)
     ia, ib = pa[keep].astype(np.int64), pb[keep].astype(np.int64)
-    A, g, yy = _shares(preps[0], Tg, ia, ib, taus, tau_fixed)
+    (a11, a12, a22), (g1, g2), yy = _shares(preps[0], Tg, ia, ib, taus, tau_fixed)
     for p in preps[1:]:
-        a, gg, y2 = _shares(p, Tg, ia, ib, taus, tau_fixed)
-        A, g, yy = A + a, g + gg, yy + y2
-    a11, a12, a22 = A[..., 0, 0], A[..., 0, 1], A[..., 1, 1]
+        (b11, b12, b22), (h1, h2), y2 = _shares(p, Tg, ia, ib, taus, tau_fixed)
+        a11, a12, a22, g1, g2, yy = a11 + b11, a12 + b12, a22 + b22, g1 + h1, g2 + h2, yy + y2
     det = a11 * a22 - a12 * a12
     ok = det > 1e-12 * np.maximum(a11 * a22, 1e-300)
-    g1, g2 = g[..., 0], g[..., 1]
     safe = np.where(ok, det, 1.0)
     quad = np.where(ok, (a22 * g1 * g1 - 2 * a12 * g1 * g2 + a11 * g2 * g2) / safe, 0.0)
     rss = yy[:, None] - quad                                           # (P, K)

@@ -56,11 +56,10 @@ class ARModel:
 
 
 def _acov(r: NDArray[np.float64], pmax: int) -> NDArray[np.float64]:
+    """Biased autocovariance at lags 0..pmax (a few dot products: pmax is small)."""
     n = r.size
-    nfft = 1 << int(np.ceil(np.log2(2 * n)))
-    f = np.fft.rfft(r - r.mean(), nfft)
-    ac = np.fft.irfft(f * np.conj(f), nfft)[: pmax + 1] / n
-    return np.asarray(ac)
+    x = r - r.mean()
+    return np.array([x[: n - k] @ x[k:] for k in range(pmax + 1)]) / n
 
 
 def fit_ar(r: NDArray[np.float64], *, pmax: int | None = None) -> ARModel:

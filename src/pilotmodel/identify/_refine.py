@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
-from ._kernel import delayed_input, delayed_lag, free_basis, lag_response, separated
+from ._kernel import delayed_input, delayed_lag, lag_response, separated
 from ._prep import Prepared
 
 __all__ = ["NAMES", "Layout", "Refined", "evaluate", "refine"]
@@ -58,47 +58,84 @@ class Layout:
         return x[self.starts[r]: self.starts[r] + self.sizes[r]]
 
 
-def _lag_pair(p: Prepared, T1: float, T2: float, T3: float, tau: float, v: NDArray[np.float64]
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
-                         NDArray[np.float64], float, float]:
-    """(m, z1, z2, vd, T1s, T2s): unit-gain model output and its parts for input ``v``."""
+class _Memo:
+    """Lag responses and exponentials of one evaluation, reused across the finite differences."""
+
+    def __init__(self, p: Prepared, tau: float) -> None:
+        self.p, self.tau = p, tau
+        self.z: dict[tuple[float, bool], NDArray[np.float64]] = {}
+        self.e: dict[float, NDArray[np.float64]] = {}
+        self._ones: NDArray[np.float64] | None = None
+
+    def lag(self, T: float, ones: bool = False) -> NDArray[np.float64]:
+        key = (T, ones)
+        if key not in self.z:
+            if ones:
+                if self._ones is None:
+                    self._ones = np.ones(self.p.n)
+                v = self._ones
+            else:
+                v = self.p.v
+            self.z[key] = delayed_lag(lag_response(T, v, self.p.dt), v, T, self.p.dt, self.tau)
+        return self.z[key]
+
+    def exp(self, T: float) -> NDArray[np.float64]:
+        if T not in self.e:
+            self.e[T] = np.exp(-self.p.t_rel / T)
+        return self.e[T]
+
+    def free(self, T1: float, T2: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The free-response basis of :func:`._kernel.free_basis`, from cached exponentials."""
+        e1 = self.exp(T1)
+        d = 1.0 / T2 - 1.0 / T1
+        if abs(d) * self.p.t_rel[-1] < 1e-3:  # series of (1 - e^-x)/x: error < 1e-13 relative
+            x = d * self.p.t_rel
+            return e1, self.p.t_rel * e1 * (1.0 - x / 2.0 + x * x / 6.0 - x ** 3 / 24.0)
+        return e1, (e1 - self.exp(T2)) / d
+
+
+def _m(memo: _Memo, T1: float, T2: float, T3: float, ones: bool = False
+       ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, float]:
+    """(m, z1, z2, T1s, T2s): unit-gain model output for the input (or a unit step)."""
     T1s, T2s = separated(T1, T2)
-    z1 = delayed_lag(lag_response(T1s, v, p.dt), v, T1s, p.dt, tau)
-    z2 = delayed_lag(lag_response(T2s, v, p.dt), v, T2s, p.dt, tau)
-    m = ((T1s - T3) * z1 + (T3 - T2s) * z2) / (T1s - T2s)
-    return m, z1, z2, delayed_input(v, p.dt, tau), T1s, T2s
+    z1, z2 = memo.lag(T1s, ones), memo.lag(T2s, ones)
+    return ((T1s - T3) * z1 + (T3 - T2s) * z2) / (T1s - T2s), z1, z2, T1s, T2s
 
 
-def predict(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Model output on recording ``p`` for shared parameters ``th`` and nuisance ``nu``."""
-    K, T1, T2, T3, tau = (th[k] for k in NAMES)
-    m = _lag_pair(p, T1, T2, T3, tau, p.v)[0]
-    y = K * m
+def _predict(memo: _Memo, th: Mapping[str, float], nu: NDArray[np.float64]) -> NDArray[np.float64]:
+    p = memo.p
+    K, T1, T2, T3 = th["K"], th["T1"], th["T2"], th["T3"]
+    y = K * _m(memo, T1, T2, T3)[0]
     i = 0
     if p.offsets:
         y = y + nu[0]
         i = 1
     if p.estimate_initial:
-        f = free_basis(p.t_rel, T1, T2)
-        y = y + nu[i] * f[0] + nu[i + 1] * f[1]
+        f1, f2 = memo.free(T1, T2)
+        y = y + nu[i] * f1 + nu[i + 1] * f2
     elif p.offsets:
-        m1 = _lag_pair(p, T1, T2, T3, tau, np.ones(p.n))[0]
-        y = y - K * nu[i] * m1
+        y = y - K * nu[i] * _m(memo, T1, T2, T3, ones=True)[0]
     return np.asarray(y)
+
+
+def predict(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Model output on recording ``p`` for shared parameters ``th`` and nuisance ``nu``."""
+    return _predict(_Memo(p, th["tau"]), th, nu)
 
 
 def _jac_block(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64], free: tuple[str, ...]
                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """(prediction, d/d shared-free (N, nf), d/d nuisance (N, nn)) for one recording."""
     K, T1, T2, T3, tau = (th[k] for k in NAMES)
-    m, z1, z2, vd, T1s, T2s = _lag_pair(p, T1, T2, T3, tau, p.v)
+    memo = _Memo(p, tau)
+    m, z1, z2, T1s, T2s = _m(memo, T1, T2, T3)
     den = T1s - T2s
-    yhat = predict(p, th, nu)
+    yhat = _predict(memo, th, nu)
     cols: dict[str, NDArray[np.float64]] = {}
     u_off = None
     if not p.estimate_initial and p.offsets:
         u_off = float(nu[-1])
-        m1, w1, w2, vd1, _, _ = _lag_pair(p, T1, T2, T3, tau, np.ones(p.n))
+        m1, w1, w2, _, _ = _m(memo, T1, T2, T3, ones=True)
     if "K" in free:
         cols["K"] = m if u_off is None else m - u_off * m1
     if "T3" in free:
@@ -107,8 +144,10 @@ def _jac_block(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64], fr
             d3 = d3 - u_off * (w2 - w1) / den
         cols["T3"] = K * d3
     if "tau" in free:
+        vd = delayed_input(p.v, p.dt, tau)
         dt_ = -((T1s - T3) * (vd - z1) / T1s + (T3 - T2s) * (vd - z2) / T2s) / den
         if u_off is not None:
+            vd1 = delayed_input(np.ones(p.n), p.dt, tau)
             dt_ = dt_ + u_off * ((T1s - T3) * (vd1 - w1) / T1s + (T3 - T2s) * (vd1 - w2) / T2s) / den
         cols["tau"] = K * dt_
     for name in ("T1", "T2"):
@@ -117,14 +156,13 @@ def _jac_block(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64], fr
             up, dn = dict(th), dict(th)
             up[name] += h
             dn[name] -= h
-            cols[name] = (predict(p, up, nu) - predict(p, dn, nu)) / (2 * h)
+            cols[name] = (_predict(memo, up, nu) - _predict(memo, dn, nu)) / (2 * h)
     shared = np.column_stack([cols[k] for k in free]) if free else np.zeros((p.n, 0))
     nus: list[NDArray[np.float64]] = []
     if p.offsets:
         nus.append(np.ones(p.n))
     if p.estimate_initial:
-        f = free_basis(p.t_rel, T1, T2)
-        nus += [f[0], f[1]]
+        nus += list(memo.free(T1, T2))
     elif p.offsets:
         nus.append(-K * m1)
     nuis = np.column_stack(nus) if nus else np.zeros((p.n, 0))
@@ -200,7 +238,9 @@ def initial_nuisance(preps: Sequence[Prepared], lay: Layout, th: Mapping[str, fl
             continue
         base = predict(p, th, np.zeros(lay.sizes[i]))
         _, _, jn = _jac_block(p, th, np.zeros(lay.sizes[i]), ())  # linear in them given K
-        coef, *_ = np.linalg.lstsq(jn, p.y - base, rcond=None)
+        G = jn.T @ jn
+        G += 1e-12 * np.trace(G) * np.eye(G.shape[0])
+        coef = np.linalg.solve(G, jn.T @ (p.y - base))
         x[lay.starts[i]: lay.starts[i] + coef.size] = coef
     return x
 
@@ -232,7 +272,7 @@ def refine(preps: Sequence[Prepared], lay: Layout, x0: NDArray[np.float64],
         return cache[key]
 
     sol = least_squares(lambda x: both(x)[1], x0, jac=lambda x: both(x)[2], bounds=(lo, hi),
-                        method="trf", x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12,
+                        method="trf", x_scale="jac", ftol=1e-10, xtol=1e-10, gtol=1e-10,
                         max_nfev=max_nfev)
     r, wr, wJ = both(sol.x)
     blocks = tuple(p.n - (0 if wl is None else wl[i].size) for i, p in enumerate(preps))

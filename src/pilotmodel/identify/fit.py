@@ -25,7 +25,7 @@ from ..signals import Recording
 from ._grid import grid_search, t_grid
 from ._noise import ARModel, block_length, fit_ar, sandwich
 from ._prep import Prepared, prepare
-from ._refine import NAMES, Layout, Refined, initial_nuisance, refine
+from ._refine import NAMES, Layout, Refined, _whitened, evaluate, initial_nuisance, refine
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
 
@@ -116,19 +116,36 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
         taus, tau_fixed = np.arange(lo, hi + 1e-9 * step, step), False
     cands = grid_search(gpreps, T1_grid=T1g, T2_grid=T2g, taus=taus, tau_fixed=tau_fixed,
                         max_starts=spec.max_starts)
-    starts = list(extra)
+    best: Refined | None = None
+    found: list[dict[str, float]] = []
+    step = float(taus[1] - taus[0]) if taus.size > 1 else 0.0
     for c in cands:
+        if any(abs(f["tau"] - c.tau) <= 5 * step and 0.5 < f["T1"] / c.T1 < 2 and 0.5 < f["T2"] / c.T2 < 2
+               for f in found):
+            continue  # a seed in the basin of a solution already found
         th = {"K": c.K, "T1": c.T1, "T2": c.T2, "T3": c.T3, "tau": c.tau}
         th.update(fixed)
-        starts.append(_start_vector(preps, lay, th, bounds))
-    best: Refined | None = None
-    for x0 in starts:
-        res = refine(preps, lay, x0, bounds, whiten=whiten)
+        res = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds, whiten=whiten)
+        sol = lay.shared(res.x)
+        found.append({"tau": sol["tau"], "T1": max(sol["T1"], sol["T2"]), "T2": min(sol["T1"], sol["T2"])})
         if best is None or res.cost < best.cost:
             best = res
+    for x0 in extra:  # e.g. the output-error optimum: refined only when it starts lower
+        if best is None or _cost(preps, lay, x0, whiten) < best.cost:
+            res = refine(preps, lay, x0, bounds, whiten=whiten)
+            if best is None or res.cost < best.cost:
+                best = res
     if best is None:  # pragma: no cover - the grid always yields a candidate
         raise ConvergenceError("the global search found no candidate")
     return best, len(cands)
+
+
+def _cost(preps: list[Prepared], lay: Layout, x: NDArray[np.float64],
+          whiten: Sequence[NDArray[np.float64]] | None) -> float:
+    r, J = evaluate(preps, lay, x)
+    if whiten is not None:
+        r, _ = _whitened(preps, r, J[:, :1], whiten)
+    return float(r @ r)
 
 
 def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
