@@ -97,9 +97,13 @@ def test_simulate_errors_leave_no_file(tmp_path: Path) -> None:
     assert r.rc == 0 and out.exists() and "deviation" in r.out
 
 
-def test_every_command_has_help() -> None:
+def test_every_command_has_help(capsys: pytest.CaptureFixture[str]) -> None:
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    for name in sub.choices:  # type: ignore[union-attr]
-        r = run_cli([name, "--help"])
-        assert r.rc == 0 and "usage: pilotmodel" in r.out, name
+    names = list(sub.choices)  # type: ignore[union-attr]
+    assert {"model", "simulate"} <= set(names)
+    for name in names:
+        with pytest.raises(SystemExit) as info:
+            main([name, "--help"])
+        assert info.value.code == 0
+        assert f"usage: pilotmodel {name}" in capsys.readouterr().out, name
