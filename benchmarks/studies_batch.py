@@ -59,6 +59,7 @@ def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
     fit_s = tab.column("wall_time_s")
     n = tab.n_rows
     used = res.workers
+    print(f"{label}: {n} rows in {wall:.1f} s", file=sys.stderr)
     return {"label": label, "n": n, "errors": res.n_error, "wall": wall, "rate": n / wall,
             "fit_mean": float(np.mean(fit_s)), "overhead": (wall * used - float(np.sum(fit_s))) / n,
             "workers": used, "table": str(out)}
@@ -75,9 +76,14 @@ def main(argv: list[str] | None = None) -> int:
     data = root / "data"
     data.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    make_data(data, args.n)
-    print(f"made {args.n} recordings (60 s at 30 Hz) in {time.perf_counter() - t0:.1f} s under {root}",
-          file=sys.stderr)
+    if len(list(data.glob("*.csv"))) != args.n:
+        for f in data.glob("*.csv"):
+            f.unlink()
+        make_data(data, args.n)
+        print(f"made {args.n} recordings (60 s at 30 Hz) in {time.perf_counter() - t0:.1f} s under {root}",
+              file=sys.stderr)
+    for name in ("w1.csv", "w2.csv", "dask.csv"):
+        (root / name).unlink(missing_ok=True)
     rows = []
     if "w1" in args.only:
         rows.append(_measure("1 local worker (in process)", data, root / "w1.csv", workers=1))
@@ -90,12 +96,17 @@ def main(argv: list[str] | None = None) -> int:
                                       dashboard_address=None, silence_logs=40) as cluster:
             rows.append(_measure("Dask LocalCluster, 2 workers", data, root / "dask.csv",
                                  scheduler=cluster.scheduler_address))
-    # the same estimates in every table
-    ref = {r["file"]: r["tau"] for r in read_results(rows[0]["table"]).rows}
+    # the same estimates in every table, to a tiny fraction of their standard errors (the optimizer's
+    # stopping point can move in the last digits with numpy's alignment-dependent SIMD sums)
+    ref = {r["file"]: r for r in read_results(rows[0]["table"]).rows}
+    worst = 0.0
     for r in rows[1:]:
-        other = {x["file"]: x["tau"] for x in read_results(r["table"]).rows}
-        worst = max(abs(other[f] - ref[f]) for f in ref)
-        assert worst < 1e-9, (r["label"], worst)
+        for x in read_results(r["table"]).rows:
+            y = ref[x["file"]]
+            for p in ("K", "T1", "T2", "T3", "tau"):
+                if y[f"{p}_std"] > 0:
+                    worst = max(worst, abs(x[p] - y[p]) / y[f"{p}_std"])
+    assert worst < 0.01, worst
     base = float(rows[0]["wall"])
     print(f"\nN = {args.n} recordings, 60 s at 30 Hz (1801 samples), {os.cpu_count()} CPU(s)\n")
     print("| configuration | wall s | fits/s | speed-up vs 1 worker | mean fit s | overhead per task ms "
@@ -107,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{(base / float(r['wall'])) if rows[0]['workers'] == 1 else math.nan:.2f}× | "
               f"{float(r['fit_mean']):.3f} | "
               f"{1e3 * float(r['overhead']):.1f} | {est / 60:.1f} min |")
-    print("\nAll tables hold the same estimates (max |Δτ| < 1e-9 s).")
+    print(f"\nAll tables hold the same estimates: largest difference {worst:.1e} standard errors.")
     return 0
 
 
