@@ -344,8 +344,16 @@ def _circuit_section(c: ReportContent) -> Section:
         ("Monte Carlo yield", "circuit.monte_carlo_yield_percent", "%")) if _has(r, key)]
     if items:
         blocks.append(Metrics(items=tuple(items)))
-    if _has(r, "circuit.description"):
-        blocks.append(Paragraph(parts=(str(lookup(r, "circuit.description")),)))
+    if _has(r, "circuit.stages") and _has(r, "circuit.n_resistors"):
+        stages = ", ".join(str(st["label"]) for st in lookup(r, "circuit.stages"))
+        opamp = f"{lookup(r, 'circuit.opamp')}, {lookup(r, 'circuit.opamp_model')} macromodel in SPICE"
+        delay = f"{lookup(r, 'circuit.delay_kind')} all-pass approximation"
+        blocks.append(Paragraph(parts=(
+            f"Topology “{lookup(r, 'circuit.topology')}”: stages {stages}, with ", _n(r, "circuit.n_opamps"),
+            f" op-amps ({opamp}), ", _n(r, "circuit.n_resistors"),
+            f" resistors ({lookup(r, 'circuit.series')}) and ", _n(r, "circuit.n_capacitors"),
+            f" capacitors ({lookup(r, 'circuit.cap_series')}); "
+            f"the delay is a {delay} of order ", _n(r, "circuit.delay_order"), ".")))
     if cs.schematic:
         blocks.append(Figure(name="schematic", data=cs.schematic, mime=cs.schematic_mime,
                              caption=("The ARC circuit: input buffer, LP2 and BP2 sections, summer and "

@@ -106,12 +106,7 @@ def run_circuit(model: PilotModel, recording: Recording, *, series: str = "E96",
         "delay_order": int(approx.order),
         "series": series,
         "cap_series": cap_series,
-        "description": (
-            f"Topology '{design.topology}': {len(design.stages)} stages "
-            f"({', '.join(s.label for s in design.stages)}) with {design.n_opamps} op-amps "
-            f"({real.opamp.name}, {real.opamp_model} macromodel in SPICE), {n_r} resistors ({series}) and "
-            f"{n_c} capacitors ({cap_series}); the delay is a {approx.kind} all-pass approximation of "
-            f"order {approx.order}."),
+        "stages": [{"label": st.label, "kind": st.kind, "purpose": st.purpose} for st in design.stages],
         "bom": [{k: str(v) for k, v in row.items()} for row in real.bom_rows()],
         "warnings": sorted(set(notes) | set(real.warnings)),
     }
