@@ -111,18 +111,21 @@ def mc_section(runner: NgspiceRunner) -> None:
     t, u = default_input(PAPER)
     d = synthesize(PAPER, SynthesisSpec())
     t0 = time.perf_counter()
+    monte_carlo(d, t, u, n=200, seed=1, runner=None, opamp=get_opamp("TL072"))
+    t_an = time.perf_counter() - t0
+    t0 = time.perf_counter()
     mc = monte_carlo(d, t, u, n=200, seed=1, runner=runner, opamp=get_opamp("TL072"))
-    total = time.perf_counter() - t0
-    analytic = total - mc.elapsed
+    t_sp = time.perf_counter() - t0 - t_an
     agree = float(np.max(np.abs(mc.errors - mc.errors_analytic)))
     print(
-        "| runs | ngspice s (all runs, one process) | ngspice ms/run | analytic ms/run | ratio | "
-        "median NRMSE | p95 | max | yield (NRMSE <= 2 %) | max |spice - analytic| |"
+        "| runs | ngspice wall s (2 processes) | ngspice process s (sum) | ngspice ms/run (wall) | "
+        "analytic ms/run | ratio | median NRMSE | p95 | max | yield (NRMSE <= 2 %) | "
+        "max abs(spice - analytic) |"
     )
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     print(
-        f"| {mc.n_runs} | {mc.elapsed:.1f} | {mc.elapsed / mc.n_runs * 1e3:.0f} | "
-        f"{analytic / mc.n_runs * 1e3:.1f} | {mc.elapsed / max(analytic, 1e-9):.0f}x | "
+        f"| {mc.n_runs} | {t_sp:.1f} | {mc.elapsed:.1f} | {t_sp / mc.n_runs * 1e3:.0f} | "
+        f"{t_an / mc.n_runs * 1e3:.1f} | {t_sp / t_an:.1f}x | "
         f"{np.median(mc.errors):.2e} | {np.percentile(mc.errors, 95):.2e} | {np.max(mc.errors):.2e} | "
         f"{mc.yield_fraction:.1%} | {agree:.1e} |"
     )
