@@ -52,12 +52,14 @@ class TustinFifo:
         return self.fifo.popleft() if len(self.fifo) > 1 else y
 
 
-def loop(pilot_kind: str, rate_hz: float, duration_s: float) -> tuple[float, np.ndarray, np.ndarray]:
-    """The test loop (drop at 5 s, attitude loop 0.01/deg, yoke gain 0.2) with a chosen pilot."""
+def loop(pilot_kind: str, rate_hz: float, duration_s: float,
+         sub: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """The test loop (drop at 5 s, attitude loop 0.01/deg, yoke gain 0.2) with a chosen pilot;
+    JSBSim runs ``sub`` steps per pilot sample, the yoke held over them."""
     t0 = time.perf_counter()
     n = round(duration_s * rate_hz) + 1
     dt = 1.0 / rate_hz
-    with Aircraft("c172p", altitude_ft=3000.0, speed_kcas=100.0, dt=dt) as ac:
+    with Aircraft("c172p", altitude_ft=3000.0, speed_kcas=100.0, dt=dt / sub) as ac:
         pilot = OnlinePilot(PAPER, dt=dt, n_samples=n) if pilot_kind == "exact" else TustinFifo(PAPER, dt)
         get_h = ac.nodes["h"].get_double_value
         get_th = ac.nodes["theta"].get_double_value
@@ -71,8 +73,9 @@ def loop(pilot_kind: str, rate_hz: float, duration_s: float) -> tuple[float, np.
             u = (h_ref - get_h()) / 100.0
             y = pilot.push(u)
             u_rec[k], y_rec[k] = u, y
-            set_cmd(-0.2 * y + 0.01 * (get_th() - th0))
-            run()
+            for _ in range(sub):
+                set_cmd(-0.2 * y + 0.01 * (get_th() - th0))
+                run()
     return time.perf_counter() - t0, u_rec, y_rec
 
 
@@ -80,7 +83,7 @@ def bare(rate_hz: float, duration_s: float) -> float:
     t0 = time.perf_counter()
     with Aircraft("c172p", altitude_ft=3000.0, speed_kcas=100.0, dt=1.0 / rate_hz) as ac:
         run = ac.fdm.run
-        for _ in range(round(duration_s * rate_hz) + 1):
+        for _ in range(round(duration_s * rate_hz)):
             run()
     return time.perf_counter() - t0
 
@@ -95,24 +98,26 @@ def main() -> None:
     args = ap.parse_args()
     rows = []
     for rate, dur in ((120.0, 120.0), (50.0, 60.0)):
-        spec = ExperimentSpec(rate_hz=rate, duration_s=dur, min_fdm_rate_hz=rate, remnant=0.05)
+        spec = ExperimentSpec(rate_hz=rate, duration_s=dur, remnant=0.05)   # JSBSim >= 120 Hz
+        sub = spec.fdm_substeps
         t_prod = best(lambda spec=spec: _timed(lambda: run_trial(spec, PAPER)), args.repeat)
-        t_bare = best(lambda rate=rate, dur=dur: bare(rate, dur), args.repeat)
-        t_exact = best(lambda rate=rate, dur=dur: loop("exact", rate, dur)[0], args.repeat)
-        t_peer = best(lambda rate=rate, dur=dur: loop("tustin", rate, dur)[0], args.repeat)
-        _, u_e, y_e = loop("exact", rate, dur)
-        _, u_p, y_p = loop("tustin", rate, dur)
+        t_bare = best(lambda spec=spec, dur=dur: bare(spec.fdm_rate_hz, dur), args.repeat)
+        t_exact = best(lambda rate=rate, dur=dur, sub=sub: loop("exact", rate, dur, sub)[0], args.repeat)
+        t_peer = best(lambda rate=rate, dur=dur, sub=sub: loop("tustin", rate, dur, sub)[0], args.repeat)
+        _, u_e, y_e = loop("exact", rate, dur, sub)
+        _, u_p, y_p = loop("tustin", rate, dur, sub)
         t = np.arange(u_e.size) / rate
         ref_e = simulate(PAPER, t, u_e).y
         ref_p = simulate(PAPER, t, u_p).y
         err_e = float(np.max(np.abs(y_e - ref_e)) / np.max(np.abs(ref_e)))
         err_p = float(np.max(np.abs(y_p - ref_p)) / np.max(np.abs(ref_p)))
-        rows.append((rate, dur, t_prod, t_bare, t_exact, t_peer, err_e, err_p))
+        rows.append((rate, spec.fdm_rate_hz, dur, t_prod, t_bare, t_exact, t_peer, err_e, err_p))
     print("| trial | run_trial s | × real time | bare JSBSim s | loop, exact pilot s | loop, Tustin+FIFO s "
           "| run_trial / bare | exact / Tustin loop | error exact pilot | error Tustin+FIFO |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for rate, dur, tp, tb, te, tt, ee, ep in rows:
-        print(f"| {dur:g} s at {rate:g} Hz | {tp:.3f} | {dur / tp:.0f}× | {tb:.3f} | {te:.3f} | {tt:.3f} "
+    for rate, fdm, dur, tp, tb, te, tt, ee, ep in rows:
+        print(f"| {dur:g} s at {rate:g} Hz (JSBSim {fdm:g} Hz) | {tp:.3f} | {dur / tp:.0f}× | {tb:.3f} "
+              f"| {te:.3f} | {tt:.3f} "
               f"| {tp / tb:.2f}× | {te / tt:.2f}× | {ee:.1e} | {ep:.1e} |")
     print("\nerrors: max |y - y_exact| / max |y_exact|, y_exact = pilotmodel.simulate of the same recorded "
           "input (piecewise-linear reading, exact delay)")
