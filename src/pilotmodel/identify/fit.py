@@ -186,7 +186,17 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
 
     Examples
     --------
-    See :class:`~pilotmodel.identify.FitResult`.
+    >>> import numpy as np
+    >>> import pilotmodel as pm
+    >>> t = np.arange(0, 40, 1 / 30)
+    >>> u = -np.exp(-np.maximum(t - 3, 0) / 5) * (t >= 3)        # a drop, then the return
+    >>> truth = pm.PilotParams(K=-0.9, T1=0.8, T2=0.12, T3=1.1, tau=0.45)
+    >>> y = pm.simulate(truth, t, u).y + 0.005 * np.random.default_rng(1).standard_normal(t.size)
+    >>> res = fit(pm.Recording(t=t, u=u, y=y + 0.2))            # with an output trim of 0.2
+    >>> [round(getattr(res.params, k), 2) for k in ("K", "T1", "T2", "T3", "tau")]
+    [-0.9, 0.8, 0.12, 1.1, 0.45]
+    >>> round(res.recordings[0].output_offset, 2), res.n_samples
+    (0.2, 1200)
     """
     spec = spec or FitSpec()
     recs = _as_list(recordings)

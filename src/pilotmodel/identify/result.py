@@ -112,16 +112,13 @@ class FitResult:
     Examples
     --------
     >>> import numpy as np
-    >>> from pilotmodel.model import PilotParams
-    >>> from pilotmodel.signals import Recording
+    >>> import pilotmodel as pm
     >>> from pilotmodel.identify import fit
-    >>> from pilotmodel.identify._kernel import lag_response, delayed_lag
     >>> t = np.arange(0, 30, 0.02)
     >>> u = np.where(t > 2, -1.0, 0.0) + 0.3 * np.sin(0.7 * t) * (t > 2)
-    >>> true = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
-    >>> z = [delayed_lag(lag_response(T, u, 0.02), u, T, 0.02, true.tau) for T in (0.7, 0.2)]
-    >>> y = true.K * ((0.7 - 1.3667) * z[0] + (1.3667 - 0.2) * z[1]) / 0.5
-    >>> res = fit(Recording(t=t, u=u, y=y + 0.001 * np.random.default_rng(0).standard_normal(t.size)))
+    >>> true = pm.PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> y = pm.simulate(true, t, u).y + 0.001 * np.random.default_rng(0).standard_normal(t.size)
+    >>> res = fit(pm.Recording(t=t, u=u, y=y))
     >>> round(res.params.K, 2), round(res.params.T1, 2), round(res.params.tau, 2)
     (0.73, 0.7, 0.67)
     >>> sorted(res.to_dict())[:5]

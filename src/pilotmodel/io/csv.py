@@ -186,7 +186,7 @@ def read_csv(path: str | os.PathLike[str], *, time_col: str | None = None, input
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.csv"
     >>> _ = p.write_text("time;input;output\\n0;0;0\\n0.1;1;0.5\\n0.2;1;0.7\\n")
     >>> rec = read_csv(p)
-    >>> rec.n_samples, rec.dt, list(rec.y)
+    >>> rec.n_samples, rec.dt, rec.y.tolist()
     (3, 0.1, [0.0, 0.5, 0.7])
     """
     where, raw = _read_bytes(path)

@@ -158,7 +158,7 @@ def read_mat(path: str | os.PathLike[str], *, time_col: str | None = None, input
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.mat"
     >>> scipy.io.savemat(p, {"time": np.arange(4) * 0.5, "input": [0, 1, 1, 1], "output": [0, 0, 1, 2]})
     >>> rec = read_mat(p)
-    >>> rec.dt, list(rec.y)
+    >>> rec.dt, rec.y.tolist()
     (0.5, [0.0, 0.0, 1.0, 2.0])
     """
     where, raw = _read_bytes(path)
