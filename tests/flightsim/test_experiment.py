@@ -182,3 +182,34 @@ def test_no_stray_files_and_clean_stdout(tmp_path: Path, monkeypatch: pytest.Mon
     assert os.listdir(tmp_path) == []
     out, _ = capfd.readouterr()
     assert out == ""
+
+
+@pytest.mark.parametrize(("aircraft", "alt", "kcas"), [("c172r", 3000.0, 100.0), ("c182", 3000.0, 100.0),
+                                                       ("c172p", 6000.0, 90.0)])
+def test_other_aircraft_and_trim_conditions(aircraft: str, alt: float, kcas: float) -> None:
+    spec = ExperimentSpec(aircraft=aircraft, altitude_ft=alt, speed_kcas=kcas, remnant=0.0, duration_s=15.0)
+    tr = run_trial(spec, PAPER)
+    assert abs(tr.trim.altitude_ft - alt) < 0.01 and abs(tr.trim.airspeed_kcas - kcas) < 0.01
+    assert abs(tr.trim.vertical_speed_fpm) < 1.0
+    assert tr.metrics()["return_time_s"] is not None
+
+
+def test_metrics() -> None:
+    tr = run_trial(ExperimentSpec(remnant=0.0, duration_s=60.0), PAPER)
+    m = tr.metrics()
+    assert m["peak_dev_ft"] == pytest.approx(-100.0, abs=0.5) and m["peak_time_s"] == 5.0
+    assert 3.0 < m["return_time_s"] < 10.0                 # data-formats.md §4.3: 5.9 s
+    dev = tr.recording.channels["altitude_dev_ft"]
+    s = m["settled_time_s"]
+    assert s is None or np.all(np.abs(dev[tr.recording.t >= 5.0 + s]) <= 10.0)
+    assert m["min_airspeed_kt"] < 100.0                   # the climb trades speed for height
+    assert m["max_abs_yoke"] == pytest.approx(np.max(np.abs(tr.recording.y)))
+
+
+def test_missing_jsbsim_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from pilotmodel.errors import MissingDependencyError
+    monkeypatch.setitem(sys.modules, "jsbsim", None)      # makes `import jsbsim` fail
+    with pytest.raises(MissingDependencyError, match=r"pilotmodel\[flightsim\]"):
+        run_trial(QUIET, PAPER)
