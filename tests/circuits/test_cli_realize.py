@@ -71,3 +71,38 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], needl
     assert r.rc == 2
     assert len(r.err.strip().splitlines()) == 1 and needle in r.err and "Traceback" not in r.err
     assert not (tmp_path / "o").exists()
+
+
+def test_input_without_output_column_and_complex_poles_in_ngspice(tmp_path: Path) -> None:
+    model = tmp_path / "m.json"
+    model.write_text(json.dumps({"A1": 2.0, "A2": 9.0, "A3": 3.0, "A4": 6.0, "tau": 0.3}))  # Q = 1.5
+    rec = tmp_path / "in.csv"
+    rows = ["time,input"] + [f"{i * 0.02:.2f},{1.0 if i >= 25 else 0.0}" for i in range(301)]
+    rec.write_text("\n".join(rows) + "\n")
+    r = run_cli(["realize", model, "--out", tmp_path / "o", "--input", rec, "--spice", "--json", "--no-ac"])
+    assert r.rc == 0, r.err
+    s = json.loads(r.out)
+    assert s["target"]["has_real_poles"] is False
+    assert s["spice"]["nrmse_vs_rational"] < 0.01
+    assert not s["warnings"]
+    # a bipolar-input LM358 (20 nA) on these impedances: the bias-current check warns, and ngspice shows
+    # the DC error it predicted (tens of mV per stage on a 0.67 output)
+    r = run_cli(
+        [
+            "realize",
+            model,
+            "--out",
+            tmp_path / "o2",
+            "--input",
+            rec,
+            "--spice",
+            "--json",
+            "--no-ac",
+            "--opamp",
+            "LM358",
+        ]
+    )
+    assert r.rc == 0, r.err
+    s = json.loads(r.out)
+    assert any("bias current" in w for w in s["warnings"])
+    assert s["spice"]["nrmse_vs_rational"] > 0.01
