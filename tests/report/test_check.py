@@ -55,3 +55,11 @@ def test_external_resources_and_scripts_are_found() -> None:
     assert any("loads <script src=https://x.example/a.js>" in p for p in problems)
     assert any("an image is not inline" in p for p in problems)
     assert any("CSS url()" in p for p in problems)
+
+
+def test_numbers_standing_alone_in_prose_are_found() -> None:
+    html = _page(Paragraph(parts=("with 8 op-amps and ", Num(value=0.66667, key="model.tau"),
+                                  " s, as in the paper's Fig. 12 and eq. (5), 95 % intervals; T1, 2ω0",)))
+    problems = check_report(html, RESULTS)
+    # only the op-amp count is flagged: the number span, figure and equation references, "95 %" and names pass
+    assert len(problems) == 1 and problems[0].endswith("shows the number '8' outside results.json")

@@ -9,6 +9,8 @@ parser and returns the problems it finds (an empty list for a good page):
 - no table cell (header cells are labels) or headline figure shows a number outside such a span, except
   text that is itself a string of the results tree (a file name, a part value)
   or a parameter's name;
+- no paragraph, note or caption shows a number standing alone outside such a
+  span (references to the paper's figures and equations are labels);
 - every ``<img>`` is a non-empty ``data:`` URI; no script, stylesheet, frame or
   CSS ``url()`` is loaded from anywhere.
 """
@@ -28,6 +30,10 @@ from .results import lookup
 __all__ = ["PageFacts", "check_report", "read_page"]
 
 _DIGIT = re.compile(r"\d")
+#: A number standing alone in prose (not part of a name like T1, 2ω0, A3/A1 or trial_01.csv).
+_NAKED = re.compile(r"(?<![\w.\-−/])[\-−]?\d+(?:\.\d+)?(?:e[+\-−]?\d+)?(?![\w/])")
+#: References that are labels, not data: the paper's figures and equations, "95 %" intervals.
+_REFERENCE = re.compile(r"(Fig\.|eq\.|Figure)\s*\(?$")
 _LABEL = re.compile(r"^(K|T1|T2|T3|τ|tau|A[1-4])\b")
 
 
@@ -37,6 +43,7 @@ class PageFacts:
 
     numbers: list[tuple[str, int, str]] = field(default_factory=list)
     loose_texts: list[str] = field(default_factory=list)
+    prose_texts: list[str] = field(default_factory=list)
     images: list[str] = field(default_factory=list)
     section_ids: list[str] = field(default_factory=list)
     external: list[str] = field(default_factory=list)
@@ -53,6 +60,10 @@ class _Reader(HTMLParser):
         self._cell_depth = 0
         self._cell_text: list[str] = []
         self._in_style = False
+        self._in_main = False
+        self._prose_depth = 0
+        self._prose_text: list[str] = []
+        self._in_bold = 0
 
     def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
         a = {k: v or "" for k, v in attrs}
@@ -73,6 +84,14 @@ class _Reader(HTMLParser):
             self.facts.scripts += 1
         elif tag == "style":
             self._in_style = True
+        elif tag == "main":
+            self._in_main = True
+        elif tag == "b":
+            self._in_bold += 1
+        if self._in_main and (tag in ("p", "figcaption") or (tag == "div" and "note" in a.get("class", ""))):
+            self._prose_depth += 1
+            if self._prose_depth == 1:
+                self._prose_text = []
         for attr in ("src", "href"):
             ref = a.get(attr, "")
             if ref and not ref.startswith(("data:", "#")):
@@ -91,6 +110,14 @@ class _Reader(HTMLParser):
                     self.facts.loose_texts.append(text)
         elif tag == "style":
             self._in_style = False
+        elif tag == "main":
+            self._in_main = False
+        elif tag == "b" and self._in_bold:
+            self._in_bold -= 1
+        if tag in ("p", "figcaption", "div") and self._prose_depth and not self._cell_depth:
+            self._prose_depth -= 1
+            if self._prose_depth == 0:
+                self.facts.prose_texts.append("".join(self._prose_text))
 
     def handle_data(self, data: str) -> None:
         if self._in_style:
@@ -99,8 +126,12 @@ class _Reader(HTMLParser):
             return
         if self._num is not None:
             self._num_text.append(data)
+            if self._prose_depth:
+                self._prose_text.append(" <number> ")
         elif self._cell_depth:
             self._cell_text.append(data)
+        elif self._prose_depth and not self._in_bold:
+            self._prose_text.append(data)
 
 
 def read_page(html_text: str) -> PageFacts:
@@ -164,6 +195,16 @@ def check_report(html_text: str, results: Mapping[str, Any]) -> list[str]:
     for text in facts.loose_texts:
         if _DIGIT.search(text) and text not in strings and not _LABEL.match(text):
             problems.append(f"a table cell or headline shows {text!r}, which is not from results.json")
+    for text in facts.prose_texts:
+        for m in _NAKED.finditer(text):
+            before = text[:m.start()].rstrip()
+            after = text[m.end():m.end() + 3]
+            if _REFERENCE.search(before) or (m.group(0) == "95" and after.startswith((" %", "th"))):
+                continue
+            if before.endswith("(") and after.startswith(")"):
+                continue  # an equation number, "(5)"
+            problems.append(f"the text {text.strip()[:80]!r} shows the number {m.group(0)!r} outside "
+                            "results.json")
     if facts.scripts:
         problems.append(f"the page holds {facts.scripts} script element(s)")
     problems.extend(f"the page loads {ref}" for ref in facts.external)
