@@ -304,7 +304,8 @@ class Aircraft:
                 f"{self.trim.vertical_speed_fpm:.4g} ft/min)")
 
     def close(self) -> None:
-        """Release JSBSim and remove its scratch folder."""
+        """Release JSBSim and remove its scratch folder (the property nodes go with it)."""
+        self.nodes = {}
         self._fdm = None
         self._scratch.cleanup()
 
