@@ -19,6 +19,7 @@ from pilotmodel.circuits import (
     error_lines,
     get_opamp,
     in_series,
+    ltspice_netlist,
     realize,
     sanitize_name,
     sanitize_title,
@@ -163,3 +164,13 @@ def test_schematic_is_svg_with_every_part_and_the_parallel_branches() -> None:
             assert f"{p.ref} ({p.role})" in svg
     cols = _columns(d)
     assert cols["lp"][0] == cols["bp"][0] and cols["lp"][1] != cols["bp"][1]  # LP2 and BP2 in parallel
+
+
+def test_ltspice_netlist_carries_its_input_file() -> None:
+    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+    t = np.linspace(0.0, 2.0, 11)
+    deck = ltspice_netlist(d, opamp=get_opamp("TL072"), t=t, u=np.ones_like(t),
+                           tran=TranSettings(tstep=1e-2, tstop=2.0))
+    assert deck.name == "circuit_ltspice.net"  # not *.cir: ngspice batch runs of *.cir skip it
+    assert "PWL file=input_ltspice.txt" in deck.text and ".control" not in deck.text
+    assert deck.files["input_ltspice.txt"].count("\n") == t.size

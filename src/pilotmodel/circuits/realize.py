@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import frozen_array, uniform_step
-from ..delay import DelayChoice, choose_delay
+from ..delay import DelayChoice, DelayErrorRow, choose_delay, delay_error_table
 from ..errors import ParameterError, PilotModelWarning
 from ..model import PilotModel
 from .analysis import BiasCheck, Realized, Sensitivity, bias_check, realized, sensitivity
@@ -69,6 +69,9 @@ class Realization:
         ``"boyle"``, ``"single-pole"`` or ``"ideal"`` in the decks.
     delay : DelayChoice
         The rational delay, its error row and the error table of the orders tried.
+    delay_table : tuple of DelayErrorRow
+        Error figures (phase at 1, 2, 5 rad/s; step and input max/RMS) of orders 1..8 of the
+        chosen kind, for comparison.
     realized : Realized
         Realized coefficients, poles, gains, delay and their deviation from the target.
     sensitivity : Sensitivity
@@ -104,6 +107,7 @@ class Realization:
     laplace: LaplaceCheck | None = None
     monte_carlo: MonteCarlo | None = None
     warnings: tuple[str, ...] = ()
+    delay_table: tuple[DelayErrorRow, ...] = ()
 
     def bom_rows(self) -> list[dict[str, str]]:
         """Bill of materials: reference, value (``1.02k``, ``470n``), series, tolerance, dielectric,
@@ -178,7 +182,7 @@ class Realization:
                 "c_tolerance": d.spec.capacitor_tolerance,
                 "dielectric": d.spec.dielectric,
             },
-            "delay": self.delay.to_dict(),
+            "delay": {**self.delay.to_dict(), "orders": [r.to_dict() for r in self.delay_table]},
             "realized": self.realized.to_dict(),
             "sensitivity": self.sensitivity.to_dict(),
             "comparison": self.comparison,
@@ -422,4 +426,9 @@ def realize(
         laplace=lap,
         monte_carlo=mc,
         warnings=tuple(notes),
+        delay_table=delay_error_table(
+            c, orders=tuple(range(1, 9)), kind=spec.delay_kind, recording_t=t, recording_u=u
+        )
+        if c.tau > 0
+        else (),
     )
