@@ -505,6 +505,10 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: str = "auto", outli
     if short:
         notes.append(f"fewer than 3 trials, no trend test: {', '.join(short)}")
 
+    for pt in population:
+        if pt.param in ("tau", "T1") and math.isfinite(pt.heterogeneity_p) and pt.heterogeneity_p < alpha:
+            notes.append(f"the pilots' {pt.param} trends differ (F-test p = {pt.heterogeneity_p:.2g}): "
+                         "read each pilot's trend rather than the population mean")
     findings = _findings(trends, population, alpha)
     outliers = _outliers(groups, params, outlier_z, ok_rows)
     return StudyStats(alpha=alpha, x=axis, n_rows=table.n_rows, n_ok=len(ok_rows),
