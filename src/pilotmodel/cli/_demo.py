@@ -53,13 +53,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"report: {outcome.files.html.resolve()}")
     print(f"results: {outcome.files.results.resolve()}")
     print("recovered parameters against the hidden truth (the paper's pilot):")
-    print(f"  {'':5} {'truth':>9} {'recovered':>10} {'error':>9}")
+    print(f"  {'':9} {'truth':>9} {'recovered':>10} {'error':>9}")
     for k in PARAM_NAMES:
         unit = PARAM_UNITS[k]
+        name = f"{k} ({unit})" if unit else k
         err = outcome.errors[k]
         err_text = f"{err:+.3f} s" if k == "tau" else f"{100 * err:+.1f} %"
-        print(f"  {k:5} {outcome.truth[k]:9.4g} {outcome.recovered[k]:10.4g} {err_text:>9}"
-              + (f"   ({unit})" if unit else ""))
+        print(f"  {name:9} {outcome.truth[k]:9.4g} {outcome.recovered[k]:10.4g} {err_text:>9}")
     verdict = "all within" if outcome.within_tolerance else "NOT all within"
     print(f"  {verdict} the identification tolerances (K 10 %, T1 15 %, T2 25 %, T3 15 %, tau 0.03 s)")
     if args.setup_seconds is not None:
