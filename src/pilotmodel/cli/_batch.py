@@ -74,7 +74,11 @@ def register(sub: Any) -> None:
                    help="also fit each pilot's recordings jointly (shared parameters) into "
                         "RESULTS_joint.csv / .parquet")
     p.add_argument("--format", dest="fmt", choices=("csv", "parquet"), default=None,
-                   help="results format (default: from the extension of --out)")
+                   help="results format (default: from the extension of --out). Parquet (the 'parquet' "
+                        "extra) cannot be appended to, so rows go to the hidden journal "
+                        ".RESULTS.journal.csv beside it, fsynced row by row, and are merged into the "
+                        "Parquet file when the batch ends or is interrupted (after a crash, by the next "
+                        "batch or 'study')")
     p.add_argument("--retry-errors", action="store_true",
                    help="drop the table's error rows first so those files are tried again")
     p.add_argument("--out", required=True, metavar="RESULTS",
