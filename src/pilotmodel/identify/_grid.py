@@ -95,8 +95,11 @@ def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDA
         Z = np.vstack([delayed_lag(Z[i], p.v, float(Tg[i]), dt, base) for i in range(Tg.size)])
     ZZ = _pair_tail_sums(Z, Z, shifts)                                # (nT, nT, K)
     ypad = np.concatenate([y, np.zeros(int(shifts.max()) + 1)])
-    W = np.lib.stride_tricks.sliding_window_view(ypad, n)[shifts]      # (K, N): y[m + s]
-    Zy = Z @ W.T                                                       # (nT, K)
+    if n * shifts.size <= 4_000_000:
+        W = np.lib.stride_tricks.sliding_window_view(ypad, n)[shifts]  # (K, N): y[m + s]
+        Zy = Z @ W.T                                                   # (nT, K)
+    else:  # long records: one product per delay, no (K, N) copy
+        Zy = np.column_stack([Z[:, : n - s] @ y[s:] for s in shifts.tolist()])
     # Normal equations of the two lag regressors, one (P, K) array per entry (tiny matrices in
     # batched matmul are slow; elementwise arithmetic on (P, K) arrays is not).
     A11, A12, A22 = ZZ[ia, ia], ZZ[ia, ib], ZZ[ib, ib]

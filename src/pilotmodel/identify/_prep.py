@@ -17,8 +17,9 @@ class Prepared:
     """A recording as the fit uses it.
 
     ``v`` is the input the model sees: ``u - u[0]`` when the initial state is estimated (the
-    input is taken as held at ``u[0]`` before the record and the state at t0 is free), else
-    ``u`` itself (system at rest, input 0 before t0; an input offset is then a parameter).
+    input is taken as held at ``u[0]`` before the record and the state at t0 is free) and when
+    offsets are estimated at rest (the input offset is then ``u[0] + delta``, delta a
+    parameter); ``u`` itself at rest without offsets (input 0 before t0).
     """
 
     t_rel: NDArray[np.float64]
@@ -51,7 +52,7 @@ def prepare(rec: Recording, *, offsets: bool, estimate_initial: bool) -> Prepare
     """Build the :class:`Prepared` form of ``rec``."""
     t_rel = rec.dt * np.arange(rec.n_samples, dtype=np.float64)  # exactly uniform, as the kernels assume
     u = np.asarray(rec.u, dtype=float)
-    u_ref = float(u[0]) if estimate_initial else 0.0
+    u_ref = float(u[0]) if (estimate_initial or offsets) else 0.0
     return Prepared(t_rel=t_rel, dt=rec.dt, v=u - u_ref, y=np.asarray(rec.y, dtype=float), u_ref=u_ref,
                     offsets=offsets, estimate_initial=estimate_initial,
                     name=rec.provenance.file or "recording")

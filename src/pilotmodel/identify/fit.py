@@ -301,7 +301,7 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
             init_out, init_slope, u_off = c1, -c1 / th["T1"] + c2, p.u_ref
         else:
             init_out, init_slope = 0.0, 0.0
-            u_off = float(nu[-1]) if p.offsets else 0.0
+            u_off = p.u_ref + float(nu[-1]) if p.offsets else 0.0
         per.append(RecordingFit(file=r.provenance.file, n_samples=p.n, output_offset=y_off,
                                 input_offset=u_off, initial_output=init_out, initial_slope=init_slope,
                                 fit_percent=fp, vaf=vaf, rmse=rmse, y_model=yhat, residuals=res))
