@@ -173,3 +173,12 @@ def test_cli_demo_refuses_bad_arguments(tmp_path: Path, cli) -> None:  # type: i
     r = cli(["demo", "--out", tmp_path / "d", "--trials", "0"])
     assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "trials" in r.err
     assert not (tmp_path / "d").exists()
+
+
+def test_many_recordings_draw_the_first_few_and_tabulate_all() -> None:
+    recs = _trials(5, seed=3)
+    rep = make_report(recs, model=TRUTH)
+    assert "Only the first four recordings are drawn." in rep.html
+    assert "Only the first three recordings are drawn; the table gives every one." in rep.html
+    assert len(rep.results["fit"]["per_recording"]) == 5
+    assert check_report(rep.html, rep.results) == []

@@ -145,9 +145,10 @@ def _recording_section(c: ReportContent) -> Section:
     for ax, rec, i in zip(canvas.axes, shown, range(len(shown)), strict=True):
         plots.plot_recording(rec, ax=ax)
         ax.set_title(str(lookup(r, f"recordings[{i}].name")), loc="left")
+    more = " Only the first four recordings are drawn." if len(c.recordings) > len(shown) else ""
     fig = _png(canvas, "recording", (
         "The stimulus (altitude deviation) and the pilot's action (yoke) against time, "
-        "as in the paper's Fig. 6.",), "altitude deviation and yoke against time")
+        f"as in the paper's Fig. 6.{more}",), "altitude deviation and yoke against time")
     return Section(title="The recordings", anchor="recording",
                    lead="What the pilot saw and what the pilot did.", blocks=(table, fig))
 
@@ -173,9 +174,12 @@ def _fit_section(c: ReportContent) -> Section:
         plots.plot_fit(rec.t, rec.y, yh, ax=ax, model_label="model" if src == "given" else "fitted model")
         ax.set_title(str(lookup(r, f"recordings[{i}].name")), loc="left")
         plots.plot_residuals(rec.t, rec.y - yh, ax=axr)
+    more = ""
+    if len(c.recordings) > shown:
+        more = " Only the first three recordings are drawn; the table gives every one."
     blocks.append(_png(canvas, "fit", (
         "Measured yoke against the model's response on the measured input, and the residuals "
-        "(measured − model) with a ±2σ band.",), "measured yoke against the fitted model, residuals"))
+        f"(measured − model) with a ±2σ band.{more}",), "measured yoke against the fitted model, residuals"))
     if len(c.recordings) > 1:
         rows = tuple((str(lookup(r, f"fit.per_recording[{i}].name")),
                       _n(r, f"fit.per_recording[{i}].fit_percent", 4, "%"),
@@ -260,7 +264,9 @@ def _state_space_section(c: ReportContent) -> Section:
 def _bode_section(c: ReportContent) -> Section:
     r = c.results
     orders = [int(row["order"]) for row in lookup(r, "delay_approximation.rows")]
-    shown = tuple(o for o in orders if o in (1, 2, 4)) or tuple(orders[:3])
+    key = "delay_approximation.chosen_order"
+    chosen = lookup(r, key) if _has(r, key) else 4
+    shown = tuple(sorted({o for o in orders if o in (1, 2)} | {int(chosen)})) or tuple(orders[:3])
     canvas = plots.new_figure(nrows=2, sharex=True, height=6.2)
     plots.plot_bode_magnitude(c.model, ax=canvas.axes[0])
     canvas.axes[0].set_xlabel("")
