@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Callable
@@ -210,9 +211,7 @@ def _compare(model: PilotModel, spec: SynthesisSpec, design: Design) -> dict[str
             if topo == design.topology
             else synthesize(
                 model,
-                SynthesisSpec(
-                    **{**{f: getattr(spec, f) for f in spec.__dataclass_fields__}, "topology": topo}
-                ),
+                dataclasses.replace(spec, topology=topo),
                 delay=design.delay,
             )
         )
