@@ -128,3 +128,15 @@ def test_series_pairs_break_the_e_series_lattice() -> None:
         assert in_series(p1.value, "E96") and in_series(p2.value, "E96")
         assert set(p1.nodes) & set(p2.nodes)  # in series through their mid node
         assert abs((p1.value + p2.value) / (p1.ideal + p2.ideal) - 1) < 2e-3
+
+
+@pytest.mark.parametrize("topology", ["paper", "state-variable"])
+@pytest.mark.parametrize(("a3", "a4"), [(-2.0, 5.0), (3.0, -4.0), (-3.0, -4.0), (0.0, -4.0), (-3.0, 0.0)])
+def test_every_sign_combination_gives_plus_f(topology: str, a3: float, a4: float) -> None:
+    m = PilotCoeffs(A1=4.0, A2=6.0, A3=a3, A4=a4, tau=0.4)
+    d = synthesize(m, SynthesisSpec(topology=topology, delay_order=2))
+    assert realized(d).response_deviation < 0.005
+    s = 1j * np.logspace(-1, 1, 7)
+    h_mna = mna_response(design_elements(d), s, {"in": 1.0}, "out")
+    tn, td = d.target_transfer()
+    assert np.max(np.abs(h_mna - _h(tn, td, s))) < 0.01 * np.max(np.abs(_h(tn, td, s)))
