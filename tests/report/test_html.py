@@ -42,7 +42,8 @@ def test_format_number_special_values() -> None:
     assert format_number(math.inf) == "—"
     assert parse_number("—") is None
     assert format_number(-0.5) == "−0.5"  # typographic minus
-    assert format_number(2001) == "2001"  # integers exactly
+    assert format_number(2001) == "2001"  # integers exactly, whatever the digits
+    assert format_number(10005, 3) == "10005" and parse_number("10005") == 10005
     with pytest.raises(ParameterError, match="digits"):
         format_number(1.0, 0)
 

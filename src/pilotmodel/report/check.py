@@ -189,7 +189,8 @@ def check_report(html_text: str, results: Mapping[str, Any]) -> list[str]:
             problems.append(f"{key} shows {text!r} but results.json holds {value!r} ({expected!r})")
             continue
         back = parse_number(text)
-        if value is not None and back is not None and abs(back - float(f"{float(value):.{digits}g}")) > 0:
+        shown = float(value) if isinstance(value, int) else float(f"{float(value or 0):.{digits}g}")
+        if value is not None and back is not None and back != shown:
             problems.append(f"{key}: {text!r} does not read back as {value!r}")
     strings = _strings(results)
     for text in facts.loose_texts:
