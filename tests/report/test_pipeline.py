@@ -182,3 +182,22 @@ def test_many_recordings_draw_the_first_few_and_tabulate_all() -> None:
     assert "Only the first three recordings are drawn; the table gives every one." in rep.html
     assert len(rep.results["fit"]["per_recording"]) == 5
     assert check_report(rep.html, rep.results) == []
+
+
+def test_missing_ngspice_is_one_line_and_leaves_no_report(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    rec = tmp_path / "trial_01.csv"
+    write_csv(rec, _trials(1)[0])
+    model = tmp_path / "m.json"
+    write_model(model, TRUTH)
+    env = {**os.environ, "PATH": str(tmp_path / "empty")}  # no ngspice (nor anything else) on PATH
+    proc = subprocess.run([sys.executable, "-m", "pilotmodel.cli", "report", str(rec), "--model", str(model),
+                           "--spice", "--quiet", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, env=env, timeout=300, check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "ngspice" in lines[0] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "out" / "report.html").exists()
