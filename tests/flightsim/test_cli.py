@@ -151,3 +151,15 @@ def test_stability_failures(tmp_path: Path, pilot_file: Path, cli: Callable[...,
     bad.write_text('{"K": 1, "T1": -2, "T2": 0.1, "T3": 1, "tau": 0.2}')
     r = cli(["stability", str(bad)], cwd=tmp_path)
     assert r.rc == 2 and "T1" in r.err and "Traceback" not in r.err
+
+
+def test_stability_boundary_option(pilot_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = _run(["stability", str(pilot_file), "--boundary", "5", "--json"], capsys)
+    d = json.loads(out)
+    assert rc == 0 and len(d["boundary"]["tau"]) == 5
+    assert d["boundary"]["tau"][2] == pytest.approx(d["tau_critical"])
+    assert d["boundary"]["K_critical"][2] == pytest.approx(PILOT.K, rel=1e-6)
+    rc, out, _ = _run(["stability", str(pilot_file), "--boundary", "3"], capsys)
+    assert rc == 0 and "critical gain versus delay" in out
+    rc, _, err = _run(["stability", str(pilot_file), "--boundary", "1"], capsys)
+    assert rc == 2 and "--boundary" in err

@@ -16,6 +16,7 @@ from pilotmodel.flightsim import (
     loop_plant,
     run_trial,
     stability,
+    stability_boundary,
     stability_for,
 )
 from pilotmodel.model import PilotParams
@@ -124,3 +125,14 @@ def test_stability_for_spec_uses_its_settings() -> None:
     r = stability_for(spec, PAPER)
     assert (r.yoke_gain, r.pitch_gain_per_deg) == (0.15, 0.02)
     assert r.stable
+
+
+def test_stability_boundary_passes_through_the_critical_points(lin) -> None:  # type: ignore[no-untyped-def]
+    """K_critical(tau) at the pilot's own delay is stability()'s critical K; at tau_critical it is the
+    pilot's own K (the loop is on the boundary there); it falls as the delay grows."""
+    r = stability(PAPER, linearization=lin)
+    b = stability_boundary(PAPER, [0.2, PAPER.tau, r.tau_critical, r.tau_critical + 1.0], linearization=lin)
+    assert b.K_critical[1] == pytest.approx(r.K_critical, rel=1e-9)
+    assert b.K_critical[2] == pytest.approx(PAPER.K, rel=1e-6)
+    assert np.all(np.diff(b.K_critical) < 0)
+    assert json.loads(json.dumps(b.to_dict()))["tau"][1] == PAPER.tau

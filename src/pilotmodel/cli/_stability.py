@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..flightsim import stability
+import numpy as np
+
+from ..errors import ParameterError
+from ..flightsim import linearize, stability, stability_boundary
 from ..io import read_model
 from ._common import print_json
 
@@ -31,6 +34,8 @@ def register(sub: Any) -> None:
                    help="inner pitch-attitude loop, elevator command per deg (default: 0.01; 0 = off)")
     p.add_argument("--input-scale", type=float, default=100.0, metavar="FT",
                    help="altitude error per unit of pilot input, ft (default: 100)")
+    p.add_argument("--boundary", type=int, default=0, metavar="N",
+                   help="also give the critical gain K at N delays from 0 to twice the critical delay")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
 
@@ -38,11 +43,25 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print the loop's stability."""
     model = read_model(args.model)
-    res = stability(model, aircraft=args.aircraft, altitude_ft=args.altitude, speed_kcas=args.speed,
-                    yoke_gain=args.yoke_gain, pitch_gain_per_deg=args.pitch_gain,
-                    input_scale_ft=args.input_scale)
+    if args.boundary < 0 or args.boundary == 1:
+        raise ParameterError(f"--boundary takes a number of delays >= 2 (or 0 for none), got {args.boundary}")
+    settings = {"yoke_gain": args.yoke_gain, "pitch_gain_per_deg": args.pitch_gain,
+                "input_scale_ft": args.input_scale}
+    lin = linearize(aircraft=args.aircraft, altitude_ft=args.altitude, speed_kcas=args.speed)
+    res = stability(model, linearization=lin, **settings)
+    out = res.to_dict()
+    curve = None
+    if args.boundary:
+        tau = model.to_coeffs().tau
+        top = 2.0 * (res.tau_critical if res.tau_critical is not None else max(tau, 0.5))
+        curve = stability_boundary(model, np.linspace(0.0, top, args.boundary), linearization=lin, **settings)
+        out["boundary"] = curve.to_dict()
     if args.json:
-        print_json(res.to_dict())
-    else:
-        print(res.summary())
+        print_json(out)
+        return 0
+    print(res.summary())
+    if curve is not None:
+        print("  critical gain versus delay:")
+        for t, k in zip(curve.tau.tolist(), curve.K_critical.tolist(), strict=True):
+            print(f"    tau = {t:6.3f} s   K_critical = {k:.4g}")
     return 0

@@ -16,7 +16,15 @@ from .experiment import CHANNELS, Experiment, Trial, pilot_population, run_exper
 from .loop import LinearPlant, LoopAnalysis, analyze_loop, closed_loop_unstable_count
 from .pilot_loop import OnlinePilot, colored_noise
 from .spec import AltitudeEvent, ExperimentSpec, ParamDrift
-from .stability import StabilityResult, linearize, loop_plant, stability, stability_for
+from .stability import (
+    StabilityBoundary,
+    StabilityResult,
+    linearize,
+    loop_plant,
+    stability,
+    stability_boundary,
+    stability_for,
+)
 
 __all__ = [
     "CHANNELS",
@@ -29,6 +37,7 @@ __all__ = [
     "LoopAnalysis",
     "OnlinePilot",
     "ParamDrift",
+    "StabilityBoundary",
     "StabilityResult",
     "Trial",
     "TrimPoint",
@@ -43,5 +52,6 @@ __all__ = [
     "run_experiment",
     "run_trial",
     "stability",
+    "stability_boundary",
     "stability_for",
 ]

@@ -29,7 +29,6 @@ Method (no rational approximation of the delay anywhere):
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -273,19 +272,40 @@ def analyze_loop(pilot: PilotModel, plant: LinearPlant, *, w_min: float = 1e-4,
     stable = z_nom == 0
 
     gains = sorted({k for _, k in cross})
-    # Stability can change only where a root crosses the axis, i.e. at these gains: probe
-    # each interval between them once, then merge neighbours (a tangential touch is no change).
+    # Stability can change only where a root crosses the axis, i.e. at these gains.  Probe the
+    # intervals between them (lazily, walking out from the nominal gain when it is stable) and
+    # merge neighbours that are both stable (a tangential touch is no change).
     bounds = [0.0, *gains, math.inf]
-    stable_ivs: list[list[float]] = []
-    for lo_b, hi_b in itertools.pairwise(bounds):
-        probe = hi_b / 2.0 if lo_b == 0.0 else (2.0 * lo_b if math.isinf(hi_b) else math.sqrt(lo_b * hi_b))
-        if math.isinf(probe):
-            probe = 1.0
-        if (lo_b < 1.0 < hi_b and stable) or closed_loop_unstable_count(pilot, plant, gain=probe) == 0:
-            if stable_ivs and stable_ivs[-1][1] == lo_b:
-                stable_ivs[-1][1] = hi_b
+    n_iv = len(bounds) - 1
+    memo: dict[int, bool] = {}
+
+    def iv_stable(i: int) -> bool:
+        if i not in memo:
+            lo_b, hi_b = bounds[i], bounds[i + 1]
+            if lo_b < 1.0 < hi_b and stable:
+                memo[i] = True          # the nominal count (when unstable, 1 may sit on a boundary)
             else:
-                stable_ivs.append([lo_b, hi_b])
+                probe = (hi_b / 2.0 if lo_b == 0.0 else
+                         (2.0 * lo_b if math.isinf(hi_b) else math.sqrt(lo_b * hi_b)))
+                memo[i] = closed_loop_unstable_count(pilot, plant, gain=probe) == 0
+        return memo[i]
+
+    home = next(i for i in range(n_iv) if bounds[i] <= 1.0 < bounds[i + 1])
+    stable_ivs: list[list[float]] = []
+    if stable:
+        lo_i = hi_i = home
+        while hi_i + 1 < n_iv and iv_stable(hi_i + 1):
+            hi_i += 1
+        while lo_i > 0 and iv_stable(lo_i - 1):
+            lo_i -= 1
+        stable_ivs.append([bounds[lo_i], bounds[hi_i + 1]])
+    else:
+        for i in range(n_iv):
+            if iv_stable(i):
+                if stable_ivs and stable_ivs[-1][1] == bounds[i]:
+                    stable_ivs[-1][1] = bounds[i + 1]
+                else:
+                    stable_ivs.append([bounds[i], bounds[i + 1]])
     gain_margin = lower = w_pc = None
     rng: tuple[float, float] | None = None
     if stable_ivs:

@@ -18,7 +18,7 @@ and the critical delay ``tau_critical`` (fatigue) at which the loop becomes unst
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -30,7 +30,8 @@ from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint
 from .loop import LinearPlant, LoopAnalysis, analyze_loop
 from .spec import ExperimentSpec
 
-__all__ = ["StabilityResult", "linearize", "loop_plant", "stability", "stability_for"]
+__all__ = ["StabilityBoundary", "StabilityResult", "linearize", "loop_plant", "stability",
+           "stability_boundary", "stability_for"]
 
 _LATERAL = frozenset({"Beta", "Phi", "P", "Psi", "R", "Latitude", "Longitude"})
 
@@ -218,6 +219,61 @@ def stability(pilot: PilotModel, *, aircraft: str = "c172p", altitude_ft: float 
                            pitch_gain_per_deg=pitch_gain_per_deg, input_scale_ft=input_scale_ft, analysis=a,
                            K_critical=k_crit, tau_critical=tau_crit, aircraft_poles=plant.poles(),
                            plant=plant)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class StabilityBoundary:
+    """The critical pilot gain as a function of the transport delay.
+
+    Attributes
+    ----------
+    tau : ndarray
+        Transport delays, s.
+    K_critical : ndarray
+        Pilot gain at which the loop becomes unstable at each delay (NaN where
+        the loop is unstable at every gain of the pilot's sign, ``inf`` where no
+        gain destabilizes it).
+    """
+
+    tau: NDArray[np.float64]
+    K_critical: NDArray[np.float64]
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """JSON-ready form."""
+        return {"tau": self.tau.tolist(), "K_critical": self.K_critical.tolist()}
+
+
+def stability_boundary(pilot: PilotModel, tau: NDArray[np.float64] | list[float], *,
+                       linearization: AircraftLinearization | None = None, aircraft: str = "c172p",
+                       altitude_ft: float = 3000.0, speed_kcas: float = 100.0, yoke_gain: float = 0.2,
+                       pitch_gain_per_deg: float = 0.01, input_scale_ft: float = 100.0) -> StabilityBoundary:
+    """Critical gain versus delay: where over-intervention and fatigue meet.
+
+    For each delay the pilot's other parameters are kept and the upper end of
+    the stable gain range (the range that starts at small gains) is found as in
+    :func:`stability`.
+
+    Examples
+    --------
+    >>> paper = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> b = stability_boundary(paper, [0.3, 0.66667, 1.5])
+    >>> bool(b.K_critical[0] > b.K_critical[1] > b.K_critical[2] > 0)
+    True
+    """
+    lin = linearization if linearization is not None else linearize(
+        aircraft=aircraft, altitude_ft=altitude_ft, speed_kcas=speed_kcas)
+    plant = loop_plant(lin, yoke_gain=yoke_gain, pitch_gain_per_deg=pitch_gain_per_deg,
+                       input_scale_ft=input_scale_ft)
+    taus = np.asarray(tau, dtype=np.float64)
+    c = pilot.to_coeffs()
+    out = np.empty(taus.size)
+    for i, t in enumerate(taus):
+        p = replace(c, tau=float(t))
+        rng = analyze_loop(p, plant).stable_gain_range
+        out[i] = math.nan if rng is None or rng[0] > 0.0 else c.dc_gain * rng[1]
+    taus.setflags(write=False)
+    out.setflags(write=False)
+    return StabilityBoundary(tau=taus, K_critical=out)
 
 
 def stability_for(spec: ExperimentSpec, pilot: PilotModel) -> StabilityResult:
