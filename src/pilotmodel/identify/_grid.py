@@ -162,7 +162,7 @@ def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDA
 
 def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid: NDArray[np.float64],
                 taus: NDArray[np.float64], tau_fixed: bool, max_starts: int = 3,
-                basin_factor: float = 2.0) -> list[Candidate]:
+                basin_factor: float = 2.0, lag_basin_factor: float = 5.0) -> list[Candidate]:
     """Evaluate every (T1 > T2, tau) candidate; return the seeds for refinement, best first."""
     Tg = np.unique(np.concatenate([T1_grid, T2_grid]))
     i1 = np.searchsorted(Tg, T1_grid)
@@ -194,13 +194,41 @@ def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid:
     minima = minima[np.argsort(prof[minima])]
     top = float(prof[minima[0]])
     floor = max(top, 1e-300)
+    def cand(pidx: int, k: int) -> Candidate:
+        T1, T2 = float(Tg[ia[pidx]]), float(Tg[ib[pidx]])
+        K = float(c1[pidx, k] + c2[pidx, k])
+        T3 = float((c1[pidx, k] * T2 + c2[pidx, k] * T1) / K) if K != 0.0 else 1.0
+        return Candidate(T1=T1, T2=T2, tau=float(taus[k]), K=K, T3=T3, rss=float(rss[pidx, k]))
+
     out: list[Candidate] = []
     for k in minima:
         if len(out) >= max_starts or prof[k] > basin_factor * floor:
             break
-        pidx = int(best_p[k])
-        T1, T2 = float(Tg[ia[pidx]]), float(Tg[ib[pidx]])
-        K = float(c1[pidx, k] + c2[pidx, k])
-        T3 = float((c1[pidx, k] * T2 + c2[pidx, k] * T1) / K) if K != 0.0 else 1.0
-        out.append(Candidate(T1=T1, T2=T2, tau=float(taus[k]), K=K, T3=T3, rss=float(prof[k])))
+        out.append(cand(int(best_p[k]), int(k)))
+    # Distinct lag basins (e.g. a lead that nearly cancels a lag competes with two nearly equal
+    # lags, and a coarse grid may show the true basin only as a slope): local minima of the cost
+    # profiled over T2 and over T1 (minimum over the other lag and the delay).
+    best_k = np.argmin(rss, axis=1)                                    # per pair
+    best_pair_rss = rss[np.arange(ia.size), best_k]
+    extra = 0
+    taken = {(int(best_p[k]), int(k)) for k in minima[: len(out)]}
+    for idx in (ib, ia):
+        prof_t = np.full(Tg.size, np.inf)
+        arg_t = np.zeros(Tg.size, dtype=np.int64)
+        order = np.argsort(best_pair_rss)[::-1]                          # the smallest written last
+        prof_t[idx[order]] = best_pair_rss[order]
+        arg_t[idx[order]] = order
+        left_t = np.r_[np.inf, prof_t[:-1]]
+        right_t = np.r_[prof_t[1:], np.inf]
+        mins = np.flatnonzero(np.isfinite(prof_t) & (prof_t <= left_t) & (prof_t <= right_t))
+        for j in mins[np.argsort(prof_t[mins])]:
+            pidx = int(arg_t[j])
+            key = (pidx, int(best_k[pidx]))
+            if extra >= 3 or prof_t[j] > lag_basin_factor * floor:
+                break
+            if key in taken:
+                continue
+            taken.add(key)
+            out.append(cand(*key))
+            extra += 1
     return out

@@ -89,7 +89,7 @@ def _start_vector(preps: list[Prepared], lay: Layout, th: dict[str, float],
 
 def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float, float]],
             lay: Layout, *, whiten: Sequence[NDArray[np.float64]] | None = None,
-            extra: Sequence[NDArray[np.float64]] = ()) -> tuple[Refined, int]:
+            extra: Sequence[NDArray[np.float64]] = ()) -> tuple[Refined, int, list[Refined]]:
     """Grid search, then a refinement from each seed (and from ``extra`` start vectors).
 
     With ``whiten`` (AR noise-model filters), the grid runs on the prefiltered input and output
@@ -118,26 +118,33 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
                         max_starts=spec.max_starts)
     best: Refined | None = None
     found: list[dict[str, float]] = []
+    sols: list[Refined] = []
     step = float(taus[1] - taus[0]) if taus.size > 1 else 0.0
+
+    def known(th: dict[str, float]) -> bool:
+        a, b = max(th["T1"], th["T2"]), min(th["T1"], th["T2"])
+        return any(abs(f["tau"] - th["tau"]) <= 5 * step + 1e-12 and 0.67 < f["T1"] / a < 1.5
+                   and 0.67 < f["T2"] / b < 1.5 and 0.67 < f["T3"] / th["T3"] < 1.5 for f in found)
+
+    seeds: list[NDArray[np.float64]] = []
     for c in cands:
-        if any(abs(f["tau"] - c.tau) <= 5 * step and 0.5 < f["T1"] / c.T1 < 2 and 0.5 < f["T2"] / c.T2 < 2
-               for f in found):
-            continue  # a seed in the basin of a solution already found
         th = {"K": c.K, "T1": c.T1, "T2": c.T2, "T3": c.T3, "tau": c.tau}
         th.update(fixed)
-        res = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds, whiten=whiten)
+        seeds.append(_start_vector(preps, lay, th, bounds))
+    for x0 in [*seeds, *extra]:
+        th0 = lay.shared(x0)
+        if th0["T3"] > 0 and known(th0):
+            continue  # a seed in the basin of a solution already found
+        res = refine(preps, lay, x0, bounds, whiten=whiten)
         sol = lay.shared(res.x)
-        found.append({"tau": sol["tau"], "T1": max(sol["T1"], sol["T2"]), "T2": min(sol["T1"], sol["T2"])})
+        found.append({"tau": sol["tau"], "T1": max(sol["T1"], sol["T2"]), "T2": min(sol["T1"], sol["T2"]),
+                      "T3": sol["T3"]})
+        sols.append(res)
         if best is None or res.cost < best.cost:
             best = res
-    for x0 in extra:  # e.g. the output-error optimum: refined only when it starts lower
-        if best is None or _cost(preps, lay, x0, whiten) < best.cost:
-            res = refine(preps, lay, x0, bounds, whiten=whiten)
-            if best is None or res.cost < best.cost:
-                best = res
     if best is None:  # pragma: no cover - the grid always yields a candidate
         raise ConvergenceError("the global search found no candidate")
-    return best, len(cands)
+    return best, len(cands), sols
 
 
 def _cost(preps: list[Prepared], lay: Layout, x: NDArray[np.float64],
@@ -203,9 +210,9 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     preps = _prepare_all(recs, spec)
     bounds = _bounds_for(spec, min(r.duration for r in recs))
     lay = Layout.build(preps, spec.fixed)
-    best, n_starts = _global(preps, spec, bounds, lay)
+    best, n_starts, sols = _global(preps, spec, bounds, lay)
     method = f"global grid ({n_starts} start(s)) + joint refinement ({best.nfev} evaluations)"
-    best, how = _noise_refine(preps, lay, bounds, best, spec)
+    best, how = _noise_refine(preps, lay, bounds, best, spec, [s.x for s in sols])
     return _finish(recs, preps, spec, lay, bounds, best, method + how, progress)
 
 
@@ -246,7 +253,8 @@ def _noise_models(r: NDArray[np.float64], blocks: Sequence[int], white: bool) ->
 
 
 def _noise_refine(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float, float]],
-                  best: Refined, spec: FitSpec) -> tuple[Refined, str]:
+                  best: Refined, spec: FitSpec, others: Sequence[NDArray[np.float64]] = ()
+                  ) -> tuple[Refined, str]:
     """With ``noise="ar"``: fit an AR model to the output-error residuals and, when they are
     coloured, refine again on the prediction errors (the Gaussian likelihood with that noise
     model, as a prediction-error method does), re-estimating the AR model once more."""
@@ -256,7 +264,8 @@ def _noise_refine(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[fl
     if all(m.order == 0 for m in models):
         return best, ""
     # the likelihood with the noise model may have its optimum in another basin: search again
-    best, _ = _global(preps, spec, bounds, lay, whiten=[m.a for m in models], extra=[best.x])
+    extra = [best.x, *(x for x in others if x is not best.x)]
+    best, _, _ = _global(preps, spec, bounds, lay, whiten=[m.a for m in models], extra=extra)
     models = _noise_models(best.residuals, [p.n for p in preps], white=False)
     best = refine(preps, lay, best.x, bounds, whiten=[m.a for m in models])
     orders = ", ".join(str(a.size) for a in best.whiten or ())
