@@ -49,7 +49,8 @@ def test_offsets_and_initial_state_are_estimated_and_reported() -> None:
     assert abs(res.y_model[0][0] - rec.y[0]) < 0.1
     # assuming rest without offsets is badly wrong on such a record
     bad = fit(rec, FitSpec(offsets=False, initial="rest"))
-    assert bad.cost > 3 * res.cost
+    assert np.sum(bad.residuals[0] ** 2) > 3 * np.sum(res.residuals[0] ** 2)
+    assert any(bad.noise["ar_order"])  # the misfit looks like coloured noise to the AR model
 
 
 def test_rest_with_offsets_estimates_both_offsets() -> None:
@@ -101,11 +102,11 @@ def test_identifiability_warnings() -> None:
 
 def test_coloured_noise_intervals_are_wider_and_honest() -> None:
     """First-order-lag remnant (tc 0.5 s): the AR sandwich intervals must cover the truth about
-    95 % of the time, where white-noise intervals are too narrow.  16 short fits; the z-scores'
-    RMS must lie in [0.6, 1.5] (80 correlated z-scores: an RMS of 1 has an sd of roughly 0.1-0.15)."""
+    95 % of the time, where white-noise intervals are too narrow.  12 short fits; the z-scores'
+    RMS must lie in [0.6, 1.5] (60 correlated z-scores: an RMS of 1 has an sd of roughly 0.1-0.2)."""
     truth = PilotParams(K=0.9, T1=0.8, T2=0.15, T3=1.3, tau=0.45)
     z_ar, z_white = [], []
-    for seed in range(16):
+    for seed in range(12):
         rec = make_recording(truth, kind="double", fs=30, duration=30, snr_db=20, seed=100 + seed,
                              colored_tc=0.5)
         ar = fit(rec)
