@@ -25,6 +25,7 @@ realize the stage's coefficients most closely, with every resistor in
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -34,8 +35,16 @@ from numpy.typing import NDArray
 from ..delay import DelayApproximation, choose_delay
 from ..errors import ParameterError, RealizabilityError
 from ..model import PilotCoeffs, PilotModel
-from .designers import _Choice, design_allpass1, design_mfb_bp, design_sk_lp, design_tow_thomas
-from .eseries import snap
+from .designers import (
+    _PAIR_THRESHOLD,
+    _Choice,
+    _pair_array,
+    design_allpass1,
+    design_mfb_bp,
+    design_sk_lp,
+    design_tow_thomas,
+)
+from .eseries import series_values, snap
 from .spec import TOPOLOGIES, SynthesisSpec
 from .stages import Element, Rational, Stage, chain_transfer
 
@@ -267,28 +276,56 @@ def _inverter(unit: float, src: str, dst: str) -> Stage:
     )
 
 
-def _gain_resistor(spec: SynthesisSpec, gain: float) -> float:
-    return snap(spec.unit_resistor * gain, spec.series)
+def _gain_pair(spec: SynthesisSpec, gain: float) -> tuple[float, tuple[float, ...]]:
+    """Input resistor and the feedback resistor(s) (one part, or a series pair) for ``gain``.
+
+    r_in runs over the series values within a factor 3 of the unit resistor (and the range);
+    a ratio of two E-series values is itself on the series' lattice, so when it misses ``gain``
+    by more than 0.2 % and ``spec.series_pairs`` is on, the feedback side becomes two series parts.
+    """
+    u = spec.unit_resistor
+    if gain == 1.0:
+        return u, (u,)
+    lo, hi = max(spec.r_min, u / 3), min(spec.r_max, 3 * u)
+    best: tuple[float, float, tuple[float, ...]] = (math.inf, u, (snap(u * gain, spec.series),))
+    for r_in in series_values(spec.series, lo, hi):
+        r_f = snap(r_in * gain, spec.series)
+        err = abs(r_f / r_in / gain - 1.0)
+        if err < best[0] - 1e-12:
+            best = (err, r_in, (r_f,))
+    if spec.series_pairs and best[0] > _PAIR_THRESHOLD:
+        a, b = _pair_array(np.array([best[1] * gain]), spec.series)
+        if abs((a[0] + b[0]) / (best[1] * gain) - 1.0) < best[0]:
+            best = (0.0, best[1], (float(a[0]), float(b[0])))
+    return best[1], best[2]
+
+
+def _feedback(role: str, nodes: tuple[str, str], parts: tuple[float, ...], ideal: float) -> list[Element]:
+    if len(parts) == 1:
+        return [Element(role=role, kind="R", nodes=nodes, value=parts[0], ideal=ideal)]
+    mid = f"{role}m"
+    share = ideal * parts[0] / (parts[0] + parts[1])
+    return [
+        Element(role=role, kind="R", nodes=(nodes[0], mid), value=parts[0], ideal=share),
+        Element(role=f"{role}_2", kind="R", nodes=(mid, nodes[1]), value=parts[1], ideal=ideal - share),
+    ]
 
 
 def _diff_amp(spec: SynthesisSpec, plus: str, minus: str, gain: float, dst: str) -> Stage:
-    u = spec.unit_resistor
-    rg = _gain_resistor(spec, gain) if gain != 1.0 else u
-    els = [
-        _el("Rp1", ("in0", "p"), value=u),
-        _el("Rp2", ("p", "0"), value=rg),
-        _el("Rn", ("in1", "n"), value=u),
-        _el("Rf", ("n", "out"), value=rg),
+    r_in, r_f = _gain_pair(spec, gain)
+    els = (
+        Element(role="Rp1", kind="R", nodes=("in0", "p"), value=r_in, ideal=r_in),
+        *_feedback("Rp2", ("p", "0"), r_f, r_in * gain),
+        Element(role="Rn", kind="R", nodes=("in1", "n"), value=r_in, ideal=r_in),
+        *_feedback("Rf", ("n", "out"), r_f, r_in * gain),
         _el("U1", ("p", "n", "out")),
-    ]
-    els[1] = Element(role="Rp2", kind="R", nodes=("p", "0"), value=rg, ideal=u * gain)
-    els[3] = Element(role="Rf", kind="R", nodes=("n", "out"), value=rg, ideal=u * gain)
+    )
     return Stage(
         label="sum",
         kind="diff_amp",
         inputs=(plus, minus),
         outputs={"out": dst},
-        elements=tuple(els),
+        elements=els,
         purpose="difference amplifier: LP2 and BP2 summed with signs",
     )
 
@@ -296,13 +333,12 @@ def _diff_amp(spec: SynthesisSpec, plus: str, minus: str, gain: float, dst: str)
 def _summer(
     spec: SynthesisSpec, label: str, inputs: tuple[str, ...], gain: float, dst: str, purpose: str
 ) -> Stage:
-    u = spec.unit_resistor
-    rf = _gain_resistor(spec, gain) if gain != 1.0 else u
-    els = [_el(f"Ri{i}", (f"in{i}", "n"), value=u) for i in range(len(inputs))]
-    els += [
-        Element(role="Rf", kind="R", nodes=("n", "out"), value=rf, ideal=u * gain),
-        _el("U1", ("0", "n", "out")),
+    r_in, r_f = _gain_pair(spec, gain)
+    els = [
+        Element(role=f"Ri{i}", kind="R", nodes=(f"in{i}", "n"), value=r_in, ideal=r_in)
+        for i in range(len(inputs))
     ]
+    els += [*_feedback("Rf", ("n", "out"), r_f, r_in * gain), _el("U1", ("0", "n", "out"))]
     return Stage(
         label=label, kind="summer", inputs=inputs, outputs={"out": dst}, elements=tuple(els), purpose=purpose
     )
