@@ -70,8 +70,8 @@ def test_tl072_circuit_matches_the_rational_model(topology: str) -> None:
     t, u = _step()
     d = synthesize(PAPER, SynthesisSpec(topology=topology, delay_order=2))
     v = verify_spice(d, t, u, runner=RUNNER, opamp=get_opamp("TL072"), model_kind="boyle")
-    # the realized (snapped) circuit differs from the target by its response deviation (<= 1.5 %)
-    assert v.nrmse_vs_rational < (2e-3 if topology == "paper" else 6e-3), v.nrmse_vs_rational
+    # the realized (snapped) circuit differs from the target by its response deviation (~0.1 %)
+    assert v.nrmse_vs_rational < 2e-3, v.nrmse_vs_rational
     # Padé [2/2] vs the true delay: the gap is the approximation's, 2-5 % NRMSE on a step
     assert 0.02 < v.nrmse_vs_exact < 0.08
     assert v.ac is not None and v.ac.max_rel_dev_vs_rational < 0.02
