@@ -8,37 +8,39 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo test lint clean bench sysdeps
+.PHONY: setup demo test lint clean bench ngspice chromium
 
-setup: $(STAMP) sysdeps
+setup: $(STAMP) ngspice
 
 $(STAMP): pyproject.toml
 	@echo "== setting up $(VENV)"
 	@$(PYTHON) -m venv --help >/dev/null 2>&1 || { $(SUDO) apt-get update && $(SUDO) apt-get install -y python3-venv; }
-	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
+	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV) || { $(SUDO) apt-get update && $(SUDO) apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV); }
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[all,test]'
 	@touch $(STAMP)
 
-# System programs the integration tests and the demo need: ngspice (circuits) and chromium (report screenshots).
-sysdeps:
-	@missing=""; \
-	command -v ngspice >/dev/null 2>&1 || missing="$$missing ngspice"; \
-	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
-	if [ -n "$$missing" ]; then \
-	  echo "== installing$$missing (apt)"; \
-	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing >/dev/null; \
-	fi
+# System programs, from apt when missing: ngspice (circuits, demo) and chromium (the report's
+# screenshot test).  Run once, as root or through sudo.
+ngspice:
+	@command -v ngspice >/dev/null 2>&1 || { echo "== installing ngspice (apt)"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq ngspice >/dev/null; }
 
-demo: setup
-	@$(VENV)/bin/pilotmodel demo --out out/demo
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { echo "== installing chromium (apt)"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium >/dev/null; }
+
+demo:
+	@start=$$(date +%s); $(MAKE) --no-print-directory setup; \
+	echo "== set-up took $$(( $$(date +%s) - start )) s"; \
+	$(VENV)/bin/pilotmodel demo --out out/demo
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/lint-imports
 	$(VENV)/bin/mypy src
 
-test: setup lint
+test: setup chromium lint
 	$(PY) -m pytest -q -p no:cacheprovider tests
 
 bench: setup
