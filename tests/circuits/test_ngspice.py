@@ -75,6 +75,9 @@ def test_tl072_circuit_matches_the_rational_model(topology: str) -> None:
     # Padé [2/2] vs the true delay: the gap is the approximation's, 2-5 % NRMSE on a step
     assert 0.02 < v.nrmse_vs_exact < 0.08
     assert v.ac is not None and v.ac.max_rel_dev_vs_rational < 0.02
+    # DC group delay T1 + T2 - T3 + tau = 0.2 s, read from the circuit's phase slope
+    assert v.ac.dc_group_delay_exact == pytest.approx(0.7 + 0.2 - 1.3667 + 0.66667, abs=2e-3)
+    assert abs(v.ac.dc_group_delay_spice - v.ac.dc_group_delay_exact) < 5e-3
     assert abs(v.y_spice[-1] - PAPER.dc_gain) < 5e-3
 
 

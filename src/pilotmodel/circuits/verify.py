@@ -74,7 +74,10 @@ class AcComparison:
     """AC sweep of the circuit against the model's frequency response.
 
     ``h_*`` are complex; ``max_rel_dev_*`` are max |h_spice - h_ref| / max |h_ref|;
-    ``max_gain_error_db`` and ``max_phase_error_deg`` against the rational model.
+    ``max_gain_error_db`` and ``max_phase_error_deg`` against the rational model;
+    ``dc_group_delay_*`` (s) from the phase slope at the lowest frequencies of the sweep, for
+    the circuit, the rational-delay model and the exact model (F's own group delay plus tau);
+    ``phase_vs_exact_deg`` is the circuit's phase minus the exact model's at 1, 2, 5 rad/s.
     """
 
     f_hz: NDArray[np.float64]
@@ -84,10 +87,18 @@ class AcComparison:
     max_rel_dev_vs_rational: float
     max_gain_error_db: float
     max_phase_error_deg: float
+    dc_group_delay_spice: float = math.nan
+    dc_group_delay_rational: float = math.nan
+    dc_group_delay_exact: float = math.nan
+    phase_vs_exact_deg: tuple[tuple[float, float], ...] = ()
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, object]:
         """Summary figures."""
         return {
+            "dc_group_delay_spice": self.dc_group_delay_spice,
+            "dc_group_delay_rational": self.dc_group_delay_rational,
+            "dc_group_delay_exact": self.dc_group_delay_exact,
+            "phase_vs_exact_deg": {f"{w:g}": e for w, e in self.phase_vs_exact_deg},
             "max_rel_dev_vs_rational": self.max_rel_dev_vs_rational,
             "max_gain_error_db": self.max_gain_error_db,
             "max_phase_error_deg": self.max_phase_error_deg,
@@ -229,6 +240,11 @@ def verify_spice(
         dev = float(np.max(np.abs(hs - hr)) / np.max(np.abs(hr)))
         gain_db = float(np.max(np.abs(20 * np.log10(np.abs(hs) / np.abs(hr)))))
         ph = float(np.max(np.abs(np.degrees(np.angle(hs / hr)))))
+        low = slice(0, min(8, w.size))
+        gds = [-np.polyfit(w[low], np.unwrap(np.angle(h[low])), 1)[0] for h in (hs, hr, he)]
+        at_w = (1.0, 2.0, 5.0)
+        dph = np.degrees(np.unwrap(np.angle(hs / he)))
+        pve = tuple((x, float(np.interp(x, w, dph))) for x in at_w if w[0] <= x <= w[-1])
         acc = AcComparison(
             f_hz=f,
             h_spice=hs,
@@ -237,6 +253,10 @@ def verify_spice(
             max_rel_dev_vs_rational=dev,
             max_gain_error_db=gain_db,
             max_phase_error_deg=ph,
+            dc_group_delay_spice=float(gds[0]),
+            dc_group_delay_rational=float(gds[1]),
+            dc_group_delay_exact=float(gds[2]),
+            phase_vs_exact_deg=pve,
         )
     for a in (grid, u_grid, y_spice, y_exact, y_rat):
         a.setflags(write=False)
