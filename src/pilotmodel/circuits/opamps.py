@@ -22,7 +22,8 @@ Design equations (ideal op-amp inputs -> element values):
 * open-loop gain A0 = gm_eff R2, so R2 = A0 / gm_eff;
 * input bias current Ib and offset current Ios from the devices: JFET gate
   leakage IS = (Ib +- Ios/2)/2 (two gate junctions), BJT beta = IC/(Ib +- Ios/2);
-* CMRR: GCM = gm_eff / CMRR from the tail node (which follows the common-mode input);
+* CMRR: a common-mode transconductance gm_eff / CMRR driven by the inputs' mean (relative
+  to mid-supply, so it adds no offset at rest);
 * second pole at 2 GBW: C1 = 1/(2 pi 2 GBW 2 RD).
 
 Parameter sets come from public datasheet figures (typical values, ±15 V).
@@ -265,7 +266,8 @@ def opamp_subckt(
     ga_nodes = "0 g d1 d2"  # v(d1) - v(d2) rises with inp for both pair types
     lines += [
         f"Ga {ga_nodes} {_g(1.0 / rd)}",
-        f"Gcm 0 g tail mid {_g(gcm)}",
+        # common-mode gain A0/CMRR from the inputs' mean relative to mid-supply (no DC offset at rest)
+        f"Bcm 0 g I={_g(gcm)}*((V(inp)+V(inn))/2-V(mid))",
         f"R2 g mid {_g(r2)}",
         f"C2 g mid {_g(c2)}",
         # output swing clamp: diodes to (vcc - headroom) and (vee + headroom)
