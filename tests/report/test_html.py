@@ -98,3 +98,9 @@ def test_bad_blocks_are_refused() -> None:
         Section(title="x", anchor="Bad Anchor")
     with pytest.raises(ParameterError, match="kind"):
         Note(parts=("x",), kind="loud")
+
+
+def test_row_headers_are_labels() -> None:
+    t = Table(columns=("figure", "value"), rows=(("p95 error", Num(value=1.5, key="x")),), row_headers=True)
+    html = t.render()
+    assert '<th scope="row">p95 error</th><td class="n">' in html

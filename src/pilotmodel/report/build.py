@@ -367,6 +367,23 @@ def _circuit_section(c: ReportContent) -> Section:
                              alt="circuit schematic"))
     if _has(r, "circuit.bom"):
         blocks.append(_bom_table(lookup(r, "circuit.bom")))
+    figures = [(label, key, unit) for label, key, unit in (
+        ("ARC circuit (ngspice) vs model with the same rational delay: NRMSE",
+         "circuit.spice_nrmse_vs_rational_percent", "%"),
+        ("ARC circuit (ngspice) vs model with the exact delay: NRMSE",
+         "circuit.spice_nrmse_vs_exact_percent", "%"),
+        ("ARC circuit vs rational model: largest |difference|", "circuit.spice_max_abs_vs_rational", "V"),
+        ("AC sweep: largest gain error", "circuit.ac_max_gain_error_db", "dB"),
+        ("AC sweep: largest phase error", "circuit.ac_max_phase_error_deg", "°"),
+        ("Laplace sources (s_xfer + lossless line) vs exact model: NRMSE",
+         "circuit.laplace_nrmse_vs_exact_percent", "%"),
+        ("Monte Carlo: median NRMSE vs rational model", "circuit.monte_carlo_median_percent", "%"),
+        ("Monte Carlo: 95th percentile", "circuit.monte_carlo_p95_percent", "%"),
+    ) if _has(r, key)]
+    if figures:
+        blocks.append(Table(columns=("error figure (NRMSE in % of the output's range)", "value"),
+                            rows=tuple((label, _n(r, key, 3, unit)) for label, key, unit in figures),
+                            caption="The circuit against the model", row_headers=True))
     if cs.spice is not None:
         blocks.append(_spice_figure(r, cs, cs.spice))
     else:

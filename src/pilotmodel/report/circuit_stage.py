@@ -127,6 +127,9 @@ def run_circuit(model: PilotModel, recording: Recording, *, series: str = "E96",
             curves["ac_omega"] = 2.0 * np.pi * np.asarray(v.ac.f_hz)
             curves["ac_spice"] = np.asarray(v.ac.h_spice)
             curves["ac_model"] = np.asarray(v.ac.h_rational)
+    if real.laplace is not None:
+        res["laplace_nrmse_vs_exact_percent"] = _percent(real.laplace.nrmse_exact_delay)
+        res["laplace_nrmse_vs_rational_percent"] = _percent(real.laplace.nrmse_rational_delay)
     mc_errors = None
     mc_limit = None
     if real.monte_carlo is not None and real.monte_carlo.errors.size:

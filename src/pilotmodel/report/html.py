@@ -191,11 +191,14 @@ class Table:
         Body rows; each cell is a str, a :class:`Num` or a tuple of those.
     caption : str
         Shown above the table.
+    row_headers : bool
+        The first cell of each row is a label (``<th scope="row">``), not data.
     """
 
     columns: tuple[str, ...]
     rows: tuple[tuple[Inline | tuple[Inline, ...], ...], ...]
     caption: str = ""
+    row_headers: bool = False
 
     def __post_init__(self) -> None:
         for i, row in enumerate(self.rows):
@@ -209,13 +212,12 @@ class Table:
         numeric = [any(_is_numeric(row[j]) for row in self.rows) for j in range(len(self.columns))]
         head = "".join(f'<th class="n">{html.escape(c)}</th>' if numeric[j] else f"<th>{html.escape(c)}</th>"
                        for j, c in enumerate(self.columns))
-        body = "".join(
-            "<tr>" + "".join(
-                (f'<td class="n">{_inline(c)}</td>' if _is_numeric(c) else f"<td>{_inline(c)}</td>")
-                for c in row
-            ) + "</tr>"
-            for row in self.rows
-        )
+        def cell(j: int, c: Inline | tuple[Inline, ...]) -> str:
+            if j == 0 and self.row_headers:
+                return f'<th scope="row">{_inline(c)}</th>'
+            return f'<td class="n">{_inline(c)}</td>' if _is_numeric(c) else f"<td>{_inline(c)}</td>"
+
+        body = "".join("<tr>" + "".join(cell(j, c) for j, c in enumerate(row)) + "</tr>" for row in self.rows)
         return (f'<div class="table-wrap"><table>{cap}<thead><tr>{head}</tr></thead>'
                 f"<tbody>{body}</tbody></table></div>")
 
@@ -423,6 +425,7 @@ table{border-collapse:collapse;width:100%;font-size:.92rem}
 caption{text-align:left;color:var(--muted);font-size:.85rem;padding-bottom:4px}
 th,td{padding:6px 10px;border-bottom:1px solid var(--line);text-align:left;vertical-align:top}
 thead th{background:var(--bg);font-weight:600;border-bottom:2px solid var(--line)}
+tbody th{font-weight:500;text-align:left}
 td.n,th.n{text-align:right}
 tbody tr:nth-child(even){background:#fafbfd}
 figure{margin:14px 0;text-align:center}
