@@ -30,7 +30,7 @@ def register(sub: Any) -> None:
     p.add_argument("--realize", action="store_true", help="synthesize the ARC op-amp circuit")
     p.add_argument("--spice", action="store_true", help="verify the circuit in ngspice (implies --realize)")
     p.add_argument("--monte-carlo", type=int, default=0, metavar="N",
-                   help="Monte Carlo runs over component tolerances (with --spice; default 0)")
+                   help="Monte Carlo runs over component tolerances (implies --spice; default 0)")
     p.add_argument("--series", default="E96", help="resistor E-series (default E96)")
     p.add_argument("--cap-series", default="E24", help="capacitor E-series (default E24)")
     p.add_argument("--opamp", default="TL072", help="op-amp model (default TL072)")
@@ -55,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
                                    output_col=args.output_col))
         progress.advance(note=f"read {path}")
     model = read_model(args.model) if args.model else None
-    spec = ReportSpec(realize=args.realize or args.spice, spice=args.spice, monte_carlo=args.monte_carlo,
+    spice = args.spice or args.monte_carlo > 0
+    spec = ReportSpec(realize=args.realize or spice, spice=spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
                       per_trial=not args.no_trials, title=args.title)
     report = make_report(recs, spec=spec, model=model, progress=progress.stage)
