@@ -97,9 +97,10 @@ def test_sections_figures_and_png_copies(report_dir: tuple[Path, object]) -> Non
     html = (out / "report.html").read_text(encoding="utf-8")
     facts = read_page(html)
     assert facts.section_ids == ["summary", "recording", "fit", "parameters", "state-space", "bode", "trials"]
-    assert len(facts.images) == 5 and facts.scripts == 0 and facts.external == []
+    assert len(facts.images) == 6 and facts.scripts == 0 and facts.external == []
     pngs = sorted((out / "figures").glob("*.png"))
-    assert [p.stem for p in pngs] == sorted(["recording", "fit", "state_space", "bode", "trials"])
+    names = ["recording", "fit", "residual_correlation", "state_space", "bode", "trials"]
+    assert [p.stem for p in pngs] == sorted(names)
     pattern = r'<figure[^>]*id="fig-([\w-]+)"><img src="data:image/png;base64,([^"]+)"'
     inline = {m.group(1): base64.b64decode(m.group(2)) for m in re.finditer(pattern, html)}
     for p in pngs:
@@ -150,7 +151,8 @@ def test_realize_without_spice_shows_the_circuit_but_no_simulation(tmp_path: Pat
     files = write_report(rep, tmp_path)
     names = {p.name for p in files.circuit}
     assert {"circuit.cir", "bom.csv", "summary.json"} <= names
-    assert [f.name for f in rep.page.figures()] == ["recording", "fit", "state_space", "bode", "schematic"]
+    assert [f.name for f in rep.page.figures()] == ["recording", "fit", "residual_correlation", "state_space",
+                                                    "bode", "schematic"]
 
 
 def test_bad_specs_are_refused() -> None:

@@ -65,3 +65,21 @@ def test_mismatched_series_are_refused() -> None:
         plots.plot_fit(np.arange(5.0), np.zeros(5), np.zeros(4), ax=canvas.axes[0])
     with pytest.raises(DataError, match="no finite values"):
         plots.plot_histogram([np.nan], ax=canvas.axes[0], xlabel="x")
+
+
+def test_residual_correlation_against_numpy_correlate() -> None:
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(2000)
+    r = np.convolve(u, [0.0, 0.0, 0.5], mode="full")[:2000] + 0.1 * rng.standard_normal(2000)
+    canvas = plots.new_figure()
+    ax = plots.plot_residual_correlation(r, u, 0.02, ax=canvas.axes[0], max_lag_s=0.2)
+    auto, cross = (np.asarray(ln.get_ydata()) for ln in ax.get_lines()[:2])
+    a, b = r - r.mean(), u - u.mean()
+    full = np.correlate(a, b, mode="full") / (a.size * a.std() * b.std())  # sum a[k+m] b[k] at lag m
+    mid = a.size - 1
+    # cross-correlation at lag m is sum u[k] r[k+m]: the planted 2-sample delay shows at m = +2 only
+    np.testing.assert_allclose(cross, full[mid - 10: mid + 11], rtol=1e-12, atol=1e-15)
+    assert np.argmax(np.abs(cross)) == 12 and abs(cross[12]) > 0.9
+    assert auto[0] == pytest.approx(1.0)
+    with pytest.raises(DataError, match="same length"):
+        plots.plot_residual_correlation(r[:5], u[:5], 0.02, ax=canvas.axes[0])

@@ -180,6 +180,15 @@ def _fit_section(c: ReportContent) -> Section:
     blocks.append(_png(canvas, "fit", (
         "Measured yoke against the model's response on the measured input, and the residuals "
         f"(measured − model) with a ±2σ band.{more}",), "measured yoke against the fitted model, residuals"))
+    rec0 = c.recordings[0]
+    canvas = plots.new_figure(nrows=1, height=3.4)
+    plots.plot_residual_correlation(rec0.y - c.model_outputs[0], rec0.u, rec0.dt, ax=canvas.axes[0])
+    canvas.axes[0].set_title(str(lookup(r, "recordings[0].name")), loc="left")
+    blocks.append(_png(canvas, "residual_correlation", (
+        "Residual analysis: the residuals' autocorrelation and their cross-correlation with the input. "
+        "A model that has captured the pilot's response to the input leaves the cross-correlation inside "
+        "the white-noise band at positive lags; an autocorrelation outside the band is coloured noise "
+        "(remnant), which the standard errors account for.",), "residual correlation analysis"))
     if len(c.recordings) > 1:
         rows = tuple((str(lookup(r, f"fit.per_recording[{i}].name")),
                       _n(r, f"fit.per_recording[{i}].fit_percent", 4, "%"),

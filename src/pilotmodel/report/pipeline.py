@@ -253,7 +253,7 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     >>> rep.results["source"], round(rep.results["fit"]["fit_percent"], 6)
     ('given', 100.0)
     >>> [f.name for f in rep.page.figures()]
-    ['recording', 'fit', 'state_space', 'bode']
+    ['recording', 'fit', 'residual_correlation', 'state_space', 'bode']
     """
     spec = spec or ReportSpec()
     recs = tuple(recordings)

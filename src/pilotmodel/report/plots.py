@@ -50,6 +50,7 @@ __all__ = [
     "plot_overlay",
     "plot_parameter_trials",
     "plot_recording",
+    "plot_residual_correlation",
     "plot_residuals",
 ]
 
@@ -234,6 +235,50 @@ def plot_residuals(t: ArrayLike, residuals: ArrayLike, *, ax: Axes, label: str =
     ax.set_ylabel(label)
     ax.set_xlabel("time (s)")
     ax.set_xlim(tt[0], tt[-1])
+    _legend(ax, "upper right")
+    return ax
+
+
+def _xcorr(a: NDArray[np.float64], b: NDArray[np.float64], lags: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Normalised cross-correlation sum(a[k] b[k+lag]) / (N std(a) std(b)) at the given lags."""
+    a = a - a.mean()
+    b = b - b.mean()
+    n = a.size
+    scale = n * float(np.std(a)) * float(np.std(b))
+    if scale == 0:
+        return np.zeros(lags.size)
+    out = np.empty(lags.size)
+    for i, lag in enumerate(lags):
+        out[i] = float(a[: n - lag] @ b[lag:]) / scale if lag >= 0 else float(a[-lag:] @ b[: n + lag]) / scale
+    return out
+
+
+def plot_residual_correlation(residuals: ArrayLike, u: ArrayLike, dt: float, *, ax: Axes,
+                              max_lag_s: float = 5.0) -> Axes:
+    """Residual analysis as in system identification: the residuals' autocorrelation and their
+    cross-correlation with the input, against lag (s), with the ±1.96/√N band of white noise.
+
+    A good model leaves residuals uncorrelated with past inputs (cross-correlation inside the band
+    for positive lags); autocorrelation outside the band shows coloured noise (remnant).
+    """
+    r = np.asarray(residuals, dtype=float).ravel()
+    x = np.asarray(u, dtype=float).ravel()
+    if r.shape != x.shape or r.size < 10:
+        raise DataError(f"residuals and input must have the same length >= 10, got {r.size} and {x.size}")
+    n_lag = int(min(max_lag_s / dt, r.size // 4))
+    lags = np.arange(0, n_lag + 1)
+    xlags = np.arange(-n_lag, n_lag + 1)
+    band = 1.96 / np.sqrt(r.size)
+    ax.axhspan(-band, band, color=COLORS["model"], alpha=0.1, linewidth=0, label="±1.96/√N (white)")
+    ax.plot(lags * dt, _xcorr(r, r, lags), color=COLORS["second"], linewidth=1.4,
+            label="residual autocorrelation")
+    ax.plot(xlags * dt, _xcorr(x, r, xlags), color=COLORS["model"], linewidth=1.4,
+            label="input → residual cross-correlation")
+    ax.axhline(0.0, color="#495057", linewidth=0.8)
+    ax.axvline(0.0, color="#495057", linewidth=0.6, linestyle=":")
+    ax.set_xlabel("lag (s)")
+    ax.set_ylabel("correlation")
+    ax.set_xlim(-n_lag * dt, n_lag * dt)
     _legend(ax, "upper right")
     return ax
 
