@@ -197,3 +197,43 @@ def test_result_is_read_only_and_independent_of_input() -> None:
     assert r.u[0] == 1.0
     with pytest.raises(ValueError, match="read-only"):
         r.y[0] = 1.0
+
+
+def _series_ss(sections: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, ...]:
+    """A well-conditioned state space: low-order sections in series (the test's oracle)."""
+    A = np.zeros((0, 0))
+    B = np.zeros((0, 1))
+    C = np.zeros((1, 0))
+    D = np.array([[1.0]])
+    for b, a in sections:
+        As, Bs, Cs, Ds = signal.tf2ss(b, a)
+        n1, n2 = A.shape[0], As.shape[0]
+        An = np.zeros((n1 + n2, n1 + n2))
+        An[:n1, :n1], An[n1:, n1:], An[n1:, :n1] = A, As, Bs @ C
+        A, B, C, D = An, np.vstack([B, Bs @ D]), np.hstack([Ds @ C, Cs]), Ds @ D
+    return A, B, C, D
+
+
+@pytest.mark.parametrize("order", [3, 6, 8])
+def test_simulate_tf_high_order_pade_product_stays_exact(order: int) -> None:
+    from pilotmodel.delay import pade
+    from pilotmodel.simulation import rational_tf
+
+    pn, pd = pade(PAPER.tau, order)
+    poles = np.roots(pd)
+    sections: list[tuple[np.ndarray, np.ndarray]] = [(PAPER.to_coeffs().num, PAPER.to_coeffs().den)]
+    for p in poles:
+        if p.imag > 0:
+            a = np.real(np.poly([p, np.conj(p)]))
+            sections.append((a * np.array([1.0, -1.0, 1.0]), a))
+        elif p.imag == 0:
+            sections.append((np.array([-1.0, -p.real]), np.array([1.0, -p.real])))
+    ref_sys = _series_ss(sections)
+    t = np.arange(0.0, 12.0, 0.01)
+    rng = np.random.default_rng(5)
+    u = np.concatenate([[0.0], np.cumsum(rng.normal(0, 0.02, t.size - 1))])
+    ref = signal.lsim(ref_sys, u, t)[1]
+    num, den = rational_tf(PAPER, pade_order=order)
+    # One expanded polynomial in lfilter would be off by 1e-4..1e5 here; the modal route
+    # stays near rounding (1e-9 covers order 8, whose companion form is badly scaled).
+    assert np.max(np.abs(simulate_tf(num, den, t, u).y - ref)) < 1e-9

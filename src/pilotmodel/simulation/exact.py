@@ -200,6 +200,50 @@ def _direct(Phi: NDArray[np.float64], G: NDArray[np.float64], Cw: NDArray[np.flo
     return out
 
 
+def _high_order(Phi: NDArray[np.float64], G: NDArray[np.float64], Cw: NDArray[np.float64], Dw: float,
+                g0: float, g1: float, xi0: NDArray[np.float64], u: NDArray[np.float64], M: int,
+                z_before: NDArray[np.float64], lag: bool) -> NDArray[np.float64]:
+    """z_0..z_{M-1} for a system of order > 2, in modal coordinates.
+
+    One polynomial of high degree loses its accuracy in ``lfilter`` (its roots
+    cluster near z = 1, and so do the zeros of a factored form); the exact
+    discrete system is therefore diagonalized, ``Phi = V diag(lambda) V^-1``, and
+    each mode ``q_{k+1} = lambda q_k + g u_k`` runs as a first-order (complex)
+    ``lfilter`` from its exact initial value.  When ``V`` is ill-conditioned
+    (nearly repeated poles) the state recursion runs directly instead.
+    """
+    x = u[:, :M]
+    lam, V = np.linalg.eig(Phi)
+    if np.linalg.cond(V) > 1e8:
+        return _direct(Phi, G, Cw, Dw, g0, g1, xi0, u, M, z_before, lag)
+    Vinv = np.linalg.inv(V)
+    g = Vinv @ G[:, 0]
+    c = Cw[0] @ V
+    q0 = xi0 @ Vinv.T  # rows x modes
+    w = (Dw + g0) * x.astype(np.complex128)
+    for i in range(lam.size):
+        # Phi is real: LAPACK returns real eigenvalues with imag exactly 0 and complex
+        # ones in exact conjugate pairs; each pair is counted once, twice its real part.
+        if lam[i].imag < 0:
+            continue
+        pair = lam[i].imag > 0
+        qi, _ = signal.lfilter([g[i]], [1.0, -lam[i]], x[:, :-1].astype(np.complex128), axis=-1,
+                               zi=(lam[i] * q0[:, i])[:, None])
+        contrib = np.empty(x.shape, dtype=np.complex128)
+        contrib[:, 0] = q0[:, i]
+        contrib[:, 1:] = qi
+        w += (2.0 if pair else 1.0) * c[i] * contrib
+    y0 = np.real(w)
+    y0[:, :-1] += g1 * x[:, 1:]
+    y0[:, -1] += g1 * (u[:, M] if M < u.shape[1] else u[:, M - 1])
+    if not lag:
+        return np.asarray(y0)
+    z = np.empty_like(y0)
+    z[:, 0] = z_before
+    z[:, 1:] = y0[:, :-1]
+    return z
+
+
 def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: ArrayLike, u: ArrayLike,
                 *, tau: float = 0.0, hold: Hold = "linear", initial: Initial = "rest",
                 resample: bool = False, label: str = "exact") -> TimeResponse:
@@ -241,6 +285,13 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
     Cm = np.asarray(C, float).reshape(1, n)
     d0 = float(np.asarray(D, float).reshape(()))
 
+    if n > 2:
+        # Balance (a diagonal similarity) so that expm and the factorization keep
+        # their accuracy on badly scaled companion forms (e.g. F(s) x Padé).
+        _, (sc, _perm) = linalg.matrix_balance(Am, permute=False, separate=True)
+        Am = Am * sc[None, :] / sc[:, None]
+        Bm = Bm / sc[:, None]
+        Cm = Cm * sc[None, :]
     u2 = np.atleast_2d(uu)
     N = tt.size
     u0 = u2[:, 0]
@@ -300,8 +351,10 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
     y[:, :min(d, N)] = y_before[:, None]
     if M > 0:
         uz = u2[:, :M]
-        if n == 0 or M <= n + 3:
+        if n == 0 or M <= 2 * n + 3:
             z = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
+        elif n > 2:
+            z = _high_order(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
         else:
             bb, aa = signal.ss2tf(Phi, G, Cw, np.array([[Dw]]))
             bb = np.asarray(bb, float).ravel()
