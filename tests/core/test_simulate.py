@@ -10,7 +10,9 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from pilotmodel import PilotCoeffs, PilotParams, simulate, simulate_tf, step_response
+from pilotmodel.delay import pade
 from pilotmodel.errors import DataError, ParameterError
+from pilotmodel.simulation import rational_tf
 
 PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 
@@ -216,10 +218,7 @@ def _series_ss(sections: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarra
 
 @pytest.mark.parametrize("order", [3, 6, 8])
 def test_simulate_tf_high_order_pade_product_stays_exact(order: int) -> None:
-    from pilotmodel.delay import pade
-    from pilotmodel.simulation import rational_tf
-
-    pn, pd = pade(PAPER.tau, order)
+    _, pd = pade(PAPER.tau, order)
     poles = np.roots(pd)
     sections: list[tuple[np.ndarray, np.ndarray]] = [(PAPER.to_coeffs().num, PAPER.to_coeffs().den)]
     for p in poles:
