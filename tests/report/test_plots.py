@@ -80,6 +80,6 @@ def test_residual_correlation_against_numpy_correlate() -> None:
     # cross-correlation at lag m is sum u[k] r[k+m]: the planted 2-sample delay shows at m = +2 only
     np.testing.assert_allclose(cross, full[mid - 10: mid + 11], rtol=1e-12, atol=1e-15)
     assert np.argmax(np.abs(cross)) == 12 and abs(cross[12]) > 0.9
-    assert auto[0] == pytest.approx(1.0)
+    assert auto.size == 10 and np.max(np.abs(auto)) < 0.1  # lags 1..10: the residual is white
     with pytest.raises(DataError, match="same length"):
         plots.plot_residual_correlation(r[:5], u[:5], 0.02, ax=canvas.axes[0])

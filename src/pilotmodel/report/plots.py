@@ -266,14 +266,17 @@ def plot_residual_correlation(residuals: ArrayLike, u: ArrayLike, dt: float, *, 
     if r.shape != x.shape or r.size < 10:
         raise DataError(f"residuals and input must have the same length >= 10, got {r.size} and {x.size}")
     n_lag = int(min(max_lag_s / dt, r.size // 4))
-    lags = np.arange(0, n_lag + 1)
+    lags = np.arange(1, n_lag + 1)  # lag 0 of the autocorrelation is 1 by definition: not drawn
     xlags = np.arange(-n_lag, n_lag + 1)
     band = 1.96 / np.sqrt(r.size)
+    auto = _xcorr(r, r, lags)
+    cross = _xcorr(x, r, xlags)
     ax.axhspan(-band, band, color=COLORS["model"], alpha=0.1, linewidth=0, label="±1.96/√N (white)")
-    ax.plot(lags * dt, _xcorr(r, r, lags), color=COLORS["second"], linewidth=1.4,
-            label="residual autocorrelation")
-    ax.plot(xlags * dt, _xcorr(x, r, xlags), color=COLORS["model"], linewidth=1.4,
+    ax.plot(lags * dt, auto, color=COLORS["second"], linewidth=1.4, label="residual autocorrelation")
+    ax.plot(xlags * dt, cross, color=COLORS["model"], linewidth=1.4,
             label="input → residual cross-correlation")
+    top = 1.25 * max(4.0 * band, float(np.max(np.abs(auto), initial=0.0)), float(np.max(np.abs(cross))))
+    ax.set_ylim(-min(top, 1.05), min(top, 1.05))
     ax.axhline(0.0, color="#495057", linewidth=0.8)
     ax.axvline(0.0, color="#495057", linewidth=0.6, linestyle=":")
     ax.set_xlabel("lag (s)")
