@@ -73,3 +73,44 @@ def test_estimate_mode_holds_input_before_t0() -> None:
     p = PilotParams(K=0.8, T1=0.6, T2=0.1, T3=0.4, tau=0.2)
     out = _model_output(p, t, u, rest=False)
     assert abs(out[0]) < 1e-12 and out[-1] == pytest.approx(0.8 * 1.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("estimate_initial", [True, False])
+def test_jacobian_matches_finite_differences(estimate_initial: bool) -> None:
+    """The refinement's Jacobian (analytic in K, T3, tau, nuisance; central differences in T1, T2)
+    against central differences of the model output with step 1e-6: agreement to 1e-7 relative
+    (the differences' own truncation and rounding error is about 1e-9)."""
+    from pilotmodel.identify._refine import _jac_block, predict
+
+    t = np.arange(0, 20, 1 / 50)
+    u = np.sin(0.5 * t) * (t > 1) - (t > 3)
+    p = prepare(Recording(t=t, u=u, y=np.cos(t)), offsets=True, estimate_initial=estimate_initial)
+    th = {"K": -1.3, "T1": 0.9, "T2": 0.15, "T3": 1.7, "tau": 0.437}
+    nu = np.array([0.1, 0.05, -0.02]) if estimate_initial else np.array([0.1, 0.3])
+    _, J, Jn = _jac_block(p, th, nu, ("K", "T1", "T2", "T3", "tau"))
+    for i, k in enumerate(("K", "T1", "T2", "T3", "tau")):
+        h = 1e-6 * max(1.0, abs(th[k]))
+        up, dn = dict(th), dict(th)
+        up[k] += h
+        dn[k] -= h
+        fd = (predict(p, up, nu) - predict(p, dn, nu)) / (2 * h)
+        assert np.max(np.abs(fd - J[:, i])) <= 1e-7 * np.max(np.abs(fd)), k
+    for j in range(nu.size):
+        up, dn = nu.copy(), nu.copy()
+        up[j] += 1e-6
+        dn[j] -= 1e-6
+        fd = (predict(p, th, up) - predict(p, th, dn)) / 2e-6
+        assert np.max(np.abs(fd - Jn[:, j])) <= 1e-7 * max(1.0, np.max(np.abs(fd)))
+
+
+def test_ar_model_recovers_strong_colour() -> None:
+    """Least-squares AR fit: an AR(1) remnant with coefficient 0.98 is found with order 1 and a
+    coefficient within 0.01 (8000 samples: the estimate's sd is about 0.002)."""
+    from scipy.signal import lfilter
+
+    from pilotmodel.identify._noise import fit_ar
+
+    e = lfilter([1.0], [1.0, -0.98], np.random.default_rng(5).standard_normal(8000))
+    ar = fit_ar(e)
+    assert ar.order == 1 and abs(ar.a[0] - 0.98) < 0.01
+    assert fit_ar(np.random.default_rng(6).standard_normal(4000)).order == 0

@@ -2,8 +2,8 @@
 
 For least squares with residual covariance Sigma, the estimate's covariance is the sandwich
 ``(J'J)^-1 J' Sigma J (J'J)^-1``; with white residuals it reduces to ``s^2 (J'J)^-1``.  Each
-recording's residuals get an autoregressive model AR(p), p chosen by BIC (Yule-Walker
-equations), whose spectrum ``S(w) = s_e^2 / |A(e^jw)|^2`` gives ``J' Sigma J`` through
+recording's residuals get an autoregressive model AR(p), p chosen by BIC (least squares),
+whose spectrum ``S(w) = s_e^2 / |A(e^jw)|^2`` gives ``J' Sigma J`` through
 the FFT of the Jacobian columns (zero-padded to at least 2N, so the lagged products are
 linear, not circular).  This keeps the intervals honest under coloured remnant.
 """
@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_toeplitz
 
 __all__ = ["ARModel", "block_length", "fit_ar", "sandwich"]
 
@@ -55,35 +54,38 @@ class ARModel:
         return float(s0 / self.variance)
 
 
-def _acov(r: NDArray[np.float64], pmax: int) -> NDArray[np.float64]:
-    """Biased autocovariance at lags 0..pmax (a few dot products: pmax is small)."""
-    n = r.size
-    x = r - r.mean()
-    return np.array([x[: n - k] @ x[k:] for k in range(pmax + 1)]) / n
-
-
 def fit_ar(r: NDArray[np.float64], *, pmax: int | None = None) -> ARModel:
-    """AR model of the residuals, order 0..pmax chosen by BIC (Yule-Walker)."""
+    """AR model of the residuals, order 0..pmax chosen by BIC.
+
+    Least squares (the covariance method, one QR of the lagged matrix serves every order):
+    unlike the Yule-Walker equations it is not biased towards zero for strongly correlated
+    remnant (an AR(1) coefficient near 1), which matters for the whitening.  Coefficients whose
+    polynomial has a root at or outside 0.995 are shrunk inside, so the spectrum stays finite.
+    """
     n = r.size
     if pmax is None:
         pmax = int(min(30, max(0, n // 20)))
-    ac = _acov(r, pmax)
-    if ac[0] <= 0:
-        return ARModel(a=np.zeros(0), sigma2=0.0)
-    best = ARModel(a=np.zeros(0), sigma2=float(ac[0]))
-    best_bic = n * np.log(ac[0])
-    for p in range(1, pmax + 1):
-        try:
-            a = solve_toeplitz(ac[:p], ac[1: p + 1])
-        except np.linalg.LinAlgError:
-            break
-        s2 = float(ac[0] - a @ ac[1: p + 1])
-        if s2 <= 0:
-            break
-        bic = n * np.log(s2) + p * np.log(n)
-        if bic < best_bic:
-            best, best_bic = ARModel(a=np.asarray(a), sigma2=s2), bic
-    return best
+    x = r - r.mean()
+    var0 = float(x @ x / n)
+    if var0 <= 0 or pmax == 0:
+        return ARModel(a=np.zeros(0), sigma2=max(var0, 0.0))
+    X = np.lib.stride_tricks.sliding_window_view(x, pmax + 1)[:, ::-1]   # rows: x[t], x[t-1], ...
+    target, lags = X[:, 0], X[:, 1:]
+    m = target.size
+    Q, R = np.linalg.qr(lags)
+    qy = Q.T @ target
+    rss = float(target @ target) - np.concatenate([[0.0], np.cumsum(qy * qy)])  # RSS for p = 0..pmax
+    rss = np.maximum(rss, 1e-300)
+    bic = m * np.log(rss / m) + np.arange(pmax + 1) * np.log(m)
+    p = int(np.argmin(bic))
+    if p == 0:
+        return ARModel(a=np.zeros(0), sigma2=var0)
+    a = np.linalg.solve(R[:p, :p], qy[:p])
+    roots = np.roots(np.concatenate([[1.0], -a]))
+    big = float(np.max(np.abs(roots))) if roots.size else 0.0
+    if big >= 0.995:
+        a = a * (0.995 / big) ** np.arange(1, p + 1)
+    return ARModel(a=np.asarray(a), sigma2=float(rss[p] / m))
 
 
 def sandwich(J_blocks: Sequence[NDArray[np.float64]], models: Sequence[ARModel],
