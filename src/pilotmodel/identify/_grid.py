@@ -29,7 +29,7 @@ from ._prep import Prepared
 __all__ = ["Candidate", "grid_search", "t_grid"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Candidate:
     """A grid point: lags, delay, the numerator it implies, and its profiled cost."""
 

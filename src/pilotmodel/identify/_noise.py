@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 __all__ = ["ARModel", "block_length", "fit_ar", "sandwich"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class ARModel:
     """r[n] = sum_k a[k] r[n-k] + e[n], var(e) = sigma2."""
 

@@ -12,7 +12,7 @@ from ..signals import Recording
 __all__ = ["Prepared", "prepare"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Prepared:
     """A recording as the fit uses it.
 

@@ -26,7 +26,7 @@ __all__ = ["NAMES", "Layout", "Refined", "evaluate", "refine"]
 NAMES = ("K", "T1", "T2", "T3", "tau")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Layout:
     """Which shared parameters are free, and where each recording's nuisance sits."""
 
@@ -188,7 +188,7 @@ def evaluate(preps: Sequence[Prepared], lay: Layout, x: NDArray[np.float64]
     return r, J
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Refined:
     """A refinement's end point.
 
