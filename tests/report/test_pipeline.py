@@ -203,3 +203,18 @@ def test_missing_ngspice_is_one_line_and_leaves_no_report(tmp_path: Path) -> Non
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "ngspice" in lines[0] and "Traceback" not in proc.stderr
     assert not (tmp_path / "out" / "report.html").exists()
+
+
+def test_cli_report_fit_options_and_a_bad_second_file(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    good = tmp_path / "trial_01.csv"
+    write_csv(good, _trials(1)[0])
+    r = cli(["report", good, "--fix", "tau=0.42", "--json", "--quiet", "--out", tmp_path / "a"])
+    assert r.rc == 0, r.err
+    res = json.loads(r.out)
+    assert res["model"]["tau"] == 0.42 and res["fit"]["params"]["tau"]["std"] == 0.0
+    # a bad file after a good one: still exactly one line, and no report
+    r = cli(["report", good, tmp_path / "missing.csv", "--out", tmp_path / "b"])
+    assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "missing.csv" in r.err
+    r = cli(["report", good, "--fix", "taux=1", "--out", tmp_path / "c"])
+    assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "--fix" in r.err
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()

@@ -8,6 +8,7 @@ from typing import Any
 from ..io import read_model, read_recording
 from ..report.pipeline import ReportSpec, make_report, write_report
 from ._common import Progress, print_json
+from ._fit import spec_from_args
 
 __all__ = ["register", "run"]
 
@@ -39,6 +40,21 @@ def register(sub: Any) -> None:
     p.add_argument("--time-col", default=None, metavar="C", help="time column")
     p.add_argument("--input-col", default=None, metavar="C", help="input column (altitude deviation)")
     p.add_argument("--output-col", default=None, metavar="C", help="output column (yoke)")
+    p.add_argument("--nan-policy", choices=("refuse", "drop", "interpolate"), default="refuse",
+                   help="missing values: refuse (default), drop the rows, or interpolate")
+    p.add_argument("--resample", action="store_true", help="resample non-uniform time stamps (reported)")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter in the fit, e.g. --fix tau=0.2 (repeatable)")
+    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
+                   help="search bounds of the fit, e.g. --bound tau=0:1")
+    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
+    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
+                   help="initial state: estimate it (default) or assume rest")
+    p.add_argument("--noise", choices=("ar", "sandwich", "white"), default="ar",
+                   help="noise model of the fit's intervals (default ar; see pilotmodel fit --help)")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="N moving-block bootstrap refits for the intervals (default 0)")
+    p.add_argument("--bootstrap-seed", dest="seed", type=int, default=0, help="bootstrap seed")
     p.add_argument("--no-trials", action="store_true", help="skip the per-trial fits")
     p.add_argument("--title", default="Pilot model report", help="page title")
     p.add_argument("--json", action="store_true", help="print results.json on stdout")
@@ -47,21 +63,24 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read, fit, build and write the report."""
-    progress = Progress(len(args.recordings), "report", quiet=args.quiet)
-    recs = []
-    for path in args.recordings:
-        recs.append(read_recording(path, fmt=args.fmt, time_col=args.time_col, input_col=args.input_col,
-                                   output_col=args.output_col))
-        progress.advance(note=f"read {path}")
-    model = read_model(args.model) if args.model else None
+    """Read, fit, build and write the report.
+
+    Options and files are all checked before anything is printed, so bad input gives exactly
+    one line on stderr (and no report).
+    """
     spice = args.spice or args.monte_carlo > 0
     spec = ReportSpec(realize=args.realize or spice, spice=spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
-                      per_trial=not args.no_trials, title=args.title)
+                      per_trial=not args.no_trials, title=args.title, fit_spec=spec_from_args(args))
+    model = read_model(args.model) if args.model else None
+    recs = [read_recording(path, fmt=args.fmt, time_col=args.time_col, input_col=args.input_col,
+                           output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample)
+            for path in args.recordings]
+    progress = Progress(1, "report", quiet=args.quiet)
+    progress.stage(f"read {len(recs)} recording(s)")
     report = make_report(recs, spec=spec, model=model, progress=progress.stage)
     files = write_report(report, args.out)
     if args.json:
         print_json(report.results)
-    progress.stage(f"wrote {files.html} ({len(files.figures)} figures, results in {files.results.name})")
+    progress.advance(note=f"wrote {files.html} ({len(files.figures)} figures, {files.results.name})")
     return 0
