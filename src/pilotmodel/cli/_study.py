@@ -59,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {f.text}")
     else:
         print("  no significant learning or fatigue trend")
+    for pt in st.population:
+        if pt.param in ("tau", "T1") and pt.heterogeneity_p < st.alpha:
+            print(f"  the pilots' {pt.param} trends differ (F-test p = {pt.heterogeneity_p:.2g})")
     if st.outliers:
         print(f"  {len(st.outliers)} outlier(s) flagged (see the page)")
     print(f"page: {out.html}\ndata: {out.json}")

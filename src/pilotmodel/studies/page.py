@@ -27,7 +27,7 @@ from .._files import atomic_write_bytes, atomic_write_text
 from .._version import __version__
 from ..report.html import Figure, Metrics, Note, Num, Page, Paragraph, Section, Table, render_page
 from .plots import UNITS, slopes_figure, spread_figure, trends_figure, variance_figure
-from .stats import StudyStats, analyze
+from .stats import MAD_CONSISTENCY, StudyStats, analyze
 from .table import PARAMS, ResultsTable
 
 __all__ = ["StudyOutput", "build_page", "write_study"]
@@ -73,12 +73,26 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
         ("error rows", _n(stats.n_error, "n_error", 6)),
         ("pilots", _n(n_pilots, "n_pilots", 6)),
     ))]
-    if stats.findings:
-        for f in stats.findings:
-            overview.append(Note(parts=(f.text,), kind="warning" if f.kind == "fatigue" else "info"))
-    else:
-        overview.append(Note(parts=(f"No significant learning (falling τ or T1) or fatigue (rising τ) "
-                                    f"at α = {stats.alpha:g} (Holm-adjusted over the pilots).",), kind="ok"))
+    step = {"trial": "trial", "session": "session", "order": "recording"}
+    for i, f in enumerate(stats.findings):
+        k = f"findings[{i}]"
+        who = f"{f.pilot}: " if f.pilot else "all pilots: "
+        test = "Holm-adjusted p = " if f.pilot else "random-effects p = "
+        count = " trials" if f.pilot else " pilots"
+        overview.append(Note(parts=(
+            f"{who}{f.kind} — {f.what}: slope ", _n(f.slope, f"{k}.slope", 3, f"s per {step[f.x]}"),
+            f" ({test}", _n(f.p_value, f"{k}.p_value", 2), ", ", _n(f.n, f"{k}.n", 6), f"{count})."),
+            kind="warning" if f.kind == "fatigue" else "info"))
+    if not stats.findings:
+        overview.append(Note(parts=("No significant learning (falling τ or T1) or fatigue (rising τ) at α = ",
+                                    _n(stats.alpha, "alpha", 3), " (Holm-adjusted over the pilots)."),
+                             kind="ok"))
+    for j, pt in enumerate(stats.population):
+        if pt.param in ("tau", "T1") and pt.heterogeneity_p < stats.alpha:
+            overview.append(Note(parts=(
+                f"The pilots' {_SYM[pt.param]} trends differ (F-test p = ",
+                _n(pt.heterogeneity_p, f"population[{j}].heterogeneity_p", 2),
+                "): read each pilot's trend rather than the population's mean slope."), kind="info"))
     for note in stats.notes:
         overview.append(Note(parts=(note,), kind="info"))
     sections = [Section(title="Overview", anchor="overview", blocks=tuple(overview),
@@ -177,12 +191,13 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
             Table(columns=("file", "pilot", "reason"), rows=erows),)))
     sections.append(Section(title="Method", anchor="method", blocks=(Paragraph(parts=(
         "Trends: least-squares slope of each parameter against the ", stats.x,
-        " for each pilot, with a two-sided t-test on n − 2 degrees of freedom; the pilots' p-values are "
-        "Holm-adjusted per parameter. Population: common within-pilot slope (pilot intercepts, one slope), "
-        "an F-test of whether the pilots' slopes differ, and a t-test of the mean of the pilots' slopes "
-        "(two-stage random effects). Spread: one-way random-effects ANOVA (between-pilot variance from "
-        "(MSB − MSW)/n0). Outliers: robust z-score (median, 1.4826 × MAD, floored at the fits' standard "
-        "error) above the limit within a pilot.",)),)))
+        " for each pilot, with a two-sided t-test on the residual degrees of freedom; the pilots' p-values "
+        "are Holm-adjusted per parameter. Population: common within-pilot slope (pilot intercepts, one "
+        "slope), an F-test of whether the pilots' slopes differ, and a t-test of the mean of the pilots' "
+        "slopes (two-stage random effects). Spread: one-way random-effects ANOVA (between-pilot variance "
+        "from the difference of the mean squares). Outliers: robust z-score within a pilot (median, and ",
+        _n(MAD_CONSISTENCY, "methods.mad_consistency", 5), " × MAD floored at the fits' standard error) "
+        "above ", _n(stats.outlier_z, "outlier_z", 3), "."),),)))
     return Page(title=title, subtitle=f"{stats.n_ok} fits of {n_pilots} pilots", sections=tuple(sections),
                 meta=(("results", source), ("α", f"{stats.alpha:g}"), ("trend axis", stats.x),
                       ("pilotmodel", __version__)),
@@ -242,6 +257,7 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
     page = build_page(table, stats, title=title, source=source, figures=figures)
     data = stats.to_dict() | {
         "n_pilots": len(stats.pilots), "source": table.path, "pilotmodel_version": __version__,
+        "methods": {"mad_consistency": MAD_CONSISTENCY},
         "errors": [{"file": str(r["file"]), "pilot": str(r["pilot"]), "error": str(r["error"])}
                    for r in table.errors().rows]}
     fig_paths = []

@@ -42,6 +42,7 @@ from ..errors import DataError, ParameterError
 from .table import PARAMS, ResultsTable
 
 __all__ = [
+    "MAD_CONSISTENCY",
     "Finding",
     "Outlier",
     "ParamSummary",
@@ -58,6 +59,9 @@ __all__ = [
 
 _NUM = re.compile(r"[-+]?\d+(?:\.\d+)?")
 _STEP = {"trial": "trial", "session": "session", "order": "recording"}
+
+#: MAD × this estimates the standard deviation of normal data (1 / Φ⁻¹(3/4)).
+MAD_CONSISTENCY = 1.4826
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -167,13 +171,21 @@ class Outlier:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Finding:
-    """A conclusion: ``kind`` "learning" or "fatigue", for a pilot ("" = the population)."""
+    """A conclusion: ``kind`` "learning" or "fatigue", for a pilot ("" = the population).
+
+    ``slope`` is per step of ``x``; ``p_value`` is Holm-adjusted for a pilot, the random-effects
+    test's for the population; ``n`` counts trials (a pilot) or pilots (the population); ``what``
+    says it in words ("transport delay τ falls") and ``text`` is the whole sentence.
+    """
 
     pilot: str
     kind: str
     param: str
+    what: str
     slope: float
     p_value: float
+    n: int
+    x: str
     text: str
 
 
@@ -182,6 +194,7 @@ class StudyStats:
     """Everything :func:`analyze` found.  ``to_dict()`` gives the ``study.json`` content."""
 
     alpha: float
+    outlier_z: float
     x: str
     n_rows: int
     n_ok: int
@@ -413,7 +426,7 @@ def _population(param: str, axis: str, series: Mapping[str, tuple[NDArray[np.flo
 def _robust_z(vals: NDArray[np.float64], floor: float) -> NDArray[np.float64]:
     med = float(np.median(vals))
     mad = float(np.median(np.abs(vals - med)))
-    scale = max(1.4826 * mad, floor, 1e-12 * max(abs(med), 1.0))
+    scale = max(MAD_CONSISTENCY * mad, floor, 1e-12 * max(abs(med), 1.0))
     return (vals - med) / scale
 
 
@@ -505,13 +518,9 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: str = "auto", outli
     if short:
         notes.append(f"fewer than 3 trials, no trend test: {', '.join(short)}")
 
-    for pt in population:
-        if pt.param in ("tau", "T1") and math.isfinite(pt.heterogeneity_p) and pt.heterogeneity_p < alpha:
-            notes.append(f"the pilots' {pt.param} trends differ (F-test p = {pt.heterogeneity_p:.2g}): "
-                         "read each pilot's trend rather than the population mean")
     findings = _findings(trends, population, alpha)
     outliers = _outliers(groups, params, outlier_z, ok_rows)
-    return StudyStats(alpha=alpha, x=axis, n_rows=table.n_rows, n_ok=len(ok_rows),
+    return StudyStats(alpha=alpha, outlier_z=outlier_z, x=axis, n_rows=table.n_rows, n_ok=len(ok_rows),
                       n_error=table.n_rows - len(ok_rows), pilots=tuple(pilots), variance=variance,
                       trends=tuple(trends), population=tuple(population), outliers=outliers,
                       findings=findings, notes=tuple(notes))
@@ -526,16 +535,16 @@ def _findings(trends: Sequence[Trend], population: Sequence[PopulationTrend],
     for t in trends:
         for param, direction, kind, what in rules:
             if t.param == param and t.direction == direction:
-                out.append(Finding(pilot=t.pilot, kind=kind, param=param, slope=t.slope,
-                                   p_value=t.p_adjusted,
+                out.append(Finding(pilot=t.pilot, kind=kind, param=param, what=what, slope=t.slope,
+                                   p_value=t.p_adjusted, n=t.n, x=t.x,
                                    text=f"{t.pilot}: {kind} — {what} by {abs(t.slope):.3g} "
                                         f"s per {_STEP[t.x]} "
                                         f"(Holm-adjusted p = {t.p_adjusted:.2g}, n = {t.n})"))
     for pt in population:
         for param, direction, kind, what in rules:
             if pt.param == param and pt.direction == direction:
-                out.append(Finding(pilot="", kind=kind, param=param, slope=pt.mean_slope,
-                                   p_value=pt.mean_slope_p,
+                out.append(Finding(pilot="", kind=kind, param=param, what=what, slope=pt.mean_slope,
+                                   p_value=pt.mean_slope_p, n=pt.n_pilots, x=pt.x,
                                    text=f"all pilots: {kind} — {what} by {abs(pt.mean_slope):.3g} s "
                                         f"per {_STEP[pt.x]} on average (random-effects p = "
                                         f"{pt.mean_slope_p:.2g}, {pt.n_pilots} pilots)"))
