@@ -147,6 +147,31 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
     return best, len(cands), sols
 
 
+def _split_fold(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float, float]],
+                best: Refined, spec: FitSpec) -> tuple[Refined, Refined]:
+    """Escape the T1 = T2 fold: the model is symmetric in the two lags, so the gradient across
+    T1 = T2 vanishes there and a refinement can stop on the fold while a split pair fits better
+    (e.g. when the lead nearly cancels the fast lag).  When the lags came out within 5 %, restart
+    from split pairs and keep the best.  Returns (best, the best split refinement)."""
+    if "T1" in spec.fixed or "T2" in spec.fixed:
+        return best, best
+    th = lay.shared(best.x)
+    a, b = max(th["T1"], th["T2"]), min(th["T1"], th["T2"])
+    if a - b > 0.05 * a:
+        return best, best
+    lo2, hi1 = bounds["T2"][0], bounds["T1"][1]
+    top = best
+    split = best
+    for f in (4.0, 15.0):
+        start = dict(th, T1=min(a * 1.1, hi1), T2=max(a / f, lo2))
+        res = refine(preps, lay, _start_vector(preps, lay, start, bounds), bounds)
+        if split is best or res.cost < split.cost:
+            split = res
+        if res.cost < top.cost:
+            top = res
+    return top, split
+
+
 def _cost(preps: list[Prepared], lay: Layout, x: NDArray[np.float64],
           whiten: Sequence[NDArray[np.float64]] | None) -> float:
     r, J = evaluate(preps, lay, x)
@@ -211,6 +236,9 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     bounds = _bounds_for(spec, min(r.duration for r in recs))
     lay = Layout.build(preps, spec.fixed)
     best, n_starts, sols = _global(preps, spec, bounds, lay)
+    best, split = _split_fold(preps, lay, bounds, best, spec)
+    if split is not best:
+        sols.append(split)
     method = f"global grid ({n_starts} start(s)) + joint refinement ({best.nfev} evaluations)"
     best, how = _noise_refine(preps, lay, bounds, best, spec, [s.x for s in sols])
     return _finish(recs, preps, spec, lay, bounds, best, method + how, progress)
