@@ -20,9 +20,10 @@ import pytest
 from scipy.io import savemat
 
 from pilotmodel.cli import main
+from pilotmodel.errors import ParameterError
 from pilotmodel.io import read_recording, write_xplane
 from pilotmodel.signals import Recording
-from pilotmodel.studies.batch import BatchProgress, run_batch
+from pilotmodel.studies.batch import BatchProgress, lock_path, run_batch
 from pilotmodel.studies.runner import StopFlag
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import SyntheticStudy
@@ -216,3 +217,19 @@ def test_every_reader_format_in_one_batch(tmp_path: Path, study_dir: tuple[Path,
     # through X-Plane's 5-decimal cells and the ft input: K per ft, the dynamics unchanged
     assert 100 * rows[".txt"]["K"] == pytest.approx(rows[".csv"]["K"], rel=0.02)
     assert np.isclose(rows[".txt"]["tau"], rows[".csv"]["tau"], atol=0.01)
+
+
+def test_a_second_batch_on_the_same_table_is_refused(study_copy: Path) -> None:
+    out = study_copy.parent / "results.csv"
+    with subprocess.Popen(["sleep", "30"]) as other:  # a live process stands for the other batch
+        try:
+            lock_path(out).write_text(f"{other.pid}\n")
+            with pytest.raises(ParameterError, match=f"another batch \\(process {other.pid}\\)"):
+                run_batch(study_copy, out=out, workers=1, handle_signals=False)
+            assert lock_path(out).read_text() == f"{other.pid}\n" and not out.exists()
+        finally:
+            other.kill()
+    other.wait()
+    # its writer is gone: the stale lock is taken over, and dropped at the end
+    res = run_batch(study_copy / "p01_trial01.csv", out=out, workers=1, handle_signals=False)
+    assert res.n_ok == 1 and not lock_path(out).exists()

@@ -24,7 +24,7 @@ from .runner import RunOutcome, StopFlag, default_workers, run_inline, run_local
 from .store import ResultsStore, open_store, output_format
 from .work import BatchSpec, BatchTask, error_row, joint_key, run_task
 
-__all__ = ["BatchProgress", "BatchResult", "joint_path", "run_batch"]
+__all__ = ["BatchProgress", "BatchResult", "joint_path", "lock_path", "run_batch"]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -183,12 +183,17 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
         raise ParameterError(f"--workers must be >= 1, got {workers}")
     out_p = Path(out)
     jpath = joint_path(out_p)
-    exclude = [out_p, journal_path(out_p), jpath, journal_path(jpath)]
+    exclude = [out_p, journal_path(out_p), jpath, journal_path(jpath), lock_path(out_p)]
     items = discover(source, pattern=pattern, manifest=manifest, exclude=exclude)
     stop = stop or StopFlag()
     emit = progress or (lambda ev: None)
 
-    store = open_store(out_p, fmt=kind)
+    lock = _take_lock(out_p)
+    try:
+        store = open_store(out_p, fmt=kind)
+    except BaseException:
+        _drop_lock(lock)
+        raise
     jstore: ResultsStore | None = None
     n_fitted = n_joint = n_skipped = 0
     outcome: RunOutcome | None = None
@@ -231,9 +236,12 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
                     outcome = jout
         wall = time.perf_counter() - t0
     finally:
-        store.close()
-        if jstore is not None:
-            jstore.close()
+        try:
+            store.close()
+            if jstore is not None:
+                jstore.close()
+        finally:
+            _drop_lock(lock)
     found = {i.file for i in items}
     mine = [r for r in store.rows if str(r["file"]) in found]
     errs = tuple(str(r["file"]) for r in mine if r["status"] != "ok")
@@ -243,6 +251,55 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
                        n_error=len(errs), error_files=errs,
                        n_joint=n_joint, interrupted=stop.requested, reason=stop.reason, wall_s=wall,
                        backend=outcome.backend, workers=outcome.workers)
+
+
+def lock_path(path: str | os.PathLike[str]) -> Path:
+    """The lock file that marks the results table at ``path`` as being written by a batch."""
+    p = Path(path)
+    return p.with_name(f".{p.name}.lock")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - someone else's process
+        return True
+    return True
+
+
+def _take_lock(out: Path) -> Path:
+    """Refuse to write a table another running batch is writing (two writers would duplicate rows).
+
+    The lock is a file holding the writer's process id, created with O_EXCL; a lock left by a
+    process that no longer runs (a crash, a kill -9) is taken over.
+    """
+    lock = lock_path(out)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(3):
+        try:
+            fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid > 0 and pid != os.getpid() and _alive(pid):
+                raise ParameterError(f"--out {out}: another batch (process {pid}) is writing this table; "
+                                     f"wait for it, or stop it (if it is gone, delete {lock.name})") from None
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(lock)  # stale: its writer is gone
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return lock
+    raise ParameterError(f"--out {out}: cannot take the lock {lock.name}")
+
+
+def _drop_lock(lock: Path) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(lock)
 
 
 def _joint_tasks(items: Sequence[StudyItem], rows: Sequence[Mapping[str, Any]], jstore: ResultsStore,
