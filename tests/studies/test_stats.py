@@ -166,3 +166,18 @@ def test_study_page_numbers_match_the_json_and_the_page_is_self_contained(tmp_pa
     assert data["findings"][0]["pilot"] == "p0" and data["n_error"] == 1
     assert Path(out.trends_csv).read_text().splitlines()[0].startswith("pilot,param,x,n,slope")
     assert all(Path(f).read_bytes()[:4] == b"\x89PNG" for f in out.figures)
+
+
+def test_robust_trend_columns_resist_one_odd_trial() -> None:
+    tab = _table(np.random.default_rng(21), n_pilots=2, n_trials=8, tau_slope={0: -0.03})
+    rows = [dict(r) for r in tab.rows]
+    last = max(i for i, r in enumerate(rows) if r["pilot"] == "p1")
+    rows[last]["tau"] += 0.3  # one odd last trial of a pilot with no trend
+    st = analyze(ResultsTable(rows=tuple(rows)), params=("tau",))
+    t0, t1 = st.trend("p0", "tau"), st.trend("p1", "tau")
+    x = np.arange(1, 9, dtype=float)
+    y0 = np.array([r["tau"] for r in rows if r["pilot"] == "p0"])
+    assert t0.theil_sen_slope == pytest.approx(sps.theilslopes(y0, x).slope, rel=1e-12)
+    assert t0.kendall_p == pytest.approx(sps.kendalltau(x, y0).pvalue, rel=1e-12) and t0.kendall_p < 0.01
+    # least squares is pulled by the odd trial; the median of the pairwise slopes is not
+    assert t1.slope > 0.02 and abs(t1.theil_sen_slope) < 0.25 * t1.slope

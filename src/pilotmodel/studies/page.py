@@ -113,9 +113,12 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
                          _n(t.slope, f"{k}.slope", 3, f"{unit}/{t.x}" if unit else f"/{t.x}"),
                          (_n(t.slope_lo, f"{k}.slope_lo", 3), " … ", _n(t.slope_hi, f"{k}.slope_hi", 3)),
                          _n(t.p_value, f"{k}.p_value", 2), _n(t.p_adjusted, f"{k}.p_adjusted", 2),
+                         _n(t.theil_sen_slope, f"{k}.theil_sen_slope", 3),
+                         _n(t.kendall_p, f"{k}.kendall_p", 2),
                          t.direction))
         trend_blocks.append(Table(
-            columns=("pilot", "n", "slope", "95 % interval", "p", "p (Holm)", "trend"),
+            columns=("pilot", "n", "slope", "95 % interval", "p", "p (Holm)", "Theil–Sen slope",
+                     "Kendall p", "trend"),
             rows=tuple(rows), caption=f"Trend of {_SYM[p]} per pilot (least squares, t-test)"))
     prow = []
     for j, pt in enumerate(stats.population):
@@ -275,7 +278,7 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
     pil_head = ["pilot", "n_trials", "mean_fit_percent"] + [
         f"{p}_{k}" for p in PARAMS for k in ("mean", "sd", "median", "mean_std")]
     tr_head = ["pilot", "param", "x", "n", "slope", "slope_se", "slope_lo", "slope_hi", "t_stat", "df",
-               "p_value", "p_adjusted", "direction"]
+               "p_value", "p_adjusted", "direction", "theil_sen_slope", "kendall_p"]
     tr_rows = [[getattr(t, k) for k in tr_head] for t in stats.trends]
     paths = {"json": out / "study.json", "html": out / "study.html", "pilots": out / "pilots.csv",
              "trends": out / "trends.csv"}

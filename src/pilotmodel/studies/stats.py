@@ -114,7 +114,9 @@ class Trend:
 
     ``slope`` is in the parameter's unit per step of ``x`` (s per trial for τ); ``p_adjusted`` is
     Holm-adjusted over the pilots; ``direction`` is "falling", "rising" or "none" (not significant
-    at ``alpha``).
+    at ``alpha``).  ``theil_sen_slope`` (median of the pairwise slopes) and ``kendall_p`` (Kendall's
+    τ test of a monotonic trend) are outlier-resistant checks of the same trend: a least-squares
+    trend that one odd trial makes shows as a Theil-Sen slope near zero and a large Kendall p.
     """
 
     pilot: str
@@ -131,6 +133,8 @@ class Trend:
     p_value: float
     p_adjusted: float
     direction: str
+    theil_sen_slope: float
+    kendall_p: float
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -423,6 +427,15 @@ def _population(param: str, axis: str, series: Mapping[str, tuple[NDArray[np.flo
                            direction=_direction(ms, mp, alpha))
 
 
+def _robust_trend(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[float, float]:
+    """Theil-Sen slope and Kendall's τ p-value (NaN with fewer than 3 distinct x)."""
+    if x.size < 3 or np.unique(x).size < 3:
+        return math.nan, math.nan
+    ts = float(sps.theilslopes(y, x).slope)
+    kp = float(sps.kendalltau(x, y).pvalue)
+    return ts, kp if math.isfinite(kp) else 1.0
+
+
 def _robust_z(vals: NDArray[np.float64], floor: float) -> NDArray[np.float64]:
     med = float(np.median(vals))
     mad = float(np.median(np.abs(vals - med)))
@@ -505,15 +518,16 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: str = "auto", outli
             y = np.array([float(r[p]) for r in rows])
             series[name] = (x, y)
             f = _ols(x, y)
-            raw.append((name, used, x.size, f))
-        adj = holm([f.p for _, _, _, f in raw])
-        for (name, used, n, f), pa in zip(raw, adj, strict=True):
+            raw.append((name, used, x.size, f, *_robust_trend(x, y)))
+        adj = holm([f.p for _, _, _, f, _, _ in raw])
+        for (name, used, n, f, ts, kp), pa in zip(raw, adj, strict=True):
             half = float(sps.t.ppf(1 - alpha / 2, f.df)) * f.se if f.df >= 1 else math.nan
             trends.append(Trend(pilot=name, param=p, x=used, n=n, slope=f.slope, slope_se=f.se,
                                 slope_lo=f.slope - half, slope_hi=f.slope + half, intercept=f.intercept,
                                 t_stat=f.t, df=f.df, p_value=f.p, p_adjusted=float(pa),
-                                direction=_direction(f.slope, float(pa), alpha)))
-        population.append(_population(p, axis, series, [f.slope for *_, f in raw], alpha))
+                                direction=_direction(f.slope, float(pa), alpha), theil_sen_slope=ts,
+                                kendall_p=kp))
+        population.append(_population(p, axis, series, [r[3].slope for r in raw], alpha))
     short = [name for name, rows in groups.items() if len(rows) < 3]
     if short:
         notes.append(f"fewer than 3 trials, no trend test: {', '.join(short)}")
