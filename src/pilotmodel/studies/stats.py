@@ -15,6 +15,8 @@ Draper & Smith, *Applied Regression Analysis*, 1998, ch. 1 and 14; Holm, *Scand.
 * **Per-pilot trend** — least-squares slope of the parameter against the trial number (or session,
   or order) with its t-test on n - 2 degrees of freedom; the p-values of the pilots are
   Holm-adjusted per parameter, so the chance of any false trend among the pilots is at most alpha.
+  Beside it, outlier-resistant checks: the Theil-Sen slope (median of pairwise slopes; Sen, JASA 63,
+  1968) and Kendall's τ test of a monotonic trend (scipy.stats.theilslopes, kendalltau).
 * **Population trend** — (a) the common within-pilot slope (fixed-effects ANCOVA: pilot intercepts,
   one slope; t-test on N - k - 1 d.o.f.) with an F-test of whether the pilots' slopes differ;
   (b) the two-stage random-effects test: the mean of the pilots' own slopes against zero
