@@ -32,8 +32,8 @@ chromium:
 
 demo:
 	@start=$$(date +%s); $(MAKE) --no-print-directory setup; \
-	echo "== set-up took $$(( $$(date +%s) - start )) s"; \
-	$(VENV)/bin/pilotmodel demo --out out/demo
+	setup=$$(( $$(date +%s) - start )); echo "== set-up took $$setup s"; \
+	$(VENV)/bin/pilotmodel demo --out out/demo --setup-seconds $$setup
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
