@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -143,6 +144,7 @@ def test_result_views_and_json_contract() -> None:
     for k, (lo, hi) in d["ci95"].items():
         assert lo <= d[k] <= hi and d["std"][k] >= 0
     assert d["n_samples"] == rec.n_samples and isinstance(d["warnings"], list)
+    assert json.loads(json.dumps(d))["K"] == d["K"]  # plain JSON types, no numpy scalars
     assert 0 < res.fit_percent <= 100 and 0 < res.vaf <= 100
     assert res.rmse == pytest.approx(float(np.sqrt(np.mean(res.residuals[0] ** 2))))
     assert res.bic > res.aic  # k ln N > 2k for N > e^2
