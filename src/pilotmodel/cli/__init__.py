@@ -8,12 +8,14 @@ any OSError about a file) becomes one line on stderr and exit status 2.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PilotModelError
 from . import _batch, _demo, _experiment, _fit, _model, _realize, _report, _simulate, _stability, _study
+from ..studies.runner import limit_blas_threads
 from ._common import OneLineParser
 
 # Subcommand modules, in the order `pilotmodel --help` lists them.
@@ -41,6 +43,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    # The fits and simulations work on small matrices, where a multi-threaded BLAS
+    # spends more time synchronizing than computing (2x-14x slower on 2 cores);
+    # parallelism belongs to processes (`batch --workers`).  PILOTMODEL_BLAS_THREADS overrides.
+    limit_blas_threads(int(os.environ.get("PILOTMODEL_BLAS_THREADS", "1")))
     try:
         return int(args.func(args) or 0)
     except PilotModelError as exc:
