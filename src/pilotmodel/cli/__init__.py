@@ -14,8 +14,8 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import PilotModelError
-from . import _batch, _demo, _experiment, _fit, _model, _realize, _report, _simulate, _stability, _study
 from ..studies.runner import limit_blas_threads
+from . import _batch, _demo, _experiment, _fit, _model, _realize, _report, _simulate, _stability, _study
 from ._common import OneLineParser
 
 # Subcommand modules, in the order `pilotmodel --help` lists them.
