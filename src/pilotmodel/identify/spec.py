@@ -46,7 +46,10 @@ class FitSpec:
         ``t[0]`` with zero input (minus its offset) before it.
     bootstrap : int
         Number of bootstrap refits (moving-block residual bootstrap, so coloured residuals
-        are respected) for bootstrap standard errors and percentile intervals; 0: none.
+        are respected) for bootstrap standard errors and percentile intervals; 0: none.  The
+        refits start at the estimate (local).  Under strongly coloured remnant they covered
+        less often than the default Jacobian intervals (BENCHMARKS.md, issue 3); the Jacobian
+        figures stay in ``FitResult.bootstrap``.
     seed : int
         Seed of the bootstrap's random generator.
     noise : {"ar", "sandwich", "white"}
