@@ -18,8 +18,12 @@ Examples
 -0.733
 """
 
+from importlib import import_module
+from typing import Any
+
 from ._version import __version__
 from .errors import PilotModelError, PilotModelWarning
+from .io import read_model, read_recording, write_csv, write_model, write_xplane
 from .model import (
     Decomposition,
     PilotCoeffs,
@@ -32,20 +36,103 @@ from .model import (
 from .signals import Provenance, Recording, TimeResponse
 from .simulation import simulate, simulate_tf
 
+# Heavier layers load on first use (PEP 562), so `import pilotmodel` stays light:
+# name -> (module, attribute).
+_LAZY = {
+    "FitResult": ("pilotmodel.identify", "FitResult"),
+    "FitSpec": ("pilotmodel.identify", "FitSpec"),
+    "fit": ("pilotmodel.identify", "fit"),
+    "fit_trials": ("pilotmodel.identify", "fit_trials"),
+    "prepare_step_trial": ("pilotmodel.io", "prepare_step_trial"),
+    "SynthesisSpec": ("pilotmodel.circuits", "SynthesisSpec"),
+    "Realization": ("pilotmodel.circuits", "Realization"),
+    "realize_circuit": ("pilotmodel.circuits", "realize"),
+    "write_realization": ("pilotmodel.circuits", "write_realization"),
+    "NgspiceRunner": ("pilotmodel.circuits", "NgspiceRunner"),
+    "choose_delay": ("pilotmodel.delay", "choose_delay"),
+    "pade_approximation": ("pilotmodel.delay", "pade_approximation"),
+    "allpass_cascade": ("pilotmodel.delay", "allpass_cascade"),
+    "realize_state_space": ("pilotmodel.simulation", "realize"),
+    "verify": ("pilotmodel.simulation", "verify"),
+    "ExperimentSpec": ("pilotmodel.flightsim", "ExperimentSpec"),
+    "Experiment": ("pilotmodel.flightsim", "Experiment"),
+    "run_experiment": ("pilotmodel.flightsim", "run_experiment"),
+    "stability": ("pilotmodel.flightsim", "stability"),
+    "ReportSpec": ("pilotmodel.report.pipeline", "ReportSpec"),
+    "Report": ("pilotmodel.report.pipeline", "Report"),
+    "make_report": ("pilotmodel.report.pipeline", "make_report"),
+    "write_report": ("pilotmodel.report.pipeline", "write_report"),
+    "check_report": ("pilotmodel.report.check", "check_report"),
+    "DemoSpec": ("pilotmodel.report.demo", "DemoSpec"),
+    "run_demo": ("pilotmodel.report.demo", "run_demo"),
+    "BatchSpec": ("pilotmodel.studies", "BatchSpec"),
+    "run_batch": ("pilotmodel.studies", "run_batch"),
+    "analyze_study": ("pilotmodel.studies", "analyze"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'pilotmodel' has no attribute {name!r}") from None
+    value = getattr(import_module(module), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 __all__ = [
+    "BatchSpec",
     "Decomposition",
+    "DemoSpec",
+    "Experiment",
+    "ExperimentSpec",
+    "FitResult",
+    "FitSpec",
+    "NgspiceRunner",
     "PilotCoeffs",
     "PilotModel",
     "PilotModelError",
     "PilotModelWarning",
     "PilotParams",
     "Provenance",
+    "Realization",
     "Recording",
+    "Report",
+    "ReportSpec",
+    "SynthesisSpec",
     "TimeResponse",
     "__version__",
+    "allpass_cascade",
+    "analyze_study",
+    "check_report",
+    "choose_delay",
+    "fit",
+    "fit_trials",
     "impulse_response",
+    "make_report",
     "model_from_dict",
+    "pade_approximation",
+    "prepare_step_trial",
+    "read_model",
+    "read_recording",
+    "realize_circuit",
+    "realize_state_space",
+    "run_batch",
+    "run_demo",
+    "run_experiment",
     "simulate",
     "simulate_tf",
+    "stability",
     "step_response",
+    "verify",
+    "write_csv",
+    "write_model",
+    "write_realization",
+    "write_report",
+    "write_xplane",
 ]
