@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import platform
 import time
+from functools import partial
 
 import control
 import numpy as np
@@ -74,10 +75,10 @@ def main() -> None:
         pm.simulate(PAPER, t[:100], u[:100])  # warm-up (imports, first expm)
         rep = 5 if n <= 100_000 else 3
         rep_slow = 3 if n <= 100_000 else 1
-        t_pm = best_of(lambda: pm.simulate(PAPER, t, u), rep)
-        t_lf = best_of(lambda: signal.lfilter(b, a, u), rep)
-        t_ls = best_of(lambda: signal.lsim(lti, delayed, t), rep_slow)
-        t_fr = best_of(lambda: control.forced_response(sys_ctl, T=t, U=delayed), rep_slow)
+        t_pm = best_of(partial(pm.simulate, PAPER, t, u), rep)
+        t_lf = best_of(partial(signal.lfilter, b, a, u), rep)
+        t_ls = best_of(partial(signal.lsim, lti, delayed, t), rep_slow)
+        t_fr = best_of(partial(control.forced_response, sys_ctl, T=t, U=delayed), rep_slow)
         y_pm = pm.simulate(PAPER, t, u).y
         y_ls = signal.lsim(lti, delayed, t)[1]
         y_fr = control.forced_response(sys_ctl, T=t, U=delayed).outputs
@@ -98,7 +99,8 @@ def main() -> None:
           "| error pilotmodel | error lsim+interp | error forced_response+interp |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for n, tp, tl, ts, tf, err, _ in rows:
-        e = (lambda k: f"{err[k]:.1e}" if k in err else "—")
+        def e(k: str, err: dict = err) -> str:
+            return f"{err[k]:.1e}" if k in err else "—"
         print(f"| {n:.0e} | {tp * 1e3:.2f} | {tl * 1e3:.2f} | {ts * 1e3:.1f} | {tf * 1e3:.1f} | "
               f"{ts / tp:.0f}× | {tf / tp:.0f}× | {tp / tl:.2f}× | {e('pm')} | {e('lsim')} | {e('fr')} |")
     print()
