@@ -102,7 +102,7 @@ def uniform_step(t: NDArray[np.float64], *, name: str = "t", rtol: float = 1e-6)
         # |t_k - (t_0 + k dt)| <= rtol dt for every k, in cache-sized chunks (one pass
         # over t; a NaN fails the comparison).  Below half a step it implies that t
         # increases strictly.
-        chunk = 1 << 14
+        chunk = 1 << 16
         base = np.arange(min(chunk, t.size), dtype=np.float64) * dt
         buf = np.empty_like(base)
         tol = rtol * dt

@@ -191,6 +191,18 @@ def test_bad_arrays() -> None:
         simulate(PAPER, [0.0], [1.0])
 
 
+@pytest.mark.parametrize("where", [0, 500, 2999, 2950])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_input_anywhere_is_refused(where: int, bad: float) -> None:
+    t = np.arange(3000) * 0.01
+    u = np.sin(t)
+    u[where] = bad
+    with pytest.raises(DataError, match=rf"u must be finite, got .* at index {where}"):
+        simulate(PAPER, t, u)
+    with pytest.raises(DataError, match="finite"):
+        simulate(PAPER, t, np.vstack([np.sin(t), u]))
+
+
 def test_result_is_read_only_and_independent_of_input() -> None:
     t = np.arange(100) * 0.01
     u = np.ones(100)

@@ -121,7 +121,9 @@ def _prepare(t: ArrayLike, u: ArrayLike, resample: bool) -> tuple[NDArray[np.flo
     tt = frozen_array("t", t, finite=False)
     # A private writeable copy: lfilter copies read-only inputs first; it is
     # frozen in the returned TimeResponse.
-    uu = checked_array("u", u, ndim=(1, 2))
+    # Finiteness of u is checked after the recursion (see simulate_ss): a NaN or inf
+    # in the input propagates through the IIR state to the last output sample.
+    uu = checked_array("u", u, ndim=(1, 2), finite=False)
     if uu.shape[-1] != tt.size:
         raise DataError(f"u has {uu.shape[-1]} samples per row but t has {tt.size}")
     notes: tuple[str, ...] = ()
@@ -349,28 +351,36 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
     M = N - d
     y = np.empty_like(u2)
     y[:, :min(d, N)] = y_before[:, None]
-    if M > 0:
-        uz = u2[:, :M]
-        if n == 0 or M <= 2 * n + 3:
-            z = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
-        elif n > 2:
-            z = _high_order(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
-        else:
-            bb, aa = signal.ss2tf(Phi, G, Cw, np.array([[Dw]]))
-            bb = np.asarray(bb, float).ravel()
-            aa = np.asarray(aa, float).ravel()
-            # Fold the partial-step terms g0 u_k + g1 u_{k+1} (and the one-sample lag)
-            # into the numerator, so that one lfilter pass gives z directly:
-            # Z = [z^-1 B/A + (g1 + g0 z^-1)] U  (lag)  or  Z = [B/A] U + g0 U.
-            if lag:
-                bz = np.concatenate([[0.0], bb]) + np.concatenate([g1 * aa, [0.0]]) \
-                    + np.concatenate([[0.0], g0 * aa])
+    # A non-finite input would raise floating-point warnings on its way; it is refused below.
+    with np.errstate(invalid="ignore", over="ignore"):
+        if M > 0:
+            uz = u2[:, :M]
+            if n == 0 or M <= 2 * n + 3:
+                z = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
+            elif n > 2:
+                z = _high_order(Phi, G, Cw, Dw, g0, g1, xi0, u2, M, y_before, lag)
             else:
-                bz = bb + g0 * aa if g0 else bb
-            m = max(bz.size, aa.size) - 1
-            first = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, m, y_before, lag)
-            z = _filter(bz, aa, uz, first)
-        y[:, d:] = z
+                bb, aa = signal.ss2tf(Phi, G, Cw, np.array([[Dw]]))
+                bb = np.asarray(bb, float).ravel()
+                aa = np.asarray(aa, float).ravel()
+                # Fold the partial-step terms g0 u_k + g1 u_{k+1} (and the one-sample lag)
+                # into the numerator, so that one lfilter pass gives z directly:
+                # Z = [z^-1 B/A + (g1 + g0 z^-1)] U  (lag)  or  Z = [B/A] U + g0 U.
+                if lag:
+                    bz = np.concatenate([[0.0], bb]) + np.concatenate([g1 * aa, [0.0]]) \
+                        + np.concatenate([[0.0], g0 * aa])
+                else:
+                    bz = bb + g0 * aa if g0 else bb
+                m = max(bz.size, aa.size) - 1
+                first = _direct(Phi, G, Cw, Dw, g0, g1, xi0, u2, m, y_before, lag)
+                z = _filter(bz, aa, uz, first)
+            y[:, d:] = z
+    # A non-finite input sample reaches every later output through the recursion, so
+    # the last outputs (and the input samples the delay pushed past the end) tell;
+    # the exact scan runs only then, to name the first bad sample.
+    tail_ok = np.isfinite(y[:, -1]).all() and np.isfinite(u2[:, max(M - 1, 0):]).all()
+    if n == 0 or M <= 2 * n + 3 or not tail_ok:
+        checked_array("u", uu, ndim=(1, 2))
     if uu.ndim == 1:
         y = y[0]
     y.setflags(write=False)
