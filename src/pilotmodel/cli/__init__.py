@@ -12,9 +12,9 @@ import os
 import sys
 from collections.abc import Sequence
 
+from .._blas import limit_blas_threads
 from .._version import __version__
 from ..errors import PilotModelError
-from ..studies.runner import limit_blas_threads
 from . import _batch, _demo, _experiment, _fit, _model, _realize, _report, _simulate, _stability, _study
 from ._common import OneLineParser
 

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import linalg, signal
 
+from .._blas import one_blas_thread
 from .._validate import frozen_array, uniform_step
 from ..errors import ParameterError
 from ..model import PilotModel
@@ -168,6 +169,7 @@ def _step_blocks(A: NDArray[np.float64], B: NDArray[np.float64], h: float
     return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
 
 
+@one_blas_thread
 def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
                          initial: Initial = "rest") -> TimeResponse:
     """Simulate a realization by stepping its own state equations, delay included.

@@ -19,7 +19,6 @@ up and ``crash_rows(task, reason)`` supplies its rows.  The others carry on.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing
 import os
 import signal
@@ -32,6 +31,7 @@ from dataclasses import dataclass
 from types import FrameType
 from typing import Any, Generic, TypeVar
 
+from .._blas import limit_blas_threads, single_threaded_blas
 from ..errors import ParameterError
 
 __all__ = ["RunOutcome", "StopFlag", "default_workers", "limit_blas_threads", "run_inline", "run_local",
@@ -129,62 +129,6 @@ def run_inline(tasks: Sequence[T], worker: Callable[[T], list[Row]], *,
     return RunOutcome(completed=done, interrupted=stop.requested and done < len(tasks),
                       reason=stop.reason if done < len(tasks) else "",
                       wall_s=time.perf_counter() - t0, workers=1, backend="inline")
-
-
-def _blas_handles() -> list[tuple[Any, Any]]:
-    """(set, get) thread-count functions of every OpenBLAS loaded in this process (numpy's, scipy's)."""
-    try:
-        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
-            paths = sorted({line.split()[-1] for line in fh
-                            if "openblas" in line.lower() and ".so" in line.split()[-1]})
-    except OSError:  # pragma: no cover - not Linux: leave the BLAS alone
-        return []
-    out = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:  # pragma: no cover
-            continue
-        for prefix in ("", "scipy_"):
-            for suffix in ("", "64_", "_64"):
-                setter = getattr(lib, f"{prefix}openblas_set_num_threads{suffix}", None)
-                getter = getattr(lib, f"{prefix}openblas_get_num_threads{suffix}", None)
-                if setter is not None and getter is not None:
-                    out.append((setter, getter))
-                    break
-            else:
-                continue
-            break
-    return out
-
-
-def limit_blas_threads(n: int) -> list[int]:
-    """Set the thread count of every loaded OpenBLAS to ``n``; return the previous counts.
-
-    A fit works on small matrices, where a multi-threaded BLAS spends more time synchronizing its
-    threads than computing: measured on the project's 2-core machine, 20 fits took 14 s with
-    OpenBLAS's default threads and 1.0 s with one thread.  Parallelism belongs to the batch's
-    processes, so each worker (and an inline run) uses one BLAS thread.
-    """
-    previous = []
-    for setter, getter in _blas_handles():
-        previous.append(int(getter()))
-        setter(int(n))
-    return previous
-
-
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Within the block, every loaded OpenBLAS uses one thread (restored after)."""
-    handles = _blas_handles()
-    previous = [int(g()) for _, g in handles]
-    for setter, _ in handles:
-        setter(1)
-    try:
-        yield
-    finally:
-        for (setter, _), n in zip(handles, previous, strict=True):
-            setter(n)
 
 
 def _worker_init() -> None:
