@@ -161,3 +161,11 @@ def test_model_from_dict_both_forms_and_errors() -> None:
         model_from_dict({"K": 1, "T1": 0.7, "T2": 0, "T3": 1.3})
     with pytest.raises(ParameterError, match="JSON object"):
         model_from_dict([1, 2])  # type: ignore[arg-type]
+
+
+def test_model_from_dict_reads_the_model_commands_json() -> None:
+    nested = {"coefficients": {"A1": 6.0, "A2": 7.0, "A3": 7.0, "A4": 5.0, "tau": 0.5},
+              "params": {"K": 0.7, "T1": 0.7, "T2": 0.2, "T3": 1.4, "tau": 0.5}}
+    assert isinstance(model_from_dict(nested), PilotParams)
+    nested["params"] = None  # complex poles: only the coefficients
+    assert isinstance(model_from_dict(nested), PilotCoeffs)

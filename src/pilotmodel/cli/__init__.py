@@ -8,6 +8,7 @@ any OSError about a file) becomes one line on stderr and exit status 2.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
@@ -52,6 +53,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PilotModelError as exc:
         print(f"pilotmodel {args.command}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `pilotmodel model ... | head`: the reader left, not an error
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # stdout must stay valid until exit
+        return 0
     except OSError as exc:
         name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"pilotmodel {args.command}: error: {name}{_one_line(exc.strerror or str(exc))}",

@@ -386,6 +386,11 @@ def model_from_dict(data: Mapping[str, Any], *, where: str = "model") -> PilotMo
             return PilotCoeffs(**coeffs)
     except ParameterError as exc:
         raise ParameterError(f"{where}: {exc}") from None
+    # The output of `pilotmodel model --json` nests the forms: read it as well.
+    for key in ("params", "coefficients"):
+        inner = data.get(key)
+        if isinstance(inner, Mapping):
+            return model_from_dict(inner, where=f"{where} ({key})")
     raise ParameterError(
         f"{where}: expected the keys K, T1, T2, T3, tau or A1, A2, A3, A4, tau; "
         f"got {sorted(map(str, data))}"
