@@ -8,6 +8,8 @@ points of the distinct delay basins seed a joint refinement of every parameter w
 exact simulation (fractional delay included); the lowest cost wins.  Step 3 (``_noise``):
 the covariance is the sandwich form under an AR model of the residuals, so coloured remnant
 does not make the intervals too narrow; a moving-block bootstrap is available on request.
+Other local optima that the data cannot reject (their cost within the 95 % likelihood-ratio
+threshold of the best) widen the intervals to cover them (``_rivals``).
 """
 
 from __future__ import annotations
@@ -240,8 +242,11 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     if split is not best:
         sols.append(split)
     method = f"global grid ({n_starts} start(s)) + joint refinement ({best.nfev} evaluations)"
-    best, how = _noise_refine(preps, lay, bounds, best, spec, [s.x for s in sols])
-    return _finish(recs, preps, spec, lay, bounds, best, method + how, progress)
+    white_best = best
+    best, how, rivals = _noise_refine(preps, lay, bounds, best, spec, [s.x for s in sols])
+    if best.whiten is None:
+        rivals = [r for r in sols if r is not white_best]
+    return _finish(recs, preps, spec, lay, bounds, best, method + how, progress, rivals)
 
 
 def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
@@ -259,7 +264,7 @@ def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
     th = start.to_dict()
     th.update(spec.fixed)
     best = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds)
-    best, how = _noise_refine(preps, lay, bounds, best, spec)
+    best, how, _ = _noise_refine(preps, lay, bounds, best, spec)
     return _finish(recs, preps, spec, lay, bounds, best, f"local refinement ({best.nfev} evaluations){how}",
                    None)
 
@@ -282,22 +287,28 @@ def _noise_models(r: NDArray[np.float64], blocks: Sequence[int], white: bool) ->
 
 def _noise_refine(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float, float]],
                   best: Refined, spec: FitSpec, others: Sequence[NDArray[np.float64]] = ()
-                  ) -> tuple[Refined, str]:
+                  ) -> tuple[Refined, str, list[Refined]]:
     """With ``noise="ar"``: fit an AR model to the output-error residuals and, when they are
     coloured, refine again on the prediction errors (the Gaussian likelihood with that noise
     model, as a prediction-error method does), re-estimating the AR model once more."""
     if spec.noise != "ar":
-        return best, ""
+        return best, "", []
     models = _noise_models(best.residuals, [p.n for p in preps], white=False)
     if all(m.order == 0 for m in models):
-        return best, ""
+        return best, "", []
     # the likelihood with the noise model may have its optimum in another basin: search again
     extra = [best.x, *(x for x in others if x is not best.x)]
-    best, _, _ = _global(preps, spec, bounds, lay, whiten=[m.a for m in models], extra=extra)
+    best, _, sols = _global(preps, spec, bounds, lay, whiten=[m.a for m in models], extra=extra)
     models = _noise_models(best.residuals, [p.n for p in preps], white=False)
+    first = best
     best = refine(preps, lay, best.x, bounds, whiten=[m.a for m in models])
+    # rivals: the other basins' optima, refined again with the final noise model when their
+    # cost is near enough to matter (see _rivals)
+    s2 = first.cost / max(sum(first.blocks) - lay.n, 1)
+    near = [r for r in sols if r is not first and r.cost - first.cost <= 2 * CHI2_95 * s2]
+    rivals = [refine(preps, lay, r.x, bounds, whiten=[m.a for m in models]) for r in near]
     orders = ", ".join(str(a.size) for a in best.whiten or ())
-    return best, f"; AR({orders}) noise model, prediction-error refinement"
+    return best, f"; AR({orders}) noise model, prediction-error refinement", rivals
 
 
 def _shared_cov(cov: NDArray[np.float64], lay: Layout) -> NDArray[np.float64]:
@@ -308,13 +319,9 @@ def _shared_cov(cov: NDArray[np.float64], lay: Layout) -> NDArray[np.float64]:
     return full
 
 
-def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: Layout,
-            bounds: dict[str, tuple[float, float]], best: Refined, method: str,
-            progress: ProgressFn | None) -> FitResult:
-    x = best.x
-    th = lay.shared(x)
-    N = sum(p.n for p in preps)
-    k = lay.n
+def _covariance(best: Refined, lay: Layout, spec: FitSpec) -> tuple[NDArray[np.float64], list[ARModel]]:
+    """Covariance of the shared parameters (5 x 5, in the refinement's T1/T2 order) and the
+    AR models of what the noise model left in the prediction errors."""
     n_ar = sum(a.size for a in best.whiten or ())
     N_eff = sum(best.blocks)
     models = _noise_models(best.wres, best.blocks, white=spec.noise == "white")
@@ -322,7 +329,69 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
     for n in best.blocks:
         blocks.append(best.wjac[at: at + n])
         at += n
-    cov = _shared_cov(sandwich(blocks, models, N_eff / max(N_eff - k - n_ar, 1)), lay)
+    return _shared_cov(sandwich(blocks, models, N_eff / max(N_eff - lay.n - n_ar, 1)), lay), models
+
+
+def _ordered(th: dict[str, float], cov: NDArray[np.float64], spec: FitSpec
+             ) -> tuple[dict[str, float], NDArray[np.float64]]:
+    """T1 >= T2 (the convention), the covariance permuted to match."""
+    if "T1" not in spec.fixed and "T2" not in spec.fixed and th["T1"] < th["T2"]:
+        th = dict(th, T1=th["T2"], T2=th["T1"])
+        perm = [0, 2, 1, 3, 4]
+        cov = cov[np.ix_(perm, perm)]
+    return th, cov
+
+
+def _rivals(best: Refined, rivals: Sequence[Refined], lay: Layout, spec: FitSpec,
+            ci95: dict[str, tuple[float, float]]) -> tuple[dict[str, tuple[float, float]], list[str]]:
+    """Extend the intervals over other local optima that the data cannot reject.
+
+    The 95 % profile-likelihood interval of a parameter holds every value whose profiled
+    cost exceeds the minimum by at most ``chi2_1(0.95) s^2`` (Wilks; ``s^2`` the prediction
+    errors' variance).  When the cost has a second basin (e.g. a lead that cancels the slow
+    lag against one that cancels the fast lag), the profile dips again there, and the part of
+    that basin under the threshold belongs to the interval too: for a basin whose minimum
+    lies ``d s^2`` above the best (d < 3.84), locally quadratic with standard error ``se``,
+    that part is ``theta_b +- 1.96 se sqrt(1 - d/3.84)``.  The interval reported is the hull.
+    A Wald interval of the best basin alone misses the truth whenever the truth's basin is
+    the one the noise made second best, which is common for poorly identifiable lead-lag
+    pairs under slow coloured remnant (BENCHMARKS.md, issue 3).
+    """
+    s2 = best.cost / max(sum(best.blocks) - lay.n - sum(a.size for a in best.whiten or ()), 1)
+    out = dict(ci95)
+    notes: list[str] = []
+    th_b, _ = _ordered(lay.shared(best.x), np.zeros((5, 5)), spec)
+    for r in rivals:
+        d = (r.cost - best.cost) / s2 if s2 > 0 else math.inf
+        if not 0.0 <= d < CHI2_95:
+            continue
+        th_r, cov_r = _ordered(lay.shared(r.x), _covariance(r, lay, spec)[0], spec)
+        if all(abs(th_r[k] - th_b[k]) <= 1e-3 * max(abs(th_b[k]), 1e-3) for k in NAMES):
+            continue  # the same optimum
+        shrink = math.sqrt(1.0 - d / CHI2_95)
+        for i, k in enumerate(NAMES):
+            half = Z_95 * math.sqrt(max(cov_r[i, i], 0.0)) * shrink
+            lo, hi = th_r[k] - half, th_r[k] + half
+            if k != "K":
+                lo = max(lo, 0.0)
+            out[k] = (min(out[k][0], lo), max(out[k][1], hi))
+        notes.append("another local optimum fits almost as well (" + ", ".join(
+            f"{k} = {th_r[k]:.4g}" for k in NAMES) + f"; cost higher by {d:.2f} s^2, under the 95 % "
+            "likelihood-ratio threshold 3.84 s^2): the data cannot tell the two apart, and the 95 % "
+            "intervals span both")
+    return out, notes
+
+
+def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: Layout,
+            bounds: dict[str, tuple[float, float]], best: Refined, method: str,
+            progress: ProgressFn | None, rivals: Sequence[Refined] = ()) -> FitResult:
+    x = best.x
+    th = lay.shared(x)
+    N = sum(p.n for p in preps)
+    k = lay.n
+    n_ar = sum(a.size for a in best.whiten or ())
+    N_eff = sum(best.blocks)
+    cov, models = _covariance(best, lay, spec)
     # per-recording pieces, computed in the (possibly unswapped) basis of the refinement
     per: list[RecordingFit] = []
     at = 0
@@ -357,6 +426,8 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
         warnings.append("the Jacobian is singular: some parameters are not identifiable from these data")
     boot = None
     ci95 = _wald(params, std)
+    ci95, rival_notes = _rivals(best, rivals, lay, spec, ci95)
+    warnings += rival_notes
     if spec.bootstrap:
         boot, std_b, ci_b = _bootstrap(preps, lay, bounds, best, models, spec, progress)
         boot["jacobian_std"] = std
@@ -393,11 +464,16 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
                      method=method, bootstrap=boot)
 
 
+#: chi-square quantile (1 degree of freedom, 0.95) and the normal quantile (0.975).
+CHI2_95 = 3.841458820694124
+Z_95 = 1.959963984540054
+
+
 def _wald(params: PilotParams, std: dict[str, float]) -> dict[str, tuple[float, float]]:
     out = {}
     for k in NAMES:
         v = getattr(params, k)
-        lo, hi = v - 1.959963984540054 * std[k], v + 1.959963984540054 * std[k]
+        lo, hi = v - Z_95 * std[k], v + Z_95 * std[k]
         out[k] = (lo if k == "K" else max(lo, 0.0), hi)
     return out
 

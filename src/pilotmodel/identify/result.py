@@ -76,7 +76,11 @@ class FitResult:
         when it was asked for).
     ci95 : dict of str to (float, float)
         95 % confidence intervals (Wald from ``std``; bootstrap percentiles with a bootstrap).
-        Time constants and the delay are clipped at 0.
+        When another local optimum fits within the 95 % likelihood-ratio threshold
+        (cost higher by less than 3.84 s^2), the interval is the hull of the best basin's and
+        of that basin's part under the threshold, and a warning names the rival; see
+        :meth:`conf_int` for the best basin's Wald interval alone.  Time constants and the
+        delay are clipped at 0.
     fit_percent : float
         NRMSE fit, 100 (1 - ||y - y_model|| / ||y - mean(y)||), %, as MATLAB reports it.
     vaf : float
