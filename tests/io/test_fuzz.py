@@ -6,6 +6,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -86,3 +87,15 @@ def test_mangled_files(data: st.DataObject) -> None:
 def test_random_binary_as_mat(blob: bytes) -> None:
     _try(read_mat, blob, ".mat")
     _try(read_recording, b"MATLAB 5.0 MAT-file" + blob, ".mat")
+
+
+@pytest.mark.parametrize("text", ['.\r"\r0', 'time,input,output\n"0,0,0\n0.1,1,1\n', 'a,b\n"\n1,2\n'])
+def test_stray_quotes_give_the_projects_error(tmp_path: Path, text: str) -> None:
+    """Found by hypothesis: a stray quote made the reader pair rows and lines wrongly."""
+    f = tmp_path / "q.csv"
+    f.write_text(text)
+    try:
+        rec = read_csv(f)
+    except PilotModelError:
+        return
+    assert rec.n_samples >= 2

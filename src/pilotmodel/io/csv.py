@@ -70,7 +70,10 @@ def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
         raise ParameterError(f"delimiter must be one of ',', ';', tab; got {delimiter!r}")
     if decimal == "," and delimiter == ",":
         raise ParameterError("decimal ',' needs a semicolon or tab separator, the file uses commas")
-    header = next(_csv.reader([header_line], delimiter=delimiter))
+    try:
+        header = next(_csv.reader([header_line], delimiter=delimiter))
+    except _csv.Error as exc:
+        raise FileFormatError(f"{where} line {hdr_i + 1}: not readable as a CSV header ({exc})") from None
     names: list[str] = []
     seen: dict[str, int] = {}
     for j, h in enumerate(header):
@@ -95,7 +98,12 @@ def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
         )
     body_idx = [i for i in range(hdr_i + 1, len(lines))
                 if lines[i].strip() and not lines[i].lstrip().startswith("#")]
-    body = list(_csv.reader((lines[i] for i in body_idx), delimiter=delimiter))
+    # One reader per line: a stray quote must not swallow the following lines into one
+    # field (a CSV row is one line here; quoted newlines are not a recording's format).
+    try:
+        body = [next(_csv.reader([lines[i]], delimiter=delimiter), []) for i in body_idx]
+    except _csv.Error as exc:
+        raise FileFormatError(f"{where}: not readable as CSV ({exc})") from None
     cells: list[list[str]] = []
     for row, i in zip(body, body_idx, strict=True):
         if len(row) > ncol and all(not c.strip() for c in row[ncol:]):
