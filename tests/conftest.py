@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -9,6 +10,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# CI runs the property tests on a fixed example sequence (derandomized), so a run is
+# reproducible and cannot fail on a draw no one can replay; locally they stay random
+# and keep looking for new counterexamples (found ones are kept as explicit cases).
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 ROOT = Path(__file__).resolve().parents[1]
 ACCEPTANCE_DATA = ROOT.parent / "shared" / "acceptance" / "data"
