@@ -10,7 +10,7 @@ from typing import Any
 from ..studies.batch import BatchProgress, run_batch
 from ..studies.work import BatchSpec
 from ._common import Progress, print_json
-from ._fit import spec_from_args
+from ._fit import add_fit_options, spec_from_args
 
 __all__ = ["register"]
 
@@ -53,18 +53,7 @@ def register(sub: Any) -> None:
                    help="cut each recording around its altitude step first; one without a step becomes "
                         "an error row")
     p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
-    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="hold a parameter in every fit, e.g. --fix tau=0.2 (repeatable)")
-    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
-                   help="search bounds, e.g. --bound tau=0:1 (defaults: tau 0-1.5 s, T 0.01-10 s)")
-    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
-    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
-                   help="initial state: estimate it (default) or assume rest")
-    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N moving-block bootstrap refits per fit for the intervals (slow)")
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    p.add_argument("--noise", choices=("ar", "white"), default="ar",
-                   help="residual model for the intervals (default: AR)")
+    add_fit_options(p, noise_choices=("ar", "white"))
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPU cores; 1 runs in this process)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,

@@ -41,19 +41,7 @@ def register(sub: Any) -> None:
                    help="cut each recording around its altitude step (onset, window, pre-step offsets "
                         "removed); a recording without a step is refused")
     p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
-    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="hold a parameter, e.g. --fix tau=0.2 (repeatable; K, T1, T2, T3, tau)")
-    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
-                   help="search bounds, e.g. --bound tau=0:1 (defaults: tau 0-1.5 s, T 0.01-10 s)")
-    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
-    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
-                   help="initial state: estimate it (default) or assume rest")
-    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N moving-block bootstrap refits for the standard errors and intervals")
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    p.add_argument("--noise", choices=("ar", "sandwich", "white"), default="ar",
-                   help="noise model: ar (default; AR noise model, prediction-error refinement when the "
-                        "residuals are coloured), sandwich (output error, AR sandwich intervals), white")
+    add_fit_options(p)
     p.add_argument("--per-trial", action="store_true", help="fit each recording on its own")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="MODEL.json",
@@ -73,6 +61,26 @@ def _pairs(items: list[str], flag: str) -> dict[str, str]:
                                      f"{', '.join(PARAM_NAMES)}")
             out[name] = val.strip()
     return out
+
+
+def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
+                    noise_choices: tuple[str, ...] = ("ar", "sandwich", "white")) -> None:
+    """Add the fit options that :func:`spec_from_args` reads (fit, batch and report share them)."""
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter, e.g. --fix tau=0.2 (repeatable; K, T1, T2, T3, tau)")
+    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
+                   help="search bounds, e.g. --bound tau=0:1 (defaults: tau 0-1.5 s, T 0.01-10 s)")
+    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
+    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
+                   help="initial state: estimate it (default) or assume rest")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="N moving-block bootstrap refits for the standard errors and intervals")
+    p.add_argument(seed_flag, dest="seed", type=int, default=0, help="bootstrap seed")
+    p.add_argument("--noise", choices=noise_choices, default="ar",
+                   help="noise model: ar (default; AR noise model, prediction-error refinement when the "
+                        "residuals are coloured)"
+                        + (", sandwich (output error, AR sandwich intervals)" if "sandwich" in noise_choices
+                           else "") + ", white")
 
 
 def spec_from_args(args: argparse.Namespace) -> FitSpec:

@@ -8,7 +8,7 @@ from typing import Any
 from ..io import read_model, read_recording
 from ..report.pipeline import ReportSpec, make_report, write_report
 from ._common import Progress, print_json
-from ._fit import spec_from_args
+from ._fit import add_fit_options, spec_from_args
 
 __all__ = ["register", "run"]
 
@@ -43,18 +43,7 @@ def register(sub: Any) -> None:
     p.add_argument("--nan-policy", choices=("refuse", "drop", "interpolate"), default="refuse",
                    help="missing values: refuse (default), drop the rows, or interpolate")
     p.add_argument("--resample", action="store_true", help="resample non-uniform time stamps (reported)")
-    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="hold a parameter in the fit, e.g. --fix tau=0.2 (repeatable)")
-    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
-                   help="search bounds of the fit, e.g. --bound tau=0:1")
-    p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
-    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
-                   help="initial state: estimate it (default) or assume rest")
-    p.add_argument("--noise", choices=("ar", "sandwich", "white"), default="ar",
-                   help="noise model of the fit's intervals (default ar; see pilotmodel fit --help)")
-    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N moving-block bootstrap refits for the intervals (default 0)")
-    p.add_argument("--bootstrap-seed", dest="seed", type=int, default=0, help="bootstrap seed")
+    add_fit_options(p, seed_flag="--bootstrap-seed")
     p.add_argument("--no-trials", action="store_true", help="skip the per-trial fits")
     p.add_argument("--title", default="Pilot model report", help="page title")
     p.add_argument("--json", action="store_true", help="print results.json on stdout")
