@@ -66,13 +66,14 @@ class _Blocks:
 
 
 def _blocks(A: NDArray[np.float64], B: NDArray[np.float64], h: float) -> _Blocks:
-    n = A.shape[0]
-    M = np.zeros((n + 2, n + 2))
+    """Phi, G0 and G1 over a step h for a system with ``B.shape[1]`` inputs."""
+    n, m = B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
     M[:n, :n] = A * h
-    M[:n, n] = B[:, 0] * h
-    M[n, n + 1] = 1.0
+    M[:n, n:n + m] = B * h
+    M[n:n + m, n + m:] = np.eye(m)
     E = linalg.expm(M)
-    return _Blocks(Phi=E[:n, :n], G0=E[:n, n:n + 1], G1=E[:n, n + 1:n + 2])
+    return _Blocks(Phi=E[:n, :n], G0=E[:n, n:n + m], G1=E[:n, n + m:])
 
 
 def _tf2ss(num: NDArray[np.float64], den: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:

@@ -41,14 +41,14 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import linalg, signal
+from scipy import signal
 
 from .._blas import one_blas_thread
 from .._validate import frozen_array, uniform_step
 from ..errors import ParameterError
 from ..model import PilotModel
 from ..signals import TimeResponse
-from .exact import Hold, Initial, simulate
+from .exact import Hold, Initial, _blocks, simulate
 
 __all__ = ["Form", "StateSpace", "Verification", "realize", "simulate_state_space", "verify"]
 
@@ -157,18 +157,6 @@ def realize(model: PilotModel, form: Form = "integrator") -> StateSpace:
     raise ParameterError(f"form must be one of {', '.join(_FORMS)}; got {form!r}")
 
 
-def _step_blocks(A: NDArray[np.float64], B: NDArray[np.float64], h: float
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Phi, G0 (constant input), G1 (input ramp 0 -> 1) over a step h, for m inputs."""
-    n, m = B.shape
-    M = np.zeros((n + 2 * m, n + 2 * m))
-    M[:n, :n] = A * h
-    M[:n, n:n + m] = B * h
-    M[n:n + m, n + m:] = np.eye(m)
-    E = linalg.expm(M)
-    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
-
-
 @one_blas_thread
 def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
                          initial: Initial = "rest") -> TimeResponse:
@@ -234,7 +222,7 @@ def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Ho
     if eps < 1e-9 * dt:
         eps = 0.0
     hs = (eps, dt - eps) if eps > 0 else (dt,)
-    blocks = [_step_blocks(A, B, h) for h in hs]
+    blocks = [(bl.Phi, bl.G0, bl.G1) for bl in (_blocks(A, B, h) for h in hs)]
     y = np.empty(N)
     # At t_n the delayed input sits on the piece starting at breakpoint k = n - d - 1
     # (or exactly on breakpoint n - d when eps = 0), a fraction f into it.
