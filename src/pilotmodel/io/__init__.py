@@ -2,7 +2,7 @@
 
 from .csv import read_csv, write_csv
 from .matlab import read_mat
-from .model_json import read_model, write_model
+from .model_json import model_to_dict, read_model, read_transfer_model, write_model
 from .recording import FORMATS, detect_format, read_recording
 from .trial import StepOnset, find_step_onset, prepare_step_trial
 from .xplane import XPLANE_NAMES, read_xplane, split_name, write_xplane
@@ -16,7 +16,9 @@ __all__ = [
     "prepare_step_trial",
     "read_csv",
     "read_mat",
+    "model_to_dict",
     "read_model",
+    "read_transfer_model",
     "read_recording",
     "read_xplane",
     "split_name",

@@ -136,6 +136,16 @@ class PilotParams:
         """Steady-state gain F(0) = K."""
         return self.K
 
+    @property
+    def num(self) -> NDArray[np.float64]:
+        """Numerator [K T3, K]/(T1 T2) = [A3, A4], descending powers of s (delay excluded)."""
+        return self.to_coeffs().num
+
+    @property
+    def den(self) -> NDArray[np.float64]:
+        """Denominator [1, A1, A2] (monic), descending powers of s."""
+        return self.to_coeffs().den
+
     def freqresp(self, omega: ArrayLike, *, delay: bool = True) -> NDArray[np.complex128]:
         """Frequency response F(j omega), with the exact delay unless ``delay=False``."""
         return self.to_coeffs().freqresp(omega, delay=delay)
