@@ -1,4 +1,4 @@
-"""Circuits benchmark (issue 4): accuracy and cost of the analog realization and its delay.
+"""Circuits benchmark: accuracy and cost of the analog realization and its delay.
 
 Run: ``.venv/bin/python benchmarks/circuits_realize.py`` (about a minute on 2 cores).
 

@@ -1,6 +1,6 @@
-"""Wall time of `pilotmodel demo` and `pilotmodel report`, stage by stage (issue 6).
+"""Wall time of `pilotmodel demo` and `pilotmodel report`, stage by stage.
 
-The issue names no peer program: its figure of merit is the demo's run time, under 3 minutes on
+No peer program runs this chain: its figure of merit is the demo's run time, under 3 minutes on
 2 cores.  This script runs the full demo once (3 JSBSim trials of 60 s, the fit, the state-space
 check, the ARC synthesis, ngspice transient + AC + Laplace-source check, 200 Monte Carlo runs,
 the report) and a report on three simulated 40 s recordings without the circuit, and prints a

@@ -1,4 +1,4 @@
-"""Closing the loop on the research (issue 5): identify the pilot from simulated JSBSim recordings.
+"""Closing the loop on the research: identify the pilot from simulated JSBSim recordings.
 
 For each remnant level, ``--trials`` JSBSim trials (c172p, the paper's protocol and default
 settings: 60 s at 50 Hz, attitude loop 0.01/deg, remnant corner ``--cutoff`` Hz) are fitted with

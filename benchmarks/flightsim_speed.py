@@ -1,13 +1,13 @@
-"""Speed of the pilot-in-the-loop JSBSim trial (issue 5), against its floor and a common peer.
+"""Speed of the pilot-in-the-loop JSBSim trial, against its floor and a common peer.
 
-Target (issue 5): a 120 s trial at 120 Hz with the pilot in the loop in under 0.5 s of wall time.
+Target: a 120 s trial at 120 Hz with the pilot in the loop in under 0.5 s of wall time.
 
 Measured in the same run, best of ``--repeat`` (default 3):
 
 * ``run_trial``: the product (JSBSim c172p load + trim, remnant, recording, 7 channels).
 * bare JSBSim: load + trim + the same number of ``fdm.run()`` calls, no property access, no
   pilot: the floor no Python loop can beat.
-* same loop, peer pilot: the recipe of data-formats.md §4.2 (Tustin discretization of the
+* same loop, peer pilot: the usual recipe (Tustin discretization of the
   rational part + a FIFO delay of ``round(tau/dt)`` samples), stepped in the same loop as
   pilotmodel's exact online pilot, with its accuracy against the exact response of the same
   recorded input (``pilotmodel.simulate``).

@@ -1,4 +1,4 @@
-"""Parameter-recovery benchmark of ``pilotmodel.identify.fit`` (issue 3, section 4).
+"""Parameter-recovery benchmark of ``pilotmodel.identify.fit``.
 
 Synthetic recordings simulated with the core's exact simulator (``pilotmodel.simulate``):
 K 0.2-3 (either sign), T1 0.3-2 s, T2 0.05-0.3 s, T3 0.2-2.5 s, tau 0.1-1.4 s; altitude-recovery

@@ -1,4 +1,4 @@
-"""Benchmark of batch identification (issue 7): N synthetic recordings (60 s at 30 Hz) fitted with
+"""Benchmark of batch identification: N synthetic recordings (60 s at 30 Hz) fitted with
 1 local worker, 2 local workers, and a local Dask cluster of 2 worker processes, in the same run.
 
 Reports wall time, fits per second, speed-up against one worker, the mean time of one fit (from the

@@ -1,9 +1,9 @@
 """Delay approximations: Padé/cascade objects, all-pass sections, error tables, order choice.
 
-References: simulation.md §4 (phase errors of Padé orders 1-6 for tau = 0.66667 s, from
-python-control's pade) and circuits.md §3.3 (step-response max error of F·Padé vs F·e^(-s tau):
+References (measured): phase errors of Padé orders 1-6 for tau = 0.66667 s, from
+python-control's pade, and the step-response max error of F·Padé vs F·e^(-s tau):
 0.642, 0.402, 0.278, 0.209, 0.137, 0.102 for orders 1, 2, 3, 4, 6, 8; RMS 0.077 for order 2
-over 0-5 s).  Tolerances: phase to the printed digits; step max error 1 % relative (the reference
+over 0-5 s.  Tolerances: phase to the printed digits; step max error 1 % relative (the reference
 used a 1 ms grid, the step error peaks at t = tau where the grid matters).
 """
 

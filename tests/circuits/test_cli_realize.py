@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from ..conftest import ACCEPTANCE_DATA, run_cli
+from ..conftest import DATA, run_cli
 
 pytestmark = pytest.mark.ngspice
 
-MODEL = ACCEPTANCE_DATA / "circuits" / "model.json"
-REC = ACCEPTANCE_DATA / "circuits" / "recording.csv"
+MODEL = DATA / "circuits" / "model.json"
+REC = DATA / "circuits" / "recording.csv"
 
 
 def test_realize_spice_json_and_deck_runs_as_is(tmp_path: Path) -> None:

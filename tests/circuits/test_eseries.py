@@ -1,8 +1,8 @@
 """E-series tables (IEC 60063) and snapping.
 
 References: IEC 60063 values as printed (E24 differs from round(10**(i/24), 1) at 27, 30, 33, 36,
-39, 43, 47 and 82, see circuits.md §3.7; E192 has 920 where the formula gives 919); the E96 list
-of the acceptance suite (checks/eseries.py) equals E192[::2].
+39, 43, 47 and 82; E192 has 920 where the formula gives 919); the E96 list
+equals E192[::2] (IEC 60063 derives E96 from E192 that way).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """ngspice integration: the runner's failure paths, the circuit against the models, op-amp models,
 Monte Carlo.  ngspice is installed by the Makefile; these tests run (never skip) in CI.
 
-Targets (issue 4): paper model, E96/E24, TL072 macromodel: transient NRMSE vs the same-rational-
+Targets: paper model, E96/E24, TL072 macromodel: transient NRMSE vs the same-rational-
 delay model <= 1 % of the output's range; here it is ~2e-4, so the test limit 2e-3 keeps a wide
 margin for other ngspice builds while failing on any wiring or sign error (those give >= 5 %).
 """
@@ -94,7 +94,7 @@ def test_ideal_opamps_and_laplace_sources() -> None:
     )
     assert r.spice is not None and r.spice.nrmse_vs_rational < 2e-3
     assert r.laplace is not None
-    # s_xfer + lossless line: first-order accurate in the step (circuits.md §7.1), here 2 ms max step
+    # s_xfer + lossless line: first-order accurate in the step (ngspice's s_xfer), here 2 ms max step
     assert r.laplace.nrmse_exact_delay < 2e-3 and r.laplace.nrmse_rational_delay < 2e-3
 
 

@@ -165,7 +165,7 @@ def test_trim_failure_is_reported_with_jsbsims_reason(capfd: pytest.CaptureFixtu
 
 
 def test_diverging_loop_is_stopped() -> None:
-    """Without the attitude loop a yoke gain of 0.8 diverges (data-formats.md §4.3: >= 0.2 diverges)."""
+    """Without the attitude loop a yoke gain of 0.8 diverges (JSBSim c172p runs: >= 0.2 diverges)."""
     spec = ExperimentSpec(remnant=0.0, duration_s=90.0, pitch_gain_per_deg=0.0, yoke_gain=0.8)
     with pytest.raises(ConvergenceError, match="diverged"):
         run_trial(spec, PAPER)
@@ -198,7 +198,7 @@ def test_metrics() -> None:
     tr = run_trial(ExperimentSpec(remnant=0.0, duration_s=60.0), PAPER)
     m = tr.metrics()
     assert m["peak_dev_ft"] == pytest.approx(-100.0, abs=0.5) and m["peak_time_s"] == 5.0
-    assert 3.0 < m["return_time_s"] < 10.0                 # data-formats.md §4.3: 5.9 s
+    assert 3.0 < m["return_time_s"] < 10.0                 # JSBSim c172p run: 5.9 s
     dev = tr.recording.channels["altitude_dev_ft"]
     s = m["settled_time_s"]
     assert s is None or np.all(np.abs(dev[tr.recording.t >= 5.0 + s]) <= 10.0)

@@ -101,7 +101,7 @@ def test_critical_values_agree_with_jsbsim_time_domain(lin, which: str) -> None:
 
 
 def test_without_attitude_loop_the_default_pilot_is_unstable(lin) -> None:  # type: ignore[no-untyped-def]
-    """data-formats.md §4.3 (JSBSim runs): yoke gain 0.05 without attitude damping is stable but lightly
+    """JSBSim c172p runs: yoke gain 0.05 without attitude damping is stable but lightly
     damped, 0.08 oscillates, >= 0.2 diverges.  As factors on the gain at yoke gain 0.2: the stability
     boundary lies between 0.25 and 0.5."""
     r = stability(PAPER, linearization=lin, pitch_gain_per_deg=0.0)

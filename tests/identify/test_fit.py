@@ -14,7 +14,7 @@ from pilotmodel.model import PilotParams
 
 from .conftest import PAPER, TOL, errors, make_recording
 
-CASES = [  # (params, input kind, fs, duration, snr) — realistic ranges of issue 3
+CASES = [  # (params, input kind, fs, duration, snr) — realistic ranges of pilot tests
     (PAPER, "step", 30.0, 40.0, 30.0),
     (PilotParams(K=-1.8, T1=0.9, T2=0.08, T3=1.6, tau=0.35), "double", 50.0, 45.0, 20.0),
     (PilotParams(K=2.4, T1=1.5, T2=0.25, T3=0.6, tau=1.2), "multisine", 100.0, 30.0, 40.0),

@@ -29,7 +29,7 @@ def test_matches_core_simulator(K: float, T1: float, T2: float, T3: float, tau: 
                                 seed: int) -> None:
     """Exact FOH lags + exact fractional delay == pilotmodel.simulate (piecewise-linear, from rest).
 
-    Tolerance 1e-9 of the output scale: both are exact to rounding (simulation.md §3: ~1e-12);
+    Tolerance 1e-9 of the output scale: both are exact to rounding (closed form vs fine-step RK4: ~1e-12);
     for T1 ~ T2 the partial-fraction form is evaluated at Tm (1 ± 1e-4), an error of order
     (1e-4)^2 relative, so there the tolerance is 1e-7.
     """

@@ -1,4 +1,4 @@
-"""X-Plane Data.txt: files written by the writer and hand-made edge cases (reference data-formats §1)."""
+"""X-Plane Data.txt: files written by the writer and hand-made edge cases (the layout X-Plane 9-11 write)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Pilot response tests in JSBSim, with the pilot model in the loop (issue 5).
+"""Pilot response tests in JSBSim, with the pilot model in the loop.
 
 The paper's protocol (section III) on an open flight dynamics model: trimmed
 straight and level flight, an instructor's 100 ft altitude drop, a modelled

@@ -1,6 +1,6 @@
 """The one module that imports :mod:`jsbsim`: a trimmed aircraft ready to be flown.
 
-Recipe and pitfalls from ``data-formats.md`` §4 (verified there on jsbsim 1.3.3):
+Recipe and pitfalls (verified on jsbsim 1.3.3 with the c172p):
 the position is set before the airspeed (setting the latitude after ``ic/vc-kts``
 silently changes the airspeed), the engines are started before the trim, the
 trim is JSBSim's full trim (``do_trim(1)``) and a failure raises

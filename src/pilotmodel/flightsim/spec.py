@@ -118,7 +118,7 @@ class ExperimentSpec:
     speed_kcas : float
         Trim calibrated airspeed, kt.  The throttle is held at its trim value.
     latitude_deg, longitude_deg : float
-        Position of the test (set before the airspeed, see data-formats.md §4.5).
+        Position of the test (set before the airspeed: set after it, JSBSim changes the trim airspeed).
     drop_ft : float
         The instructor's altitude change, ft; negative lowers the aircraft (the
         paper: -100).  Positive raises it.

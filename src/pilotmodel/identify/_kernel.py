@@ -7,9 +7,9 @@ The pilot model splits into two first-order lags: with ``z_T = 1/(T s + 1) [v]``
 so the output is linear in two lag responses, each one ``lfilter`` call.  Each lag is
 simulated exactly for a piecewise-linear input (first-order hold): over a step h with
 ``phi = exp(-h/T)``, ``x[k+1] = phi x[k] + (1 - phi) u[k] + (u[k+1] - u[k]) (1 - T (1 - phi)/h)``
-(reference simulation.md §3.3, the scalar case of the augmented-exponential blocks), from
+(the scalar case of Van Loan's augmented-exponential blocks, IEEE TAC 23(3), 1978), from
 rest at ``t[0]``.  The delay is exact too: an integer shift plus a partial step ``theta``
-from the same formula with h = theta (simulation.md §3.4).
+from the same formula with h = theta (the delay commutes with the LTI model).
 """
 
 from __future__ import annotations

@@ -359,7 +359,7 @@ def _rivals(best: Refined, rivals: Sequence[Refined], lay: Layout, spec: FitSpec
     that part is ``theta_b +- 1.96 se sqrt(1 - d/3.84)``.  The interval reported is the hull.
     A Wald interval of the best basin alone misses the truth whenever the truth's basin is
     the one the noise made second best, which is common for poorly identifiable lead-lag
-    pairs under slow coloured remnant (BENCHMARKS.md, issue 3).
+    pairs under slow coloured remnant (BENCHMARKS.md, Identification).
     """
     s2 = best.cost / max(sum(best.blocks) - lay.n - sum(a.size for a in best.whiten or ()), 1)
     out = dict(ci95)

@@ -15,7 +15,7 @@ __all__ = ["DEFAULT_BOUNDS", "PARAM_NAMES", "FitSpec"]
 
 PARAM_NAMES = ("K", "T1", "T2", "T3", "tau")
 
-#: Default search bounds: wide enough for tracking tasks and for the paper (issue 3):
+#: Default search bounds: wide enough for tracking tasks and for the paper's pilot:
 #: tau from 0 to 1.5 s, time constants from 0.01 s to 10 s, K of either sign.
 DEFAULT_BOUNDS: Mapping[str, tuple[float, float]] = MappingProxyType({
     "K": (-math.inf, math.inf),
@@ -48,7 +48,7 @@ class FitSpec:
         Number of bootstrap refits (moving-block residual bootstrap, so coloured residuals
         are respected) for bootstrap standard errors and percentile intervals; 0: none.  The
         refits start at the estimate (local).  Under strongly coloured remnant they covered
-        less often than the default Jacobian intervals (BENCHMARKS.md, issue 3); the Jacobian
+        less often than the default Jacobian intervals (BENCHMARKS.md, Identification); the Jacobian
         figures stay in ``FitResult.bootstrap``.
     seed : int
         Seed of the bootstrap's random generator.

@@ -4,7 +4,7 @@ Variables are chosen by name (defaults ``time``, ``input``, ``output``); a dotte
 reaches into a struct (``data.yoke``, Simulink "Structure With Time": ``yout.time``), and a
 trailing ``[k]`` picks column ``k`` (0-based) of a matrix (``yout.signals.values[1]``).
 Other numeric vectors of the same length become channels.  The version is read from the
-file's 128-byte header (``reference/data-formats.md`` §6).
+file's 128-byte header (MathWorks, *MAT-File Format*: version at bytes 124-125, 0x0200 = HDF5).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """X-Plane ``Data.txt`` (disk data output, X-Plane 9 to 12): reader and writer.
 
-Format (see ``reference/data-formats.md`` §1): ``|``-separated cells, right-aligned in
+Format (as X-Plane writes it, checked on an X-Plane 9 file): ``|``-separated cells, right-aligned in
 15-character fields with 5 decimals, every line ending with ``|``, CRLF line ends, often
 a leading empty line; header cells ``name,unit`` padded with ``_`` (split on the *last*
 comma; names may repeat and are made unique with ``#2``...); ``-nan`` cells; the header

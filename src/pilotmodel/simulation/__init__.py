@@ -1,6 +1,6 @@
 """Exact simulation with transport delay, state-space realizations and their verification.
 
-The module is ``pilotmodel.simulation`` (not ``simulate`` as ARCHITECTURE.md sketches)
+The module is ``pilotmodel.simulation`` (not ``simulate``)
 so that ``pilotmodel.simulate`` can be the function, the toolkit's main entry point.
 """
 

@@ -10,7 +10,7 @@ fractional-sample delay; the recursion runs in :func:`scipy.signal.lfilter`.
 Notes
 -----
 Over one step h with the input linear from u_k to u_{k+1}, the state obeys
-(see simulation.md §3.3)::
+(Van Loan, IEEE TAC 23(3), 1978: blocks of one augmented exponential)::
 
     x(t_k + h) = E11 x_k + E12 u_k + E13 (u_{k+1} - u_k) h / dt
 
