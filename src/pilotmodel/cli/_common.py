@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
 from typing import Any, NoReturn
 
-import numpy as np
+from .._json import dumps, to_jsonable
 
 __all__ = ["OneLineParser", "Progress", "print_json", "to_jsonable"]
 
@@ -21,26 +20,9 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see --help)\n")
 
 
-def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays, tuples and dataclass-like objects for json.dumps."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return to_jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, complex):
-        return {"re": obj.real, "im": obj.imag}
-    return obj
-
-
 def print_json(obj: Any) -> None:
     """Print ``obj`` as indented JSON on stdout."""
-    print(json.dumps(to_jsonable(obj), indent=2))
+    print(dumps(obj, indent=2))
 
 
 class Progress:

@@ -33,88 +33,28 @@ recursion with another output matrix plus two vector terms — and shifted by
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Literal
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import linalg, signal
 
 from .._blas import one_blas_thread
 from .._validate import check_nonnegative, checked_array, frozen_array, uniform_step
-from ..errors import DataError, ParameterError
+from ..errors import DataError
 from ..model import PilotModel
 from ..signals import TimeResponse
+from .discretize import (
+    Hold,
+    Initial,
+    check_hold,
+    check_initial,
+    delayed_readout,
+    initial_state,
+    split_delay,
+    step_matrices,
+    tf2ss,
+)
 
 __all__ = ["Hold", "Initial", "resample_uniform", "simulate", "simulate_ss", "simulate_tf"]
-
-Hold = Literal["linear", "zero"]
-Initial = Literal["rest", "steady"]
-
-#: Relative tolerance under which a delay is a whole number of samples.
-_WHOLE_SAMPLE_RTOL = 1e-9
-
-
-@dataclass(frozen=True, kw_only=True, slots=True)
-class _Blocks:
-    """Blocks of the augmented matrix exponential for one step length."""
-
-    Phi: NDArray[np.float64]  # state transition
-    G0: NDArray[np.float64]   # response to a constant input over the step
-    G1: NDArray[np.float64]   # response to a unit ramp (0 -> 1) over the step
-
-
-def _blocks(A: NDArray[np.float64], B: NDArray[np.float64], h: float) -> _Blocks:
-    """Phi, G0 and G1 over a step h for a system with ``B.shape[1]`` inputs."""
-    n, m = B.shape
-    M = np.zeros((n + 2 * m, n + 2 * m))
-    M[:n, :n] = A * h
-    M[:n, n:n + m] = B * h
-    M[n:n + m, n + m:] = np.eye(m)
-    E = linalg.expm(M)
-    return _Blocks(Phi=E[:n, :n], G0=E[:n, n:n + m], G1=E[:n, n + m:])
-
-
-def _tf2ss(num: NDArray[np.float64], den: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-    """Controllable-canonical realization of a proper num/den (descending powers)."""
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
-    if den.size == 0 or den[0] == 0.0:
-        raise ParameterError("den must have a non-zero leading coefficient")
-    if num.size == 0:
-        num = np.zeros(1)
-    if num.size > den.size:
-        raise ParameterError(
-            f"the transfer function must be proper: numerator degree {num.size - 1} "
-            f"> denominator degree {den.size - 1}"
-        )
-    num = num / den[0]
-    den = den / den[0]
-    n = den.size - 1
-    num = np.concatenate([np.zeros(n + 1 - num.size), num])
-    D = np.array([[num[0]]])
-    if n == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), D
-    rem = num[1:] - num[0] * den[1:]  # strictly proper remainder, length n
-    A = np.zeros((n, n))
-    A[0, :] = -den[1:]
-    A[1:, :-1] = np.eye(n - 1)
-    B = np.zeros((n, 1))
-    B[0, 0] = 1.0
-    C = rem.reshape(1, n)
-    return A, B, C, D
-
-
-def _check_hold(hold: str) -> None:
-    if hold not in ("linear", "zero"):
-        raise ParameterError(f"hold must be 'linear' or 'zero', got {hold!r}")
-
-
-def _check_initial(initial: str) -> None:
-    if initial not in ("rest", "steady"):
-        raise ParameterError(f"initial must be 'rest' or 'steady', got {initial!r}")
-
 
 def _prepare(t: ArrayLike, u: ArrayLike, resample: bool) -> tuple[NDArray[np.float64],
                                                                  NDArray[np.float64], float,
@@ -279,8 +219,8 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
     TimeResponse
         ``t``, ``u`` and the output ``y`` at the sample times.
     """
-    _check_hold(hold)
-    _check_initial(initial)
+    check_hold(hold)
+    check_initial(initial)
     tau = check_nonnegative("tau", tau)
     tt, uu, dt, notes = _prepare(t, u, resample)
     Am = np.atleast_2d(np.asarray(A, float))
@@ -301,13 +241,7 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
     N = tt.size
     u0 = u2[:, 0]
     if initial == "steady":
-        if n:
-            try:
-                xss = -np.linalg.solve(Am, Bm)[:, 0]
-            except np.linalg.LinAlgError:
-                raise ParameterError("initial='steady' needs a system without a pole at s = 0") from None
-        else:
-            xss = np.zeros(0)
+        xss = initial_state(Am, Bm, 1.0, initial="steady")  # the steady state for a unit input
         x0 = np.outer(u0, xss)
         y_before = u0 * (float(Cm[0] @ xss) + d0 if n else d0)
     else:
@@ -320,33 +254,17 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
         Gb = np.zeros((0, 1))
         xi0 = np.zeros((u2.shape[0], 0))
     else:
-        full = _blocks(Am, Bm, dt)
-        if hold == "linear":
-            Ga, Gb = full.G0 - full.G1, full.G1
-        else:
-            Ga, Gb = full.G0, np.zeros((n, 1))
-        Phi = full.Phi
-        G = Phi @ Gb + Ga
+        step = step_matrices(Am, Bm, dt, hold=hold)
+        Phi, Gb = step.Phi, step.Gb
+        G = Phi @ Gb + step.Ga
         xi0 = x0 - u0[:, None] * Gb[:, 0]
-    d = math.floor(tau / dt + _WHOLE_SAMPLE_RTOL)
-    eps = tau - d * dt
-    lag = eps > _WHOLE_SAMPLE_RTOL * dt
+    split = split_delay(tau, dt)
+    d = split.whole
+    lag = split.fractional
     if lag:
         # y(t_n) = y0(t_{n-d-1} + theta): one partial step of theta from each x_j.
-        theta = dt - eps
-        r = theta / dt
-        if n:
-            part = _blocks(Am, Bm, theta)
-            Cw = Cm @ part.Phi
-            pg0, pg1 = part.G0[:, 0], part.G1[:, 0]
-            if hold == "linear":
-                g0 = float(Cm[0] @ (pg0 - r * pg1)) + d0 * (1.0 - r)
-                g1 = r * float(Cm[0] @ pg1) + d0 * r
-            else:
-                g0, g1 = float(Cm[0] @ pg0) + d0, 0.0
-        else:
-            Cw = np.zeros((1, 0))
-            g0, g1 = (d0 * (1.0 - r), d0 * r) if hold == "linear" else (d0, 0.0)
+        ro = delayed_readout(Am, Bm, Cm, d0, dt, split.theta, hold=hold)
+        Cw, g0, g1 = ro.C, ro.g0, ro.g1
     else:
         Cw, g0, g1 = Cm, d0, 0.0
     Dw = float(Cw[0] @ Gb[:, 0]) if n else 0.0
@@ -406,7 +324,7 @@ def simulate_tf(num: ArrayLike, den: ArrayLike, t: ArrayLike, u: ArrayLike, *, t
     >>> bool(abs(r.y[-1] - (1 - np.exp(-t[-1]))) < 1e-12)
     True
     """
-    A, B, C, D = _tf2ss(np.asarray(num, float), np.asarray(den, float))
+    A, B, C, D = tf2ss(np.asarray(num, float), np.asarray(den, float))
     return simulate_ss(A, B, C, D, t, u, tau=tau, hold=hold, initial=initial, resample=resample,
                        label="exact")
 
@@ -457,6 +375,6 @@ def simulate(model: PilotModel, t: ArrayLike, u: ArrayLike, *, hold: Hold = "lin
     -0.7333
     """
     c = model.to_coeffs()
-    A, B, C, D = _tf2ss(c.num, c.den)
+    A, B, C, D = tf2ss(c.num, c.den)
     return simulate_ss(A, B, C, D, t, u, tau=c.tau, hold=hold, initial=initial, resample=resample,
                        label="exact")

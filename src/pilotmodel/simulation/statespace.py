@@ -34,7 +34,6 @@ as the paper's Fig. 8 does.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Literal
@@ -48,7 +47,8 @@ from .._validate import frozen_array, uniform_step
 from ..errors import ParameterError
 from ..model import PilotModel
 from ..signals import TimeResponse
-from .exact import Hold, Initial, _blocks, simulate
+from .discretize import Hold, Initial, hold_blocks, split_delay
+from .exact import simulate
 
 __all__ = ["Form", "StateSpace", "Verification", "realize", "simulate_state_space", "verify"]
 
@@ -217,12 +217,10 @@ def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Ho
     x = np.zeros(n)
     if initial == "steady":
         x = np.asarray(-np.linalg.solve(A, B[:, 0] * pre), float)  # derivative input is 0 at steady state
-    d = math.floor(ss.tau / dt + 1e-9)
-    eps = ss.tau - d * dt
-    if eps < 1e-9 * dt:
-        eps = 0.0
+    split = split_delay(ss.tau, dt)
+    d, eps = split.whole, split.eps
     hs = (eps, dt - eps) if eps > 0 else (dt,)
-    blocks = [(bl.Phi, bl.G0, bl.G1) for bl in (_blocks(A, B, h) for h in hs)]
+    blocks = [(bl.Phi, bl.G0, bl.G1) for bl in (hold_blocks(A, B, h) for h in hs)]
     y = np.empty(N)
     # At t_n the delayed input sits on the piece starting at breakpoint k = n - d - 1
     # (or exactly on breakpoint n - d when eps = 0), a fraction f into it.
