@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo test lint clean bench ngspice chromium
+.PHONY: setup demo test lint clean bench ngspice chromium docs docs-html
 
 setup: $(STAMP) ngspice
 
@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -m venv --help >/dev/null 2>&1 || { $(SUDO) apt-get update && $(SUDO) apt-get install -y python3-venv; }
 	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV) || { $(SUDO) apt-get update && $(SUDO) apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV); }
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[all,test]'
+	$(PY) -m pip install -q -e '.[all,test,docs]'
 	@touch $(STAMP)
 
 # System programs, from apt when missing: ngspice (circuits, demo) and chromium (the report's
@@ -40,8 +40,17 @@ lint: $(STAMP)
 	$(VENV)/bin/lint-imports
 	$(VENV)/bin/mypy src
 
-test: setup chromium lint
+test: setup chromium lint docs-html
 	$(PY) -m pytest -q -p no:cacheprovider tests
+
+# The documentation site (docs/_build/html): API reference, user guide, and the gallery, whose
+# examples run during the build.  Warnings are errors; the docstring examples run as doctests
+# (`make test` runs those with the rest of the suite, so it needs only docs-html).
+docs: docs-html
+	$(PY) -m pytest -q -p no:cacheprovider tests/test_doctests.py
+
+docs-html: setup
+	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 
 bench: setup
 	$(PY) benchmarks/run_all.py
