@@ -1,103 +1,94 @@
-"""OpenBLAS thread control (stdlib only): small-matrix work runs on one BLAS thread.
+"""BLAS threads at the edges of a process (the CLI, batch workers, benchmarks), through threadpoolctl.
 
-pilotmodel's numerics work on tiny matrices (2x2 to 20x20 exponentials, solves,
-products) between long vector passes.  A multi-threaded OpenBLAS spends far more
-time waking and synchronizing its threads on such matrices than computing: on the
-project's 2-core machine under load, one 4x4 ``scipy.linalg.expm`` took 7 ms with
-the default threads and 13 µs with one; 20 fits took 14 s against 1.0 s.
-:func:`single_threaded_blas` sets every OpenBLAS loaded in the process (numpy's
-and scipy's) to one thread for the duration of a call and restores it after; it is
-re-entrant and thread-safe (the outermost entry sets, the last exit restores).
-Parallelism belongs to processes (``pilotmodel batch --workers``).
+pilotmodel's numerics work on tiny matrices (2x2 to 20x20 exponentials, solves, products) between
+long vector passes.  A multi-threaded OpenBLAS spends far more time waking and synchronizing its
+threads on such matrices than computing: on a 2-core machine under load one 4x4
+``scipy.linalg.expm`` took 7 ms with the default threads and 13 µs with one, and 20 fits took 14 s
+against 1.0 s.  Parallelism belongs to processes (``pilotmodel batch --workers``).
+
+The library itself never changes the BLAS: that is process-wide state and belongs to whoever owns
+the process.  The edges that do own it call these helpers: the command line's ``main`` (one
+thread, or ``PILOTMODEL_BLAS_THREADS``), the batch workers at start-up and the benchmark scripts.
+A program that calls the library and wants the same can use :func:`blas_limits` or
+``threadpoolctl.threadpool_limits`` itself.
+
+Both helpers act on the BLAS libraries already loaded (through :mod:`threadpoolctl`) and set the
+``OPENBLAS_NUM_THREADS`` / ``MKL_NUM_THREADS`` / ``OMP_NUM_THREADS`` defaults (where the user has
+not set them) for the ones loaded later: a command line imports numpy and scipy only inside the
+command, after these calls.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import functools
-import threading
-from collections.abc import Callable, Iterator
-from typing import Any, ParamSpec, TypeVar
+import os
+from collections.abc import Iterator
 
-__all__ = ["blas_handles", "limit_blas_threads", "one_blas_thread", "single_threaded_blas"]
+from .errors import ParameterError
 
-P = ParamSpec("P")
-R = TypeVar("R")
+__all__ = ["ENV_VARS", "blas_limits", "limit_blas_threads"]
 
-_lock = threading.Lock()
-_handles: list[tuple[Any, Any]] | None = None
-_depth = 0
-_saved: list[int] = []
+#: The variables OpenBLAS, MKL and OpenMP read when they load (only unset ones are given a value).
+ENV_VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
 
 
-def blas_handles() -> list[tuple[Any, Any]]:
-    """(set, get) thread-count functions of every OpenBLAS loaded now (found once, cached)."""
-    global _handles
-    if _handles is not None:
-        return _handles
-    try:
-        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
-            paths = sorted({line.split()[-1] for line in fh
-                            if "openblas" in line.lower() and ".so" in line.split()[-1]})
-    except OSError:  # pragma: no cover - not Linux: leave the BLAS alone
-        paths = []
-    out: list[tuple[Any, Any]] = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:  # pragma: no cover
-            continue
-        found = False
-        for prefix in ("", "scipy_"):
-            for suffix in ("", "64_", "_64"):
-                setter = getattr(lib, f"{prefix}openblas_set_num_threads{suffix}", None)
-                getter = getattr(lib, f"{prefix}openblas_get_num_threads{suffix}", None)
-                if setter is not None and getter is not None:
-                    out.append((setter, getter))
-                    found = True
-                    break
-            if found:
-                break
-    _handles = out
-    return out
+def limit_blas_threads(n: int = 1) -> None:
+    """Use ``n`` BLAS threads for the rest of the process (a worker's or a script's start-up).
 
+    Examples
+    --------
+    >>> import os, numpy as np
+    >>> from threadpoolctl import threadpool_info, threadpool_limits
+    >>> saved = dict(os.environ)
+    >>> with threadpool_limits():                       # restore this doctest process afterwards
+    ...     limit_blas_threads(1)
+    ...     all(p["num_threads"] == 1 for p in threadpool_info() if p["user_api"] == "blas")
+    True
+    >>> os.environ["OPENBLAS_NUM_THREADS"] == saved.get("OPENBLAS_NUM_THREADS", "1")
+    True
+    >>> os.environ.clear(); os.environ.update(saved)
+    """
+    n = _checked(n)
+    for name in ENV_VARS:
+        os.environ.setdefault(name, str(n))
+    from threadpoolctl import threadpool_limits  # here, not at the top: the CLI imports this module light
 
-def limit_blas_threads(n: int) -> list[int]:
-    """Set every loaded OpenBLAS to ``n`` threads for the rest of the process; return the old counts."""
-    previous = []
-    for setter, getter in blas_handles():
-        previous.append(int(getter()))
-        setter(int(n))
-    return previous
+    threadpool_limits(limits=n, user_api="blas")
 
 
 @contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Within the block every loaded OpenBLAS uses one thread (restored on the last exit)."""
-    global _depth, _saved
-    with _lock:
-        if _depth == 0:
-            _saved = [int(g()) for _, g in blas_handles()]
-            for setter, _ in blas_handles():
-                setter(1)
-        _depth += 1
+def blas_limits(n: int = 1) -> Iterator[None]:
+    """Within the block, BLAS libraries use ``n`` threads; the loaded ones are restored on exit.
+
+    Environment defaults set here are removed again on exit; a library first loaded inside the
+    block keeps ``n`` threads (its thread count is fixed when it loads).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from threadpoolctl import threadpool_info
+    >>> before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    >>> with blas_limits(1):
+    ...     all(p["num_threads"] == 1 for p in threadpool_info() if p["user_api"] == "blas")
+    True
+    >>> [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before
+    True
+    """
+    n = _checked(n)
+    added = [name for name in ENV_VARS if name not in os.environ]
+    for name in added:
+        os.environ[name] = str(n)
+    from threadpoolctl import threadpool_limits  # here, not at the top: the CLI imports this module light
+
     try:
-        yield
+        with threadpool_limits(limits=n, user_api="blas"):
+            yield
     finally:
-        with _lock:
-            _depth -= 1
-            if _depth == 0:
-                for (setter, _), n in zip(blas_handles(), _saved, strict=True):
-                    setter(n)
+        for name in added:
+            os.environ.pop(name, None)
 
 
-def one_blas_thread(func: Callable[P, R]) -> Callable[P, R]:
-    """Decorator: run ``func`` inside :func:`single_threaded_blas` (signature unchanged)."""
-
-    @functools.wraps(func)
-    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
-        with single_threaded_blas():
-            return func(*args, **kwargs)
-
-    return wrapper
+def _checked(n: int) -> int:
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError(f"BLAS threads must be an integer >= 1, got {n!r}")
+    return n

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._blas import one_blas_thread
 from .._validate import frozen_array, uniform_step
 from ..delay import DelayChoice, DelayErrorRow, choose_delay, delay_error_table
 from ..errors import ParameterError, PilotModelWarning
@@ -249,7 +248,6 @@ def _laplace(
     )
 
 
-@one_blas_thread
 def realize(
     model: PilotModel,
     spec: SynthesisSpec | None = None,

@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from .._blas import one_blas_thread
 from .._version import __version__
 from ..errors import ConvergenceError, ParameterError
 from ..model import PilotParams
@@ -176,7 +175,6 @@ def pilot_population(spec: ExperimentSpec, pilot: PilotParams) -> tuple[PilotPar
     return tuple(out)
 
 
-@one_blas_thread
 def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
                    progress: Callable[[int, int], None] | None = None) -> Experiment:
     """Fly the whole campaign: ``n_pilots`` pilots × ``n_trials`` trials.
@@ -225,7 +223,6 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     return Experiment(spec=spec, pilot=pilot, trials=tuple(trials))
 
 
-@one_blas_thread
 def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
               trial_index: int = 1) -> Trial:
     """Fly one trial (see the module notes for the loop).

@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._blas import one_blas_thread
 from .._validate import check_nonnegative, check_positive
 from ..model import PilotModel, PilotParams
 from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint
@@ -179,7 +178,6 @@ class StabilityResult:
         return "\n".join(lines)
 
 
-@one_blas_thread
 def stability(pilot: PilotModel, *, aircraft: str = "c172p", altitude_ft: float = 3000.0,
               speed_kcas: float = 100.0, yoke_gain: float = 0.2, pitch_gain_per_deg: float = 0.01,
               input_scale_ft: float = 100.0,
@@ -245,7 +243,6 @@ class StabilityBoundary:
         return {"tau": self.tau.tolist(), "K_critical": self.K_critical.tolist()}
 
 
-@one_blas_thread
 def stability_boundary(pilot: PilotModel, tau: NDArray[np.float64] | list[float], *,
                        linearization: AircraftLinearization | None = None, aircraft: str = "c172p",
                        altitude_ft: float = 3000.0, speed_kcas: float = 100.0, yoke_gain: float = 0.2,

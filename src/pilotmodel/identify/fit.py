@@ -21,7 +21,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import lfilter
 
-from .._blas import one_blas_thread
 from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotParams
 from ..signals import Recording
@@ -183,7 +182,6 @@ def _cost(preps: list[Prepared], lay: Layout, x: NDArray[np.float64],
     return float(r @ r)
 
 
-@one_blas_thread
 def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
         progress: ProgressFn | None = None) -> FitResult:
     """Fit ``F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s)`` to one or several recordings.
@@ -251,7 +249,6 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     return _finish(recs, preps, spec, lay, bounds, best, method + how, progress, rivals)
 
 
-@one_blas_thread
 def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
               spec: FitSpec | None = None) -> FitResult:
     """Local refinement only, started at ``start`` (no global search).
@@ -272,7 +269,6 @@ def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
                    None)
 
 
-@one_blas_thread
 def fit_trials(recordings: Sequence[Recording], spec: FitSpec | None = None) -> tuple[FitResult, ...]:
     """Fit each recording on its own (per-trial estimates); same options for all."""
     return tuple(fit(r, spec) for r in _as_list(recordings))

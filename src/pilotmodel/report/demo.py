@@ -18,7 +18,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from .._blas import one_blas_thread
 from .._files import atomic_write_text
 from ..errors import ParameterError
 from ..flightsim import AltitudeEvent, ExperimentSpec, run_experiment
@@ -128,7 +127,6 @@ class DemoOutcome:
     stage_s: dict[str, float]
 
 
-@one_blas_thread
 def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
              progress: Callable[[str], None] | None = None, setup_s: float | None = None) -> DemoOutcome:
     """Run the whole chain and write the report to ``out_dir``.

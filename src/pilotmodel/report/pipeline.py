@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._blas import one_blas_thread
 from .._files import atomic_write_bytes, atomic_write_text
 from .._version import __version__
 from ..errors import DataError, ParameterError
@@ -214,7 +213,6 @@ def _trial_rows(recordings: Sequence[Recording], spec: ReportSpec, names: Sequen
     return out
 
 
-@one_blas_thread
 def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = None,
                 model: PilotModel | None = None, truth: PilotModel | None = None,
                 extra: Mapping[str, Any] | None = None, progress: Progress | None = None,

@@ -37,7 +37,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import linalg, signal
 
-from .._blas import one_blas_thread
 from .._validate import check_nonnegative, checked_array, frozen_array, uniform_step
 from ..errors import DataError
 from ..model import PilotModel
@@ -188,7 +187,6 @@ def _high_order(Phi: NDArray[np.float64], G: NDArray[np.float64], Cw: NDArray[np
     return z
 
 
-@one_blas_thread
 def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: ArrayLike, u: ArrayLike,
                 *, tau: float = 0.0, hold: Hold = "linear", initial: Initial = "rest",
                 resample: bool = False, label: str = "exact") -> TimeResponse:

@@ -42,7 +42,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
-from .._blas import one_blas_thread
 from .._validate import frozen_array, uniform_step
 from ..errors import ParameterError
 from ..model import PilotModel
@@ -157,7 +156,6 @@ def realize(model: PilotModel, form: Form = "integrator") -> StateSpace:
     raise ParameterError(f"form must be one of {', '.join(_FORMS)}; got {form!r}")
 
 
-@one_blas_thread
 def simulate_state_space(ss: StateSpace, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
                          initial: Initial = "rest") -> TimeResponse:
     """Simulate a realization by stepping its own state equations, delay included.

@@ -31,11 +31,11 @@ from dataclasses import dataclass
 from types import FrameType
 from typing import Any, Generic, TypeVar
 
-from .._blas import limit_blas_threads, single_threaded_blas
+from .._blas import blas_limits, limit_blas_threads
 from ..errors import ParameterError
 
 __all__ = ["RunOutcome", "StopFlag", "default_workers", "limit_blas_threads", "run_inline", "run_local",
-           "single_threaded_blas", "stop_on_signals"]
+           "stop_on_signals"]
 
 T = TypeVar("T")
 Row = dict[str, Any]
@@ -120,7 +120,7 @@ def run_inline(tasks: Sequence[T], worker: Callable[[T], list[Row]], *,
     """Run the tasks one after the other in this process (``--workers 1``)."""
     t0 = time.perf_counter()
     done = 0
-    with single_threaded_blas():
+    with blas_limits(1):  # the batch owns its fits: one BLAS thread, restored after
         for task in tasks:
             if stop.requested:
                 break
@@ -131,9 +131,26 @@ def run_inline(tasks: Sequence[T], worker: Callable[[T], list[Row]], *,
                       wall_s=time.perf_counter() - t0, workers=1, backend="inline")
 
 
-def _worker_init() -> None:
+#: How often a pool worker checks that the batch that started it is still alive (seconds).
+ORPHAN_CHECK_S = 0.25
+
+
+def _exit_with_parent(parent: int) -> None:
+    # A worker must not outlive its batch: after a kill -9 of the batch the pool's own shutdown
+    # never runs, and the workers, re-parented, would wait on their call queue for good.
+    while True:
+        time.sleep(ORPHAN_CHECK_S)
+        if os.getppid() != parent:
+            os._exit(3)
+
+
+def _worker_init(parent: int | None = None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     limit_blas_threads(1)
+    if parent is not None:
+        threading.Thread(target=_exit_with_parent, args=(parent,), name="pilotmodel-orphan-check",
+                         daemon=True).start()
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -161,13 +178,15 @@ def _terminate(executor: ProcessPoolExecutor) -> None:
 class _Pool(Generic[T]):
     def __init__(self, workers: int) -> None:
         self.workers = workers
-        self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                                            initializer=_worker_init)
+        self.executor = self._start()
+
+    def _start(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
+                                   initializer=_worker_init, initargs=(os.getpid(),))
 
     def restart(self) -> None:
         _terminate(self.executor)
-        self.executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                            initializer=_worker_init)
+        self.executor = self._start()
 
 
 def run_local(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, workers: int,
