@@ -2,18 +2,71 @@
 
 Writers write to a temporary file in the target's folder and rename it over
 the target when, and only when, everything was written.
+
+The target is what the user named: a symbolic link is followed and its target
+file is replaced (the link stays a link); a target that exists and is not a
+regular file (a folder, a FIFO, a device, a socket) is refused with a
+:class:`~pilotmodel.errors.ParameterError` before anything is written, so a
+device such as ``/dev/full`` is never replaced by a file.  Errors name the
+user's path, never the temporary file.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
+from .errors import ParameterError
+
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "writable_target"]
+
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+          (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISSOCK, "a socket"))
+
+
+def writable_target(path: str | os.PathLike[str]) -> Path:
+    """Return the regular file a write to ``path`` should replace (symbolic links followed).
+
+    Raises ParameterError when ``path`` (or the file a link points to) exists and is not a
+    regular file, naming what it is.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> writable_target(d / "new.csv").name
+    'new.csv'
+    >>> writable_target(d)
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: ... is a folder, not a regular file: give a file name to write
+    """
+    given = Path(path)
+    target = Path(os.path.realpath(given)) if given.is_symlink() else given
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return target
+    except OSError:
+        return target  # e.g. a permission problem: the write itself will name it
+    if stat.S_ISREG(mode):
+        return target
+    kind = next((what for test, what in _KINDS if test(mode)), "not a regular file")
+    via = f" (through the link {given})" if target != given else ""
+    raise ParameterError(f"{target}{via} is {kind}, not a regular file: give a file name to write")
+
+
+def _named(exc: OSError, path: Path) -> OSError:
+    """The same error, naming the user's ``path`` instead of a temporary file."""
+    new = type(exc)(exc.errno or errno.EIO, exc.strerror or str(exc), str(path))
+    return new
 
 
 @contextlib.contextmanager
@@ -32,9 +85,12 @@ def atomic_write(path: str | os.PathLike[str], *, mode: str = "w", encoding: str
     >>> (d / "x.txt").read_text()
     'hello'
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    target = writable_target(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise _named(exc, target) from None
     binary = "b" in mode
     try:
         # mkstemp makes the file 0600; give it the mode an ordinary open() would (umask).
@@ -44,7 +100,10 @@ def atomic_write(path: str | os.PathLike[str], *, mode: str = "w", encoding: str
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:
+            raise _named(exc, target) from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

@@ -3,6 +3,12 @@
 Each check raises :class:`~pilotmodel.errors.ParameterError` or
 :class:`~pilotmodel.errors.DataError` with a message that names the
 parameter, the rule and the value received.
+
+What a float conversion would silently misread is refused, not converted: booleans
+(``np.bool_`` as a gain), complex values with an imaginary part, ``datetime64`` /
+``timedelta64`` values, and masked arrays with masked samples (the mask is not honoured;
+an array whose mask is all False is taken as its data).  Integers beyond the float range
+are refused with their size, not their thousands of digits.
 """
 
 from __future__ import annotations
@@ -24,14 +30,46 @@ __all__ = [
 ]
 
 
+def _show(value: object) -> str:
+    """A short repr of ``value`` for a message (a huge integer or array is summarized)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # e.g. an integer past Python's digit limit
+        return f"a {type(value).__name__}"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def as_float(name: str, value: object) -> float:
-    """Return ``value`` as a finite float or raise a ParameterError naming ``name``."""
-    if isinstance(value, bool):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    """Return ``value`` as a finite float or raise a ParameterError naming ``name``.
+
+    Booleans (``True``, ``np.bool_``), complex numbers, dates and time deltas are refused
+    rather than converted: a flag or a complex value given as a gain is a mistake, not a number.
+
+    Examples
+    --------
+    >>> as_float("K", 2)
+    2.0
+    >>> as_float("K", True)
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: K must be a finite real number, got True (a boolean)
+    """
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be a finite real number, got {value!r} (a boolean)")
+    if isinstance(value, (complex, np.complexfloating)):
+        raise ParameterError(f"{name} must be a finite real number, got {_show(value)} (complex)")
+    if isinstance(value, (np.datetime64, np.timedelta64)):
+        raise ParameterError(f"{name} must be a finite real number, got {_show(value)} "
+                             f"({type(value).__name__}; convert it to seconds first)")
     try:
         x = float(value)  # type: ignore[arg-type]
+    except OverflowError:
+        raise ParameterError(f"{name} must be a finite number, got {_show(value)} "
+                             "(beyond the float range, about 1.8e308)") from None
     except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}") from None
+        raise ParameterError(f"{name} must be a finite number, got {_show(value)}") from None
     if not math.isfinite(x):
         raise ParameterError(f"{name} must be a finite number, got {x!r}")
     return x
@@ -70,12 +108,70 @@ def frozen_array(name: str, value: ArrayLike, *, ndim: int | tuple[int, ...] = 1
     return arr
 
 
+def _real_values(name: str, value: ArrayLike) -> ArrayLike:
+    """Refuse what a float conversion would silently misread; return the values to convert.
+
+    A masked array with masked samples, complex values with an imaginary part, booleans,
+    dates and time deltas are refused (DataError) with the count or the first offending value;
+    a masked array without masked samples and complex values with zero imaginary parts are
+    taken as their real data.
+    """
+    if isinstance(value, np.ma.MaskedArray):
+        mask = np.ma.getmaskarray(value)
+        if mask.any():
+            first = int(np.flatnonzero(mask.ravel())[0])
+            raise DataError(
+                f"{name} has {int(mask.sum())} masked sample(s) (first at index {first}): masks are not "
+                "honoured here; fill them (e.g. .filled(np.nan) and a NaN policy) or drop them first"
+            )
+        value = np.ma.getdata(value)
+    if isinstance(value, (bool, np.bool_, np.datetime64, np.timedelta64, complex, np.complexfloating)):
+        kind = np.asarray(value).dtype.kind
+    elif isinstance(value, np.ndarray):
+        kind = value.dtype.kind
+    elif isinstance(value, (list, tuple)):
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):
+            return value
+        kind, value = arr.dtype.kind, arr
+    else:
+        return value
+    if kind == "b":
+        raise DataError(f"{name} must hold numbers, got booleans; convert them with .astype(float) first")
+    if kind in "mM":
+        raise DataError(f"{name} must hold numbers (seconds), got {np.asarray(value).dtype} values; "
+                        "convert them to seconds first, e.g. (t - t[0]) / np.timedelta64(1, 's')")
+    if kind == "c":
+        arr = np.asarray(value)
+        imag = np.abs(arr.imag)
+        if imag.size and imag.max() > 0:
+            bad = int(np.argmax(imag.ravel() > 0))
+            raise DataError(f"{name} must be real, got the complex value {arr.ravel()[bad]!r} at index {bad}")
+        return arr.real
+    return value
+
+
 def checked_array(name: str, value: ArrayLike, *, ndim: int | tuple[int, ...] = 1,
                   finite: bool = True) -> NDArray[np.float64]:
-    """Return a writeable float64 copy of ``value``, checked for shape and finiteness."""
+    """Return a writeable float64 copy of ``value``, checked for shape and finiteness.
+
+    Masked samples, complex values, booleans and dates are refused (see the module docstring).
+
+    Examples
+    --------
+    >>> checked_array("u", [1, 2.5]).tolist()
+    [1.0, 2.5]
+    >>> checked_array("u", np.ma.masked_array([1.0, 2.0], mask=[0, 1]))
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.DataError: u has 1 masked sample(s) (first at index 1): masks are not \
+honoured here; fill them (e.g. .filled(np.nan) and a NaN policy) or drop them first
+    """
+    value = _real_values(name, value)
     try:
         arr = np.array(value, dtype=np.float64, copy=True)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise DataError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
     dims = (ndim,) if isinstance(ndim, int) else ndim
     if arr.ndim not in dims:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._display import html_block, html_table, one_line
 from ._validate import frozen_array, uniform_step
 from .errors import DataError
 
@@ -65,6 +66,13 @@ class Recording:
     >>> rec = Recording(t=np.arange(5) * 0.1, u=np.zeros(5), y=np.ones(5))
     >>> rec.dt, rec.n_samples, round(rec.rate_hz, 6)
     (0.1, 5, 10.0)
+
+    A recording pickles and deep-copies (for multiprocessing and Dask); the copy is read-only too:
+
+    >>> import copy, pickle
+    >>> back = pickle.loads(pickle.dumps(rec))
+    >>> bool(np.array_equal(back.y, rec.y)), back.y.flags.writeable, copy.deepcopy(rec).n_samples
+    (True, False, 5)
     """
 
     t: NDArray[np.float64]
@@ -98,6 +106,21 @@ class Recording:
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "channels", MappingProxyType(chans))
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields for pickling (the read-only channel view travels as a plain dict)."""
+        state = {name: getattr(self, name) for name in self.__slots__}
+        state["channels"] = dict(self.channels)
+        return state
+
+    def __setstate__(self, state: Mapping[str, Any]) -> None:
+        """Rebuild from :meth:`__getstate__`'s fields: arrays read-only, channels a read-only view."""
+        for name, value in state.items():
+            if isinstance(value, np.ndarray):
+                value = _readonly(value)
+            elif name == "channels":
+                value = MappingProxyType({k: _readonly(v) for k, v in dict(value).items()})
+            object.__setattr__(self, name, value)
+
     @property
     def dt(self) -> float:
         """Sampling step in seconds."""
@@ -118,6 +141,22 @@ class Recording:
         """Length of the recording in seconds (t[-1] - t[0])."""
         return float(self.t[-1] - self.t[0])
 
+    def __repr__(self) -> str:
+        return one_line("Recording", [("n_samples", self.n_samples), ("dt", self.dt),
+                                      ("duration", self.duration), ("channels", len(self.channels)),
+                                      ("file", self.provenance.file or "(memory)")])
+
+    def _repr_html_(self) -> str:
+        """Grid, signals, channels and provenance as an HTML table (Jupyter's display)."""
+        p = self.provenance
+        rows = [("samples", self.n_samples, ""), ("step", self.dt, "s"), ("rate", self.rate_hz, "Hz"),
+                ("duration", self.duration, "s"), ("input u", self.u, self.input_unit),
+                ("output y", self.y, self.output_unit),
+                *((f"channel {k}", v, "") for k, v in self.channels.items()),
+                *((k, v, "") for k, v in (("file", p.file), ("format", p.fmt), ("pilot", p.pilot),
+                                           ("session", p.session), ("trial", p.trial)) if v)]
+        return html_block("Recording", html_table(rows, header=("", "value", "unit")), notes=p.notes)
+
     def replace(self, **changes: Any) -> Recording:
         """Return a copy with the given fields changed (the original is untouched)."""
         return replace(self, **changes)
@@ -131,6 +170,12 @@ class Recording:
             t=self.t[keep], u=self.u[keep], y=self.y[keep],
             channels={k: v[keep] for k, v in self.channels.items()},
         )
+
+
+def _readonly(arr: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.array(arr, dtype=np.float64, copy=not arr.flags.owndata)
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import csv as _csv
 import io as _io
 import os
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +22,18 @@ from numpy.typing import NDArray
 from .._files import atomic_write
 from ..errors import FileFormatError, ParameterError
 from ..signals import Recording
-from ._table import TIME_TOL, Columns, build_recording, read_text
+from ._table import (
+    MAX_LINE_BYTES,
+    TIME_TOL,
+    Columns,
+    NanPolicy,
+    ReadSpec,
+    build_recording,
+    parse_number,
+    read_file_bytes,
+    read_text,
+    spec_from_options,
+)
 
 __all__ = ["read_csv", "write_csv"]
 
@@ -31,15 +41,9 @@ _MISSING = {"", "nan", "-nan", "+nan", "na", "n/a", "null", "none", "nan(ind)", 
 _DELIMS = {",": "comma", ";": "semicolon", "\t": "tab"}
 
 
-def _read_bytes(path: str | os.PathLike[str]) -> tuple[str, bytes]:
-    p = Path(path)
-    where = str(p)
-    try:
-        return where, p.read_bytes()
-    except FileNotFoundError:
-        raise FileFormatError(f"{where}: no such file") from None
-    except IsADirectoryError:
-        raise FileFormatError(f"{where}: is a folder, expected a recording file") from None
+def _read_bytes(path: str | os.PathLike[str], *, max_line: int | None = None) -> tuple[str, bytes]:
+    """Read a file whole (see :func:`pilotmodel.io._table.read_file_bytes`)."""
+    return read_file_bytes(path, max_line=max_line)
 
 
 def _to_float(cell: str, decimal: str) -> float:
@@ -48,7 +52,7 @@ def _to_float(cell: str, decimal: str) -> float:
         return float("nan")
     if decimal == ",":
         s = s.replace(",", ".")
-    return float(s)
+    return parse_number(s)
 
 
 def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
@@ -143,17 +147,26 @@ def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
                    text=text_cols)
 
 
-def read_csv(path: str | os.PathLike[str], *, time_col: str | None = None, input_col: str | None = None,
-             output_col: str | None = None, nan_policy: str = "refuse", resample: bool = False,
-             pilot: str = "", session: str = "", trial: str = "", delimiter: str | None = None,
-             decimal: str = ".", time_tol: float = TIME_TOL, require_output: bool = True,
-             input_unit: str = "", output_unit: str = "") -> Recording:
+def read_csv(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time_col: str | None = None,
+             input_col: str | None = None, output_col: str | None = None,
+             nan_policy: NanPolicy = "refuse", resample: bool = False, pilot: str = "", session: str = "",
+             trial: str = "", delimiter: str | None = None, decimal: str = ".",
+             time_tol: float = TIME_TOL, require_output: bool = True, input_unit: str = "",
+             output_unit: str = "") -> Recording:
     """Read a CSV recording.
+
+    The read options come either as one :class:`~pilotmodel.io.ReadSpec` (``spec``, shared by
+    every reader) or as the keywords below (the same fields), not both.  Cells are Python float
+    syntax without digit-group underscores (``1_0`` is refused, not read as 10); a column name
+    the header repeats is refused when the repeats hold different values; a line longer than
+    :data:`~pilotmodel.io._table.MAX_LINE_BYTES` is refused while reading.
 
     Parameters
     ----------
     path : str or path-like
         The file.
+    spec : ReadSpec, optional
+        Every option below except ``delimiter``, ``decimal`` and ``require_output``.
     time_col, input_col, output_col : str, optional
         Column names (defaults ``time``, ``input``, ``output``); matched exactly, then ignoring
         case, spaces and underscores.
@@ -197,17 +210,19 @@ def read_csv(path: str | os.PathLike[str], *, time_col: str | None = None, input
     >>> rec.n_samples, rec.dt, rec.y.tolist()
     (3, 0.1, [0.0, 0.5, 0.7])
     """
-    where, raw = _read_bytes(path)
+    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
+                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
+                             session=session, trial=trial, input_unit=input_unit,
+                             output_unit=output_unit)
+    where, raw = _read_bytes(path, max_line=MAX_LINE_BYTES)
     text = read_text(where, raw)
+    del raw
     cols = parse_csv_text(where, text, delimiter=delimiter, decimal=decimal)
-    tc, ic, oc = time_col or "time", input_col or "input", output_col or "output"
-    if not require_output and oc not in cols.data and output_col is None:
-        oc_use: str | None = None if not any(k.lower() == "output" for k in cols.data) else oc
-    else:
-        oc_use = oc
-    return build_recording(cols, time_col=tc, input_col=ic, output_col=oc_use, nan_policy=nan_policy,
-                           resample=resample, time_tol=time_tol, fmt="csv", pilot=pilot,
-                           session=session, trial=trial, input_unit=input_unit, output_unit=output_unit)
+    default_output: str | None = "output"
+    if not require_output and spec.output_col is None \
+            and not any(k.lower() == "output" for k in cols.data):
+        default_output = None
+    return build_recording(cols, spec, fmt="csv", default_output=default_output)
 
 
 def write_csv(path: str | os.PathLike[str], recording: Recording) -> None:

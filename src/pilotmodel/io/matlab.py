@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from ..errors import FileFormatError, missing_dependency
 from ..signals import Recording
-from ._table import TIME_TOL, Columns, build_recording
+from ._table import TIME_TOL, Columns, NanPolicy, ReadSpec, build_recording, spec_from_options
 from .csv import _read_bytes
 
 __all__ = ["mat_version", "read_mat"]
@@ -129,8 +129,9 @@ def _vectors(tree: Mapping[str, Any], prefix: str = "") -> dict[str, NDArray[np.
     return out
 
 
-def read_mat(path: str | os.PathLike[str], *, time_col: str | None = None, input_col: str | None = None,
-             output_col: str | None = None, nan_policy: str = "refuse", resample: bool = False,
+def read_mat(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time_col: str | None = None,
+             input_col: str | None = None, output_col: str | None = None,
+             nan_policy: NanPolicy = "refuse", resample: bool = False,
              pilot: str = "", session: str = "", trial: str = "", time_tol: float = TIME_TOL,
              input_unit: str = "", output_unit: str = "") -> Recording:
     """Read a MATLAB ``.mat`` recording (v4-v7 with scipy, v7.3 with h5py).
@@ -141,8 +142,8 @@ def read_mat(path: str | os.PathLike[str], *, time_col: str | None = None, input
     time_col, input_col, output_col : str, optional
         Variable names (defaults ``time``, ``input``, ``output``); ``a.b`` reaches into a struct,
         ``name[k]`` takes column ``k`` of a matrix.
-    nan_policy, resample, pilot, session, trial, time_tol, input_unit, output_unit
-        As in :func:`pilotmodel.io.read_csv`.
+    spec, nan_policy, resample, pilot, session, trial, time_tol, input_unit, output_unit
+        As in :func:`pilotmodel.io.read_csv` (the options as one ReadSpec, or as keywords).
 
     Raises
     ------
@@ -161,10 +162,14 @@ def read_mat(path: str | os.PathLike[str], *, time_col: str | None = None, input
     >>> rec.dt, rec.y.tolist()
     (0.5, [0.0, 0.0, 1.0, 2.0])
     """
+    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
+                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
+                             session=session, trial=trial, input_unit=input_unit,
+                             output_unit=output_unit)
     where, raw = _read_bytes(path)
     version = mat_version(where, raw)
     tree = _load_v73(where, str(path)) if version == "7.3" else _load_v5(where, str(path))
-    tc, ic, oc = time_col or "time", input_col or "input", output_col or "output"
+    tc, ic, oc = spec.time_col or "time", spec.input_col or "input", spec.output_col or "output"
     chosen = {tc: _lookup(where, tree, tc), ic: _lookup(where, tree, ic), oc: _lookup(where, tree, oc)}
     n = chosen[tc].size
     for name, arr in chosen.items():
@@ -177,6 +182,4 @@ def read_mat(path: str | os.PathLike[str], *, time_col: str | None = None, input
             data[k] = v
     cols = Columns(where=where, data=data, rows=np.arange(1, n + 1, dtype=np.int64), row_word="sample",
                    notes=(f"MAT v{version}",))
-    return build_recording(cols, time_col=tc, input_col=ic, output_col=oc, nan_policy=nan_policy,
-                           resample=resample, time_tol=time_tol, fmt="mat", pilot=pilot,
-                           session=session, trial=trial, input_unit=input_unit, output_unit=output_unit)
+    return build_recording(cols, spec.with_columns(time_col=tc, input_col=ic, output_col=oc), fmt="mat")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import ParameterError
+from ..errors import FileFormatError, ParameterError
 from ..signals import Recording
-from ._table import TIME_TOL
-from .csv import _read_bytes, read_csv
+from ._table import TIME_TOL, NanPolicy, ReadSpec, spec_from_options
+from .csv import read_csv
 from .matlab import read_mat
 from .xplane import read_xplane
 
@@ -21,7 +21,13 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     """Guess a recording's format: ``.mat`` (or a MAT header) -> "mat"; a text file whose first
     non-blank line is ``|``-separated -> "xplane"; anything else -> "csv"."""
     p = Path(path)
-    _, raw = _read_bytes(p)
+    try:
+        with open(p, "rb") as fh:  # the head is enough: never read a whole (perhaps huge) file here
+            raw = fh.read(4096)
+    except FileNotFoundError:
+        raise FileFormatError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise FileFormatError(f"{p}: is a folder, expected a recording file") from None
     if p.suffix.lower() == ".mat" or raw[:6] == b"MATLAB" or raw[:4] == b"\x89HDF":
         return "mat"
     head = raw[:4096].decode("utf-8", errors="replace")
@@ -31,15 +37,19 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     return "csv"
 
 
-def read_recording(path: str | os.PathLike[str], *, fmt: str | None = None, time_col: str | None = None,
-                   input_col: str | None = None, output_col: str | None = None,
-                   nan_policy: str = "refuse", resample: bool = False, pilot: str = "",
-                   session: str = "", trial: str = "", time_tol: float = TIME_TOL) -> Recording:
+def read_recording(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, fmt: str | None = None,
+                   time_col: str | None = None, input_col: str | None = None,
+                   output_col: str | None = None, nan_policy: NanPolicy = "refuse",
+                   resample: bool = False, pilot: str = "", session: str = "", trial: str = "",
+                   time_tol: float = TIME_TOL) -> Recording:
     """Read a recording in any supported format.
 
     Parameters
     ----------
     path : str or path-like
+    spec : ReadSpec, optional
+        The read options as one value, passed to the format's reader (then leave the keywords
+        below, except ``fmt``, at their defaults).
     fmt : {"csv", "xplane", "mat"}, optional
         None: by extension and content (see :func:`detect_format`).
     time_col, input_col, output_col : str, optional
@@ -72,14 +82,11 @@ def read_recording(path: str | os.PathLike[str], *, fmt: str | None = None, time
         fmt = detect_format(path)
     if fmt not in FORMATS:
         raise ParameterError(f"fmt must be one of {FORMATS}, got {fmt!r}")
+    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
+                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
+                             session=session, trial=trial)
     if fmt == "mat":
-        return read_mat(path, time_col=time_col, input_col=input_col, output_col=output_col,
-                        nan_policy=nan_policy, resample=resample, pilot=pilot, session=session,
-                        trial=trial, time_tol=time_tol)
+        return read_mat(path, spec)
     if fmt == "xplane":
-        return read_xplane(path, time_col=time_col, input_col=input_col, output_col=output_col,
-                           nan_policy=nan_policy, resample=resample, pilot=pilot, session=session,
-                           trial=trial, time_tol=time_tol)
-    return read_csv(path, time_col=time_col, input_col=input_col, output_col=output_col,
-                    nan_policy=nan_policy, resample=resample, pilot=pilot, session=session,
-                    trial=trial, time_tol=time_tol)
+        return read_xplane(path, spec)
+    return read_csv(path, spec)

@@ -22,6 +22,9 @@ __all__ = ["StepOnset", "find_step_onset", "prepare_step_trial"]
 
 #: A step must exceed this many robust noise standard deviations of the input to count.
 STEP_SNR = 10.0
+#: A step reaches half its size within this many seconds of its onset (an altitude drop is
+#: instantaneous; a tracking signal's swings are slower and are not steps).
+STEP_MAX_RISE_S = 0.5
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -66,7 +69,9 @@ def find_step_onset(t: NDArray[np.float64], u: NDArray[np.float64], *,
     a step is a deviation from it larger than ``min_step`` (when given) and than
     :data:`STEP_SNR` robust noise standard deviations.  The onset is the first sample of
     the run of samples that leaves the level by more than 3 noise deviations (and 2 % of
-    the step) and reaches half the largest deviation.
+    the step) and reaches half the largest deviation.  The signal must have held its level
+    before the onset (90 % of the ``lead`` within that band) and reach half the step within
+    :data:`STEP_MAX_RISE_S` s: a sine or a multisine is not a step.
 
     Examples
     --------
@@ -98,6 +103,14 @@ def find_step_onset(t: NDArray[np.float64], u: NDArray[np.float64], *,
         i -= 1
     if i == 0:
         return None  # the signal never sits at a level before its excursion: no step onset
+    # A step leaves a level the signal held (most of the lead before the onset within the quiet
+    # band) and reaches half its size quickly; a tracking signal (a multisine, a sine, a ramp)
+    # does neither, so it is not taken for a step.
+    if i < 3 or ((half - i) * dt > STEP_MAX_RISE_S and half - i > 3):
+        return None
+    lead_dev = np.abs(dev[max(0, i - k):i])
+    if np.count_nonzero(lead_dev <= quiet) < 0.9 * lead_dev.size:
+        return None
     pre = u[:i]
     level = float(np.median(pre[-min(pre.size, k):]))
     return StepOnset(index=i, time=float(t[i]), level=level, size=peak, noise=noise)

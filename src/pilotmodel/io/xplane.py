@@ -17,6 +17,7 @@ from __future__ import annotations
 import io as _io
 import os
 from collections.abc import Mapping
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +25,17 @@ from numpy.typing import NDArray
 from .._files import atomic_write
 from ..errors import FileFormatError, ParameterError
 from ..signals import Recording
-from ._table import TIME_TOL, Columns, build_recording, read_text
+from ._table import (
+    MAX_LINE_BYTES,
+    TIME_TOL,
+    Columns,
+    NanPolicy,
+    ReadSpec,
+    build_recording,
+    parse_number,
+    read_text,
+    spec_from_options,
+)
 from .csv import _read_bytes
 from .trial import find_step_onset
 
@@ -82,7 +93,7 @@ def parse_xplane_text(where: str, text: str) -> Columns:
         if not any(cells) or all(c and set(c) <= {"-", "="} for c in cells):
             continue
         try:
-            vals = [float(c) for c in cells]
+            vals = [parse_number(c) for c in cells]
         except ValueError:
             vals = None
         if vals is None:
@@ -129,7 +140,7 @@ def parse_xplane_text(where: str, text: str) -> Columns:
 
 def _is_number(c: str) -> bool:
     try:
-        float(c)
+        parse_number(c)
     except ValueError:
         return False
     return True
@@ -148,15 +159,19 @@ def _channel_names(keys: list[str]) -> dict[str, str]:
     return out
 
 
-def read_xplane(path: str | os.PathLike[str], *, time_col: str | None = None, input_col: str | None = None,
-                output_col: str | None = None, nan_policy: str = "refuse", resample: bool = False,
-                pilot: str = "", session: str = "", trial: str = "", time_tol: float = TIME_TOL,
+def read_xplane(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time_col: str | None = None,
+                input_col: str | None = None, output_col: str | None = None,
+                nan_policy: NanPolicy = "refuse", resample: bool = False, pilot: str = "",
+                session: str = "", trial: str = "", time_tol: float = TIME_TOL,
                 input_deviation: bool | None = None) -> Recording:
     """Read an X-Plane ``Data.txt`` recording.
 
     Parameters
     ----------
     path : str or path-like
+    spec : ReadSpec, optional
+        The read options as one value (then leave the keywords below at their defaults); its
+        units, when set, replace the ones derived from the header.
     time_col, input_col, output_col : str, optional
         Header cells (``_real,_time``, ``__alt,ftmsl``, ``_elev,yoke1`` by default); matched
         exactly, then ignoring case and ``_`` padding (``"alt,ftmsl"`` works).
@@ -185,13 +200,17 @@ def read_xplane(path: str | os.PathLike[str], *, time_col: str | None = None, in
     >>> float(back.u[0]), float(back.u[-1]), float(back.y[-1])
     (0.0, -100.0, 0.3)
     """
-    where, raw = _read_bytes(path)
+    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
+                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
+                             session=session, trial=trial)
+    where, raw = _read_bytes(path, max_line=MAX_LINE_BYTES)
     text = read_text(where, raw)
+    del raw
     cols = parse_xplane_text(where, text)
     keys = list(cols.data)
-    tc = time_col or next((k for k in _TIME_KEYS if k in cols.data), _TIME_KEYS[0])
-    ic = input_col or "__alt,ftmsl"
-    oc = output_col or "_elev,yoke1"
+    tc = spec.time_col or next((k for k in _TIME_KEYS if k in cols.data), _TIME_KEYS[0])
+    ic = spec.input_col or "__alt,ftmsl"
+    oc = spec.output_col or "_elev,yoke1"
     squash = ic.replace("_", "").lower()
     in_key = next((k for k in keys if k == ic or k.replace("_", "").lower() == squash), ic)
     unit = split_name(in_key.partition("#")[0])[1]
@@ -214,11 +233,10 @@ def read_xplane(path: str | os.PathLike[str], *, time_col: str | None = None, in
 
     in_unit = ("ft" if unit in _ALT_UNITS else unit) if deviation else unit
     out_unit = split_name(oc)[1] if "," in oc else ""
-    return build_recording(cols, time_col=tc, input_col=ic, output_col=oc, nan_policy=nan_policy,
-                           resample=resample, time_tol=time_tol, fmt="xplane", pilot=pilot,
-                           session=session, trial=trial, input_unit=in_unit,
-                           output_unit=out_unit or "ratio", channel_names=names,
-                           input_transform=to_deviation)
+    full = spec.with_columns(time_col=tc, input_col=ic, output_col=oc)
+    full = replace(full, input_unit=spec.input_unit or in_unit,
+                   output_unit=spec.output_unit or out_unit or "ratio")
+    return build_recording(cols, full, fmt="xplane", channel_names=names, input_transform=to_deviation)
 
 
 def _cell(x: float, width: int, decimals: int) -> str:

@@ -17,7 +17,7 @@ from typing import Any
 
 from ..errors import PilotModelError
 from ..identify import FitSpec, fit
-from ..io import prepare_step_trial, read_recording
+from ..io import NanPolicy, prepare_step_trial, read_recording
 from ..signals import Recording
 from .discovery import StudyItem
 from .table import PARAMS, empty_row
@@ -52,7 +52,7 @@ class BatchSpec:
     time_col: str | None = None
     input_col: str | None = None
     output_col: str | None = None
-    nan_policy: str = "refuse"
+    nan_policy: NanPolicy = "refuse"
     resample: bool = False
     step_trial: bool = False
     pre_s: float = 1.0
@@ -76,7 +76,7 @@ def _fit_spec_from_dict(d: Mapping[str, Any]) -> FitSpec:
 
 
 def _rebuild_spec(input_format: str | None, time_col: str | None, input_col: str | None,
-                  output_col: str | None, nan_policy: str, resample: bool, step_trial: bool,
+                  output_col: str | None, nan_policy: NanPolicy, resample: bool, step_trial: bool,
                   pre_s: float, fit: Mapping[str, Any] | None) -> BatchSpec:
     return BatchSpec(input_format=input_format, time_col=time_col, input_col=input_col,
                      output_col=output_col, nan_policy=nan_policy, resample=resample,
