@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._display import html_block, html_table, one_line
 from .._validate import frozen_array, uniform_step
 from ..delay import DelayChoice, DelayErrorRow, choose_delay, delay_error_table
 from ..errors import ParameterError, PilotModelWarning
@@ -109,6 +110,33 @@ class Realization:
     monte_carlo: MonteCarlo | None = None
     warnings: tuple[str, ...] = ()
     delay_table: tuple[DelayErrorRow, ...] = ()
+
+    def _figures(self) -> list[tuple[str, object]]:
+        d, a = self.design, self.delay.approximation
+        rows: list[tuple[str, object]] = [
+            ("topology", d.topology), ("op-amps", f"{d.n_opamps} x {self.opamp.name} ({self.opamp_model})"),
+            ("parts", len(d.parts)), ("delay", f"{a.kind} order {a.order}, tau = {a.tau:.5g} s"),
+            ("response deviation", f"{self.realized.response_deviation:.3%}"), ("input", self.input_label)]
+        if self.spice is not None:
+            rows += [("ngspice NRMSE vs rational", f"{self.spice.nrmse_vs_rational:.3%}"),
+                     ("ngspice NRMSE vs exact delay", f"{self.spice.nrmse_vs_exact:.3%}")]
+        if self.monte_carlo is not None:
+            mc = self.monte_carlo
+            rows.append(("Monte Carlo yield", f"{mc.yield_fraction:.1%} of {mc.n_runs} runs"))
+        return rows
+
+    def __repr__(self) -> str:
+        return one_line("Realization", self._figures()[:5])
+
+    def _repr_html_(self) -> str:
+        """The figures and the bill of materials as HTML tables (Jupyter's display)."""
+        bom = [(r["reference"], r["value"], r["series"], r["tolerance"], r["stage"], r["role"])
+               for r in self.bom_rows()]
+        return html_block(
+            "Analog realization", html_table(self._figures(), header=("", "value")),
+            html_table(bom, header=("reference", "value", "series", "tolerance", "stage", "role"),
+                       caption="bill of materials"),
+            notes=tuple(f"warning: {w}" for w in self.warnings))
 
     def bom_rows(self) -> list[dict[str, str]]:
         """Bill of materials: reference, value (``1.02k``, ``470n``), series, tolerance, dielectric,

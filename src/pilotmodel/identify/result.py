@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._display import html_block, html_table, one_line
 from ..errors import ParameterError
 from ..model import PilotParams
 from .spec import PARAM_NAMES, FitSpec
@@ -248,6 +249,23 @@ class FitResult:
         for w in self.warnings:
             lines.append(f"  warning: {w}")
         return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        est = [(k, f"{getattr(self.params, k):.5g} ± {self.std[k]:.2g}") for k in PARAM_NAMES]
+        return one_line("FitResult", [*est, ("fit %", self.fit_percent), ("n_samples", self.n_samples),
+                                      ("", f"{len(self.recordings)} recording(s)"),
+                                      ("", f"{len(self.warnings)} warning(s)")])
+
+    def _repr_html_(self) -> str:
+        """Estimates, intervals and metrics as HTML tables, warnings as a list (Jupyter's display)."""
+        metrics = [("fit (NRMSE)", self.fit_percent, "%"), ("VAF", self.vaf, "%"), ("RMSE", self.rmse, ""),
+                   ("AIC", self.aic, ""), ("BIC", self.bic, ""), ("samples", self.n_samples, ""),
+                   ("recordings", len(self.recordings), ""), ("estimated parameters", self.n_params, "")]
+        return html_block(
+            "Pilot model fit: F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)",
+            html_table(self._rows(), header=("parameter", "estimate", "std", "95 % interval", "unit")),
+            html_table(metrics, header=("metric", "value", "unit")),
+            notes=tuple(f"warning: {w}" for w in self.warnings))
 
     def summary_html(self) -> str:
         """The same report as an HTML fragment (a table and lists; no scripts or styles)."""

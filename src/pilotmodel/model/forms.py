@@ -19,8 +19,10 @@ from typing import Any, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._display import html_block, html_table
 from .._validate import as_float, check_nonnegative, check_positive
 from ..errors import ParameterError, RealizabilityError
+from .structures import PARAMETERS
 
 __all__ = ["PilotCoeffs", "PilotModel", "PilotParams", "model_from_dict"]
 
@@ -154,6 +156,11 @@ class PilotParams:
         """The BP2 + LP2 split of paper eq. (7)-(8)."""
         return self.to_coeffs().decomposition()
 
+    def _repr_html_(self) -> str:
+        """The parameters with units and meaning, as an HTML table (Jupyter's display)."""
+        return _form_html("PilotParams: F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)",
+                          self, PARAM_KEYS)
+
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class PilotCoeffs:
@@ -279,6 +286,11 @@ class PilotCoeffs:
         """The BP2 + LP2 split of paper eq. (7)-(8)."""
         return Decomposition.from_coeffs(self)
 
+    def _repr_html_(self) -> str:
+        """The coefficients with units and meaning, as an HTML table (Jupyter's display)."""
+        return _form_html("PilotCoeffs: F(s) = (A3 s + A4) / (s^2 + A1 s + A2) e^(-tau s)",
+                          self, COEFF_KEYS)
+
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Decomposition:
@@ -353,8 +365,23 @@ class Decomposition:
                 "bandpass_center_gain": self.bandpass_center_gain,
                 "lowpass_dc_gain": self.lowpass_dc_gain, "tau": self.tau}
 
+    def _repr_html_(self) -> str:
+        """The sections' figures as an HTML table (Jupyter's display)."""
+        rows = [("omega0", self.omega0, "rad/s", "pole frequency"),
+                ("f0_hz", self.f0_hz, "Hz", "pole frequency"),
+                ("Q", self.Q, "", "pole quality factor"),
+                ("bandpass_center_gain", self.bandpass_center_gain, "", "BP2 gain at omega0 (A3/A1)"),
+                ("lowpass_dc_gain", self.lowpass_dc_gain, "", "LP2 gain at DC (A4/A2)"),
+                ("tau", self.tau, "s", "transport delay (realized separately)")]
+        return html_block("Decomposition: F = BP2 + LP2", html_table(rows, header=("", "value", "unit", "")))
+
 
 PilotModel = Union[PilotParams, PilotCoeffs]
+
+
+def _form_html(title: str, model: PilotParams | PilotCoeffs, keys: tuple[str, ...]) -> str:
+    rows = [(k, getattr(model, k), PARAMETERS[k].unit, PARAMETERS[k].description) for k in keys]
+    return html_block(title, html_table(rows, header=("parameter", "value", "unit", "meaning")))
 
 
 def model_from_dict(data: Mapping[str, Any], *, where: str = "model") -> PilotModel:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .._display import html_block, html_table
 from ..errors import ParameterError
 from .dask_backend import check_scheduler_address, run_dask
 from .discovery import StudyItem, discover
@@ -98,6 +99,12 @@ class BatchResult:
         """A JSON-ready dict."""
         return {k: (list(v) if isinstance(v, tuple) else v)
                 for k, v in ((n, getattr(self, n)) for n in self.__slots__)}  # type: ignore[attr-defined]
+
+    def _repr_html_(self) -> str:
+        """The counts and where the table is, as an HTML table (Jupyter's display)."""
+        rows = [(k, v) for k, v in self.to_dict().items() if k != "error_files"]
+        return html_block("BatchResult", html_table(rows, header=("", "value")),
+                          notes=tuple(f"error: {f}" for f in self.error_files))
 
 
 def joint_path(path: str | os.PathLike[str]) -> Path:

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats as sps
 
+from .._display import html_block, html_table, one_line
 from ..errors import DataError, ParameterError
 from .table import PARAMS, ResultsTable
 
@@ -219,6 +220,24 @@ class StudyStats:
         for p in d["pilots"]:
             p["params"] = dict(p["params"])
         return d
+
+    def __repr__(self) -> str:
+        return one_line("StudyStats", [("pilots", len(self.pilots)), ("n_ok", self.n_ok),
+                                       ("n_error", self.n_error), ("findings", len(self.findings)),
+                                       ("outliers", len(self.outliers))])
+
+    def _repr_html_(self) -> str:
+        """Findings, variance components and each pilot's means as HTML tables (Jupyter's display)."""
+        var = [(v.param, v.grand_mean, v.between_sd, v.within_sd, v.icc, v.p_value) for v in self.variance]
+        pilots = [(p.pilot, p.n_trials, p.mean_fit_percent, *(p.params[k].mean if k in p.params else None
+                                                              for k in PARAMS)) for p in self.pilots]
+        return html_block(
+            f"StudyStats: {len(self.pilots)} pilots, {self.n_ok} fitted trials",
+            html_table(pilots, header=("pilot", "trials", "mean fit %", *(f"mean {k}" for k in PARAMS)),
+                       digits=4, caption="per pilot"),
+            html_table(var, header=("parameter", "mean", "between-pilot sd", "within-pilot sd", "ICC",
+                                    "p (ANOVA)"), digits=4, caption="variance components"),
+            notes=tuple(f.text for f in self.findings) or ("no significant trend",))
 
     def trend(self, pilot: str, param: str) -> Trend:
         """The trend of ``param`` for ``pilot``."""

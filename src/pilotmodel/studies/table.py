@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._display import html_block, html_table, one_line
 from ..errors import FileFormatError
 
 __all__ = [
@@ -219,6 +220,19 @@ class ResultsTable:
     def files(self) -> tuple[str, ...]:
         """The ``file`` of every row."""
         return tuple(str(r["file"]) for r in self.rows)
+
+    def __repr__(self) -> str:
+        n_ok = sum(r["status"] == "ok" for r in self.rows)
+        return one_line("ResultsTable", [("n_rows", self.n_rows), ("ok", n_ok), ("error", self.n_rows - n_ok),
+                                         ("path", self.path or "(memory)")])
+
+    def _repr_html_(self, max_rows: int = 20) -> str:
+        """The first ``max_rows`` rows (identifiers, estimates, fit, status) as HTML (Jupyter's display)."""
+        cols = ("pilot", "session", "trial", *PARAMS, "fit_percent", "status")
+        rows = [[r[c] for c in cols] for r in self.rows[:max_rows]]
+        more = (f"{self.n_rows - max_rows} more rows",) if self.n_rows > max_rows else ()
+        return html_block(f"ResultsTable: {self.n_rows} rows{' from ' + self.path if self.path else ''}",
+                          html_table(rows, header=cols, digits=4), notes=more)
 
 
 def read_csv_results(path: str | os.PathLike[str]) -> ResultsTable:
