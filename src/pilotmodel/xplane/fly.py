@@ -1,0 +1,123 @@
+"""The model pilot flies X-Plane: altitude in over UDP, yoke out by DREF.
+
+For each row of the session (see :mod:`pilotmodel.xplane.session`) the pilot's input
+``u = (reference - altitude)/input_scale_ft`` is put on a uniform grid ``t_k = k/rate_hz``
+(linear interpolation between rows, so X-Plane's frame jitter and a lost packet do not
+bend the grid), and the model is advanced on that grid by
+:class:`pilotmodel.flightsim.OnlinePilot` — the same exact online stepper the JSBSim
+experiment uses (exact first-order-hold discretization, exact fractional delay, at rest
+before the first sample).  The yoke written at row time ``t`` is the model output
+interpolated between ``t_k <= t`` and ``t_(k+1)`` (known ahead whenever ``tau > dt``),
+times ``yoke_gain``, clipped to X-Plane's -1..+1.
+
+Writes (datarefs from X-Plane 10.41 and 12.1 DataRefs.txt): ``sim/operation/override/
+override_joystick_pitch`` = 1 at the start and again every second (so a restarted
+X-Plane picks it up), ``sim/joystick/yoke_pitch_ratio`` every row, and at the end the
+yoke back to 0 and the override released.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ..errors import ParameterError
+from ..flightsim import OnlinePilot
+from .channels import OVERRIDE_PITCH, YOKE_PITCH
+from .protocol import encode_dref
+
+__all__ = ["PilotController"]
+
+#: The override is written again this often (wall clock), s.
+OVERRIDE_EVERY_S = 1.0
+
+
+class PilotController:
+    """A pilot model closing the loop through a session (the ``Controller`` protocol).
+
+    Parameters
+    ----------
+    model : PilotParams or PilotCoeffs
+        The pilot (``num``/``den``/``tau`` of a second-order model; higher orders need a
+        streaming stepper for any order, which :class:`OnlinePilot` does not offer yet).
+    rate_hz : float
+        Grid rate of the online stepper.
+    duration_s : float
+        Longest flight, s (sizes the stepper's history).
+    yoke_gain : float
+        Yoke ratio per unit of model output.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> c = PilotController(PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667), rate_hz=50,
+    ...                     duration_s=10)
+    >>> ys = [c.step(k / 50, 0.0 if k == 0 else 1.0, 0.0)[0] for k in range(500)]
+    >>> ys[33], ys[34] > 0.0, round(ys[-1], 4)    # nothing before tau = 33.3 samples; then K
+    (0.0, True, 0.7333)
+    """
+
+    def __init__(self, model: Any, *, rate_hz: float = 50.0, duration_s: float = 3600.0,
+                 yoke_gain: float = 1.0) -> None:
+        if not hasattr(model, "to_coeffs"):
+            raise ParameterError(
+                f"xplane fly: a {type(model).__name__} model (num of degree "
+                f"{len(getattr(model, 'num', [])) - 1}, den of degree {len(getattr(model, 'den', [])) - 1}) "
+                "cannot be stepped online yet: the online stepper (pilotmodel.flightsim.OnlinePilot) takes "
+                "the paper's structure (K, T1, T2, T3, tau or "
+                "A1..A4, tau)")
+        for name, v in (("rate_hz", rate_hz), ("duration_s", duration_s)):
+            if not (math.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be a finite number > 0, got {v!r}")
+        if not (math.isfinite(yoke_gain) and yoke_gain != 0):
+            raise ParameterError(f"--yoke-gain must be a finite non-zero number, got {yoke_gain!r}")
+        self.dt = 1.0 / float(rate_hz)
+        self.n = math.ceil(duration_s * rate_hz) + 2
+        self.pilot = OnlinePilot(model, dt=self.dt, n_samples=self.n)
+        self.gain = float(yoke_gain)
+        self.k = -1                       # last grid sample pushed
+        self.y_k = 0.0
+        self.prev: tuple[float, float] | None = None
+        self.last_override = -math.inf
+        self.clipped = 0
+        self.full = False
+        self.model_output = 0.0
+
+    def start(self) -> list[bytes]:
+        """Take the pitch axis."""
+        return [encode_dref(OVERRIDE_PITCH, 1.0)]
+
+    def stop(self) -> list[bytes]:
+        """Centre the yoke and give the pitch axis back."""
+        return [encode_dref(YOKE_PITCH, 0.0), encode_dref(OVERRIDE_PITCH, 0.0)]
+
+    def step(self, t: float, u: float, now: float) -> tuple[float, list[bytes]]:
+        """Advance the grid to ``t``; return the yoke ratio written there and the packets."""
+        if self.prev is None:
+            self.prev = (t, u)
+        t0, u0 = self.prev
+        while not self.full and (self.k + 1) * self.dt <= t + 1e-9 * self.dt:
+            tk = (self.k + 1) * self.dt
+            uk = u if t <= t0 else u0 + (u - u0) * (tk - t0) / (t - t0)
+            if self.k + 1 >= self.n:
+                self.full = True
+                break
+            self.y_k = self.pilot.push(uk)
+            self.k += 1
+        self.prev = (t, u)
+        y = self.y_k
+        nxt = self.pilot.next_output() if not self.full and self.k + 1 < self.n else None
+        if nxt is not None:
+            frac = min(max((t - self.k * self.dt) / self.dt, 0.0), 1.0)
+            y = self.y_k + (nxt - self.y_k) * frac
+        self.model_output = y
+        ratio = self.gain * y
+        if abs(ratio) > 1.0:
+            self.clipped += 1
+            ratio = math.copysign(1.0, ratio)
+        packets = []
+        if now - self.last_override >= OVERRIDE_EVERY_S:
+            packets.append(encode_dref(OVERRIDE_PITCH, 1.0))
+            self.last_override = now
+        packets.append(encode_dref(YOKE_PITCH, ratio))
+        return ratio, packets
