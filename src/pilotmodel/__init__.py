@@ -19,26 +19,31 @@ Examples
 """
 
 from importlib import import_module
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ._version import __version__
 from .errors import PilotModelError, PilotModelWarning
-from .io import read_model, read_recording, write_csv, write_model, write_xplane
-from .model import (
-    Decomposition,
-    PilotCoeffs,
-    PilotModel,
-    PilotParams,
-    impulse_response,
-    model_from_dict,
-    step_response,
-)
-from .signals import Provenance, Recording, TimeResponse
-from .simulation import simulate, simulate_tf
 
-# Heavier layers load on first use (PEP 562), so `import pilotmodel` stays light:
-# name -> (module, attribute).
+# Every export loads on first use (PEP 562): `import pilotmodel` imports neither numpy nor scipy,
+# so the command line and programs that need one corner start fast.  name -> (module, attribute).
 _LAZY = {
+    "Decomposition": ("pilotmodel.model", "Decomposition"),
+    "PilotCoeffs": ("pilotmodel.model", "PilotCoeffs"),
+    "PilotModel": ("pilotmodel.model", "PilotModel"),
+    "PilotParams": ("pilotmodel.model", "PilotParams"),
+    "impulse_response": ("pilotmodel.model", "impulse_response"),
+    "model_from_dict": ("pilotmodel.model", "model_from_dict"),
+    "step_response": ("pilotmodel.model", "step_response"),
+    "Provenance": ("pilotmodel.signals", "Provenance"),
+    "Recording": ("pilotmodel.signals", "Recording"),
+    "TimeResponse": ("pilotmodel.signals", "TimeResponse"),
+    "read_model": ("pilotmodel.io", "read_model"),
+    "read_recording": ("pilotmodel.io", "read_recording"),
+    "write_csv": ("pilotmodel.io", "write_csv"),
+    "write_model": ("pilotmodel.io", "write_model"),
+    "write_xplane": ("pilotmodel.io", "write_xplane"),
+    "simulate": ("pilotmodel.simulation", "simulate"),
+    "simulate_tf": ("pilotmodel.simulation", "simulate_tf"),
     "FitResult": ("pilotmodel.identify", "FitResult"),
     "FitSpec": ("pilotmodel.identify", "FitSpec"),
     "fit": ("pilotmodel.identify", "fit"),
@@ -70,8 +75,41 @@ _LAZY = {
     "analyze_study": ("pilotmodel.studies", "analyze"),
 }
 
+#: Subpackages reachable as attributes (``pilotmodel.io.read_csv`` after ``import pilotmodel``).
+_SUBMODULES = frozenset({
+    "circuits", "cli", "data", "delay", "errors", "flightsim", "identify", "io", "model", "report",
+    "signals", "simulation", "studies",
+})
+
+if TYPE_CHECKING:  # what the type checkers (and IDEs) see: the same names, imported eagerly
+    from .circuits import NgspiceRunner, Realization, SynthesisSpec, write_realization
+    from .circuits import realize as realize_circuit
+    from .delay import allpass_cascade, choose_delay, pade_approximation
+    from .flightsim import Experiment, ExperimentSpec, run_experiment, stability
+    from .identify import FitResult, FitSpec, fit, fit_trials
+    from .io import prepare_step_trial, read_model, read_recording, write_csv, write_model, write_xplane
+    from .model import (
+        Decomposition,
+        PilotCoeffs,
+        PilotModel,
+        PilotParams,
+        impulse_response,
+        model_from_dict,
+        step_response,
+    )
+    from .report.check import check_report
+    from .report.demo import DemoSpec, run_demo
+    from .report.pipeline import Report, ReportSpec, make_report, write_report
+    from .signals import Provenance, Recording, TimeResponse
+    from .simulation import realize as realize_state_space
+    from .simulation import simulate, simulate_tf, verify
+    from .studies import BatchSpec, run_batch
+    from .studies import analyze as analyze_study
+
 
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return import_module(f"pilotmodel.{name}")
     try:
         module, attr = _LAZY[name]
     except KeyError:

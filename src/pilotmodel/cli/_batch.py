@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..studies.batch import BatchProgress, run_batch
-from ..studies.work import BatchSpec
 from ._common import Progress, print_json
 from ._fit import add_fit_options, spec_from_args
+
+if TYPE_CHECKING:
+    from ..studies.batch import BatchProgress
 
 __all__ = ["register"]
 
@@ -100,6 +101,9 @@ class _Display:
 
 def run(args: argparse.Namespace) -> int:
     """Run the batch and report."""
+    from ..studies.batch import run_batch
+    from ..studies.work import BatchSpec
+
     spec = BatchSpec(input_format=args.input_format, time_col=args.time_col, input_col=args.input_col,
                      output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample,
                      step_trial=args.step_trial, pre_s=args.pre, fit_spec=spec_from_args(args))

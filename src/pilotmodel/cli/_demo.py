@@ -6,8 +6,6 @@ import argparse
 import time
 from typing import Any
 
-from ..report.demo import DemoSpec, run_demo
-from ..report.results import PARAM_NAMES, PARAM_UNITS
 from ._common import Progress, print_json
 
 __all__ = ["register", "run"]
@@ -38,6 +36,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print where the report is and what was recovered."""
+    from ..report.demo import DemoSpec, run_demo
+    from ..report.results import PARAM_NAMES, PARAM_UNITS
+
     t0 = time.perf_counter()
     progress = Progress(1, "demo", quiet=args.quiet)
     spec = DemoSpec(trials=args.trials, quick=args.quick, seed=args.seed, monte_carlo=args.monte_carlo)

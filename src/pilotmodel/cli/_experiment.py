@@ -7,19 +7,34 @@ import contextlib
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ..flightsim import AltitudeEvent, Experiment, ExperimentSpec, ParamDrift, run_experiment
-from ..io import read_model, write_csv, write_xplane
-from ..model import PilotParams
 from ._common import Progress, print_json, to_jsonable
+
+if TYPE_CHECKING:
+    from ..flightsim import AltitudeEvent, Experiment, ExperimentSpec
+    from ..model import PilotParams
 
 __all__ = ["PAPER_PILOT", "register", "write_experiment"]
 
-#: The paper's pilot (Boril et al., section IV: A1..A4 and tau converted to time constants).
-PAPER_PILOT = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+#: The paper's pilot (Boril et al., section IV: A1..A4 and tau converted to time constants);
+#: ``PAPER_PILOT`` is this as a PilotParams, built on first use (the CLI imports no model at start-up).
+_PAPER_PILOT = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
+PAPER_PILOT: PilotParams  # declared for the type checkers; the value comes from __getattr__ below
+
+
+def _paper_pilot() -> PilotParams:
+    from ..model import PilotParams
+
+    return PilotParams(**_PAPER_PILOT)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "PAPER_PILOT":
+        return _paper_pilot()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def write_experiment(experiment: Experiment, out_dir: str | os.PathLike[str]) -> list[Path]:
@@ -31,6 +46,8 @@ def write_experiment(experiment: Experiment, out_dir: str | os.PathLike[str]) ->
     atomically, and if any write fails the files this call wrote are removed
     again, so no half-written trial set is left behind.
     """
+    from ..io import write_csv, write_xplane
+
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out} exists and is not a folder")
@@ -62,6 +79,8 @@ def write_experiment(experiment: Experiment, out_dir: str | os.PathLike[str]) ->
 
 
 def _event(text: str) -> AltitudeEvent:
+    from ..flightsim import AltitudeEvent
+
     try:
         t, d = text.split(":")
         return AltitudeEvent(time_s=float(t), delta_ft=float(d))
@@ -126,6 +145,8 @@ def register(sub: Any) -> None:
 
 def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
     """Build the :class:`ExperimentSpec` named by the command-line options."""
+    from ..flightsim import ExperimentSpec, ParamDrift
+
     drift = ParamDrift(K_rel=args.drift_K, T1_rel=args.drift_T1, T2_rel=args.drift_T2,
                        T3_rel=args.drift_T3, tau_s=args.drift_tau)
     return ExperimentSpec(
@@ -141,9 +162,13 @@ def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
 
 def run(args: argparse.Namespace) -> int:
     """Run the campaign, write the files, print a summary."""
+    from ..flightsim import run_experiment
+    from ..io import read_model
+    from ..model import PilotParams
+
     spec = spec_from_args(args)
     if args.pilot is None:
-        pilot = PAPER_PILOT
+        pilot = _paper_pilot()
     else:
         model = read_model(args.pilot)
         if not isinstance(model, PilotParams):

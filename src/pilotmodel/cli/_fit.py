@@ -5,14 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ..identify import PARAM_NAMES, FitResult, FitSpec, fit, fit_trials
-from ..io import prepare_step_trial, read_recording
-from ..signals import Recording
 from ._common import Progress, print_json, to_jsonable
+
+if TYPE_CHECKING:
+    from ..identify import FitResult, FitSpec
+    from ..signals import Recording
 
 __all__ = ["register"]
 
@@ -24,7 +25,7 @@ def register(sub: Any) -> None:
         description="Fit F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s) to one or several recordings "
                     "of one pilot (shared parameters; --per-trial fits each alone). Output error, global "
                     "search over lags and delay (no start needed), joint refinement, standard errors and "
-                    "95%% intervals honest under coloured residuals.",
+                    "95 % intervals honest under coloured residuals.",
     )
     p.add_argument("recordings", nargs="+", metavar="REC",
                    help="recording files (CSV, X-Plane Data.txt, .mat)")
@@ -51,6 +52,8 @@ def register(sub: Any) -> None:
 
 
 def _pairs(items: list[str], flag: str) -> dict[str, str]:
+    from ..identify import PARAM_NAMES
+
     out: dict[str, str] = {}
     for item in items:
         for part in item.split(","):
@@ -85,6 +88,8 @@ def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
 
 def spec_from_args(args: argparse.Namespace) -> FitSpec:
     """Build the FitSpec named by the options."""
+    from ..identify import FitSpec
+
     fixed = {}
     for k, v in _pairs(args.fix, "--fix").items():
         try:
@@ -105,6 +110,8 @@ def spec_from_args(args: argparse.Namespace) -> FitSpec:
 
 
 def _read(args: argparse.Namespace) -> list[Recording]:
+    from ..io import prepare_step_trial, read_recording
+
     recs = []
     for path in args.recordings:
         rec = read_recording(path, fmt=args.format, time_col=args.time_col, input_col=args.input_col,
@@ -123,6 +130,8 @@ def _model_json(res: FitResult) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Read, fit, print (and write the model)."""
+    from ..identify import fit, fit_trials
+
     spec = spec_from_args(args)
     if args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0, got {args.bootstrap}")

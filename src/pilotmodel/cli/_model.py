@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
-from ..io import read_model
-from ..model import PilotCoeffs, PilotModel, PilotParams
 from ._common import print_json
+
+if TYPE_CHECKING:
+    from ..model import PilotModel
 
 __all__ = ["register"]
 
@@ -33,6 +34,9 @@ def register(sub: Any) -> None:
 
 def model_from_args(args: argparse.Namespace) -> PilotModel:
     """Build the model named by --coeffs/--tau, --params or --model."""
+    from ..io import read_model
+    from ..model import PilotCoeffs, PilotParams
+
     if args.coeffs is not None:
         a1, a2, a3, a4 = args.coeffs
         return PilotCoeffs(A1=a1, A2=a2, A3=a3, A4=a4, tau=0.0 if args.tau is None else args.tau)
@@ -46,6 +50,8 @@ def model_from_args(args: argparse.Namespace) -> PilotModel:
 
 def describe(model: PilotModel) -> dict[str, Any]:
     """Every form of ``model`` as a JSON-ready dict."""
+    from ..model import PilotParams
+
     coeffs = model.to_coeffs()
     out: dict[str, Any] = {"coefficients": coeffs.to_dict()}
     if isinstance(model, PilotParams):

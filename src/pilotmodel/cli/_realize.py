@@ -9,14 +9,16 @@ import sys
 import warnings
 from typing import Any
 
-import numpy as np
-
-from ..circuits import OPAMPS, SERIES, TOPOLOGIES, NgspiceRunner, SynthesisSpec, realize, write_realization
 from ..errors import ParameterError, PilotModelWarning
-from ..io import read_csv, read_model, read_recording
 from ._common import Progress, print_json
 
 __all__ = ["register"]
+
+# The choices, spelled here so that `realize --help` does not import the circuits package
+# (tests/test_cli_startup.py checks that they equal pilotmodel.circuits' SERIES, OPAMPS, TOPOLOGIES).
+SERIES_CHOICES = ("E12", "E192", "E24", "E48", "E6", "E96")
+OPAMP_CHOICES = ("LM358", "OPA2277", "TL072")
+TOPOLOGY_CHOICES = ("paper", "state-variable")
 
 
 def _positive(text: str) -> float:
@@ -55,18 +57,18 @@ def register(sub: Any) -> None:
         "--series",
         default="E96",
         type=str.upper,
-        choices=sorted(SERIES),
+        choices=SERIES_CHOICES,
         help="resistor E-series (default E96)",
     )
     p.add_argument(
         "--cap-series",
         default="E24",
         type=str.upper,
-        choices=sorted(SERIES),
+        choices=SERIES_CHOICES,
         help="capacitor E-series (default E24)",
     )
     p.add_argument(
-        "--opamp", default="TL072", type=str.upper, choices=sorted(OPAMPS), help="op-amp part (default TL072)"
+        "--opamp", default="TL072", type=str.upper, choices=OPAMP_CHOICES, help="op-amp part (default TL072)"
     )
     p.add_argument(
         "--opamp-model",
@@ -94,7 +96,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--topology",
         default="paper",
-        choices=TOPOLOGIES,
+        choices=TOPOLOGY_CHOICES,
         help="paper: SK LP + MFB BP + summer; state-variable: Tow-Thomas (default paper)",
     )
     p.add_argument("--r-min", type=_positive, default=10e3, metavar="OHM", help="smallest resistor (10k)")
@@ -147,6 +149,11 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
+    import numpy as np
+
+    from ..circuits import NgspiceRunner, SynthesisSpec, realize, write_realization
+    from ..io import read_csv, read_model, read_recording
+
     model = read_model(args.model)
     spec = SynthesisSpec(
         topology=args.topology,

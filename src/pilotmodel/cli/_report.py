@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..io import read_model, read_recording
-from ..report.pipeline import ReportSpec, make_report, write_report
 from ._common import Progress, print_json
 from ._fit import add_fit_options, spec_from_args
 
@@ -57,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
     Options and files are all checked before anything is printed, so bad input gives exactly
     one line on stderr (and no report).
     """
+    from ..io import read_model, read_recording
+    from ..report.pipeline import ReportSpec, make_report, write_report
+
     spice = args.spice or args.monte_carlo > 0
     spec = ReportSpec(realize=args.realize or spice, spice=spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,

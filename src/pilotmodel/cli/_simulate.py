@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 import io as _io
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write
 from ..errors import ParameterError
-from ..io import detect_format, read_csv, read_model, read_recording
-from ..signals import Recording
-from ..simulation import simulate
 from ._common import print_json
+
+if TYPE_CHECKING:
+    from ..signals import Recording
 
 __all__ = ["register"]
 
@@ -47,6 +45,8 @@ def register(sub: Any) -> None:
 
 
 def _read_input(args: argparse.Namespace) -> Recording:
+    from ..io import detect_format, read_csv, read_recording
+
     fmt = args.format or detect_format(args.input)
     if fmt == "csv":
         return read_csv(args.input, time_col=args.time_col, input_col=args.input_col,
@@ -57,6 +57,11 @@ def _read_input(args: argparse.Namespace) -> Recording:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate and write the CSV (atomically: no file is left on error)."""
+    import numpy as np
+
+    from ..io import read_model
+    from ..simulation import simulate
+
     model = read_model(args.model)
     rec = _read_input(args)
     if Path(args.out).is_dir():

@@ -5,11 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import numpy as np
-
 from ..errors import ParameterError
-from ..flightsim import linearize, stability, stability_boundary
-from ..io import read_model
 from ._common import print_json
 
 __all__ = ["register"]
@@ -42,6 +38,11 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the loop's stability."""
+    import numpy as np
+
+    from ..flightsim import linearize, stability, stability_boundary
+    from ..io import read_model
+
     model = read_model(args.model)
     if args.boundary < 0 or args.boundary == 1:
         raise ParameterError(f"--boundary takes a number of delays >= 2 (or 0 for none), got {args.boundary}")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..studies.page import write_study
-from ..studies.store import read_results
 from ._common import Progress, print_json
 
 __all__ = ["register"]
@@ -42,6 +40,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Analyse and write the study."""
+    from ..studies.page import write_study
+    from ..studies.store import read_results
+
     table = read_results(args.results, fmt=args.fmt)
     prog = Progress(1, "study", quiet=args.quiet)
     prog.stage(f"{table.n_rows} rows read; statistics" + ("" if args.no_plots else " and figures"))
