@@ -45,6 +45,7 @@ from scipy import linalg
 from ..errors import ParameterError
 
 __all__ = [
+    "MAX_STEP_NORM",
     "WHOLE_SAMPLE_RTOL",
     "Blocks",
     "DelaySplit",
@@ -70,6 +71,11 @@ Initial = Literal["rest", "steady"]
 
 #: Relative tolerance (of dt) under which a delay is a whole number of samples.
 WHOLE_SAMPLE_RTOL = 1e-9
+
+#: Largest ``h * ||[A B]||`` (infinity norm) :func:`hold_blocks` accepts.  Tested exact to
+#: rounding up to 1e30 on the pilot model; the matrix exponential overflows near 1e50.  For a
+#: pilot model (poles of a few rad/s) the bound is a step of ~1e19 s: it refuses nonsense only.
+MAX_STEP_NORM = 1e20
 
 
 def check_hold(hold: str) -> None:
@@ -106,6 +112,8 @@ class Blocks:
 def hold_blocks(A: ArrayLike, B: ArrayLike, h: float) -> Blocks:
     """``Phi``, ``G0`` and ``G1`` over a step ``h`` (any number of inputs ``B.shape[1]``).
 
+    Refuses (ParameterError) a step with ``h ||[A B]|| > MAX_STEP_NORM``.
+
     Examples
     --------
     >>> b = hold_blocks([[-1.0]], [[1.0]], 0.5)        # 1/(s + 1)
@@ -120,9 +128,16 @@ def hold_blocks(A: ArrayLike, B: ArrayLike, h: float) -> Blocks:
     Bm = Bm.reshape(n, -1) if n else Bm.reshape(0, max(Bm.shape[-1] if Bm.ndim else 1, 1))
     m = Bm.shape[1]
     M = np.zeros((n + 2 * m, n + 2 * m))
-    M[:n, :n] = Am.reshape(n, n) * h
-    M[:n, n:n + m] = Bm * h
+    with np.errstate(over="ignore", invalid="ignore"):
+        M[:n, :n] = Am.reshape(n, n) * h
+        M[:n, n:n + m] = Bm * h
     M[n:n + m, n + m:] = np.eye(m)
+    size = float(np.max(np.abs(M[:n]).sum(axis=1))) if n else 0.0  # the step's ‖[A B]‖ h (inf-norm)
+    if not size <= MAX_STEP_NORM:
+        raise ParameterError(
+            f"time step {h:g} s is too long for an exact discretization of this system: the rule is "
+            f"step x ||[A B]|| <= {MAX_STEP_NORM:g} (the matrix exponential overflows beyond), "
+            f"got {size:.3g}")
     E = linalg.expm(M)
     return Blocks(Phi=E[:n, :n], G0=E[:n, n:n + m], G1=E[:n, n + m:])
 

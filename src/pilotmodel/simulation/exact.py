@@ -39,7 +39,7 @@ from scipy import linalg, signal
 
 from .._validate import check_nonnegative, checked_array, frozen_array, uniform_step
 from ..errors import DataError
-from ..model import PilotModel
+from ..model import TransferModel
 from ..signals import TimeResponse
 from .discretize import (
     Hold,
@@ -300,6 +300,13 @@ def simulate_ss(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike, t: Array
     tail_ok = np.isfinite(y[:, -1]).all() and np.isfinite(u2[:, max(M - 1, 0):]).all()
     if n == 0 or M <= 2 * n + 3 or not tail_ok:
         checked_array("u", uu, ndim=(1, 2))
+        if not np.isfinite(y).all():
+            # the input is finite: the response itself left the float range
+            umax = float(np.max(np.abs(u2)))
+            raise DataError(
+                f"the simulated response overflows the float range (|y| > {np.finfo(float).max:.3g}) "
+                f"for a finite input (max |u| = {umax:.3g}): the rule is |gain x input| below it; "
+                "scale the input or the model's gain down")
     if uu.ndim == 1:
         y = y[0]
     y.setflags(write=False)
@@ -327,14 +334,15 @@ def simulate_tf(num: ArrayLike, den: ArrayLike, t: ArrayLike, u: ArrayLike, *, t
                        label="exact")
 
 
-def simulate(model: PilotModel, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
+def simulate(model: TransferModel, t: ArrayLike, u: ArrayLike, *, hold: Hold = "linear",
              initial: Initial = "rest", resample: bool = False) -> TimeResponse:
     """Exact response of the pilot model, transport delay included, to a sampled input.
 
     Parameters
     ----------
-    model : PilotParams or PilotCoeffs
-        The pilot model F(s) = (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s).
+    model : TransferModel
+        The pilot model F(s) = (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s) (PilotParams,
+        PilotCoeffs) or any model with ``num``, ``den`` (proper) and ``tau``.
     t : array_like, shape (n,)
         Uniform, strictly increasing sample times, s.  A non-uniform grid is
         refused (DataError) unless ``resample=True``.
@@ -372,7 +380,6 @@ def simulate(model: PilotModel, t: ArrayLike, u: ArrayLike, *, hold: Hold = "lin
     >>> round(float(r.y[-1]), 4)
     -0.7333
     """
-    c = model.to_coeffs()
-    A, B, C, D = tf2ss(c.num, c.den)
-    return simulate_ss(A, B, C, D, t, u, tau=c.tau, hold=hold, initial=initial, resample=resample,
+    A, B, C, D = tf2ss(model.num, model.den)
+    return simulate_ss(A, B, C, D, t, u, tau=model.tau, hold=hold, initial=initial, resample=resample,
                        label="exact")

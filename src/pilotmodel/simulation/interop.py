@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from .._validate import check_nonnegative
-from ..delay import pade
+from ..allpass import pade
 from ..errors import ParameterError, missing_dependency
 from ..model import PilotCoeffs, PilotModel
 
