@@ -10,22 +10,54 @@ import importlib
 import inspect
 from pathlib import Path
 
-#: The documented namespaces, in reading order: the top-level curated API, then each
-#: subpackage and public module that declares its own ``__all__``.
-NAMESPACES: tuple[tuple[str, str], ...] = (
-    ("pilotmodel", "The curated top-level API"),
-    ("pilotmodel.model", "Model forms and responses"),
-    ("pilotmodel.signals", "Recordings and time responses"),
-    ("pilotmodel.errors", "Errors and warnings"),
-    ("pilotmodel.delay", "Rational delay approximations"),
-    ("pilotmodel.simulation", "Simulation and state-space realizations"),
-    ("pilotmodel.io", "Reading and writing files"),
-    ("pilotmodel.identify", "Identification"),
-    ("pilotmodel.circuits", "Analog circuits"),
-    ("pilotmodel.flightsim", "Flight tests"),
-    ("pilotmodel.report", "Reports"),
-    ("pilotmodel.studies", "Studies"),
-)
+#: Titles of the documented namespaces, in reading order.  Every public top-level module or
+#: subpackage with an ``__all__`` is documented (see :func:`namespaces`); one missing here
+#: comes after these, titled by the first line of its docstring.
+TITLES: dict[str, str] = {
+    "pilotmodel": "The curated top-level API",
+    "pilotmodel.model": "Model forms, structures and responses",
+    "pilotmodel.signals": "Recordings and time responses",
+    "pilotmodel.errors": "Errors and warnings",
+    "pilotmodel.allpass": "Rational approximations of the delay",
+    "pilotmodel.delay": "Choosing a delay approximation",
+    "pilotmodel.simulation": "Simulation and state-space realizations",
+    "pilotmodel.io": "Reading and writing files",
+    "pilotmodel.identify": "Identification",
+    "pilotmodel.circuits": "Analog circuits",
+    "pilotmodel.flightsim": "Flight tests",
+    "pilotmodel.report": "Reports",
+    "pilotmodel.studies": "Studies",
+    "pilotmodel.export": "Export",
+    "pilotmodel.xplane": "X-Plane",
+    "pilotmodel.progress": "Progress reporting",
+}
+
+#: Not part of the library's API: the command line is documented by ``pilotmodel --help``.
+SKIP = frozenset({"pilotmodel.cli", "pilotmodel.__main__"})
+
+
+def namespaces() -> tuple[tuple[str, str], ...]:
+    """(module, title) of every documented namespace: the top level, then each public module or
+    subpackage of ``pilotmodel`` (no leading underscore) that declares ``__all__``."""
+    import pkgutil
+
+    import pilotmodel
+
+    found = []
+    for info in pkgutil.iter_modules(pilotmodel.__path__, prefix="pilotmodel."):
+        short = info.name.rsplit(".", 1)[1]
+        if short.startswith("_") or info.name in SKIP:
+            continue
+        module = importlib.import_module(info.name)
+        if getattr(module, "__all__", None):
+            found.append(info.name)
+    order = list(TITLES)
+    found.sort(key=lambda n: (order.index(n) if n in order else len(order), n))
+    out = [("pilotmodel", TITLES["pilotmodel"])]
+    for name in found:
+        doc = (importlib.import_module(name).__doc__ or name).strip().splitlines()[0].rstrip(".")
+        out.append((name, TITLES.get(name, doc)))
+    return tuple(out)
 
 
 def public_names(module_name: str) -> list[str]:
@@ -45,12 +77,39 @@ def _kind(obj: object) -> str:
     return "data"
 
 
-def namespace_page(module_name: str, title: str) -> str:
+def homes() -> dict[int, str]:
+    """Where each class or function exported by a subpackage or module is documented.
+
+    Sphinx keeps one description per object, so an object exported by several namespaces is
+    described once: in the namespace that defines it (the longest one that prefixes its
+    ``__module__``), or else the first that exports it; the others link there.
+    """
+    best: dict[int, tuple[int, str]] = {}
+    for module_name, _ in namespaces()[1:]:
+        module = importlib.import_module(module_name)
+        for name in public_names(module_name):
+            obj = getattr(module, name)
+            if not (inspect.isclass(obj) or inspect.isfunction(obj)):
+                continue
+            owner = getattr(obj, "__module__", "") or ""
+            score = len(module_name) if owner == module_name or owner.startswith(module_name + ".") else 0
+            if id(obj) not in best or score > best[id(obj)][0]:
+                best[id(obj)] = (score, f"{module_name}.{name}")
+    return {k: v for k, (_, v) in best.items()}
+
+
+def namespace_page(module_name: str, title: str, home: dict[int, str]) -> str:
     """The reST of one namespace's reference page."""
     module = importlib.import_module(module_name)
     groups: dict[str, list[str]] = {"classes": [], "functions": [], "data": []}
+    elsewhere: list[tuple[str, str]] = []
     for name in public_names(module_name):
-        groups[_kind(getattr(module, name))].append(name)
+        obj = getattr(module, name)
+        where = home.get(id(obj))
+        if where is not None and where != f"{module_name}.{name}":
+            elsewhere.append((name, where))
+            continue
+        groups[_kind(obj)].append(name)
     heading = f"``{module_name}``: {title}"
     lines = [heading, "=" * len(heading), "", f".. automodule:: {module_name}", "   :no-members:",
              "   :no-index:", "", f".. currentmodule:: {module_name}", ""]
@@ -60,13 +119,19 @@ def namespace_page(module_name: str, title: str) -> str:
         lines += [group.capitalize(), "-" * len(group), "", ".. autosummary::", "   :toctree: generated/",
                   ""]
         lines += [f"   {n}" for n in names] + [""]
+    if elsewhere:
+        lines += ["Also exported here", "------------------", ""]
+        lines += [f"* ``{module_name}.{n}``: :py:obj:`{w}`" for n, w in elsewhere] + [""]
     return "\n".join(lines)
 
 
-def home_of(name: str) -> str | None:
-    """The subpackage namespace that also exports ``pilotmodel.<name>`` (the same object), if any."""
+def home_of(name: str, home: dict[int, str]) -> str | None:
+    """Where ``pilotmodel.<name>`` is documented: its object's home, or the first namespace
+    that exports the same object; None when no subpackage or module exports it."""
     obj = getattr(importlib.import_module("pilotmodel"), name)
-    for module_name, _ in NAMESPACES[1:]:
+    if id(obj) in home:
+        return home[id(obj)]
+    for module_name, _ in namespaces()[1:]:
         module = importlib.import_module(module_name)
         for other in public_names(module_name):
             if getattr(module, other) is obj:
@@ -74,13 +139,12 @@ def home_of(name: str) -> str | None:
     return None
 
 
-def top_level_page() -> str:
+def top_level_page(home: dict[int, str]) -> str:
     """The top-level page: each name links to its entry under the subpackage that holds it.
 
-    Documenting an object once, under its subpackage, keeps one description per object (Sphinx
-    refuses two).  A name that no subpackage exports gets its own entry here.
+    A name that no subpackage exports gets its own entry here.
     """
-    heading = "``pilotmodel``: the curated top-level API"
+    heading = f"``pilotmodel``: {TITLES['pilotmodel'].lower()}"
     lines = [heading, "=" * len(heading), "", ".. automodule:: pilotmodel", "   :no-members:",
              "   :no-index:", "", ".. currentmodule:: pilotmodel", "",
              "Everything below is importable as ``pilotmodel.<name>``; the heavier layers",
@@ -89,11 +153,11 @@ def top_level_page() -> str:
              "   * - name", "     - documented as"]
     own = []
     for name in public_names("pilotmodel"):
-        home = home_of(name)
-        if home is None:
+        where = home_of(name, home)
+        if where is None:
             own.append(name)
             continue
-        lines += [f"   * - ``pilotmodel.{name}``", f"     - :py:obj:`{home}`"]
+        lines += [f"   * - ``pilotmodel.{name}``", f"     - :py:obj:`{where}`"]
     lines.append("")
     if own:
         lines += ["Defined here", "------------", "", ".. autosummary::", "   :toctree: generated/", ""]
@@ -101,26 +165,30 @@ def top_level_page() -> str:
     return "\n".join(lines)
 
 
+def _write(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
+
+
 def write_api(docs_dir: Path) -> list[Path]:
     """Write ``api/index.rst`` and one page per namespace under ``docs_dir``; return the paths."""
     api = docs_dir / "api"
     api.mkdir(exist_ok=True)
+    home = homes()
     written = []
     toc = []
-    for module_name, title in NAMESPACES:
+    for module_name, title in namespaces():
         stem = module_name.replace(".", "_")
         path = api / f"{stem}.rst"
-        text = top_level_page() if module_name == "pilotmodel" else namespace_page(module_name, title)
-        if not path.exists() or path.read_text(encoding="utf-8") != text:
-            path.write_text(text, encoding="utf-8")
+        _write(path, top_level_page(home) if module_name == "pilotmodel"
+               else namespace_page(module_name, title, home))
         written.append(path)
         toc.append(f"   {stem}")
     index = api / "index.rst"
-    text = "\n".join(["API reference", "=============", "",
-                      "Every public object: the names in ``pilotmodel.__all__`` and in each",
-                      "subpackage's ``__all__``.  The same object may be listed under the top level",
-                      "and under its subpackage.", "", ".. toctree::", "   :maxdepth: 1", "", *toc, ""])
-    if not index.exists() or index.read_text(encoding="utf-8") != text:
-        index.write_text(text, encoding="utf-8")
+    _write(index, "\n".join(["API reference", "=============", "",
+                             "Every public object: the names in ``pilotmodel.__all__`` and in the",
+                             "``__all__`` of each subpackage and public module.  An object that several",
+                             "namespaces export is described once and linked from the others.", "",
+                             ".. toctree::", "   :maxdepth: 1", "", *toc, ""]))
     written.append(index)
     return written

@@ -22,7 +22,9 @@ from _apigen import write_api  # noqa: E402
 
 import pilotmodel  # noqa: E402
 
-write_api(HERE)
+# The API pages are written before the build reads anything, and their stubs generated
+# from this explicit list (a cached environment would not know a page that is new).
+API_PAGES = [str(p.relative_to(HERE)) for p in write_api(HERE)]
 
 _CODE = re.compile(r"(``.*?``|`[^`]*`)")
 
@@ -79,7 +81,7 @@ root_doc = "index"
 
 # No network at build time: intersphinx is not loaded at all.
 
-autosummary_generate = True
+autosummary_generate = API_PAGES
 autosummary_imported_members = True
 autodoc_typehints = "none"          # numpydoc's Parameters section says the types
 autodoc_member_order = "bysource"
