@@ -56,7 +56,6 @@ __all__ = [
     "LOCAL_Y",
     "OVERRIDE_JOYSTICK",
     "OVERRIDE_PITCH",
-    "PROJECT_NAMES",
     "VERSIONS",
     "YOKE_PITCH",
     "DatarefChannel",
@@ -111,13 +110,6 @@ _TABLES: Mapping[int, Mapping[int, tuple[str | None, ...]]] = MappingProxyType({
 _CONTENT = {"times": 1, "speeds": 3, "mach_vvi_g": 4, "joystick": 8, "surfaces": 11, "trim": 13,
             "rates": {9: 17, 10: 16, 11: 16, 12: 16}, "attitude": {9: 18, 10: 17, 11: 17, 12: 17},
             "aoa": {9: 19, 10: 18, 11: 18, 12: 18}, "position": 20, "local": 21, "throttle": 25}
-
-#: The project's channel names (as ``pilotmodel experiment`` writes them) for Data.txt cells.
-PROJECT_NAMES: Mapping[str, str] = MappingProxyType({
-    "__alt,ftmsl": "altitude_ft", "_elev,yoke1": "yoke", "_elev,_surf": "elevator_deg",
-    "pitch,__deg": "pitch_deg", "_Vind,_kias": "airspeed_kt", "__VVI,__fpm": "vertical_speed_fpm",
-})
-
 
 def _check_version(version: int) -> int:
     if version not in _TABLES:

@@ -30,6 +30,9 @@ __all__ = ["PilotController"]
 
 #: The override is written again this often (wall clock), s.
 OVERRIDE_EVERY_S = 1.0
+#: A grid time within this fraction of a step after a row counts as reached (X-Plane's times are
+#: float32: 30 s is resolved to 2e-6 s).
+_SNAP = 1e-3
 
 
 class PilotController:
@@ -96,7 +99,7 @@ class PilotController:
         if self.prev is None:
             self.prev = (t, u)
         t0, u0 = self.prev
-        while not self.full and (self.k + 1) * self.dt <= t + 1e-9 * self.dt:
+        while not self.full and (self.k + 1) * self.dt <= t + _SNAP * self.dt:
             tk = (self.k + 1) * self.dt
             uk = u if t <= t0 else u0 + (u - u0) * (tk - t0) / (t - t0)
             if self.k + 1 >= self.n:

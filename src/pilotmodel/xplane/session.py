@@ -250,6 +250,7 @@ class _Session:
         self.t0_wall = clock()
         self.last_good_wall = self.t0_wall
         self.has_time = True
+        self.time_cell = spec.time_cell
         self.last_h = math.nan
         self.last_y = math.nan
 
@@ -289,9 +290,10 @@ class _Session:
 
     def set_schema(self, cells: list[str]) -> None:
         self.cells = cells
-        self.has_time = self.spec.time_cell in cells
+        self.time_cell = "_totl,_time" if self.spec.source == "rref" else self.spec.time_cell
+        self.has_time = self.time_cell in cells
         if not self.has_time:
-            self.notes.append(f"no {self.spec.time_cell!r} in the stream: row times from the receive clock")
+            self.notes.append(f"no {self.time_cell!r} in the stream: row times from the receive clock")
         chans = [channel_name(c) for c in cells]
         first = [c for c in _FIRST if c in chans or c == "altitude_dev_ft"]
         rest = [c for c in chans if c not in first]
@@ -370,7 +372,7 @@ class _Session:
 
     def on_values(self, values: tuple[float, ...], now: float) -> None:
         assert self.cells is not None and self.writer is not None
-        t_raw = values[self.cells.index(self.spec.time_cell)] if self.has_time else now - self.t0_wall
+        t_raw = values[self.cells.index(self.time_cell)] if self.has_time else now - self.t0_wall
         gap = 0.0
         if self.last_t is not None:
             if t_raw < self.last_t:
@@ -525,7 +527,7 @@ class _Session:
             nominal_dt_s=statistics.median(self.intervals) if self.intervals else None,
             longest_gap_s=self.longest_gap, marked=tuple(self.marked), events=tuple(self.applied),
             reference_ft=self.h_ref, columns=tuple(self.csv_columns) if self.cells else (), files=files,
-            time_source=("x-plane " + spec.time_cell) if self.has_time else "receive clock",
+            time_source=("x-plane " + self.time_cell) if self.has_time else "receive clock",
             stopped=stopped, notes=tuple(self.notes))
         if rows:
             atomic_write_text(spec.out_dir / "summary.json", dumps(summ.to_dict()) + "\n")
