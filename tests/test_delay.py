@@ -127,3 +127,93 @@ def test_step_window_and_bad_input() -> None:
         allpass_sections([1.0, -1.0])
     with pytest.raises(ParameterError, match="kind"):
         choose_delay(PAPER, kind="bessel")
+
+
+# ---------------------------------------------------------------------------
+# tau -> 0, absurd tau and orders (a delay at or within rounding of its bound 0 is 0)
+# ---------------------------------------------------------------------------
+
+NEGLIGIBLE = (0.0, 5e-324, 1e-300, 4.9e-40, 1e-30, 1e-12, 9.99e-10)
+
+
+@pytest.mark.parametrize("tau", NEGLIGIBLE)
+def test_a_negligible_delay_is_the_identity_everywhere(tau: float) -> None:
+    # The fit returned tau = 4.9e-40 s on a real recording: Padé of it overflowed (warnings are errors here).
+    num, den = pade(tau, 8)
+    assert num.tolist() == [1.0] and den.tolist() == [1.0]
+    for approx in (pade_approximation(tau, 8), allpass_cascade(tau, 4), approximation(tau, 6),
+                   approximation(tau, 6, kind="cascade")):
+        assert approx.order == 0 and approx.sections == ()
+        assert approx.tau == tau
+    m = PilotCoeffs(A1=PAPER.A1, A2=PAPER.A2, A3=PAPER.A3, A4=PAPER.A4, tau=tau)
+    ch = choose_delay(m)
+    assert ch.approximation.order == 0 and "no delay" in ch.reason
+    # the identity against the exact model with this delay: a shift by tau moves the step response
+    # by at most max|y'| tau = A3 tau (7.16 tau), plus the two simulators' rounding (< 1e-9)
+    bound = PAPER.A3 * tau + 1e-9
+    assert ch.row.step_max < bound and np.isfinite(ch.row.phase_error_deg).all()
+    assert all(r.order == 0 and r.step_max < bound for r in delay_error_table(m, (1, 2, 8)))
+    assert choose_delay(m, order=4).approximation.order == 0
+
+
+def test_just_above_the_threshold_the_sections_are_exact() -> None:
+    # the poles come from the tau-free polynomial in s*tau: accurate at 2 ns as at 2 s
+    for tau in (2e-9, 2.0, 1e4):
+        p = pade_approximation(tau, 8)
+        assert p.order == 8
+        assert p.dc_group_delay == pytest.approx(tau, rel=1e-12)
+        w = np.logspace(-2, 2, 30) / tau
+        np.testing.assert_allclose(np.abs(p.freqresp(w)), 1.0, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-9.0, 4.0), st.integers(1, 20))
+def test_sections_stay_all_pass_over_the_whole_accepted_range(log_tau: float, n: int) -> None:
+    tau = 10.0 ** log_tau
+    p = pade_approximation(tau, n)
+    assert sum(len(d) - 1 for d in p.sections) == n
+    assert all(np.isfinite(c) for d in p.sections for c in d)
+    # group delay of the sections at DC is the delay (Padé matches it exactly)
+    assert p.dc_group_delay == pytest.approx(tau, rel=1e-9)
+    # and the denominator of the closed form rebuilds from the sections
+    rebuilt = np.array([1.0])
+    for d in p.sections:
+        rebuilt = np.polymul(rebuilt, d)
+    np.testing.assert_allclose(rebuilt, p.den, rtol=1e-7)
+
+
+@pytest.mark.parametrize(("tau", "order", "match"), [
+    (float("nan"), 2, "finite"), (float("inf"), 2, "finite"), (-1e-3, 2, ">= 0"),
+    (1e5, 2, "at most 10000 s"), (1e300, 3, "at most"), ("0.5", 2, "number"),
+    (0.5, -1, ">= 0"), (0.5, 21, "at most 20"), (0.5, 1000, "at most 20"), (0.5, 2.5, "integer"),
+    (0.5, True, "integer"),
+])
+def test_absurd_delays_and_orders_are_refused_in_one_line(tau: object, order: object, match: str) -> None:
+    for fn in (pade, pade_approximation, approximation):
+        with pytest.raises(ParameterError, match=match) as info:
+            fn(tau, order)  # type: ignore[arg-type]
+        assert "\n" not in str(info.value)
+
+
+def test_choose_delay_refuses_absurd_orders_and_delays() -> None:
+    with pytest.raises(ParameterError, match="at most 20"):
+        choose_delay(PAPER, order=1000)
+    with pytest.raises(ParameterError, match="max_order must be at most 20"):
+        choose_delay(PAPER, max_order=50)
+    with pytest.raises(ParameterError, match="at most 10000 s"):
+        choose_delay(PilotCoeffs(A1=PAPER.A1, A2=PAPER.A2, A3=PAPER.A3, A4=PAPER.A4, tau=1e6))
+    with pytest.raises(ParameterError, match="at most 20"):
+        allpass_cascade(1.0, 11)
+
+
+def test_delay_tables_take_any_transfer_model() -> None:
+    # a structure outside the paper's form: num/den/tau only (den not monic)
+    class Plain:
+        num = np.array([2.0 * PAPER.A3, 2.0 * PAPER.A4])
+        den = np.array([2.0, 2.0 * PAPER.A1, 2.0 * PAPER.A2])
+        tau = PAPER.tau
+
+    row = delay_error_table(Plain(), (2,))[0]
+    ref = delay_error_table(PAPER, (2,))[0]
+    assert row.step_max == pytest.approx(ref.step_max, rel=1e-9)
+    assert choose_delay(Plain()).approximation.order == 3
