@@ -20,7 +20,7 @@ for X-Plane's artificial stability that keeps the phugoid damped.
 It is a test double, not a simulator: only loopback addresses are accepted, and it
 stops by itself after ``duration_s`` of simulated time or ``timeout_s`` of wall time.
 With ``lockstep`` it waits (at most ``lockstep_timeout_s``) after each frame for the
-yoke write that answers it, so a closed loop runs as fast as both sides can and gives
+yoke write that answers it, while the pitch override is held, so a closed loop runs as fast as both sides can and gives
 the same flight on a loaded machine as on an idle one.
 """
 
@@ -104,7 +104,7 @@ class FakeXPlane:
     time_scale : float or None
         Simulated seconds per wall second (1: real time); None: no pacing.
     lockstep : bool
-        Wait after each frame for the yoke write answering it.
+        While the pitch override is held, wait after each frame for the yoke write answering it.
     lockstep_timeout_s : float
         Longest wait for that write.
     timeout_s : float
@@ -298,7 +298,7 @@ class FakeXPlane:
                         r.stopped = "duration"
                         break
                     self._answered = False
-                    if self.lockstep:
+                    if self.lockstep and self.override:
                         self._drain(ac, t, local_y, time.monotonic() + self.lockstep_timeout_s)
                     if self.time_scale is not None:
                         self._drain(ac, t, local_y, start + (k + 1) * dt / self.time_scale)

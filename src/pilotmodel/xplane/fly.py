@@ -23,6 +23,7 @@ from typing import Any
 
 from ..errors import ParameterError
 from ..flightsim import OnlinePilot
+from ..model import PilotCoeffs, PilotModel
 from .channels import OVERRIDE_PITCH, YOKE_PITCH
 from .protocol import encode_dref
 
@@ -35,14 +36,41 @@ OVERRIDE_EVERY_S = 1.0
 _SNAP = 1e-3
 
 
+def _second_order(model: Any) -> PilotModel:
+    """The model as OnlinePilot takes it: PilotParams/PilotCoeffs as they are, else from num/den."""
+    if hasattr(model, "to_coeffs"):
+        return model  # type: ignore[no-any-return]
+    try:
+        num = [float(x) for x in model.num]
+        den = [float(x) for x in model.den]
+        tau = float(model.tau)
+    except (AttributeError, TypeError, ValueError):
+        raise ParameterError(f"xplane fly: the pilot model ({type(model).__name__}) has no num, den and tau"
+                             ) from None
+    while num and num[0] == 0.0:
+        num.pop(0)
+    while den and den[0] == 0.0:
+        den.pop(0)
+    if len(den) != 3 or len(num) > 2:
+        raise ParameterError(
+            f"xplane fly: a pilot model with a numerator of degree {len(num) - 1} over a denominator of "
+            f"degree {len(den) - 1} cannot be stepped online yet: the online stepper "
+            "(pilotmodel.flightsim.OnlinePilot) takes (b1 s + b0)/(a2 s^2 + a1 s + a0) e^(-tau s)")
+    b = [0.0] * (2 - len(num)) + num
+    a0 = den[0]
+    return PilotCoeffs(A1=den[1] / a0, A2=den[2] / a0, A3=b[0] / a0, A4=b[1] / a0, tau=tau)
+
+
 class PilotController:
     """A pilot model closing the loop through a session (the ``Controller`` protocol).
 
     Parameters
     ----------
-    model : PilotParams or PilotCoeffs
-        The pilot (``num``/``den``/``tau`` of a second-order model; higher orders need a
-        streaming stepper for any order, which :class:`OnlinePilot` does not offer yet).
+    model : PilotParams, PilotCoeffs or any model with ``num``, ``den``, ``tau``
+        The pilot.  A model of another structure is stepped through its transfer function
+        when that is of second order over first (``(b1 s + b0)/(a2 s^2 + a1 s + a0)``, stable);
+        a higher order needs an online stepper for any order, which
+        :class:`~pilotmodel.flightsim.OnlinePilot` does not offer yet, and is refused.
     rate_hz : float
         Grid rate of the online stepper.
     duration_s : float
@@ -62,13 +90,7 @@ class PilotController:
 
     def __init__(self, model: Any, *, rate_hz: float = 50.0, duration_s: float = 3600.0,
                  yoke_gain: float = 1.0) -> None:
-        if not hasattr(model, "to_coeffs"):
-            raise ParameterError(
-                f"xplane fly: a {type(model).__name__} model (num of degree "
-                f"{len(getattr(model, 'num', [])) - 1}, den of degree {len(getattr(model, 'den', [])) - 1}) "
-                "cannot be stepped online yet: the online stepper (pilotmodel.flightsim.OnlinePilot) takes "
-                "the paper's structure (K, T1, T2, T3, tau or "
-                "A1..A4, tau)")
+        online = _second_order(model)
         for name, v in (("rate_hz", rate_hz), ("duration_s", duration_s)):
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be a finite number > 0, got {v!r}")
@@ -76,7 +98,7 @@ class PilotController:
             raise ParameterError(f"--yoke-gain must be a finite non-zero number, got {yoke_gain!r}")
         self.dt = 1.0 / float(rate_hz)
         self.n = math.ceil(duration_s * rate_hz) + 2
-        self.pilot = OnlinePilot(model, dt=self.dt, n_samples=self.n)
+        self.pilot = OnlinePilot(online, dt=self.dt, n_samples=self.n)
         self.gain = float(yoke_gain)
         self.k = -1                       # last grid sample pushed
         self.y_k = 0.0

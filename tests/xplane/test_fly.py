@@ -1,0 +1,109 @@
+"""The model pilot flies the fake X-Plane (JSBSim) over UDP and brings the aircraft back from the drop."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from pilotmodel import simulate
+from pilotmodel.errors import ParameterError
+from pilotmodel.io import read_csv
+from pilotmodel.model import PilotParams, get_structure
+from pilotmodel.xplane import FakeXPlane, PilotController, SessionSpec, open_udp, parse_event, run_session
+from pilotmodel.xplane.channels import OVERRIDE_PITCH, YOKE_PITCH
+
+PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+
+
+def _f32(x: float) -> float:
+    return float(struct.unpack("<f", struct.pack("<f", x))[0])
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """30 s of the paper's test: drop 100 ft at 5 s, the paper's pilot on the yoke (gain 0.2), lockstep."""
+    out = tmp_path_factory.mktemp("fly") / "rec"
+    sock = open_udp(("127.0.0.1", 0))
+    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=30.0, time_scale=None, lockstep=True,
+                      lockstep_timeout_s=1.0).start()
+    ctl = PilotController(PAPER, rate_hz=50.0, duration_s=35.0, yoke_gain=0.2)
+    spec = SessionSpec(out_dir=out, xplane=fake.address, duration_s=29.0, wait_s=3.0,
+                       events=(parse_event("drop=100ft@5s"),))
+    try:
+        summary = run_session(spec, sock, controller=ctl)
+    finally:
+        sock.close()
+    run = fake.join(60)
+    return {"out": out, "summary": summary, "run": run, "fake": fake, "ctl": ctl}
+
+
+def test_the_aircraft_returns_from_the_drop(flight: dict[str, Any]) -> None:
+    run = flight["run"]
+    t, h = np.array(run.t), np.array(run.altitude_ft)
+    dev = h - h[0]
+    assert len(run.displacements) == 1 and run.displacements[0][1] == pytest.approx(-100.0, abs=0.01)
+    t_drop = run.displacements[0][0]
+    assert t_drop == pytest.approx(5.0, abs=0.021)          # lockstep: the write lands in its frame
+    after = t > t_drop + 0.5
+    back = t[after & (np.abs(dev) <= 10.0)]
+    # data-formats.md §4.3: the paper's pilot with gain 0.2 and 0.01/deg damping is back in 5.9 s
+    assert back.size and back[0] - t_drop < 20.0
+    assert dev[t > t_drop].min() == pytest.approx(-100.0, abs=15.0)
+
+
+def test_output_is_the_exact_model_response(flight: dict[str, Any]) -> None:
+    """The yoke written is 0.2 x the exact response (pilotmodel.simulate) to the input recorded."""
+    rec = read_csv(flight["out"] / "recording.csv")
+    assert rec.n_samples == 1451 and rec.dt == pytest.approx(0.02, rel=1e-6)
+    y = simulate(PAPER, np.arange(rec.n_samples) * 0.02, rec.u).y
+    assert np.max(np.abs(y)) > 0.5
+    assert flight["ctl"].clipped == 0
+    np.testing.assert_allclose(rec.y, 0.2 * y, rtol=0, atol=1e-6 * np.max(np.abs(y)))
+
+
+def test_writes_reach_xplane(flight: dict[str, Any]) -> None:
+    run, out = flight["run"], flight["out"]
+    rows = read_csv(out / "recording.csv")
+    # each frame's DREF is applied in the next frame and reported by DATA set 8 there (float32)
+    sent, seen = rows.y[:-1], rows.channels["yoke"][1:]
+    np.testing.assert_array_equal(seen, [_f32(v) for v in sent])
+    assert run.drefs[YOKE_PITCH] >= rows.n_samples
+    assert run.drefs[OVERRIDE_PITCH] >= 2                    # taken at the start, released at the end
+    assert flight["fake"].override is False and flight["fake"].yoke_cmd == 0.0
+    assert not flight["summary"].marked
+
+
+def test_any_second_order_structure_flies() -> None:
+    coeffs = PAPER.to_coeffs()
+    m = get_structure("coeffs").model(A1=coeffs.A1, A2=coeffs.A2, A3=coeffs.A3, A4=coeffs.A4, tau=coeffs.tau)
+
+    class Plain:     # any object with num/den/tau (not monic)
+        num, den, tau = [3.0 * coeffs.A3, 3.0 * coeffs.A4], [3.0, 3.0 * coeffs.A1, 3.0 * coeffs.A2], coeffs.tau
+
+    outs = []
+    for model in (PAPER, m, Plain()):
+        c = PilotController(model, rate_hz=50.0, duration_s=5.0)
+        outs.append([c.step(k / 50, 0.0 if k == 0 else 1.0, 0.0)[0] for k in range(200)])
+    np.testing.assert_allclose(outs[1], outs[0], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(outs[2], outs[0], rtol=1e-12, atol=1e-15)
+    hi = get_structure("precision").model(K=1.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
+    with pytest.raises(ParameterError, match="degree 3 cannot be stepped online"):
+        PilotController(hi)
+
+
+def test_interpolates_between_rows_off_the_grid() -> None:
+    """Rows at jittered times: the grid input is interpolated; a lost row changes nothing on a ramp."""
+    a, b = PilotController(PAPER, rate_hz=50.0, duration_s=5.0), PilotController(PAPER, rate_hz=50.0,
+                                                                                  duration_s=5.0)
+    ya = [a.step(k / 50, k / 50, 0.0)[0] for k in range(150)]
+    tb = [k / 50 + (0.007 if k % 3 == 1 else 0.0) for k in range(150) if k % 11 != 5]
+    yb = {round(t, 6): b.step(t, t, 0.0)[0] for t in tb}
+    # on the grid rows the output is the same to rounding (the input ramp is interpolated exactly)
+    for k in range(150):
+        t = round(k / 50, 6)
+        if t in yb:
+            assert yb[t] == pytest.approx(ya[k], abs=1e-12)
