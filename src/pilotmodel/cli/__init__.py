@@ -43,6 +43,7 @@ COMMANDS = (
     "report",
     "demo",
     "examples",
+    "xplane",
 )
 
 __all__ = ["COMMANDS", "build_parser", "main"]
