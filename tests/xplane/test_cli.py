@@ -94,7 +94,8 @@ def test_killed_recorder_leaves_whole_rows(tmp_path: Path, fake_stream: list[byt
     try:
         port = _wait_for_listening(proc)
         packets = fake_stream * 1
-        sender = threading.Thread(target=replay, args=(packets, ("127.0.0.1", port)), kwargs={"rate_hz": 200.0})
+        sender = threading.Thread(target=replay, args=(packets, ("127.0.0.1", port)),
+                                  kwargs={"rate_hz": 200.0})
         sender.start()
         csv_path = out / "recording.csv"
         deadline = time.monotonic() + 20

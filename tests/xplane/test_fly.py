@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import struct
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -82,7 +81,8 @@ def test_any_second_order_structure_flies() -> None:
     m = get_structure("coeffs").model(A1=coeffs.A1, A2=coeffs.A2, A3=coeffs.A3, A4=coeffs.A4, tau=coeffs.tau)
 
     class Plain:     # any object with num/den/tau (not monic)
-        num, den, tau = [3.0 * coeffs.A3, 3.0 * coeffs.A4], [3.0, 3.0 * coeffs.A1, 3.0 * coeffs.A2], coeffs.tau
+        num = (3.0 * coeffs.A3, 3.0 * coeffs.A4)
+        den, tau = (3.0, 3.0 * coeffs.A1, 3.0 * coeffs.A2), coeffs.tau
 
     outs = []
     for model in (PAPER, m, Plain()):

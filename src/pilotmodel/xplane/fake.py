@@ -20,7 +20,8 @@ for X-Plane's artificial stability that keeps the phugoid damped.
 It is a test double, not a simulator: only loopback addresses are accepted, and it
 stops by itself after ``duration_s`` of simulated time or ``timeout_s`` of wall time.
 With ``lockstep`` it waits (at most ``lockstep_timeout_s``) after each frame for the
-yoke write that answers it, while the pitch override is held, so a closed loop runs as fast as both sides can and gives
+yoke write that answers it, while the pitch override is held, so a closed loop runs as
+fast as both sides can and gives
 the same flight on a loaded machine as on an idle one.
 """
 
