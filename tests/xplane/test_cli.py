@@ -149,3 +149,40 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
     assert dev.min() == pytest.approx(-100.0, abs=15.0)
     back = t[(t > 3.5) & (np.abs(dev) <= 10.0)]
     assert back.size and back[0] - 3.0 < 20.0
+
+
+def test_sigterm_ends_the_recording_cleanly(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    """SIGTERM (or Ctrl-C) is the normal end of an open-ended recording: summary written, status 0."""
+    out = tmp_path / "rec"
+    proc = subprocess.Popen([*PM, "xplane", "record", "--listen", "127.0.0.1:0", "--out", str(out), "--json"],
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        port = _wait_for_listening(proc)
+        replay(fake_stream[:100], ("127.0.0.1", port), rate_hz=500.0)
+        deadline = time.monotonic() + 10
+        csv_path = out / "recording.csv"
+        while time.monotonic() < deadline and (not csv_path.exists() or csv_path.stat().st_size < 10_000):
+            time.sleep(0.01)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGTERM)
+        stdout, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0
+    summary = json.loads(stdout)
+    assert summary["stopped"] == "interrupted" and summary["rows"] == 100
+    assert json.loads((out / "summary.json").read_text())["rows"] == 100
+    assert read_csv(out / "recording.csv").n_samples == 100
+
+
+def test_live_display_is_throttled() -> None:
+    import io
+
+    from pilotmodel.xplane.session import _Display
+
+    buf = io.StringIO()
+    d = _Display(buf)                          # not a terminal: one line every 2 s
+    for k in range(500):
+        d.show(k * 0.02, f"t {k * 0.02:.2f}")
+    assert buf.getvalue().splitlines() == ["t 0.00", "t 2.00", "t 4.00", "t 6.00", "t 8.00"]
