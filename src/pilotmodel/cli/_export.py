@@ -39,7 +39,8 @@ def register(sub: Any) -> None:
     p.add_argument("--precision", choices=PRECISIONS, default="double",
                    help="arithmetic of the C code (default: double)")
     p.add_argument("--input-range", default="-1:1", metavar="LO:HI",
-                   help="fixed point: input range the scaling guarantees (default: -1:1)")
+                   help="fixed point: input range the scaling guarantees (default: -1:1; "
+                        "write --input-range=-2:2 when LO is negative)")
     p.add_argument("--hold", choices=["linear", "zero"], default="linear",
                    help="reading of the input samples (default: linear)")
     p.add_argument("--name", default="pilot_model", metavar="ID",

@@ -142,9 +142,15 @@ def _quantize_row(values: NDArray[np.float64], bits: int) -> tuple[NDArray[np.in
                          f"too large for {bits}-bit fixed point")
 
 
-def _sup(ss: NDArray[np.float64], start: NDArray[np.float64]) -> NDArray[np.float64]:
-    """sup_n sum_j |K_n[j]| <= ||ss||_1 + max |start| (rows: states)."""
-    return np.asarray(np.sum(np.abs(ss), axis=-1) + np.max(np.abs(start), axis=-1))
+def sup_gain(ss: NDArray[np.float64], start: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sup_n sum_j |K_n[j]| = sup_n (sum_{m<n} |ss[m]| + |start[n]|)`` (rows: states).
+
+    Exact over the computed length (the responses have decayed below 1e-17 by then, so
+    beyond it the sum is ``||ss||_1``); the input ``sign(K_n)`` at the maximizing n reaches it.
+    """
+    cum = np.cumsum(np.abs(ss), axis=-1)
+    before = np.concatenate([np.zeros((*ss.shape[:-1], 1)), cum[..., :-1]], axis=-1)
+    return np.asarray(np.maximum(np.max(before + np.abs(start), axis=-1), cum[..., -1]))
 
 
 def _state_noise(Phi: NDArray[np.float64], L: int) -> NDArray[np.float64]:
@@ -202,8 +208,8 @@ def design_fixed(f: DiscreteFilter, *, precision: FixedPrecision, input_range: t
     L = f.decay_length()
     n = f.order
     k = f.kernels(L)
-    Bx = U * _sup(k["state_ss"], k["state_start"]) if n else np.zeros(0)
-    By = U * float(_sup(k["output_ss"][None, :], k["output_start"][None, :])[0])
+    Bx = U * sup_gain(k["state_ss"], k["state_start"]) if n else np.zeros(0)
+    By = U * float(sup_gain(k["output_ss"][None, :], k["output_start"][None, :])[0])
     if By == 0.0:
         raise ParameterError("the model's output is identically zero; nothing to export")
     margin = 1.0 / 8.0
@@ -243,12 +249,12 @@ def design_fixed(f: DiscreteFilter, *, precision: FixedPrecision, input_range: t
         ki = recursion_kernels(Phis, Gas, Gbs, np.asarray(f.C * S / Sy, dtype=np.float64),
                                f.g0 * U / Sy, f.g1 * U / Sy, f.lag, L)
         rnd = 1.0 / (2 * W)
-        state_peak = (_sup(kq["state_ss"], kq["state_start"])
+        state_peak = (sup_gain(kq["state_ss"], kq["state_start"])
                       + _state_noise(Phiq, L) @ np.full(n, rnd)) if n else np.zeros(0)
         noise_out = float(np.sum(np.abs(kq["noise"]))) * rnd
         e_coef = float(np.sum(np.abs(ki["output_ss"] - kq["output_ss"]))
                        + np.max(np.abs(ki["output_start"] - kq["output_start"])))
-        yq_gain = float(_sup(kq["output_ss"][None, :], kq["output_start"][None, :])[0])
+        yq_gain = float(sup_gain(kq["output_ss"][None, :], kq["output_start"][None, :])[0])
         out_peak = yq_gain + noise_out
         ok = (state_peak.size == 0 or float(state_peak.max()) <= (W - 1) / W) and \
             out_peak + rnd <= (W - 1) / W
