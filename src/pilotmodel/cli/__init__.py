@@ -40,6 +40,7 @@ COMMANDS = (
     "batch",
     "study",
     "realize",
+    "export",
     "report",
     "demo",
     "examples",
