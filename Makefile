@@ -8,9 +8,9 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo test lint clean bench ngspice chromium docs docs-html
+.PHONY: setup demo test lint clean bench ngspice octave cc chromium docs docs-html
 
-setup: $(STAMP) ngspice
+setup: $(STAMP) ngspice octave cc
 
 $(STAMP): pyproject.toml
 	@echo "== setting up $(VENV)"
@@ -25,6 +25,17 @@ $(STAMP): pyproject.toml
 ngspice:
 	@command -v ngspice >/dev/null 2>&1 || { echo "== installing ngspice (apt)"; \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq ngspice >/dev/null; }
+
+# GNU Octave and its control package (the export's MATLAB/Octave script is run by the tests).
+octave:
+	@{ command -v octave-cli && dpkg -s octave-control; } >/dev/null 2>&1 || \
+	  { echo "== installing octave, octave-control (apt)"; $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends octave octave-control >/dev/null; }
+
+# A C compiler and binutils (the export's C code and FMU are compiled and inspected by the tests).
+cc:
+	@{ command -v cc && command -v nm; } >/dev/null 2>&1 || { echo "== installing gcc (apt)"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq gcc libc6-dev binutils >/dev/null; }
 
 chromium:
 	@command -v chromium >/dev/null 2>&1 || { echo "== installing chromium (apt)"; \
