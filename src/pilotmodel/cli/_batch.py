@@ -60,6 +60,9 @@ def register(sub: Any) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                    help="run the fits on this Dask distributed scheduler instead (the 'dask' extra); the "
                         "workers must see the files at the same paths")
+    p.add_argument("--ship-data", action="store_true",
+                   help="with --scheduler: send each recording's bytes with its task, for workers that do "
+                        "not share this machine's file system (default: tasks carry paths)")
     p.add_argument("--joint", action="store_true",
                    help="also fit each pilot's recordings jointly (shared parameters) into "
                         "RESULTS_joint.csv / .parquet")
@@ -108,8 +111,9 @@ def run(args: argparse.Namespace) -> int:
                      output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample,
                      step_trial=args.step_trial, pre_s=args.pre, fit_spec=spec_from_args(args))
     res = run_batch(args.source, out=args.out, pattern=args.pattern, manifest=args.manifest, spec=spec,
-                    workers=args.workers, scheduler=args.scheduler, joint=args.joint, fmt=args.fmt,
-                    retry_errors=args.retry_errors, progress=_Display(args.quiet))
+                    workers=args.workers, scheduler=args.scheduler, ship_data=args.ship_data,
+                    joint=args.joint, fmt=args.fmt, retry_errors=args.retry_errors,
+                    progress=_Display(args.quiet))
     if args.json:
         print_json(res.to_dict())
     if res.interrupted:

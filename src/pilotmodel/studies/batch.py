@@ -22,6 +22,7 @@ from .dask_backend import check_scheduler_address, run_dask
 from .discovery import StudyItem, discover
 from .parquet import journal_path
 from .runner import RunOutcome, StopFlag, default_workers, run_inline, run_local, stop_on_signals
+from .shipping import run_shipped_task, ship_task
 from .store import ResultsStore, open_store, output_format
 from .work import BatchSpec, BatchTask, error_row, joint_key, run_task
 
@@ -118,11 +119,14 @@ def _crash_rows(task: BatchTask, reason: str) -> list[dict[str, Any]]:
 
 
 def _run(tasks: Sequence[BatchTask], *, workers: int, scheduler: str | None, stop: StopFlag,
-         on_rows: Callable[[list[dict[str, Any]]], None]) -> RunOutcome:
+         on_rows: Callable[[list[dict[str, Any]]], None], ship_data: bool = False) -> RunOutcome:
     if not tasks:
         return RunOutcome(completed=0, interrupted=False, workers=workers,
                           backend="dask" if scheduler else ("inline" if workers == 1 else "process-pool"))
     if scheduler is not None:
+        if ship_data:
+            return run_dask(tasks, run_shipped_task, scheduler=scheduler, on_rows=on_rows, stop=stop,
+                            crash_rows=_crash_rows, prepare=ship_task)
         return run_dask(tasks, run_task, scheduler=scheduler, on_rows=on_rows, stop=stop,
                         crash_rows=_crash_rows)
     if workers == 1:
@@ -136,7 +140,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
               spec: BatchSpec | None = None, workers: int | None = None, scheduler: str | None = None,
               joint: bool = False, fmt: str | None = None, retry_errors: bool = False,
               progress: Callable[[BatchProgress], None] | None = None, stop: StopFlag | None = None,
-              handle_signals: bool = True) -> BatchResult:
+              handle_signals: bool = True, ship_data: bool = False) -> BatchResult:
     """Fit every recording of a study into the results table ``out``, resuming where it stopped.
 
     Parameters
@@ -154,7 +158,8 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
         Local worker processes (default: the usable CPU cores).  1 runs the fits in this process.
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://HOST:PORT``); the fits then run on that
-        cluster and ``workers`` is ignored.
+        cluster and ``workers`` is ignored.  The workers must see the recordings at the same
+        paths (a shared file system), unless ``ship_data``.
     joint : bool
         Also fit each pilot's successfully fitted recordings jointly, into :func:`joint_path`.
     fmt : {"csv", "parquet"}, optional
@@ -167,6 +172,9 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
         Set it (from another thread) to stop the batch early.
     handle_signals : bool
         While running, let SIGINT/SIGTERM stop the batch cleanly (main thread only).
+    ship_data : bool
+        With ``scheduler``: send each recording's bytes with its task (a cluster without a shared
+        file system; see :mod:`pilotmodel.studies.shipping`).
 
     Returns
     -------
@@ -185,6 +193,8 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
     kind = output_format(out, fmt)
     if scheduler is not None:
         scheduler = check_scheduler_address(scheduler)
+    elif ship_data:
+        raise ParameterError("--ship-data sends the recordings to Dask workers: it needs --scheduler")
     n_workers = default_workers() if workers is None else int(workers)
     if n_workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {workers}")
@@ -227,7 +237,8 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
 
         t0 = time.perf_counter()
         with stop_on_signals(stop) if handle_signals else contextlib.nullcontext(stop):
-            outcome = _run(tasks, workers=n_workers, scheduler=scheduler, stop=stop, on_rows=on_rows)
+            outcome = _run(tasks, workers=n_workers, scheduler=scheduler, stop=stop, on_rows=on_rows,
+                           ship_data=ship_data)
             n_fitted = count
             if joint and not stop.requested:
                 jstore = open_store(jpath, fmt=kind)
@@ -237,7 +248,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
                 count = 0
                 tasks = jtasks
                 jout = _run(jtasks, workers=n_workers, scheduler=scheduler, stop=stop,
-                            on_rows=lambda rows: on_rows(rows, "joint"))
+                            on_rows=lambda rows: on_rows(rows, "joint"), ship_data=ship_data)
                 n_joint = count
                 if jout.interrupted:
                     outcome = jout
@@ -261,8 +272,12 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
 
 
 def lock_path(path: str | os.PathLike[str]) -> Path:
-    """The lock file that marks the results table at ``path`` as being written by a batch."""
-    p = Path(path)
+    """The lock file that marks the results table at ``path`` as being written by a batch.
+
+    It is keyed by the file the path resolves to, so two batches that name one table through
+    different paths (a symbolic link, ``..``) share one lock.
+    """
+    p = Path(os.path.realpath(path))
     return p.with_name(f".{p.name}.lock")
 
 
