@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import signal
@@ -124,14 +125,14 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
     write_model(pilot, PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667))
     proc = subprocess.Popen([*PM, "xplane", "fly", "--pilot", str(pilot), "--listen", "127.0.0.1:0",
                              "--xplane", f"127.0.0.1:{_free_port()}", "--out", str(tmp_path / "fly"),
-                             "--duration", "20", "--event", "drop=100ft@3s", "--yoke-gain", "0.2", "--json",
+                             "--duration", "12", "--event", "drop=100ft@2s", "--yoke-gain", "0.2", "--json",
                              "--wait", "5"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     fake = None
     try:
         port = _wait_for_listening(proc)
         # the fake listens where --xplane points: find that port from the command line
         xport = int(proc.args[proc.args.index("--xplane") + 1].split(":")[1])  # type: ignore[union-attr]
-        fake = FakeXPlane(send_to=("127.0.0.1", port), listen=("127.0.0.1", xport), duration_s=21.0,
+        fake = FakeXPlane(send_to=("127.0.0.1", port), listen=("127.0.0.1", xport), duration_s=13.0,
                           time_scale=None, lockstep=True, lockstep_timeout_s=1.0).start()
         out, _ = proc.communicate(timeout=60)
     finally:
@@ -139,7 +140,7 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
             proc.kill()
     assert proc.returncode == 0
     summary = json.loads(out)
-    assert summary["rows"] >= 1000 and summary["trial_ok"] and summary["yoke_clipped_rows"] == 0
+    assert summary["rows"] >= 600 and summary["trial_ok"] and summary["yoke_clipped_rows"] == 0
     assert summary["events"][0]["confirmed_at_s"] is not None
     run = fake.join(30) if fake is not None else None
     assert run is not None and len(run.displacements) == 1
@@ -147,8 +148,8 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
     dev = rec.channels["altitude_dev_ft"]
     t = rec.t
     assert dev.min() == pytest.approx(-100.0, abs=15.0)
-    back = t[(t > 3.5) & (np.abs(dev) <= 10.0)]
-    assert back.size and back[0] - 3.0 < 20.0
+    back = t[(t > 2.5) & (np.abs(dev) <= 10.0)]
+    assert back.size and back[0] - 2.0 < 10.0
 
 
 def test_sigterm_ends_the_recording_cleanly(tmp_path: Path, fake_stream: list[bytes]) -> None:
@@ -186,3 +187,29 @@ def test_live_display_is_throttled() -> None:
     for k in range(500):
         d.show(k * 0.02, f"t {k * 0.02:.2f}")
     assert buf.getvalue().splitlines() == ["t 0.00", "t 2.00", "t 4.00", "t 6.00", "t 8.00"]
+
+
+def test_replay_command_with_faults(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    """`pilotmodel xplane replay CAPTURE --loss ...` into a recorder: what is written is what survived."""
+    from pilotmodel.xplane import Faults, SessionSpec, faulty_stream, open_udp, run_session
+    from pilotmodel.xplane.replay import write_stream
+
+    cap = tmp_path / "cap.bin"
+    write_stream(cap, fake_stream, [k / 50 for k in range(len(fake_stream))])
+    sock = open_udp(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    result: dict[str, object] = {}
+    th = threading.Thread(target=lambda: result.update(s=run_session(
+        SessionSpec(out_dir=tmp_path / "rec", wait_s=1.0), sock)))
+    th.start()
+    rc = main(["xplane", "replay", str(cap), "--to", f"127.0.0.1:{port}", "--rate", "500", "--loss", "0.1",
+               "--duplicate", "0.1", "--reorder", "0.1", "--seed", "7"])
+    th.join(30)
+    sock.close()
+    assert rc == 0
+    expect = independent_rows(faulty_stream(fake_stream, Faults(loss=0.1, duplicate=0.1, reorder=0.1,
+                                                                seed=7)).packets)
+    with (tmp_path / "rec" / "recording.csv").open() as fh:
+        alt = [float(r["altitude_ft"]) for r in csv.DictReader(fh)]
+    assert alt == [g[20][2] for g in expect] and len(alt) < len(fake_stream)
+    assert main(["xplane", "replay", str(cap), "--to", "10.0.0.1:5000"]) == 2

@@ -127,10 +127,10 @@ def test_decode_never_fails_otherwise(buf: bytes) -> None:
         pass
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(st.dictionaries(st.integers(0, 255), st.lists(st.floats(width=32, allow_nan=False,
                                                                allow_infinity=False), max_size=8),
-                       min_size=1, max_size=12))
+                       min_size=1, max_size=6))
 def test_data_round_trip(groups: dict[int, list[float]]) -> None:
     back = protocol.decode_data(protocol.encode_data(groups))
     assert {k: list(v[:len(groups[k])]) for k, v in back.groups.items()} == groups

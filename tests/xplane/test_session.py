@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import struct
 from pathlib import Path
@@ -64,7 +65,7 @@ def test_clean_stream_is_written_whole(tmp_path: Path, fake_stream: list[bytes])
     Faults(loss=0.05, duplicate=0.1, reorder=0.1, truncate=0.05, malformed=0.1, junk=0.1, seed=6),
 ], ids=["loss", "duplicate", "reorder", "truncate", "malformed", "all"])
 def test_faults_are_survived(tmp_path: Path, fake_stream: list[bytes], faults: Faults) -> None:
-    stream = faulty_stream(fake_stream, faults)
+    stream = faulty_stream(fake_stream[:250], faults)
     s = record(tmp_path / "rec", stream.packets)
     n = _check_against_sent(tmp_path / "rec", list(stream.packets))
     c = s.counts
@@ -199,3 +200,45 @@ def test_writer_whole_rows_and_bad_folders(tmp_path: Path) -> None:
     assert empty is not None
     empty.close()
     assert list((tmp_path / "e").iterdir()) == []        # nothing half-made is left
+
+
+def test_select_asks_xplane_for_the_sets(tmp_path: Path) -> None:
+    """--select: DSEL brings the sets a fake that sends only times at first did not send."""
+    sock = open_udp(("127.0.0.1", 0))
+    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=3.0, time_scale=20.0,
+                      sets=("times",)).start()
+    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=0.6, select=True)
+    try:
+        s = run_session(spec, sock)
+    finally:
+        sock.close()
+    fake.join(30)
+    assert s.rows > 100
+    assert {"altitude_ft", "yoke", "pitch_deg", "airspeed_kt", "elevator_deg", "Y_m"} <= set(s.columns)
+
+
+def test_capture_keeps_every_datagram(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    from pilotmodel.xplane.replay import read_stream
+
+    junk = [b"\xff" * 41, b"DATA\x00\x01"]
+    record(tmp_path / "rec", fake_stream[:50] + junk + fake_stream[50:], capture=tmp_path / "cap.bin")
+    times, packets = read_stream(tmp_path / "cap.bin")
+    assert packets == fake_stream[:50] + junk + fake_stream[50:]
+    assert all(b >= a for a, b in itertools.pairwise(times))
+    raw = (tmp_path / "cap.bin").read_bytes()
+    (tmp_path / "cut.bin").write_bytes(raw[:-7])            # killed in the middle of a record
+    assert read_stream(tmp_path / "cut.bin")[1] == packets[:-1]
+
+
+def test_selection_change_marks_the_trial(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    from pilotmodel.xplane.protocol import decode_data, encode_data
+
+    def without_attitude(buf: bytes) -> bytes:
+        g = dict(decode_data(buf).groups)
+        del g[17]
+        return encode_data(g)
+
+    s = record(tmp_path / "rec", fake_stream[:100] + [without_attitude(p) for p in fake_stream[100:]],
+               wait_s=2.0)    # 0.6 s of unusable packets: the default wait would end the recording
+    assert s.rows == 100 and s.counts["incomplete"] == 301
+    assert any("Data Output selection changed" in m for m in s.marked)

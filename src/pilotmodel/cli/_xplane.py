@@ -32,7 +32,7 @@ def _common(p: argparse.ArgumentParser, *, fly: bool) -> None:
                    help="the instructor's event: lower (drop=) or raise (climb=) the aircraft by "
                         "AMOUNT ft or m "
                         "at TIME s of the recording, by a DREF write of sim/flightmodel/position/local_y; "
-                        "repeat for a list (needs --xplane)")
+                        "repeat it or separate events by commas for a list (needs --xplane)")
     p.add_argument("--xplane-version", type=int, default=11, choices=(9, 10, 11, 12),
                    help="X-Plane version, for its DATA set numbers (default: 11)")
     p.add_argument("--rref", action="store_true",
@@ -45,6 +45,11 @@ def _common(p: argparse.ArgumentParser, *, fly: bool) -> None:
                    help="reference altitude of the input, ft (default: the first row's altitude)")
     p.add_argument("--input-scale", type=float, default=100.0, metavar="FT",
                    help="feet of altitude error per unit of input (default: 100)")
+    p.add_argument("--select", action="store_true",
+                   help="ask X-Plane (DSEL) for the data sets of the test, so none needs ticking in its Data "
+                        "Output screen (needs --xplane)")
+    p.add_argument("--capture", metavar="FILE",
+                   help="also keep every packet received in a capture file, for `pilotmodel xplane replay`")
     p.add_argument("--overwrite", action="store_true", help="replace a recording already in --out")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no live display on stderr")
@@ -96,6 +101,20 @@ def register(sub: Any) -> None:
     k.add_argument("--xplane-version", type=int, default=11, choices=(9, 10, 11, 12))
     k.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     k.set_defaults(func=run_fake)
+    y = xs.add_parser("replay", help="send a packet capture (record --capture) to a loopback port at rate",
+                      description="Replay a capture made with `record --capture`, at its recorded pace or at "
+                                  "--rate, with optional network faults (lost, duplicated, reordered, "
+                                  "truncated, "
+                                  "malformed packets): a test double for receivers. Loopback addresses only.")
+    y.add_argument("capture", metavar="FILE", help="the capture file")
+    y.add_argument("--to", required=True, metavar="HOST:PORT", help="where to send (loopback)")
+    y.add_argument("--rate", type=float, metavar="HZ", help="packets per second (default: as recorded)")
+    for name in ("loss", "duplicate", "reorder", "truncate", "malformed"):
+        y.add_argument(f"--{name}", type=float, default=0.0, metavar="P",
+                       help=f"probability of a {name} fault")
+    y.add_argument("--seed", type=int, default=0, help="seed of the faults (default: 0)")
+    y.add_argument("--json", action="store_true", help="print what was sent as JSON")
+    y.set_defaults(func=run_replay)
 
 
 def _terminate_as_interrupt() -> None:
@@ -117,7 +136,9 @@ def _bind(args: argparse.Namespace) -> tuple[Any, Any, Any]:
 def _session(args: argparse.Namespace, controller_factory: Any = None) -> int:
     from ..xplane.events import parse_event
 
-    events = tuple(parse_event(e) for e in args.event)
+    events = tuple(parse_event(e) for arg in args.event for e in arg.split(",") if e.strip())
+    if args.select and not args.xplane:
+        raise ParameterError("--select needs --xplane HOST:PORT to send the data-set selection to")
     if args.rref and not args.xplane:
         raise ParameterError("--rref needs --xplane HOST:PORT to send the subscriptions to")
     if events and not args.xplane:
@@ -133,7 +154,8 @@ def _session(args: argparse.Namespace, controller_factory: Any = None) -> int:
         spec = SessionSpec(out_dir=Path(args.out), xplane=xplane, duration_s=args.duration, wait_s=args.wait,
                            events=events, version=args.xplane_version, source="rref" if args.rref else "data",
                            rref_rate_hz=args.rref_rate, max_gap_s=args.max_gap, reference_ft=args.reference,
-                           input_scale_ft=args.input_scale, overwrite=args.overwrite)
+                           input_scale_ft=args.input_scale, overwrite=args.overwrite, select=args.select,
+                           capture=Path(args.capture) if args.capture else None)
         controller = controller_factory(args) if controller_factory is not None else None
         if not args.quiet:
             host, port = sock.getsockname()[:2]
@@ -195,4 +217,30 @@ def run_fake(args: argparse.Namespace) -> int:
         print_json({**fake.info(), "frames": run.frames, "drefs": run.drefs,
                     "displacements": run.displacements,
                     "bad_packets": run.bad_packets, "stopped": run.stopped})
+    return 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """Send a capture, with faults."""
+    from ..xplane.net import parse_address
+    from ..xplane.replay import Faults, faulty_stream, read_stream, replay
+
+    to = parse_address(args.to, option="--to", default_host="127.0.0.1", allow_port_zero=False)
+    faults = Faults(loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, truncate=args.truncate,
+                    malformed=args.malformed, seed=args.seed)
+    times, packets = read_stream(args.capture)
+    if not packets:
+        raise ParameterError(f"{args.capture}: the capture holds no packet")
+    rate = args.rate
+    if rate is None:
+        span = times[-1] - times[0]
+        rate = (len(packets) - 1) / span if span > 0 and len(packets) > 1 else 50.0
+    stream = faulty_stream(packets, faults)
+    n = replay(stream.packets, to, rate_hz=rate)
+    info = {"sent": n, "rate_hz": rate, "lost": stream.lost,
+            "kinds": {k: stream.kinds.count(k) for k in sorted(set(stream.kinds))}}
+    if args.json:
+        print_json(info)
+    else:
+        print(f"sent {n} packets to {to[0]}:{to[1]} at {rate:.4g} Hz ({stream.lost} left out)")
     return 0

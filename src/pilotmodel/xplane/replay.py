@@ -28,7 +28,8 @@ from .._files import atomic_write_bytes
 from ..errors import FileFormatError, ParameterError
 from .net import Address, is_loopback
 
-__all__ = ["Faults", "FaultyStream", "faulty_stream", "read_stream", "replay", "write_stream"]
+__all__ = ["CaptureWriter", "Faults", "FaultyStream", "faulty_stream", "read_stream", "replay",
+           "write_stream"]
 
 _MAGIC = b"PMXPSTREAM1\n"
 _REC = struct.Struct("<dI")
@@ -154,6 +155,52 @@ def write_stream(path: str | os.PathLike[str], packets: Sequence[bytes], times: 
         raise ParameterError(f"{len(ts)} times for {len(packets)} packets")
     body = b"".join(_REC.pack(float(t), len(p)) + p for t, p in zip(ts, packets, strict=True))
     atomic_write_bytes(path, _MAGIC + body)
+
+
+class CaptureWriter:
+    """Append datagrams to a capture file as they arrive: one ``write()`` of whole records at a time.
+
+    Records wait at most ``flush_s`` in memory; a writer killed at any moment leaves a file
+    that :func:`read_stream` reads up to its last whole record.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, overwrite: bool = False,
+                 flush_s: float = 0.1) -> None:
+        self.path = Path(path)
+        flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND | (os.O_TRUNC if overwrite else os.O_EXCL)
+        try:
+            self._fd = os.open(self.path, flags, 0o666)
+        except OSError as exc:
+            raise ParameterError(f"--capture {self.path}: cannot create it ({exc.strerror or exc})") from None
+        self._queue: list[bytes] = [_MAGIC]
+        self._flush_s = float(flush_s)
+        self._last = time.monotonic()
+        self.count = 0
+        self.flush()
+
+    def add(self, t: float, packet: bytes) -> None:
+        """Queue one datagram received at ``t`` s."""
+        self._queue.append(_REC.pack(float(t), len(packet)) + bytes(packet))
+        self.count += 1
+        if time.monotonic() - self._last >= self._flush_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the queued records."""
+        if self._queue:
+            data = memoryview(b"".join(self._queue))
+            while data:
+                data = data[os.write(self._fd, data):]
+            self._queue.clear()
+        self._last = time.monotonic()
+
+    def close(self) -> None:
+        """Flush, sync and close."""
+        try:
+            self.flush()
+            os.fsync(self._fd)
+        finally:
+            os.close(self._fd)
 
 
 def read_stream(path: str | os.PathLike[str]) -> tuple[list[float], list[bytes]]:

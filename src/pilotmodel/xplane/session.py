@@ -43,7 +43,7 @@ from .._files import atomic_write_text
 from .._json import dumps
 from ..errors import DataError, ParameterError
 from ..io.xplane import XPLANE_NAMES, split_name
-from .channels import DATAREF_CHANNELS, LOCAL_Y, VERSIONS, slot_names
+from .channels import DATAREF_CHANNELS, LOCAL_Y, VERSIONS, data_index, slot_names
 from .events import InstructorEvent
 from .net import Address
 from .protocol import (
@@ -53,8 +53,10 @@ from .protocol import (
     decode_rref_reply,
     encode_dref,
     encode_rref_request,
+    encode_select,
     packet_kind,
 )
+from .replay import CaptureWriter
 from .writer import LiveWriter, check_out_dir
 
 __all__ = ["Controller", "SessionSpec", "Summary", "run_session"]
@@ -67,6 +69,8 @@ _FIRST = ("altitude_ft", "altitude_dev_ft", "yoke", "elevator_deg", "pitch_deg",
 RESUBSCRIBE_S = 5.0
 #: Nominal-interval multiple above which a step counts missing packets.
 LOSS_FACTOR = 1.9
+#: Data sets asked for with ``select`` (names of :func:`~pilotmodel.xplane.channels.data_index`).
+SELECT_SETS = ("times", "speeds", "mach_vvi_g", "joystick", "surfaces", "attitude", "position", "local")
 #: How long after its time an event waits for the aircraft's local_y before it is given up.
 EVENT_GRACE_S = 1.0
 
@@ -132,6 +136,13 @@ class SessionSpec:
         The DATA cell used as the row time.
     overwrite : bool
         Replace a recording already in ``out_dir``.
+    select : bool
+        Send ``DSEL`` for the data sets of the pilot test (times, speeds, VVI, joystick,
+        surfaces, attitude, position, local position) at the start and every 5 s, so no set
+        needs ticking in X-Plane's Data Output screen (needs ``xplane``).
+    capture : Path or None
+        Also append every datagram received, as it arrives, to this packet capture
+        (:func:`pilotmodel.xplane.replay.read_stream` reads it back, even cut short).
     """
 
     out_dir: Path
@@ -147,6 +158,8 @@ class SessionSpec:
     input_scale_ft: float = 100.0
     time_cell: str = "_real,_time"
     overwrite: bool = False
+    select: bool = False
+    capture: Path | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "out_dir", Path(self.out_dir))
@@ -164,8 +177,10 @@ class SessionSpec:
                                  f"got {self.duration_s!r}")
         if not 1 <= self.rref_rate_hz <= 1000:
             raise ParameterError(f"--rref-rate must be 1..1000 Hz, got {self.rref_rate_hz!r}")
-        if self.xplane is None and (self.events or self.source == "rref"):
-            what = "--event" if self.events else "--rref"
+        if self.capture is not None:
+            object.__setattr__(self, "capture", Path(self.capture))
+        if self.xplane is None and (self.events or self.source == "rref" or self.select):
+            what = "--event" if self.events else ("--rref" if self.source == "rref" else "--select")
             raise ParameterError(f"{what} needs --xplane HOST:PORT (X-Plane's receive port, 49000 by "
                                  "default) to send its packets to")
 
@@ -251,6 +266,8 @@ class _Session:
         self.last_good_wall = self.t0_wall
         self.has_time = True
         self.time_cell = spec.time_cell
+        self.incomplete_after_start = 0
+        self.capture: CaptureWriter | None = None
         self.last_h = math.nan
         self.last_y = math.nan
 
@@ -269,6 +286,8 @@ class _Session:
     def subscribe(self, frequency: int | None = None) -> None:
         f = self.spec.rref_rate_hz if frequency is None else frequency
         self.send([encode_rref_request(path, frequency=f, index=i) for i, path in self.subs])
+        if self.spec.select and frequency is None:
+            self.send([encode_select(sorted({data_index(c, self.spec.version) for c in SELECT_SETS}))])
 
     def plan_subscriptions(self) -> None:
         if self.spec.source == "rref":
@@ -350,6 +369,7 @@ class _Session:
             g = groups.get(i)
             if g is None or g[j] == DATA_UNUSED:
                 self.counts["incomplete"] += 1
+                self.incomplete_after_start += 1
                 return None
             if not math.isfinite(g[j]):
                 self.counts["nonfinite"] += 1
@@ -362,6 +382,7 @@ class _Session:
         for i, ch in enumerate(DATAREF_CHANNELS):
             if i not in values:
                 self.counts["incomplete"] += 1
+                self.incomplete_after_start += 1
                 return None
             v = values[i]
             if not math.isfinite(v):
@@ -470,6 +491,8 @@ class _Session:
     # -- the loop -----------------------------------------------------------------------
     def run(self) -> Summary:
         spec = self.spec
+        if spec.capture is not None:
+            self.capture = CaptureWriter(spec.capture, overwrite=spec.overwrite)
         self.plan_subscriptions()
         self.subscribe()
         last_sub = self.clock()
@@ -478,7 +501,7 @@ class _Session:
         try:
             while True:
                 now = self.clock()
-                if self.subs and now - last_sub >= RESUBSCRIBE_S:
+                if (self.subs or spec.select) and now - last_sub >= RESUBSCRIBE_S:
                     self.subscribe()
                     last_sub = now
                 if now - self.last_good_wall > spec.wait_s:
@@ -493,10 +516,15 @@ class _Session:
                 except TimeoutError:
                     if self.writer is not None:
                         self.writer.flush()
+                    if self.capture is not None:
+                        self.capture.flush()
                     continue
                 except ConnectionRefusedError:   # ICMP unreachable after a send to a closed port
                     continue
-                self.on_datagram(buf, self.clock())
+                t_rx = self.clock()
+                if self.capture is not None:
+                    self.capture.add(t_rx - self.t0_wall, buf)
+                self.on_datagram(buf, t_rx)
         except KeyboardInterrupt:
             stopped = "interrupted"
         finally:
@@ -508,6 +536,8 @@ class _Session:
             finally:
                 if self.writer is not None:
                     self.writer.close()
+                if self.capture is not None:
+                    self.capture.close()
                 self.display.end()
         return self.summary(stopped)
 
@@ -518,6 +548,10 @@ class _Session:
                                  "applied_at_s": None, "note": "the recording ended before its time"})
             self.marked.append(f"event {ev.text or ev.delta_ft}: the recording ended before its time")
         self.counts["lost"] = max(self.counts["lost"] - self.counts["reordered"], 0)
+        if self.incomplete_after_start:
+            self.marked.append(f"{self.incomplete_after_start} packets lacked a column of the recording "
+                               "and were dropped (was the Data Output selection changed during the "
+                               "recording?)")
         rows = self.writer.rows if self.writer is not None else 0
         files = (str(self.writer.csv_path), str(self.writer.txt_path)) if self.writer and rows else ()
         summ = Summary(
