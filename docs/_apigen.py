@@ -116,13 +116,52 @@ def namespace_page(module_name: str, title: str, home: dict[int, str]) -> str:
     for group, names in groups.items():
         if not names:
             continue
-        lines += [group.capitalize(), "-" * len(group), "", ".. autosummary::", "   :toctree: generated/",
-                  ""]
+        lines += [group.capitalize(), "-" * len(group), ""]
+        if group == "data":
+            for n in names:
+                lines += _data_entry(module_name, n)
+            continue
+        lines += [".. autosummary::", "   :toctree: generated/", ""]
         lines += [f"   {n}" for n in names] + [""]
     if elsewhere:
         lines += ["Also exported here", "------------------", ""]
         lines += [f"* ``{module_name}.{n}``: :py:obj:`{w}`" for n, w in elsewhere] + [""]
     return "\n".join(lines)
+
+
+def _attr_doc(module_name: str, name: str) -> list[str]:
+    """The ``#:`` comment above ``name``'s assignment in the module or a submodule that holds the
+    same object (a constant re-exported by a package is commented where it is defined)."""
+    import pkgutil
+
+    from sphinx.pycode import ModuleAnalyzer
+
+    module = importlib.import_module(module_name)
+    obj = getattr(module, name)
+    candidates = [module_name]
+    if hasattr(module, "__path__"):
+        candidates += [m.name for m in pkgutil.walk_packages(module.__path__, prefix=module_name + ".")]
+    for cand in candidates:
+        try:
+            sub = importlib.import_module(cand)
+            docs = ModuleAnalyzer.for_module(cand).find_attr_docs()
+        except Exception:  # a module without source (or that fails to import): skip it
+            continue
+        lines = docs.get(("", name))
+        if lines and getattr(sub, name, None) is obj:
+            return [ln for ln in lines if ln.strip()]
+    return []
+
+
+def _data_entry(module_name: str, name: str) -> list[str]:
+    """A ``py:data`` entry: the value (shortened) and the constant's ``#:`` comment."""
+    value = repr(getattr(importlib.import_module(module_name), name))
+    value = " ".join(value.split())
+    if len(value) > 160:
+        value = value[:157] + "..."
+    out = [f".. py:data:: {name}", f"   :value: {value}", ""]
+    out += [f"   {ln}" for ln in _attr_doc(module_name, name)]
+    return [*out, ""]
 
 
 def home_of(name: str, home: dict[int, str]) -> str | None:
@@ -144,7 +183,7 @@ def top_level_page(home: dict[int, str]) -> str:
 
     A name that no subpackage exports gets its own entry here.
     """
-    heading = f"``pilotmodel``: {TITLES['pilotmodel'].lower()}"
+    heading = f"``pilotmodel``: {TITLES['pilotmodel'][0].lower()}{TITLES['pilotmodel'][1:]}"
     lines = [heading, "=" * len(heading), "", ".. automodule:: pilotmodel", "   :no-members:",
              "   :no-index:", "", ".. currentmodule:: pilotmodel", "",
              "Everything below is importable as ``pilotmodel.<name>``; the heavier layers",

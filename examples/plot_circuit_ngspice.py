@@ -12,8 +12,8 @@ model and with the rational (Padé-delay) model it was built from.
 # Synthesis
 # ---------
 # :func:`pilotmodel.realize_circuit` chooses the delay approximation, synthesizes the stages,
-# snaps every part to the E-series, writes the SPICE decks and, with ``spice=True``, runs
-# them in ngspice.
+# snaps every part to the E-series, writes the SPICE decks and, by default, runs them in
+# ngspice (transient, AC sweep, and the paper's Laplace-source deck).
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -21,8 +21,7 @@ import pilotmodel as pm
 from pilotmodel.circuits import SynthesisSpec
 
 model = pm.PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
-realization = pm.realize_circuit(model, SynthesisSpec(delay_order=4), opamp="TL072",
-                                 spice=True, ac=False, laplace=False)
+realization = pm.realize_circuit(model, SynthesisSpec(delay_order=4), opamp="TL072")
 design = realization.design
 print(f"{design.topology}: {design.n_opamps} op-amps, {len(design.parts)} parts")
 for stage in design.stages:
