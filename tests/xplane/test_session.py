@@ -242,3 +242,9 @@ def test_selection_change_marks_the_trial(tmp_path: Path, fake_stream: list[byte
                wait_s=2.0)    # 0.6 s of unusable packets: the default wait would end the recording
     assert s.rows == 100 and s.counts["incomplete"] == 301
     assert any("Data Output selection changed" in m for m in s.marked)
+
+
+def test_clock_going_back_marks_the_trial(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    s = record(tmp_path / "rec", fake_stream[:200] + fake_stream[:60])    # X-Plane restarted
+    assert s.rows == 200 and s.counts["reordered"] == 60
+    assert any("clock went back by 3.98 s" in m for m in s.marked)

@@ -71,6 +71,8 @@ RESUBSCRIBE_S = 5.0
 LOSS_FACTOR = 1.9
 #: Data sets asked for with ``select`` (names of :func:`~pilotmodel.xplane.channels.data_index`).
 SELECT_SETS = ("times", "speeds", "mach_vvi_g", "joystick", "surfaces", "attitude", "position", "local")
+#: A packet this much older than the last row is a clock reset, not a late packet, s.
+CLOCK_BACK_S = 1.0
 #: How long after its time an event waits for the aircraft's local_y before it is given up.
 EVENT_GRACE_S = 1.0
 
@@ -267,6 +269,7 @@ class _Session:
         self.has_time = True
         self.time_cell = spec.time_cell
         self.incomplete_after_start = 0
+        self.clock_back = False
         self.capture: CaptureWriter | None = None
         self.last_h = math.nan
         self.last_y = math.nan
@@ -398,6 +401,10 @@ class _Session:
         if self.last_t is not None:
             if t_raw < self.last_t:
                 self.counts["reordered"] += 1
+                if self.last_t - t_raw > CLOCK_BACK_S and not self.clock_back:
+                    self.clock_back = True
+                    self.marked.append(f"X-Plane's clock went back by {self.last_t - t_raw:.3g} s "
+                                       "(a restart or a replay?): the later packets were not written")
                 return
             if t_raw == self.last_t:
                 self.counts["duplicate" if values == self.last_row else "conflicting"] += 1
