@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -13,12 +14,16 @@ from pilotmodel.model import PilotCoeffs, PilotParams, get_structure
 from ..conftest import DATA
 
 #: The paper's pilot (real poles), a coefficient model with complex poles and a delay of two
-#: samples at 50 Hz, and a third-order precision model K (TL s + 1)/(TI s + 1) wn^2/(s^2 + ...).
+#: samples at 50 Hz, a third-order precision model K (TL s + 1)/(TI s + 1) wn^2/(s^2 + ...), and
+#: a bare object with num, den and tau only (fourth order, den not monic): the precision model
+#: with an extra 50 ms lag, as anyone's TransferModel would come.
+_P = get_structure("precision").model(K=3.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
 MODELS = {
     "paper": PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667),
     "complex": PilotCoeffs(A1=2.0, A2=9.0, A3=2.0, A4=5.0, tau=0.04),
-    "precision": get_structure("precision").model(K=3.0, TL=0.5, TI=1.0, omega_nm=12.0,
-                                                  zeta_nm=0.3, tau=0.2),
+    "precision": _P,
+    "raw4": SimpleNamespace(num=2.0 * _P.num, den=2.0 * np.polymul(_P.den, [0.05, 1.0]),
+                            tau=0.113),
 }
 
 
