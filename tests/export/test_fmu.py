@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import zipfile
 from pathlib import Path
 
@@ -79,3 +80,77 @@ def test_fmu_layout_and_step_size(fmus: dict[str, Path]) -> None:
     t = np.arange(200) / 25.0  # 25 Hz: twice the FMU's step
     with pytest.raises(Exception, match="fmi2DoStep"):
         _simulate(fmus["complex"], t, np.ones_like(t))
+
+
+_DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    (void)env; (void)name; (void)status; (void)category;
+    fprintf(stderr, "%s\n", message);
+}
+
+int main(int argc, char **argv)
+{
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2ValueReference vu = 0, vy = 1, vtau = 2;
+    double u[4000], y, tau = argc > 2 ? atof(argv[2]) : -1.0, dt = atof(argv[1]);
+    int n = 0, k, pass;
+    fmi2Component c = fmi2Instantiate("driver", fmi2CoSimulation, GUID, "", &cb, fmi2False,
+                                      fmi2False);
+    if (!c) return 2;
+    while (n < 4000 && scanf("%lf", &u[n]) == 1) n++;
+    for (pass = 0; pass < 2; ++pass) {  /* the second pass after fmi2Reset */
+        if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) return 3;
+        if (tau >= 0.0 && fmi2SetReal(c, &vtau, 1, &tau) != fmi2OK) return 3;
+        if (fmi2EnterInitializationMode(c) != fmi2OK) return 3;
+        if (n) fmi2SetReal(c, &vu, 1, &u[0]);
+        if (fmi2ExitInitializationMode(c) != fmi2OK) return 4;
+        for (k = 0; k < n; ++k) {
+            fmi2SetReal(c, &vu, 1, &u[k]);
+            fmi2GetReal(c, &vy, 1, &y);
+            printf("%.17g\n", y);
+            if (fmi2DoStep(c, k * dt, dt, fmi2True) != fmi2OK) return 5;
+        }
+        if (fmi2DoStep(c, n * dt, 2 * dt, fmi2True) != fmi2Error) return 6;  /* wrong step */
+        if (fmi2SetReal(c, &vtau, 1, &tau) != fmi2Error) return 7;          /* fixed now */
+        fmi2Terminate(c);
+        fmi2Reset(c);
+    }
+    fmi2FreeInstance(c);
+    return 0;
+}
+"""
+
+
+def test_fmu_source_under_sanitizers(tmp_path: Path) -> None:
+    """The FMU's C source, driven through the FMI 2.0 calls by a C program built with
+    -fsanitize=address,undefined (leaks checked): exact outputs twice (after fmi2Reset), a
+    new delay set as a parameter, a wrong step and a late parameter refused."""
+    from pilotmodel.export._toolchain import STRICT_FLAGS, compile_c
+    from pilotmodel.export.fmu import fmi_headers
+
+    m = MODELS["raw4"]  # fourth order, den not monic
+    b = build_fmu(m, rate_hz=50.0)
+    (tmp_path / "pilot_model.c").write_text(b.source)
+    for h, text in fmi_headers().items():
+        (tmp_path / h).write_text(text)
+    (tmp_path / "driver.c").write_text(_DRIVER)
+    exe = tmp_path / "driver"
+    compile_c([tmp_path / "driver.c", tmp_path / "pilot_model.c"], exe, include=[tmp_path],
+              flags=(*STRICT_FLAGS, "-O1", "-fsanitize=address,undefined",
+                     "-fno-sanitize-recover=all", f'-DGUID="{b.guid}"'), extra=("-lm",))
+    u = walk(1200, seed=4)
+    t = np.arange(u.size) / 50.0
+    for tau in (m.tau, 0.0, 0.5151):
+        p = subprocess.run([str(exe), "0.02", repr(tau)], input="\n".join(map(repr, u.tolist())),
+                           capture_output=True, text=True, timeout=120, check=False)
+        assert p.returncode == 0, p.stderr[-600:]
+        y = np.array(p.stdout.split(), float)
+        ref = simulate_tf(m.num, m.den, t, u, tau=tau).y
+        assert np.array_equal(y[:u.size], y[u.size:])
+        assert np.max(np.abs(y[:u.size] - ref)) <= 1e-9 * np.max(np.abs(ref))
