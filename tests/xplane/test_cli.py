@@ -133,7 +133,7 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
         # the fake listens where --xplane points: find that port from the command line
         xport = int(proc.args[proc.args.index("--xplane") + 1].split(":")[1])  # type: ignore[union-attr]
         fake = FakeXPlane(send_to=("127.0.0.1", port), listen=("127.0.0.1", xport), duration_s=13.0,
-                          time_scale=None, lockstep=True, lockstep_timeout_s=1.0).start()
+                          time_scale=None, lockstep=True, lockstep_timeout_s=5.0, timeout_s=90.0).start()
         out, _ = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:

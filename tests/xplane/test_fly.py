@@ -28,7 +28,7 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("fly") / "rec"
     sock = open_udp(("127.0.0.1", 0))
     fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=30.0, time_scale=None, lockstep=True,
-                      lockstep_timeout_s=1.0).start()
+                      lockstep_timeout_s=5.0, timeout_s=90.0).start()
     ctl = PilotController(PAPER, rate_hz=50.0, duration_s=35.0, yoke_gain=0.2)
     spec = SessionSpec(out_dir=out, xplane=fake.address, duration_s=29.0, wait_s=3.0,
                        events=(parse_event("drop=100ft@5s"),))

@@ -149,7 +149,8 @@ def _session(args: argparse.Namespace, controller_factory: Any = None) -> int:
     sock, _, xplane = _bind(args)
     try:
         _terminate_as_interrupt()
-        from ..xplane.session import SessionSpec, run_session
+        from ..xplane.session import run_session
+        from ..xplane.spec import SessionSpec
 
         spec = SessionSpec(out_dir=Path(args.out), xplane=xplane, duration_s=args.duration, wait_s=args.wait,
                            events=events, version=args.xplane_version, source="rref" if args.rref else "data",

@@ -24,7 +24,8 @@ if TYPE_CHECKING:
     from .net import open_udp, parse_address
     from .protocol import PacketError, decode, encode_data, encode_dref, encode_rref_request
     from .replay import Faults, FaultyStream, faulty_stream, replay
-    from .session import SessionSpec, Summary, run_session
+    from .session import run_session
+    from .spec import SessionSpec, Summary
 
 # Loaded on first use (PEP 562): the command line binds its socket through .net before the
 # numpy/JSBSim-heavy modules load, so no early packet is lost.
@@ -35,7 +36,7 @@ _LAZY = {
     "PilotController": "fly", "open_udp": "net", "parse_address": "net", "PacketError": "protocol",
     "decode": "protocol", "encode_data": "protocol", "encode_dref": "protocol",
     "encode_rref_request": "protocol", "Faults": "replay", "FaultyStream": "replay",
-    "faulty_stream": "replay", "replay": "replay", "SessionSpec": "session", "Summary": "session",
+    "faulty_stream": "replay", "replay": "replay", "SessionSpec": "spec", "Summary": "spec",
     "run_session": "session",
 }
 
