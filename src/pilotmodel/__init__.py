@@ -68,8 +68,8 @@ _LAZY = {
     "make_report": ("pilotmodel.report.pipeline", "make_report"),
     "write_report": ("pilotmodel.report.pipeline", "write_report"),
     "check_report": ("pilotmodel.report.check", "check_report"),
-    "DemoSpec": ("pilotmodel.report.demo", "DemoSpec"),
-    "run_demo": ("pilotmodel.report.demo", "run_demo"),
+    "DemoSpec": ("pilotmodel.demo", "DemoSpec"),
+    "run_demo": ("pilotmodel.demo", "run_demo"),
     "BatchSpec": ("pilotmodel.studies", "BatchSpec"),
     "run_batch": ("pilotmodel.studies", "run_batch"),
     "analyze_study": ("pilotmodel.studies", "analyze"),
@@ -98,7 +98,7 @@ if TYPE_CHECKING:  # what the type checkers (and IDEs) see: the same names, impo
         step_response,
     )
     from .report.check import check_report
-    from .report.demo import DemoSpec, run_demo
+    from .demo import DemoSpec, run_demo
     from .report.pipeline import Report, ReportSpec, make_report, write_report
     from .signals import Provenance, Recording, TimeResponse
     from .simulation import realize as realize_state_space

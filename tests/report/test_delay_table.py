@@ -10,7 +10,7 @@ import pytest
 
 from pilotmodel.errors import ParameterError
 from pilotmodel.model import PilotParams
-from pilotmodel.report.delay_table import delay_error_table
+from pilotmodel.report.facts import DelayTable
 
 PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 
@@ -18,7 +18,7 @@ PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 def test_table_matches_python_control() -> None:
     t = np.arange(0.0, 30.0, 0.02)
     u = np.where(t > 1.0, 1.0, 0.0) * np.exp(-np.clip(t - 1.0, 0.0, None) / 5.0)
-    tab = delay_error_table(PAPER, orders=(2, 4), t=t, u=u)
+    tab = DelayTable.of(PAPER, orders=(2, 4), t=t, u=u).to_dict()
     c = PAPER.to_coeffs()
     model = control.tf(c.num, c.den)
     w0 = np.sqrt(c.A2)
@@ -41,7 +41,7 @@ def test_table_matches_python_control() -> None:
 
 
 def test_error_falls_with_order_and_the_target_picks_an_order() -> None:
-    tab = delay_error_table(PAPER, orders=(1, 2, 3, 4, 5, 6), target_percent=3.0)
+    tab = DelayTable.of(PAPER, orders=(1, 2, 3, 4, 5, 6), target_percent=3.0).to_dict()
     rms = [r["step_rms_error_percent"] for r in tab["rows"]]
     assert all(a > b for a, b in itertools.pairwise(rms))
     chosen = tab["chosen_order"]
@@ -51,4 +51,4 @@ def test_error_falls_with_order_and_the_target_picks_an_order() -> None:
 
 def test_bad_orders_are_refused() -> None:
     with pytest.raises(ParameterError, match="orders"):
-        delay_error_table(PAPER, orders=(0,))
+        DelayTable.of(PAPER, orders=(0,))

@@ -119,6 +119,28 @@ def test_a_given_model_is_checked_not_fitted(tmp_path: Path) -> None:
     assert check_report(rep.html, rep.results) == []
 
 
+def test_a_complex_pole_model_is_reported_by_its_coefficients(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    # `report --model` with an underdamped coefficient model ended in KeyError "results have no 'model.K'"
+    from pilotmodel.model import PilotCoeffs
+
+    model = PilotCoeffs(A1=1.2, A2=7.0, A3=2.0, A4=5.0, tau=0.3)
+    assert model.to_coeffs().poles().imag.any()
+    rec = _trials(1)[0]
+    rep = make_report([rec], model=model)
+    assert rep.results["model"] == pytest.approx(model.to_dict())
+    assert "truth" not in rep.results and check_report(rep.html, rep.results) == []
+    assert "complex poles" in rep.html
+    path = tmp_path / "trial_01.csv"
+    write_csv(path, rec)
+    mpath = tmp_path / "m.json"
+    write_model(mpath, model)
+    r = cli(["report", path, "--model", mpath, "--quiet", "--out", tmp_path / "out"])
+    assert r.rc == 0, r.err
+    written = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert written["model"]["A1"] == pytest.approx(1.2)
+    assert check_report((tmp_path / "out" / "report.html").read_text(), written) == []
+
+
 def test_cli_report_writes_the_report_and_refuses_bad_input(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
     paths = []
     for i, rec in enumerate(_trials(2)):
@@ -156,8 +178,8 @@ def test_realize_without_spice_shows_the_circuit_but_no_simulation(tmp_path: Pat
 
 
 def test_bad_specs_are_refused() -> None:
+    from pilotmodel.demo import DemoSpec
     from pilotmodel.errors import DataError, ParameterError
-    from pilotmodel.report.demo import DemoSpec
 
     with pytest.raises(ParameterError, match="monte_carlo needs spice"):
         ReportSpec(monte_carlo=10)

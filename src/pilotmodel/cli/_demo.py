@@ -6,7 +6,8 @@ import argparse
 import time
 from typing import Any
 
-from ._common import Progress, print_json
+from ..errors import ParameterError
+from ._common import print_json
 
 __all__ = ["register", "run"]
 
@@ -36,14 +37,21 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print where the report is and what was recovered."""
-    from ..report.demo import DemoSpec, run_demo
-    from ..report.results import PARAM_NAMES, PARAM_UNITS
+    from ..demo import DemoSpec, run_demo
+    from ..model import parameter_unit
+    from ..progress import TerminalProgress
+    from ..report.facts import PARAM_NAMES
 
+    if args.setup_seconds is not None and not 0.0 <= args.setup_seconds < 1e9:
+        # checked before anything is written: a refusal leaves no partly written folder
+        raise ParameterError(f"--setup-seconds must be a finite number of seconds >= 0, got "
+                             f"{args.setup_seconds!r}")
     t0 = time.perf_counter()
-    progress = Progress(1, "demo", quiet=args.quiet)
+    # forced: the stage lines also go to logs (make demo, CI), as before
+    progress = TerminalProgress("demo", force=True, quiet=args.quiet)
     spec = DemoSpec(trials=args.trials, quick=args.quick, seed=args.seed, monte_carlo=args.monte_carlo)
-    outcome = run_demo(args.out, spec, progress=progress.stage, setup_s=args.setup_seconds)
-    progress.advance(note="done")
+    outcome = run_demo(args.out, spec, progress=progress, setup_s=args.setup_seconds)
+    progress(1, 1, "done")
     wall = time.perf_counter() - t0
     if args.json:
         print_json({"report": str(outcome.files.html), "results": str(outcome.files.results),
@@ -56,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     print("recovered parameters against the hidden truth (the paper's pilot):")
     print(f"  {'':9} {'truth':>9} {'recovered':>10} {'error':>9}")
     for k in PARAM_NAMES:
-        unit = PARAM_UNITS[k]
+        unit = parameter_unit(k)
         name = f"{k} ({unit})" if unit else k
         err = outcome.errors[k]
         err_text = f"{err:+.3f} s" if k == "tau" else f"{100 * err:+.1f} %"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._common import Progress, print_json
+from ._common import print_json
 from ._fit import add_fit_options, spec_from_args
 
 __all__ = ["register", "run"]
@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     one line on stderr (and no report).
     """
     from ..io import read_model, read_recording
+    from ..progress import TerminalProgress
     from ..report.pipeline import ReportSpec, make_report, write_report
 
     spice = args.spice or args.monte_carlo > 0
@@ -66,11 +67,11 @@ def run(args: argparse.Namespace) -> int:
     recs = [read_recording(path, fmt=args.fmt, time_col=args.time_col, input_col=args.input_col,
                            output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample)
             for path in args.recordings]
-    progress = Progress(1, "report", quiet=args.quiet)
-    progress.stage(f"read {len(recs)} recording(s)")
-    report = make_report(recs, spec=spec, model=model, progress=progress.stage)
+    progress = TerminalProgress("report", force=True, quiet=args.quiet)  # forced: lines in logs too
+    progress(0, None, f"read {len(recs)} recording(s)")
+    report = make_report(recs, spec=spec, model=model, progress=progress)
     files = write_report(report, args.out)
     if args.json:
         print_json(report.results)
-    progress.advance(note=f"wrote {files.html} ({len(files.figures)} figures, {files.results.name})")
+    progress(1, 1, f"wrote {files.html} ({len(files.figures)} figures, {files.results.name})")
     return 0

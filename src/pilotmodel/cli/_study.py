@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._common import Progress, print_json
+from ._common import print_json
 
 __all__ = ["register"]
 
@@ -40,15 +40,16 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Analyse and write the study."""
+    from ..progress import TerminalProgress
     from ..studies.page import write_study
     from ..studies.store import read_results
 
     table = read_results(args.results, fmt=args.fmt)
-    prog = Progress(1, "study", quiet=args.quiet)
-    prog.stage(f"{table.n_rows} rows read; statistics" + ("" if args.no_plots else " and figures"))
+    prog = TerminalProgress("study", force=True, quiet=args.quiet)  # forced: lines in logs too
+    prog(0, None, f"{table.n_rows} rows read; statistics" + ("" if args.no_plots else " and figures"))
     out = write_study(table, args.out, alpha=args.alpha, by=args.by, outlier_z=args.outlier_z,
                       title=args.title, plots=not args.no_plots)
-    prog.stage(f"wrote {out.html}")
+    prog(1, None, f"wrote {out.html}")
     st = out.stats
     if args.json:
         print_json(st.to_dict() | {"html": out.html, "json": out.json})

@@ -1,124 +1,138 @@
-"""Assemble a report page from a results tree and the series behind its figures.
+"""Assemble a report page from the report's typed facts and the series behind its figures.
 
-Every number on the page is looked up in the results tree with
-:func:`_n` (a :class:`~pilotmodel.report.html.Num` that carries its
-``results.json`` path), so the page cannot show a number that
-``results.json`` does not hold.
+The page is built from the facts of :mod:`pilotmodel.report.facts` (made from the
+:class:`~pilotmodel.identify.FitResult`, the :class:`~pilotmodel.simulation.Verification`,
+the delay error rows and the circuit's figures); every number is shown as a
+:class:`~pilotmodel.report.html.Num` carrying the path of the same value in
+``results.json`` (:meth:`ReportContent.to_results` writes that tree from the same facts), so
+:func:`~pilotmodel.report.check.check_report` can prove the page shows only
+``results.json`` numbers.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model import PilotModel
+from .._json import to_jsonable
+from ..model import PilotModel, PilotParams, parameter_unit
 from ..signals import Recording
 from . import plots
+from .circuit_stage import CircuitFacts, CircuitSeries
+from .facts import (
+    PARAM_NAMES,
+    DelayTable,
+    FitFacts,
+    ModelForms,
+    RecordingFacts,
+    Recovery,
+    StateSpaceCheck,
+    Trials,
+    model_entry,
+    params_of,
+)
 from .html import Block, Figure, Inline, Metrics, Note, Num, Page, Paragraph, Section, Table
-from .results import PARAM_NAMES, PARAM_UNITS, lookup
 
-__all__ = ["CircuitSeries", "ReportContent", "build_page"]
+__all__ = ["ReportContent", "build_page"]
 
 _PARAM_LABEL = {"K": "K (gain)", "T1": "T1 (routine lag)", "T2": "T2 (neuromuscular lag)",
                 "T3": "T3 (prediction lead)", "tau": "τ (transport delay)"}
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
-class CircuitSeries:
-    """The curves and files of the circuit section (none of them numbers shown as text).
-
-    Attributes
-    ----------
-    t : ndarray
-        Time of the transient, s.
-    spice : ndarray, optional
-        The circuit's output simulated by ngspice on the measured input (None: not simulated).
-    rational : ndarray
-        The model's response with the circuit's rational delay approximation.
-    exact : ndarray
-        The model's response with the exact delay.
-    ac_omega : ndarray, optional
-        AC sweep frequencies, rad/s.
-    ac_spice : ndarray, optional
-        The circuit's complex frequency response.
-    ac_model : ndarray, optional
-        The model's (rational delay) response at the same frequencies.
-    monte_carlo : ndarray, optional
-        The error figure of each Monte Carlo run.
-    monte_carlo_label : str
-        What that error figure is.
-    monte_carlo_limit : float, optional
-        The user's limit on it.
-    schematic : bytes, optional
-        The schematic (SVG or PNG bytes).
-    schematic_mime : str
-        Its MIME type.
-    """
-
-    t: NDArray[np.float64]
-    spice: NDArray[np.float64] | None = None
-    rational: NDArray[np.float64] | None = None
-    exact: NDArray[np.float64] | None = None
-    ac_omega: NDArray[np.float64] | None = None
-    ac_spice: NDArray[np.complex128] | None = None
-    ac_model: NDArray[np.complex128] | None = None
-    monte_carlo: NDArray[np.float64] | None = None
-    monte_carlo_label: str = "NRMSE vs model"
-    monte_carlo_limit: float | None = None
-    schematic: bytes | None = None
-    schematic_mime: str = "image/svg+xml"
-
-
-@dataclass(frozen=True, kw_only=True, slots=True)
 class ReportContent:
-    """Everything a report page is made of.
+    """Everything a report page and its ``results.json`` are made of.
 
     Attributes
     ----------
-    results : mapping
-        The results tree (written as results.json); the page's numbers.
     model : PilotModel
         The model reported (fitted or given).
+    source : {"fit", "given"}
     recordings : tuple of Recording
-        The recordings, in the order of ``results["recordings"]``.
+        The recordings, in the order of ``facts``.
+    facts : tuple of RecordingFacts
+        What the page says about each recording (names made unique).
     model_outputs : tuple of ndarray
         The model's output on each recording (same grid).
-    state_space : tuple (t, ideal, state_space), optional
+    fit : FitFacts
+        Fit measures (and estimates, for a fit).
+    forms : ModelForms
+        The model's coefficients and decomposition.
+    recovery : Recovery, optional
+        Against the truth, when known.
+    trials : Trials, optional
+        One fit per trial.
+    state_space : StateSpaceCheck, optional
         The realization check of paper Fig. 8.
-    circuit : CircuitSeries, optional
-        The circuit section's curves.
-    title : str
-        Page title.
+    delay : DelayTable, optional
+        The delay-approximation table.
+    circuit, circuit_series : CircuitFacts, CircuitSeries, optional
+        The circuit's figures and curves.
+    stages : tuple of str
+        The pipeline's stages, in order.
+    title, subtitle : str
+    meta : tuple of (str, str)
+        Facts for the page header.
     """
 
-    results: Mapping[str, Any]
     model: PilotModel
+    source: Literal["fit", "given"]
     recordings: tuple[Recording, ...]
+    facts: tuple[RecordingFacts, ...]
     model_outputs: tuple[NDArray[np.float64], ...]
-    state_space: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
-    circuit: CircuitSeries | None = None
+    fit: FitFacts
+    forms: ModelForms
+    recovery: Recovery | None = None
+    trials: Trials | None = None
+    state_space: StateSpaceCheck | None = None
+    delay: DelayTable | None = None
+    circuit: CircuitFacts | None = None
+    circuit_series: CircuitSeries | None = None
+    stages: tuple[str, ...] = ()
     title: str = "Pilot model report"
     subtitle: str = ""
     meta: tuple[tuple[str, str], ...] = field(default_factory=tuple)
 
+    @property
+    def params(self) -> PilotParams | None:
+        """The model's time-constant form (None for complex poles)."""
+        return params_of(self.model)
 
-def _n(results: Mapping[str, Any], key: str, digits: int = 4, unit: str = "") -> Num:
-    """The number at ``key`` of the results, as a page number tied to that key."""
-    value = lookup(results, key)
-    if value is not None and not isinstance(value, int | float):
-        raise TypeError(f"results[{key!r}] is {type(value).__name__}, not a number")
+    def to_results(self, *, tool: Mapping[str, str], timings: Mapping[str, float],
+                   extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The results tree (``results.json``): JSON types only, non-finite numbers as null."""
+        out: dict[str, Any] = {"model": model_entry(self.model), "source": self.source, "tool": dict(tool),
+                               "recordings": [f.to_dict() for f in self.facts],
+                               "forms": self.forms.to_dict(), "fit": self.fit.to_dict()}
+        if self.recovery is not None:
+            rc = self.recovery
+            out.update(truth=rc.truth.to_dict(), recovery=dict(rc.errors), recovery_percent=rc.errors_percent,
+                       recovery_within_tolerance=rc.within_tolerance, recovery_tolerance=dict(rc.tolerance),
+                       recovery_tolerance_percent=rc.tolerance_percent)
+        if self.trials is not None:
+            out["trials"] = self.trials.to_dict()
+        if self.state_space is not None:
+            out["state_space"] = self.state_space.to_dict()
+        if self.delay is not None:
+            out["delay_approximation"] = self.delay.to_dict()
+        if self.circuit is not None:
+            out["circuit"] = self.circuit.to_dict()
+        out["pipeline"] = list(self.stages)
+        for k, v in (extra or {}).items():
+            out[k] = v
+        out["timings"] = {**dict(out.get("timings") or {}), **dict(timings)}
+        return to_jsonable(out)  # type: ignore[no-any-return]
+
+
+def _num(key: str, value: float | int | None, digits: int = 4, unit: str = "") -> Num:
+    """A page number: ``value`` (from a fact) tied to its ``results.json`` path ``key``."""
+    if value is not None and not np.isfinite(value):
+        value = None  # written as null in results.json
     return Num(value=value, key=key, digits=digits, unit=unit)
-
-
-def _has(results: Mapping[str, Any], key: str) -> bool:
-    try:
-        return lookup(results, key) is not None
-    except KeyError:
-        return False
 
 
 def _png(canvas: plots.Canvas, name: str, caption: tuple[Inline, ...], alt: str) -> Figure:
@@ -130,21 +144,21 @@ def _png(canvas: plots.Canvas, name: str, caption: tuple[Inline, ...], alt: str)
 # -- sections ----------------------------------------------------------------------------------------
 
 def _recording_section(c: ReportContent) -> Section:
-    r = c.results
     rows = []
-    for i, _ in enumerate(c.recordings):
+    for i, f in enumerate(c.facts):
         k = f"recordings[{i}]"
-        rows.append((str(lookup(r, f"{k}.name")), _n(r, f"{k}.n_samples"),
-                     _n(r, f"{k}.rate_hz", 4, "Hz"), _n(r, f"{k}.duration_s", 4, "s"),
-                     (_n(r, f"{k}.input_min", 3), " … ", _n(r, f"{k}.input_max", 3)),
-                     (_n(r, f"{k}.output_min", 3), " … ", _n(r, f"{k}.output_max", 3))))
+        rows.append((f.name, _num(f"{k}.n_samples", f.n_samples),
+                     _num(f"{k}.rate_hz", f.rate_hz, 4, "Hz"), _num(f"{k}.duration_s", f.duration_s, 4, "s"),
+                     (_num(f"{k}.input_min", f.input_min, 3), " … ", _num(f"{k}.input_max", f.input_max, 3)),
+                     (_num(f"{k}.output_min", f.output_min, 3), " … ",
+                      _num(f"{k}.output_max", f.output_max, 3))))
     table = Table(columns=("recording", "samples", "rate", "length", "input range", "output range"),
                   rows=tuple(rows))
     shown = c.recordings[:4]
     canvas = plots.new_figure(nrows=len(shown), sharex=False, height=2.8 * len(shown) + 0.4)
-    for ax, rec, i in zip(canvas.axes, shown, range(len(shown)), strict=True):
+    for ax, rec, f in zip(canvas.axes, shown, c.facts, strict=False):
         plots.plot_recording(rec, ax=ax)
-        ax.set_title(str(lookup(r, f"recordings[{i}].name")), loc="left")
+        ax.set_title(f.name, loc="left")
     more = " Only the first four recordings are drawn." if len(c.recordings) > len(shown) else ""
     fig = _png(canvas, "recording", (
         "The stimulus (altitude deviation) and the pilot's action (yoke) against time, "
@@ -154,15 +168,14 @@ def _recording_section(c: ReportContent) -> Section:
 
 
 def _fit_section(c: ReportContent) -> Section:
-    r = c.results
-    src = lookup(r, "source")
+    g = c.fit.overall
     blocks: list[Block] = [Metrics(items=(
-        ("fit (NRMSE)", _n(r, "fit.fit_percent", 4, "%")),
-        ("VAF", _n(r, "fit.vaf", 4, "%")),
-        ("RMSE", _n(r, "fit.rmse", 3)),
-        ("samples", _n(r, "fit.n_samples")),
+        ("fit (NRMSE)", _num("fit.fit_percent", g.fit_percent, 4, "%")),
+        ("VAF", _num("fit.vaf", g.vaf, 4, "%")),
+        ("RMSE", _num("fit.rmse", g.rmse, 3)),
+        ("samples", _num("fit.n_samples", g.n_samples)),
     ))]
-    if src == "given":
+    if c.source == "given":
         blocks.append(Note(parts=("The model was given (--model), not fitted: the figures below measure how "
                                   "well it explains the recordings.",)))
     shown = min(len(c.recordings), 3)
@@ -171,8 +184,9 @@ def _fit_section(c: ReportContent) -> Section:
     for i in range(shown):
         rec, yh = c.recordings[i], c.model_outputs[i]
         ax, axr = canvas.axes[2 * i], canvas.axes[2 * i + 1]
-        plots.plot_fit(rec.t, rec.y, yh, ax=ax, model_label="model" if src == "given" else "fitted model")
-        ax.set_title(str(lookup(r, f"recordings[{i}].name")), loc="left")
+        label = "model" if c.source == "given" else "fitted model"
+        plots.plot_fit(rec.t, rec.y, yh, ax=ax, model_label=label)
+        ax.set_title(c.facts[i].name, loc="left")
         plots.plot_residuals(rec.t, rec.y - yh, ax=axr)
     more = ""
     if len(c.recordings) > shown:
@@ -183,18 +197,17 @@ def _fit_section(c: ReportContent) -> Section:
     rec0 = c.recordings[0]
     canvas = plots.new_figure(nrows=1, height=3.4)
     plots.plot_residual_correlation(rec0.y - c.model_outputs[0], rec0.u, rec0.dt, ax=canvas.axes[0])
-    canvas.axes[0].set_title(str(lookup(r, "recordings[0].name")), loc="left")
+    canvas.axes[0].set_title(c.facts[0].name, loc="left")
     blocks.append(_png(canvas, "residual_correlation", (
         "Residual analysis: the residuals' autocorrelation and their cross-correlation with the input. "
         "A model that has captured the pilot's response to the input leaves the cross-correlation inside "
         "the white-noise band at positive lags; an autocorrelation outside the band is coloured noise "
         "(remnant), which the standard errors account for.",), "residual correlation analysis"))
     if len(c.recordings) > 1:
-        rows = tuple((str(lookup(r, f"fit.per_recording[{i}].name")),
-                      _n(r, f"fit.per_recording[{i}].fit_percent", 4, "%"),
-                      _n(r, f"fit.per_recording[{i}].vaf", 4, "%"),
-                      _n(r, f"fit.per_recording[{i}].rmse", 3))
-                     for i in range(len(c.recordings)))
+        rows = tuple((pr.name, _num(f"fit.per_recording[{i}].fit_percent", pr.fit_percent, 4, "%"),
+                      _num(f"fit.per_recording[{i}].vaf", pr.vaf, 4, "%"),
+                      _num(f"fit.per_recording[{i}].rmse", pr.rmse, 3))
+                     for i, pr in enumerate(c.fit.per_recording))
         blocks.append(Table(columns=("recording", "fit", "VAF", "RMSE"), rows=rows,
                             caption="The joint model on each recording"))
     return Section(title="Measured against model", anchor="fit",
@@ -203,43 +216,44 @@ def _fit_section(c: ReportContent) -> Section:
 
 
 def _params_section(c: ReportContent) -> Section:
-    r = c.results
     blocks: list[Block] = []
-    truth = _has(r, "truth.K")
-    if _has(r, "fit.params.K.value"):
+    rc = c.recovery
+    if c.fit.params is not None:
         cols = ["parameter", "estimate", "std. error", "95 % interval"]
-        if truth:
+        if rc is not None:
             cols += ["truth", "error"]
         rows = []
-        for k in PARAM_NAMES:
+        for est in c.fit.params:
+            k = est.name
             base = f"fit.params.{k}"
-            unit = PARAM_UNITS[k]
-            ci: Any = ((_n(r, f"{base}.ci95[0]"), " … ", _n(r, f"{base}.ci95[1]"))
-                       if _has(r, f"{base}.ci95") else "—")
-            row: list[Any] = [_PARAM_LABEL[k], _n(r, f"{base}.value", 4, unit),
-                              _n(r, f"{base}.std", 3, unit) if _has(r, f"{base}.std") else "—", ci]
-            if truth:
-                row += [_n(r, f"truth.{k}", 4, unit),
-                        _n(r, f"recovery.{k}", 3, "s") if k == "tau"
-                        else (_n(r, f"recovery_percent.{k}", 3, "%"))]
+            unit = parameter_unit(k)
+            ci: Any = ((_num(f"{base}.ci95[0]", est.ci95[0]), " … ", _num(f"{base}.ci95[1]", est.ci95[1]))
+                       if est.ci95 is not None else "—")
+            row: list[Any] = [_PARAM_LABEL[k], _num(f"{base}.value", est.value, 4, unit),
+                              _num(f"{base}.std", est.std, 3, unit) if est.std is not None else "—", ci]
+            if rc is not None:
+                row += [_num(f"truth.{k}", float(getattr(rc.truth, k)), 4, unit),
+                        _num(f"recovery.{k}", rc.errors[k], 3, "s") if k == "tau"
+                        else _num(f"recovery_percent.{k}", rc.errors_percent[k], 3, "%")]
             rows.append(tuple(row))
         blocks.append(Table(columns=tuple(cols), rows=tuple(rows),
                             caption="F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(−τ s), paper eq. (1)"))
-    coeff = tuple((k, _n(r, f"forms.coefficients.{k}", 5)) for k in ("A1", "A2", "A3", "A4"))
+    co = c.forms.coeffs
+    coeff = tuple(_num(f"forms.coefficients.{k}", float(getattr(co, k)), 5) for k in ("A1", "A2", "A3", "A4"))
     blocks.append(Table(columns=("A1 (1/s)", "A2 (1/s²)", "A3 (1/s)", "A4 (1/s²)", "τ (s)"),
-                        rows=((*(x for _, x in coeff), _n(r, "forms.coefficients.tau", 5)),),
+                        rows=((*coeff, _num("forms.coefficients.tau", float(co.tau), 5)),),
                         caption="Coefficients, F(s) = (A3 s + A4)/(s² + A1 s + A2) e^(−τ s), paper eq. (2)"))
+    fm = c.forms
     blocks.append(Table(
         columns=("ω0 (rad/s)", "Q", "band-pass centre gain A3/A1", "low-pass DC gain A4/A2"),
-        rows=((_n(r, "forms.decomposition.omega0"), _n(r, "forms.decomposition.Q"),
-               _n(r, "forms.decomposition.bandpass_center_gain"),
-               _n(r, "forms.decomposition.lowpass_dc_gain")),),
+        rows=((_num("forms.decomposition.omega0", fm.omega0), _num("forms.decomposition.Q", fm.Q),
+               _num("forms.decomposition.bandpass_center_gain", fm.bandpass_center_gain),
+               _num("forms.decomposition.lowpass_dc_gain", fm.lowpass_dc_gain)),),
         caption="F = BP2 + LP2, paper eq. (7)–(8)"))
-    warnings = lookup(r, "fit.warnings") if _has(r, "fit.warnings") else []
-    if warnings:
-        for w in warnings:
+    if c.fit.warnings:
+        for w in c.fit.warnings:
             blocks.append(Note(parts=(f"Identifiability: {w}",), kind="warning"))
-    elif lookup(r, "source") == "fit":
+    elif c.source == "fit":
         blocks.append(Note(parts=("No identifiability warnings: every parameter is determined by the data.",),
                            kind="ok"))
     return Section(title="Parameters", anchor="parameters",
@@ -249,32 +263,33 @@ def _params_section(c: ReportContent) -> Section:
 
 def _state_space_section(c: ReportContent) -> Section:
     assert c.state_space is not None
-    r = c.results
-    t, ideal, ss = c.state_space
+    chk = c.state_space
+    v = chk.verification
+    t, ideal, ss = np.asarray(v.ideal.t), np.asarray(v.ideal.y), np.asarray(v.state_space.y)
     canvas = plots.new_figure(nrows=2, sharex=True, height=5.6, height_ratios=[2.6, 1.2])
     plots.plot_overlay(t, {"ideal transfer function (exact delay)": ideal,
                            "state-space integrator realization": ss}, ax=canvas.axes[0], ylabel="yoke")
     canvas.axes[0].set_xlabel("")
     plots.plot_difference(t, ss - ideal, ax=canvas.axes[1], label="state space − ideal")
+    diff = _num("state_space.max_abs_diff", v.max_abs_diff, 3)
     fig = _png(canvas, "state_space", (
         "The integrator (state-space) realization of paper eq. (5) against the ideal transfer "
         "function (1) on the measured input, as in the paper's Fig. 8; largest difference ",
-        _n(r, "state_space.max_abs_diff", 3), "."), "state-space realization against ideal transfer function")
+        diff, "."), "state-space realization against ideal transfer function")
     blocks: list[Block] = [Paragraph(parts=(
-        "Largest difference between the two responses: ", _n(r, "state_space.max_abs_diff", 3),
-        " (", _n(r, "state_space.relative_max_diff", 3), " of the response's peak ",
-        _n(r, "state_space.peak_output", 4), "), realization form ",
-        str(lookup(r, "state_space.form")), ".")), fig]
+        "Largest difference between the two responses: ", diff,
+        " (", _num("state_space.relative_max_diff", v.relative_diff, 3), " of the response's peak ",
+        _num("state_space.peak_output", chk.peak_output, 4), "), realization form ", v.form, ".")), fig]
     return Section(title="State-space realization", anchor="state-space",
                    lead="Paper section IV: integrator synthesis checked against the ideal model.",
                    blocks=tuple(blocks))
 
 
 def _bode_section(c: ReportContent) -> Section:
-    r = c.results
-    orders = [int(row["order"]) for row in lookup(r, "delay_approximation.rows")]
-    key = "delay_approximation.chosen_order"
-    chosen = lookup(r, key) if _has(r, key) else 4
+    assert c.delay is not None
+    tab = c.delay
+    orders = [int(row.order) for row in tab.rows]
+    chosen = tab.chosen_order
     shown = tuple(sorted({o for o in orders if o in (1, 2)} | {int(chosen)})) or tuple(orders[:3])
     canvas = plots.new_figure(nrows=2, sharex=True, height=6.2)
     plots.plot_bode_magnitude(c.model, ax=canvas.axes[0])
@@ -285,29 +300,30 @@ def _bode_section(c: ReportContent) -> Section:
         "approximants of the delay (a Padé approximant is all-pass: it changes the phase only).",),
         "Bode plot with and without delay approximation")
     rows = []
-    for i, _ in enumerate(orders):
+    for i, row in enumerate(tab.rows):
         k = f"delay_approximation.rows[{i}]"
-        rows.append((_n(r, f"{k}.order"), _n(r, f"{k}.phase_error_deg_at_omega0", 3, "°"),
-                     _n(r, f"{k}.phase_error_deg_at_2omega0", 3, "°"),
-                     _n(r, f"{k}.step_max_error_percent", 3, "%"),
-                     _n(r, f"{k}.step_rms_error_percent", 3, "%"),
-                     _n(r, f"{k}.recording_rms_error_percent", 3, "%")))
+        e = DelayTable.row_entry(row)
+        rows.append((_num(f"{k}.order", e["order"]),
+                     _num(f"{k}.phase_error_deg_at_omega0", e["phase_error_deg_at_omega0"], 3, "°"),
+                     _num(f"{k}.phase_error_deg_at_2omega0", e["phase_error_deg_at_2omega0"], 3, "°"),
+                     _num(f"{k}.step_max_error_percent", e["step_max_error_percent"], 3, "%"),
+                     _num(f"{k}.step_rms_error_percent", e["step_rms_error_percent"], 3, "%"),
+                     _num(f"{k}.recording_rms_error_percent", e["recording_rms_error_percent"], 3, "%")))
     table = Table(columns=("Padé order", "phase error at ω0", "phase error at 2ω0", "step: max error",
                            "step: RMS error", "recording: RMS error"), rows=tuple(rows),
                   caption="Error of the model with a Padé delay against the exact delay (step errors in % of "
                           "the step response's peak; recording error in % of the response's range)")
-    blocks: list[Block] = [fig, table]
-    if _has(r, "delay_approximation.chosen_order"):
-        blocks.append(Paragraph(parts=(
-            "Smallest order whose step-response RMS error is within ",
-            _n(r, "delay_approximation.target_percent", 3, "%"), " of the peak: ",
-            _n(r, "delay_approximation.chosen_order"), ".")))
+    blocks: list[Block] = [fig, table,
+                           Paragraph(parts=(
+                               "Smallest order whose step-response RMS error is within ",
+                               _num("delay_approximation.target_percent", tab.target_percent, 3, "%"),
+                               " of the peak: ", _num("delay_approximation.chosen_order", chosen), "."))]
     return Section(title="Frequency response and the delay approximation", anchor="bode",
                    lead="A circuit cannot delay exactly: it uses a rational (all-pass) approximation.",
                    blocks=tuple(blocks))
 
 
-def _spice_figure(r: Mapping[str, Any], cs: CircuitSeries, spice: NDArray[np.float64]) -> Figure:
+def _spice_figure(cf: CircuitFacts, cs: CircuitSeries, spice: NDArray[np.float64]) -> Figure:
     series: dict[str, Any] = {}
     if cs.exact is not None:
         series["model, exact delay"] = cs.exact
@@ -322,10 +338,12 @@ def _spice_figure(r: Mapping[str, Any], cs: CircuitSeries, spice: NDArray[np.flo
         plots.plot_difference(cs.t, spice - ref, ax=canvas.axes[1], label="SPICE − model (rational delay)")
     cap: list[Inline] = ["SPICE (ngspice) transient of the synthesized circuit on the measured input "
                          "against the model, as in the paper's Fig. 12"]
-    if _has(r, "circuit.spice_nrmse_vs_rational_percent"):
+    if cf.spice_nrmse_vs_rational_percent is not None:
         cap += ["; NRMSE against the model with the same rational delay ",
-                _n(r, "circuit.spice_nrmse_vs_rational_percent", 3, "%"), ", against the exact delay ",
-                _n(r, "circuit.spice_nrmse_vs_exact_percent", 3, "%"), " (of the output's range)"]
+                _num("circuit.spice_nrmse_vs_rational_percent", cf.spice_nrmse_vs_rational_percent, 3, "%"),
+                ", against the exact delay ",
+                _num("circuit.spice_nrmse_vs_exact_percent", cf.spice_nrmse_vs_exact_percent, 3, "%"),
+                " (of the output's range)"]
     return _png(canvas, "spice_transient", (*cap, "."), "SPICE response against the model")
 
 
@@ -347,54 +365,58 @@ def _bom_table(bom: Sequence[Mapping[str, Any]], per_row: int = 2) -> Table:
                  caption="Bill of materials (E-series values, as written to circuit/bom.csv)")
 
 
+def _present(cf: CircuitFacts, items: Sequence[tuple[str, str, str]]) -> list[tuple[str, Num]]:
+    """(label, number) for each (label, field, unit) whose figure is known."""
+    return [(label, _num(f"circuit.{name}", getattr(cf, name), 3, unit)) for label, name, unit in items
+            if getattr(cf, name) is not None]
+
+
 def _circuit_section(c: ReportContent) -> Section:
-    assert c.circuit is not None
-    r = c.results
-    cs = c.circuit
+    assert c.circuit is not None and c.circuit_series is not None
+    cf = c.circuit
+    cs = c.circuit_series
     blocks: list[Block] = []
-    items = [(label, _n(r, key, 3, unit)) for label, key, unit in (
-        ("op-amps", "circuit.n_opamps", ""), ("R/C parts", "circuit.n_parts", ""),
-        ("SPICE NRMSE vs rational", "circuit.spice_nrmse_vs_rational_percent", "%"),
-        ("SPICE NRMSE vs exact", "circuit.spice_nrmse_vs_exact_percent", "%"),
-        ("Monte Carlo yield", "circuit.monte_carlo_yield_percent", "%")) if _has(r, key)]
+    items = _present(cf, (
+        ("op-amps", "n_opamps", ""), ("R/C parts", "n_parts", ""),
+        ("SPICE NRMSE vs rational", "spice_nrmse_vs_rational_percent", "%"),
+        ("SPICE NRMSE vs exact", "spice_nrmse_vs_exact_percent", "%"),
+        ("Monte Carlo yield", "monte_carlo_yield_percent", "%")))
     if items:
         blocks.append(Metrics(items=tuple(items)))
-    if _has(r, "circuit.stages") and _has(r, "circuit.n_resistors"):
-        stages = ", ".join(str(st["label"]) for st in lookup(r, "circuit.stages"))
-        opamp = f"{lookup(r, 'circuit.opamp')}, {lookup(r, 'circuit.opamp_model')} macromodel in SPICE"
-        delay = f"{lookup(r, 'circuit.delay_kind')} all-pass approximation"
+    if cf.stages:
+        stages = ", ".join(label for label, _, _ in cf.stages)
+        opamp = f"{cf.opamp}, {cf.opamp_model} macromodel in SPICE"
+        delay = f"{cf.delay_kind} all-pass approximation"
         blocks.append(Paragraph(parts=(
-            f"Topology “{lookup(r, 'circuit.topology')}”: stages {stages}, with ", _n(r, "circuit.n_opamps"),
-            f" op-amps ({opamp}), ", _n(r, "circuit.n_resistors"),
-            f" resistors ({lookup(r, 'circuit.series')}) and ", _n(r, "circuit.n_capacitors"),
-            f" capacitors ({lookup(r, 'circuit.cap_series')}); "
-            f"the delay is a {delay} of order ", _n(r, "circuit.delay_order"), ".")))
+            f"Topology “{cf.topology}”: stages {stages}, with ", _num("circuit.n_opamps", cf.n_opamps),
+            f" op-amps ({opamp}), ", _num("circuit.n_resistors", cf.n_resistors),
+            f" resistors ({cf.series}) and ", _num("circuit.n_capacitors", cf.n_capacitors),
+            f" capacitors ({cf.cap_series}); "
+            f"the delay is a {delay} of order ", _num("circuit.delay_order", cf.delay_order), ".")))
     if cs.schematic:
         blocks.append(Figure(name="schematic", data=cs.schematic, mime=cs.schematic_mime,
                              caption=("The ARC circuit: input buffer, LP2 and BP2 sections, summer and "
                                       "all-pass delay sections (paper section V).",),
                              alt="circuit schematic"))
-    if _has(r, "circuit.bom"):
-        blocks.append(_bom_table(lookup(r, "circuit.bom")))
-    figures = [(label, key, unit) for label, key, unit in (
+    if cf.bom:
+        blocks.append(_bom_table(cf.bom))
+    figures = _present(cf, (
         ("ARC circuit (ngspice) vs model with the same rational delay: NRMSE",
-         "circuit.spice_nrmse_vs_rational_percent", "%"),
-        ("ARC circuit (ngspice) vs model with the exact delay: NRMSE",
-         "circuit.spice_nrmse_vs_exact_percent", "%"),
-        ("ARC circuit vs rational model: largest |difference|", "circuit.spice_max_abs_vs_rational", "V"),
-        ("AC sweep: largest gain error", "circuit.ac_max_gain_error_db", "dB"),
-        ("AC sweep: largest phase error", "circuit.ac_max_phase_error_deg", "°"),
+         "spice_nrmse_vs_rational_percent", "%"),
+        ("ARC circuit (ngspice) vs model with the exact delay: NRMSE", "spice_nrmse_vs_exact_percent", "%"),
+        ("ARC circuit vs rational model: largest |difference|", "spice_max_abs_vs_rational", "V"),
+        ("AC sweep: largest gain error", "ac_max_gain_error_db", "dB"),
+        ("AC sweep: largest phase error", "ac_max_phase_error_deg", "°"),
         ("Laplace sources (s_xfer + lossless line) vs exact model: NRMSE",
-         "circuit.laplace_nrmse_vs_exact_percent", "%"),
-        ("Monte Carlo: median NRMSE vs rational model", "circuit.monte_carlo_median_percent", "%"),
-        ("Monte Carlo: 95th percentile", "circuit.monte_carlo_p95_percent", "%"),
-    ) if _has(r, key)]
+         "laplace_nrmse_vs_exact_percent", "%"),
+        ("Monte Carlo: median NRMSE vs rational model", "monte_carlo_median_percent", "%"),
+        ("Monte Carlo: 95th percentile", "monte_carlo_p95_percent", "%"),
+    ))
     if figures:
         blocks.append(Table(columns=("error figure (NRMSE in % of the output's range)", "value"),
-                            rows=tuple((label, _n(r, key, 3, unit)) for label, key, unit in figures),
-                            caption="The circuit against the model", row_headers=True))
+                            rows=tuple(figures), caption="The circuit against the model", row_headers=True))
     if cs.spice is not None:
-        blocks.append(_spice_figure(r, cs, cs.spice))
+        blocks.append(_spice_figure(cf, cs, cs.spice))
     else:
         blocks.append(Note(parts=("The circuit was not simulated (run with --spice for the ngspice "
                                   "verification).",)))
@@ -418,14 +440,15 @@ def _circuit_section(c: ReportContent) -> Section:
         plots.plot_histogram(cs.monte_carlo, ax=canvas.axes[0], xlabel=cs.monte_carlo_label,
                              limit=cs.monte_carlo_limit, label="Monte Carlo runs")
         cap2: list[Inline] = ["Spread of the error over component tolerances (Monte Carlo"]
-        if _has(r, "circuit.monte_carlo_runs"):
-            cap2 += [", ", _n(r, "circuit.monte_carlo_runs"), " runs"]
+        if cf.monte_carlo_runs is not None:
+            cap2 += [", ", _num("circuit.monte_carlo_runs", cf.monte_carlo_runs), " runs"]
         cap2.append(")")
-        if _has(r, "circuit.monte_carlo_median_percent"):
-            cap2 += [": median ", _n(r, "circuit.monte_carlo_median_percent", 3, "%"), ", 95th percentile ",
-                     _n(r, "circuit.monte_carlo_p95_percent", 3, "%"), ", yield ",
-                     _n(r, "circuit.monte_carlo_yield_percent", 3, "%"), " within the limit ",
-                     _n(r, "circuit.monte_carlo_limit_percent", 3, "%")]
+        if cf.monte_carlo_median_percent is not None:
+            mc = {name: _num(f"circuit.monte_carlo_{name}_percent",
+                             getattr(cf, f"monte_carlo_{name}_percent"), 3, "%")
+                  for name in ("median", "p95", "yield", "limit")}
+            cap2 += [": median ", mc["median"], ", 95th percentile ", mc["p95"], ", yield ", mc["yield"],
+                     " within the limit ", mc["limit"]]
         blocks.append(_png(canvas, "monte_carlo", (*cap2, "."), "Monte Carlo error spread"))
     return Section(title="The analog circuit", anchor="circuit",
                    lead="Paper section V: BP2 + LP2 active RC sections and an all-pass delay, built from "
@@ -433,20 +456,22 @@ def _circuit_section(c: ReportContent) -> Section:
 
 
 def _trials_section(c: ReportContent) -> Section:
-    r = c.results
-    n = len(lookup(r, "trials.rows"))
-    names = [str(lookup(r, f"trials.rows[{i}].name")) for i in range(n)]
+    assert c.trials is not None
+    tr = c.trials
+    n = len(tr.rows)
+    rc = c.recovery
     canvas = plots.new_figure(nrows=2, ncols=3, width=10.0, height=5.8)
     for ax, k in zip(canvas.axes, PARAM_NAMES, strict=False):
-        vals = [lookup(r, f"trials.rows[{i}].{k}.value") for i in range(n)]
+        ests = [row.estimate(k) for row in tr.rows]
+        vals = [e.value for e in ests]
         lo = hi = None
-        if all(_has(r, f"trials.rows[{i}].{k}.ci95") for i in range(n)):
-            lo = [lookup(r, f"trials.rows[{i}].{k}.ci95[0]") for i in range(n)]
-            hi = [lookup(r, f"trials.rows[{i}].{k}.ci95[1]") for i in range(n)]
-        truth = lookup(r, f"truth.{k}") if _has(r, f"truth.{k}") else None
-        pooled = lookup(r, f"fit.params.{k}.value") if _has(r, f"fit.params.{k}.value") else None
+        if all(e.ci95 is not None for e in ests):
+            lo = [e.ci95[0] for e in ests if e.ci95 is not None]
+            hi = [e.ci95[1] for e in ests if e.ci95 is not None]
+        truth = float(getattr(rc.truth, k)) if rc is not None else None
+        pooled = c.fit.estimate(k).value if c.fit.params is not None else None
         plots.plot_parameter_trials(vals, ax=ax, name=k, low=lo, high=hi, truth=truth, pooled=pooled,
-                                    labels=[str(i + 1) for i in range(n)], unit=PARAM_UNITS[k])
+                                    labels=[str(i + 1) for i in range(n)], unit=parameter_unit(k))
         ax.set_xlabel("trial")
     legend_ax = canvas.axes[-1]
     handles, labels = canvas.axes[0].get_legend_handles_labels()
@@ -455,69 +480,79 @@ def _trials_section(c: ReportContent) -> Section:
     fig = _png(canvas, "trials", (
         "Each parameter fitted trial by trial with its 95 % interval: a trend across trials is "
         "learning (falling τ or T1) or fatigue (rising τ).",), "parameters across trials")
-    cols = ["trial", *[f"{k}{' (s)' if PARAM_UNITS[k] else ''}" for k in PARAM_NAMES], "fit"]
+    cols = ["trial", *[f"{k}{' (s)' if parameter_unit(k) else ''}" for k in PARAM_NAMES], "fit"]
     rows: list[tuple[Inline, ...]] = []
-    for i in range(n):
+    for i, row in enumerate(tr.rows):
         base = f"trials.rows[{i}]"
-        rows.append((names[i], *[_n(r, f"{base}.{k}.value", 4) for k in PARAM_NAMES],
-                     _n(r, f"{base}.fit_percent", 3, "%")))
+        rows.append((row.name, *[_num(f"{base}.{k}.value", row.estimate(k).value, 4) for k in PARAM_NAMES],
+                     _num(f"{base}.fit_percent", row.fit_percent, 3, "%")))
     blocks: list[Block] = [fig, Table(columns=tuple(cols), rows=tuple(rows),
                                       caption="One fit per trial")]
-    if _has(r, "trials.tau_slope_s_per_trial"):
+    slope = tr.slope("tau")
+    if slope is not None:
         blocks.append(Paragraph(parts=("Trend of τ across trials (least-squares slope): ",
-                                       _n(r, "trials.tau_slope_s_per_trial", 3, "s per trial"), ".")))
+                                       _num("trials.tau_slope_s_per_trial", slope, 3, "s per trial"), ".")))
     return Section(title="Across trials", anchor="trials",
                    lead="Learning or fatigue: the parameters trial by trial.", blocks=tuple(blocks))
 
 
 def _summary_section(c: ReportContent) -> Section:
-    r = c.results
-    blocks: list[Block] = [Metrics(items=tuple((label, _n(r, f"model.{k}", 4, PARAM_UNITS[k]))
-                                               for k, label in zip(PARAM_NAMES, ("K", "T1", "T2", "T3", "τ"),
-                                                                   strict=True)))]
-    if _has(r, "truth.K"):
+    p = c.params
+    blocks: list[Block] = []
+    if p is not None:
+        labels = ("K", "T1", "T2", "T3", "τ")
+        blocks.append(Metrics(items=tuple(
+            (label, _num(f"model.{k}", float(getattr(p, k)), 4, parameter_unit(k)))
+            for k, label in zip(PARAM_NAMES, labels, strict=True))))
+    else:  # complex poles: no time-constant form, the coefficients are the model
+        co = c.forms.coeffs
+        # units of A1..A4 (1/s, 1/s²) are in the parameters section's column heads
+        blocks.append(Metrics(items=(*((k, _num(f"model.{k}", float(getattr(co, k)), 4))
+                                       for k in ("A1", "A2", "A3", "A4")),
+                                     ("τ", _num("model.tau", float(co.tau), 4, "s")))))
+        blocks.append(Note(parts=("The model has complex poles: it has no time-constant form "
+                                  "(K, T1, T2, T3), so the coefficients are shown.",)))
+    rc = c.recovery
+    if rc is not None and p is not None:
         blocks.append(Table(
             columns=("", *PARAM_NAMES),
-            rows=(("recovered", *[_n(r, f"model.{k}", 4) for k in PARAM_NAMES]),
-                  ("truth", *[_n(r, f"truth.{k}", 4) for k in PARAM_NAMES]),
-                  ("error", *[_n(r, f"recovery.{k}", 3, "s") if k == "tau"
-                              else _n(r, f"recovery_percent.{k}", 3, "%") for k in PARAM_NAMES])),
+            rows=(("recovered", *[_num(f"model.{k}", float(getattr(p, k)), 4) for k in PARAM_NAMES]),
+                  ("truth", *[_num(f"truth.{k}", float(getattr(rc.truth, k)), 4) for k in PARAM_NAMES]),
+                  ("error", *[_num(f"recovery.{k}", rc.errors[k], 3, "s") if k == "tau"
+                              else _num(f"recovery_percent.{k}", rc.errors_percent[k], 3, "%")
+                              for k in PARAM_NAMES])),
             caption="Recovered parameters against the hidden truth (error: % for K…T3, seconds for τ)"))
-        if _has(r, "recovery_within_tolerance"):
-            ok = bool(lookup(r, "recovery_within_tolerance"))
-            tol: list[Inline] = []
-            for k in PARAM_NAMES:
-                if _has(r, f"recovery_tolerance.{k}"):
-                    tol += [", " if tol else "", "τ " if k == "tau" else f"{k} ",
-                            _n(r, f"recovery_tolerance.{k}", 3, "s") if k == "tau"
-                            else _n(r, f"recovery_tolerance_percent.{k}", 3, "%")]
-            head = ("Every parameter is within the identification tolerances (" if ok
-                    else "Some parameters are outside the identification tolerances (")
-            blocks.append(Note(parts=(head, *tol, ")."), kind="ok" if ok else "warning"))
-    if _has(r, "pipeline"):
-        stages = lookup(r, "pipeline")
-        blocks.append(Paragraph(parts=("Stages run: " + " → ".join(str(s) for s in stages) + ".",)))
+        ok = rc.within_tolerance
+        tol: list[Inline] = []
+        for k in PARAM_NAMES:
+            tol += [", " if tol else "", "τ " if k == "tau" else f"{k} ",
+                    _num(f"recovery_tolerance.{k}", rc.tolerance[k], 3, "s") if k == "tau"
+                    else _num(f"recovery_tolerance_percent.{k}", rc.tolerance_percent[k], 3, "%")]
+        head = ("Every parameter is within the identification tolerances (" if ok
+                else "Some parameters are outside the identification tolerances (")
+        blocks.append(Note(parts=(head, *tol, ")."), kind="ok" if ok else "warning"))
+    if c.stages:
+        blocks.append(Paragraph(parts=("Stages run: " + " → ".join(c.stages) + ".",)))
     return Section(title="Summary", anchor="summary", lead="The pilot model the report is about.",
                    blocks=tuple(blocks))
 
 
 def build_page(content: ReportContent) -> Page:
-    """Build the report page; the sections present follow the results present.
+    """Build the report page; the sections present follow the facts present.
 
     Sections: summary, recordings (Fig. 6), measured vs model with residuals, parameters,
     state-space check (Fig. 8), Bode and delay approximation, circuit (schematic, BOM, SPICE
-    Fig. 12, AC, Monte Carlo) when the results hold one, and trials when there are several.
+    Fig. 12, AC, Monte Carlo) when there is one, and trials when there are several.
     """
-    r = content.results
     sections = [_summary_section(content), _recording_section(content), _fit_section(content),
                 _params_section(content)]
-    if content.state_space is not None and _has(r, "state_space.max_abs_diff"):
+    if content.state_space is not None:
         sections.append(_state_space_section(content))
-    if _has(r, "delay_approximation.rows"):
+    if content.delay is not None:
         sections.append(_bode_section(content))
-    if content.circuit is not None and _has(r, "circuit"):
+    if content.circuit is not None and content.circuit_series is not None:
         sections.append(_circuit_section(content))
-    if _has(r, "trials.rows") and len(lookup(r, "trials.rows")) > 1:
+    if content.trials is not None and len(content.trials.rows) > 1:
         sections.append(_trials_section(content))
     return Page(title=content.title, subtitle=content.subtitle, sections=tuple(sections),
                 meta=content.meta, footer="Made by pilotmodel. Every number on this page is read from "

@@ -25,16 +25,46 @@ from html.parser import HTMLParser
 from typing import Any
 
 from .html import format_number, parse_number
-from .results import lookup
 
-__all__ = ["PageFacts", "check_report", "read_page"]
+__all__ = ["PageFacts", "check_report", "lookup", "read_page"]
 
+_PATH = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 _DIGIT = re.compile(r"\d")
 #: A number standing alone in prose (not part of a name like T1, 2ω0, A3/A1 or trial_01.csv).
 _NAKED = re.compile(r"(?<![\w.\-−/])[\-−]?\d+(?:\.\d+)?(?:e[+\-−]?\d+)?(?![\w/])")
 #: References that are labels, not data: the paper's figures and equations, "95 %" intervals.
 _REFERENCE = re.compile(r"(Fig\.|eq\.|Figure)\s*\(?$")
 _LABEL = re.compile(r"^(K|T1|T2|T3|τ|tau|A[1-4])\b")
+
+
+def lookup(results: Mapping[str, Any], key: str) -> Any:
+    """Return the value at a dotted path of a results tree.
+
+    Paths are written ``a.b.c`` with list items as ``[i]``, e.g.
+    ``"fit.params.K.value"`` or ``"trials.rows[2].tau.value"``.
+
+    Raises
+    ------
+    KeyError
+        When the path does not exist (a programming error in a report builder).
+
+    Examples
+    --------
+    >>> lookup({"fit": {"rows": [{"K": 1.5}]}}, "fit.rows[0].K")
+    1.5
+    """
+    node: Any = results
+    for name, index in _PATH.findall(key):
+        if name:
+            if not isinstance(node, Mapping) or name not in node:
+                raise KeyError(f"results have no {key!r} (missing {name!r})")
+            node = node[name]
+        else:
+            if not isinstance(node, list | tuple) or int(index) >= len(node):
+                raise KeyError(f"results have no {key!r} (no item {index})")
+            node = node[int(index)]
+    return node
+
 
 
 @dataclass(kw_only=True, slots=True)

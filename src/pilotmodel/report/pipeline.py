@@ -10,47 +10,41 @@ writes ``report.html``, ``results.json`` and the PNG copies of the figures
 
 from __future__ import annotations
 
-import json
 import os
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._files import atomic_write_bytes, atomic_write_text
+from .._json import dumps
 from .._version import __version__
 from ..errors import DataError, ParameterError
 from ..identify import FitResult, FitSpec, fit
 from ..model import PilotModel
+from ..progress import Progress, as_progress
 from ..signals import Recording
 from ..simulation import simulate, verify
 from . import circuit_stage
-from .build import CircuitSeries, ReportContent, build_page
-from .delay_table import delay_error_table
-from .html import Page, render_page
-from .results import (
-    PARAM_NAMES,
-    errors_against,
-    goodness_of_fit,
-    jsonable,
-    model_entry,
-    model_forms,
-    param_table,
+from .build import ReportContent, build_page
+from .facts import (
+    RECOVERY_TOLERANCE,
+    DelayTable,
+    FitFacts,
+    ModelForms,
+    RecordingFacts,
+    Recovery,
+    StateSpaceCheck,
+    Trials,
     params_of,
-    recording_entry,
 )
+from .html import Page, render_page
 
-__all__ = ["Report", "ReportFiles", "ReportSpec", "make_report", "write_report"]
-
-#: Identification tolerances used to judge recovery against a known truth
-#: (relative for K, T1, T2, T3; seconds for tau) — those of the project's identification issue.
-RECOVERY_TOLERANCE: Mapping[str, float] = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T3": 0.15, "tau": 0.03}
-
-Progress = Callable[[str], None]
+__all__ = ["RECOVERY_TOLERANCE", "Report", "ReportFiles", "ReportSpec", "make_report", "write_report"]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -120,16 +114,19 @@ class Report:
         The model reported.
     fit : FitResult, optional
         The joint fit (None when the model was given).
-    circuit : object, optional
+    circuit : CircuitOutcome, optional
         The circuit stage's result, written beside the report by :func:`write_report`.
+    content : ReportContent, optional
+        The typed facts the page and the results were made from.
     """
 
     results: dict[str, Any]
     page: Page
     html: str
     model: PilotModel
-    fit: FitResult | None = None
+    fit: FitResult[Any] | None = None
     circuit: circuit_stage.CircuitOutcome | None = None
+    content: ReportContent | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -142,27 +139,23 @@ class ReportFiles:
     circuit: tuple[Path, ...] = field(default_factory=tuple)
 
 
-def _say(progress: Progress | None, text: str) -> None:
-    if progress is not None:
-        progress(text)
+class _Stages:
+    """Counts the report's stages for a :class:`~pilotmodel.progress.Progress` (total unknown)."""
 
+    def __init__(self, progress: Progress | None) -> None:
+        self._progress = as_progress(progress)
+        self._done = 0
 
-def _fit_entry(result: FitResult, recordings: Sequence[Recording]) -> dict[str, Any]:
-    d = result.to_dict()
-    params = params_of(result.params)
-    if params is None:  # pragma: no cover - a fit always returns real lags
-        raise DataError("the fit returned a model with no time-constant form")
-    entry: dict[str, Any] = {
-        "params": param_table(params.to_dict(), d.get("std"), d.get("ci95")),
-    }
-    for key in ("fit_percent", "vaf", "rmse", "aic", "bic", "n_samples"):
-        entry[key] = d.get(key)
-    entry["warnings"] = [str(w) for w in (d.get("warnings") or [])]
-    entry["method"] = d.get("method")
-    keep = ("file", "output_offset", "input_offset", "initial_output", "initial_slope")
-    entry["recordings"] = [{k: v for k, v in rec.items() if k in keep} for rec in d.get("recordings") or []]
-    entry["noise"] = d.get("noise")
-    return entry
+    def __call__(self, text: str) -> None:
+        self._progress(self._done, None, text)
+        self._done += 1
+
+    def as_progress(self) -> Progress:
+        """Stage messages of an inner step (the circuit's) through the same counter."""
+        def inner(done: int, total: int | None, message: str = "") -> None:
+            if message:
+                self(message)
+        return inner
 
 
 def _split_outputs(values: Any, recordings: Sequence[Recording]) -> tuple[NDArray[np.float64], ...] | None:
@@ -187,7 +180,7 @@ def _split_outputs(values: Any, recordings: Sequence[Recording]) -> tuple[NDArra
 
 
 def _model_outputs(model: PilotModel, recordings: Sequence[Recording],
-                   result: FitResult | None) -> tuple[NDArray[np.float64], ...]:
+                   result: FitResult[Any] | None) -> tuple[NDArray[np.float64], ...]:
     if result is not None:
         outs = _split_outputs(getattr(result, "y_model", None), recordings)
         if outs is not None:
@@ -195,22 +188,13 @@ def _model_outputs(model: PilotModel, recordings: Sequence[Recording],
     return tuple(np.asarray(simulate(model, r.t, r.u).y, dtype=float) for r in recordings)
 
 
-def _trial_rows(recordings: Sequence[Recording], spec: ReportSpec, names: Sequence[str],
-                progress: Progress | None) -> dict[str, Any]:
-    rows = []
+def _trial_fits(recordings: Sequence[Recording], spec: ReportSpec, names: Sequence[str],
+                say: _Stages) -> Trials:
+    results = []
     for i, (rec, name) in enumerate(zip(recordings, names, strict=True)):
-        _say(progress, f"fit of trial {i + 1}/{len(recordings)} ({name})")
-        res = fit([rec], spec.fit_spec) if spec.fit_spec is not None else fit([rec])
-        entry = _fit_entry(res, [rec])
-        rows.append({"name": name, **entry["params"], "fit_percent": entry["fit_percent"],
-                     "vaf": entry["vaf"], "warnings": entry["warnings"]})
-    out: dict[str, Any] = {"rows": rows}
-    if len(rows) >= 3:
-        x = np.arange(len(rows), dtype=float)
-        for k in ("tau", "T1", "K"):
-            slope = float(np.polyfit(x, [row[k]["value"] for row in rows], 1)[0])
-            out[f"{k}_slope{'_s' if k != 'K' else ''}_per_trial"] = slope
-    return out
+        say(f"fit of trial {i + 1}/{len(recordings)} ({name})")
+        results.append(fit([rec], spec.fit_spec) if spec.fit_spec is not None else fit([rec]))
+    return Trials.of(results, names)
 
 
 def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = None,
@@ -231,8 +215,8 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
         The true parameters, when known (simulated pilots): the report compares.
     extra : mapping, optional
         Further JSON-ready entries for results.json (e.g. the demo's timings).
-    progress : callable, optional
-        Called with a line of text at each stage.
+    progress : Progress, optional
+        ``progress(done, None, message)`` at each stage (:mod:`pilotmodel.progress`).
     meta : sequence of (str, str)
         Facts for the page header.
 
@@ -259,74 +243,50 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     recs = tuple(recordings)
     if not recs:
         raise DataError("a report needs at least one recording")
+    say = _Stages(progress)
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
     stages: list[str] = ["recordings"]
-    rec_entries = [recording_entry(r) for r in recs]
-    names = [e["name"] for e in rec_entries]
-    if len(set(names)) != len(names):
-        for i, e in enumerate(rec_entries):
-            e["name"] = f"{i + 1}: {e['name']}"
-        names = [e["name"] for e in rec_entries]
+    facts = [RecordingFacts.of(r) for r in recs]
+    if len({f.name for f in facts}) != len(facts):
+        facts = [f.renamed(f"{i + 1}: {f.name}") for i, f in enumerate(facts)]
+    names = [f.name for f in facts]
 
-    fit_result: FitResult | None = None
+    fit_result: FitResult[Any] | None = None
     if model is None:
-        _say(progress, f"fitting the model to {len(recs)} recording(s)")
+        say(f"fitting the model to {len(recs)} recording(s)")
         t0 = time.perf_counter()
         fit_result = fit(list(recs), spec.fit_spec) if spec.fit_spec is not None else fit(list(recs))
         timings["fit_s"] = time.perf_counter() - t0
         model = fit_result.params
         stages.append("identification")
     outputs = _model_outputs(model, recs, fit_result)
-
-    results: dict[str, Any] = {"model": model_entry(model)}
-    results["source"] = "fit" if fit_result is not None else "given"
-    results["tool"] = {"name": "pilotmodel", "version": __version__}
-    results["recordings"] = rec_entries
-    results["forms"] = model_forms(model)
-    if fit_result is not None:
-        fit_entry = _fit_entry(fit_result, recs)
-    else:
-        y_all = np.concatenate([r.y for r in recs])
-        fit_entry = {**goodness_of_fit(y_all, np.concatenate(outputs)), "warnings": []}
-    fit_entry["per_recording"] = [{"name": n, **goodness_of_fit(r.y, o)}
-                                  for n, r, o in zip(names, recs, outputs, strict=True)]
-    results["fit"] = fit_entry
-    if truth is not None:
+    fit_facts = (FitFacts.of_fit(fit_result, names) if fit_result is not None
+                 else FitFacts.of_model(recs, outputs, names))
+    recovery = None
+    estimate = params_of(model)
+    if truth is not None and estimate is not None:
         tp = params_of(truth)
-        if tp is not None and "K" in results["model"]:
-            results["truth"] = tp.to_dict()
-            err = errors_against(results["truth"], results["model"])
-            results["recovery"] = err
-            results["recovery_percent"] = {k: (v if k == "tau" else 100.0 * v) for k, v in err.items()}
-            results["recovery_within_tolerance"] = all(abs(err[k]) <= RECOVERY_TOLERANCE[k]
-                                                       for k in PARAM_NAMES)
-            results["recovery_tolerance"] = dict(RECOVERY_TOLERANCE)
-            results["recovery_tolerance_percent"] = {k: (v if k == "tau" else 100.0 * v)
-                                                     for k, v in RECOVERY_TOLERANCE.items()}
+        if tp is not None:
+            recovery = Recovery.of(tp, estimate)
 
+    trials = None
     if len(recs) > 1 and spec.per_trial and fit_result is not None:
         t0 = time.perf_counter()
-        results["trials"] = _trial_rows(recs, spec, names, progress)
+        trials = _trial_fits(recs, spec, names, say)
         timings["trial_fits_s"] = time.perf_counter() - t0
         stages.append("per-trial fits")
 
-    _say(progress, "state-space realization against the ideal transfer function")
+    say("state-space realization against the ideal transfer function")
     first = recs[0]
-    ver = verify(model, first.t, first.u)
-    peak = float(np.max(np.abs(ver.ideal.y)))
-    results["state_space"] = {"form": ver.form, "max_abs_diff": ver.max_abs_diff,
-                              "relative_max_diff": ver.relative_diff, "peak_output": peak,
-                              "recording": names[0]}
+    check = StateSpaceCheck(verification=verify(model, first.t, first.u), recording=names[0])
     stages.append("state-space verification")
-    ss_series = (np.asarray(first.t), np.asarray(ver.ideal.y), np.asarray(ver.state_space.y))
 
-    _say(progress, "delay-approximation table")
-    results["delay_approximation"] = delay_error_table(model, orders=spec.delay_orders, t=first.t, u=first.u,
-                                                       target_percent=spec.delay_target_percent)
+    say("delay-approximation table")
+    table = DelayTable.of(model, orders=spec.delay_orders, t=first.t, u=first.u,
+                          target_percent=spec.delay_target_percent)
 
     circuit: circuit_stage.CircuitOutcome | None = None
-    circuit_series: CircuitSeries | None = None
     if spec.realize or spec.spice:
         t0 = time.perf_counter()
         drive = first
@@ -334,34 +294,32 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
             drive = first.window(float(first.t[0]), float(first.t[0]) + spec.circuit_window_s)
         circuit = circuit_stage.run_circuit(model, drive, series=spec.series, cap_series=spec.cap_series,
                                             opamp=spec.opamp, spice=spec.spice, monte_carlo=spec.monte_carlo,
-                                            progress=progress)
+                                            progress=say.as_progress())
         timings["circuit_s"] = time.perf_counter() - t0
-        results["circuit"] = circuit.results
-        circuit_series = circuit.series
         stages.append("ARC synthesis")
         if spec.spice:
             stages.append("ngspice verification")
-    results["pipeline"] = stages
-    if extra:
-        for k, v in extra.items():
-            results[k] = v
+    source: Literal["fit", "given"] = "fit" if fit_result is not None else "given"
+    content = ReportContent(
+        model=model, source=source, recordings=recs, facts=tuple(facts), model_outputs=outputs,
+        fit=fit_facts, forms=ModelForms.of(model), recovery=recovery, trials=trials, state_space=check,
+        delay=table, circuit=None if circuit is None else circuit.facts,
+        circuit_series=None if circuit is None else circuit.series, stages=tuple(stages), title=spec.title,
+        subtitle=_subtitle(source, len(recs)), meta=(("pilotmodel", __version__), *meta))
     timings["report_s"] = time.perf_counter() - t_start
-    results["timings"] = {**dict(results.get("timings") or {}), **timings}
-    results = jsonable(results)
+    results = content.to_results(tool={"name": "pilotmodel", "version": __version__}, timings=timings,
+                                 extra=extra)
 
-    _say(progress, "drawing the figures")
-    content = ReportContent(results=results, model=model, recordings=recs, model_outputs=outputs,
-                            state_space=ss_series, circuit=circuit_series, title=spec.title,
-                            subtitle=_subtitle(results), meta=(("pilotmodel", __version__), *meta))
+    say("drawing the figures")
     page = build_page(content)
     return Report(results=results, page=page, html=render_page(page), model=model, fit=fit_result,
-                  circuit=circuit)
+                  circuit=circuit, content=content)
 
 
-def _subtitle(results: Mapping[str, Any]) -> str:
+def _subtitle(source: str, n_recordings: int) -> str:
     # no counts here: every number on the page is a results.json number shown through format_number
-    how = "fitted to" if results["source"] == "fit" else "checked on"
-    what = "a recording" if len(results["recordings"]) == 1 else "the recordings"
+    how = "fitted to" if source == "fit" else "checked on"
+    what = "a recording" if n_recordings == 1 else "the recordings"
     return f"F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(−τ s), {how} {what}"
 
 
@@ -383,7 +341,7 @@ def write_report(report: Report, out_dir: str | os.PathLike[str]) -> ReportFiles
     if report.circuit is not None:
         circuit_files = circuit_stage.write_circuit(report.circuit, out / "circuit")
     res_path = out / "results.json"
-    atomic_write_text(res_path, json.dumps(report.results, indent=2, allow_nan=False) + "\n")
+    atomic_write_text(res_path, dumps(report.results, indent=2) + "\n")
     html_path = out / "report.html"
     atomic_write_text(html_path, report.html)
     return ReportFiles(html=html_path, results=res_path, figures=tuple(figs), circuit=circuit_files)

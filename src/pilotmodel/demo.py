@@ -1,5 +1,8 @@
 """The whole research system in one call: JSBSim tests → identification → realizations → report.
 
+This module sits above :mod:`pilotmodel.report` and :mod:`pilotmodel.flightsim`: it is the
+pipeline that joins them (the report itself knows nothing of flight tests).
+
 :func:`run_demo` flies the paper's protocol in JSBSim with the paper's pilot as
 the hidden truth (remnant on, a few trials), writes the recordings, fits the
 model to them, checks the state-space realization against the ideal transfer
@@ -10,21 +13,22 @@ ngspice with a macromodel op-amp, and writes ``report.html`` and
 
 from __future__ import annotations
 
-import json
+import math
 import os
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from .._files import atomic_write_text
-from ..errors import ParameterError
-from ..flightsim import AltitudeEvent, ExperimentSpec, run_experiment
-from ..io import write_csv
-from ..model import PilotParams
-from .pipeline import RECOVERY_TOLERANCE, ReportFiles, ReportSpec, make_report, write_report
-from .results import PARAM_NAMES
+from ._files import atomic_write_text
+from ._json import dumps
+from .errors import ParameterError
+from .flightsim import AltitudeEvent, ExperimentSpec, run_experiment
+from .io import write_csv
+from .model import PilotParams
+from .progress import Progress, as_progress
+from .report.facts import PARAM_NAMES
+from .report.pipeline import ReportFiles, ReportSpec, make_report, write_report
 
 __all__ = ["PAPER_PILOT", "DemoOutcome", "DemoSpec", "run_demo"]
 
@@ -128,7 +132,7 @@ class DemoOutcome:
 
 
 def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
-             progress: Callable[[str], None] | None = None, setup_s: float | None = None) -> DemoOutcome:
+             progress: Progress | None = None, setup_s: float | None = None) -> DemoOutcome:
     """Run the whole chain and write the report to ``out_dir``.
 
     Parameters
@@ -137,17 +141,28 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
         Output folder: ``report.html``, ``results.json``, ``figures/``, ``circuit/``,
         ``recordings/`` (the flight tests and their ``truth.json``).
     spec : DemoSpec, optional
-    progress : callable, optional
-        Called with a line of text at each stage.
+    progress : Progress, optional
+        ``progress(done, total, message)``: each stage (``total`` None) and each flight test.
     setup_s : float, optional
-        Set-up time measured by the caller (``make``), recorded in results.json.
+        Set-up time measured by the caller (``make``), recorded in results.json; finite and >= 0
+        (checked before anything is written).
 
     Returns
     -------
     DemoOutcome
     """
     spec = spec or DemoSpec()
-    say = progress or (lambda _text: None)
+    if setup_s is not None and (isinstance(setup_s, bool) or not math.isfinite(float(setup_s))
+                                or float(setup_s) < 0.0):
+        raise ParameterError(f"setup_s must be a finite number of seconds >= 0, got {setup_s!r}")
+    show = as_progress(progress)
+    n_said = 0
+
+    def say(text: str) -> None:
+        nonlocal n_said
+        show(n_said, None, text)
+        n_said += 1
+
     out = Path(out_dir)
     t_start = time.perf_counter()
     stage_s: dict[str, float] = {}
@@ -173,7 +188,7 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
         prov = replace(trial.recording.provenance, file=str(path), trial=str(trial.trial_index))
         recordings.append(trial.recording.replace(provenance=prov))
     truth_path = rec_dir / "truth.json"
-    atomic_write_text(truth_path, json.dumps(experiment.truth(), indent=2) + "\n")
+    atomic_write_text(truth_path, dumps(experiment.truth(), indent=2) + "\n")
     paths.append(truth_path)
 
     rspec = ReportSpec(realize=True, spice=True, monte_carlo=spec.monte_carlo_runs, circuit_window_s=30.0,
@@ -185,7 +200,8 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
         "second_disturbance_ft": float(spec.second_disturbance_ft),
         "recordings": [str(p.relative_to(out)) for p in paths],
     }
-    report = make_report(recordings, spec=rspec, truth=spec.pilot, progress=say,
+    report = make_report(recordings, spec=rspec, truth=spec.pilot,
+                         progress=lambda done, total, message="": say(message),
                          extra={"demo": demo_info},
                          meta=(("flight tests", f"JSBSim {xspec.aircraft}"),
                                ("hidden truth", "the paper's pilot")))
@@ -201,8 +217,10 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
     say("writing the report")
     files = write_report(report, out)
     truth = spec.pilot.to_dict()
-    recovered = {k: float(results["model"][k]) for k in PARAM_NAMES}
-    errors = {k: float(v) for k, v in results["recovery"].items()}
-    ok = all(abs(errors[k]) <= RECOVERY_TOLERANCE[k] for k in PARAM_NAMES)
+    content = report.content
+    assert content is not None and content.recovery is not None and content.params is not None
+    recovered = {k: float(getattr(content.params, k)) for k in PARAM_NAMES}
+    errors = {k: float(content.recovery.errors[k]) for k in PARAM_NAMES}
     return DemoOutcome(files=files, recordings=tuple(paths), truth=truth, recovered=recovered, errors=errors,
-                       within_tolerance=ok, run_s=time.perf_counter() - t_start, stage_s=stage_s)
+                       within_tolerance=content.recovery.within_tolerance,
+                       run_s=time.perf_counter() - t_start, stage_s=stage_s)

@@ -1,0 +1,498 @@
+"""What a report states, as typed values built from the toolkit's own results.
+
+The report pipeline turns each stage's result — :class:`~pilotmodel.identify.FitResult`,
+:class:`~pilotmodel.simulation.Verification`, the delay error rows of
+:mod:`pilotmodel.delay`, the circuit :class:`~pilotmodel.circuits.realize.Realization` —
+into the frozen facts below.  ``results.json`` is their ``to_dict()``; the page
+(:mod:`pilotmodel.report.build`) shows their attributes, each number tied to its
+``results.json`` path so the checker (:mod:`pilotmodel.report.check`) can compare.
+
+Fit measures are read from the fit (:class:`~pilotmodel.identify.FitResult` and its
+per-recording :class:`~pilotmodel.identify.RecordingFit`); for a model given instead of
+fitted they come from :func:`pilotmodel.identify.result.metrics`, the identification's
+own formulas (NRMSE fit %, VAF %, RMSE).  A given model has no likelihood, so no AIC/BIC.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import delay
+from ..delay import DelayChoice, DelayErrorRow
+from ..errors import ParameterError, RealizabilityError
+from ..identify import FitResult
+from ..identify.result import metrics
+from ..model import PilotCoeffs, PilotModel, PilotParams, parameter_unit
+from ..signals import Recording
+from ..simulation import Verification
+
+__all__ = [
+    "PARAM_NAMES",
+    "RECOVERY_TOLERANCE",
+    "DelayTable",
+    "FitFacts",
+    "Goodness",
+    "ModelForms",
+    "ParamEstimate",
+    "RecordingFacts",
+    "Recovery",
+    "StateSpaceCheck",
+    "TrialRow",
+    "Trials",
+    "model_entry",
+    "params_of",
+]
+
+#: The five parameters of the paper's time-constant form, in the paper's order (units from
+#: :func:`pilotmodel.model.parameter_unit`, the one table of names and units).
+PARAM_NAMES = ("K", "T1", "T2", "T3", "tau")
+
+#: Identification tolerances used to judge recovery against a known truth
+#: (relative for K, T1, T2, T3; seconds for tau) — those of the project's identification issue.
+RECOVERY_TOLERANCE: Mapping[str, float] = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T3": 0.15, "tau": 0.03}
+
+Source = Literal["fit", "given"]
+
+
+def params_of(model: PilotModel) -> PilotParams | None:
+    """The time-constant form of a model (canonical, T1 ≥ T2), or None for complex poles.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> params_of(PilotCoeffs(A1=1.0, A2=7.0, A3=2.0, A4=5.0, tau=0.3)) is None   # complex poles
+    True
+    """
+    if isinstance(model, PilotParams):
+        return model.canonical()
+    try:
+        return model.to_params()
+    except (RealizabilityError, ValueError):
+        return None
+
+
+def model_entry(model: PilotModel) -> dict[str, float]:
+    """``{"K", "T1", "T2", "T3", "tau"}`` of a model (coefficients when it has no such form).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> sorted(model_entry(PilotCoeffs(A1=1.0, A2=7.0, A3=2.0, A4=5.0, tau=0.3)))
+    ['A1', 'A2', 'A3', 'A4', 'tau']
+    """
+    p = params_of(model)
+    if p is not None:
+        return {k: float(getattr(p, k)) for k in PARAM_NAMES}
+    c = model.to_coeffs()
+    return {k: float(getattr(c, k)) for k in ("A1", "A2", "A3", "A4", "tau")}
+
+
+def _short_name(path: str) -> str:
+    return path.replace("\\", "/").rsplit("/", 1)[-1] if path else ""
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class RecordingFacts:
+    """What a report says about one recording: file, grid, units, ranges."""
+
+    name: str
+    file: str
+    pilot: str
+    trial: str
+    format: str
+    n_samples: int
+    rate_hz: float
+    duration_s: float
+    input_unit: str
+    output_unit: str
+    input_min: float
+    input_max: float
+    output_min: float
+    output_max: float
+    notes: tuple[str, ...] = ()
+    altitude_dev_min_ft: float | None = None
+
+    @classmethod
+    def of(cls, recording: Recording, name: str | None = None) -> RecordingFacts:
+        """The facts of ``recording``; ``name`` defaults to its file name (or trial)."""
+        prov = recording.provenance
+        alt = None
+        if "altitude_dev_ft" in recording.channels:
+            dev = np.asarray(recording.channels["altitude_dev_ft"], dtype=float)
+            dev = dev[np.isfinite(dev)]
+            if dev.size:
+                alt = float(np.min(dev))
+        return cls(name=name or _short_name(prov.file) or prov.trial or "recording", file=prov.file,
+                   pilot=prov.pilot, trial=prov.trial, format=prov.fmt, n_samples=recording.n_samples,
+                   rate_hz=recording.rate_hz, duration_s=recording.duration,
+                   input_unit=recording.input_unit, output_unit=recording.output_unit,
+                   input_min=float(np.min(recording.u)), input_max=float(np.max(recording.u)),
+                   output_min=float(np.min(recording.y)), output_max=float(np.max(recording.y)),
+                   notes=tuple(prov.notes), altitude_dev_min_ft=alt)
+
+    def renamed(self, name: str) -> RecordingFacts:
+        """The same facts under another name (to tell recordings with one file name apart)."""
+        return RecordingFacts(**{**self.to_dict(), "name": name, "notes": self.notes,
+                                 "altitude_dev_min_ft": self.altitude_dev_min_ft})
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``altitude_dev_min_ft`` only when the recording has that channel)."""
+        out: dict[str, Any] = {
+            "file": self.file, "name": self.name, "pilot": self.pilot, "trial": self.trial,
+            "format": self.format, "n_samples": self.n_samples, "rate_hz": self.rate_hz,
+            "duration_s": self.duration_s, "input_unit": self.input_unit, "output_unit": self.output_unit,
+            "input_min": self.input_min, "input_max": self.input_max, "output_min": self.output_min,
+            "output_max": self.output_max, "notes": list(self.notes)}
+        if self.altitude_dev_min_ft is not None:
+            out["altitude_dev_min_ft"] = self.altitude_dev_min_ft
+        return out
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Goodness:
+    """NRMSE fit (%), VAF (%) and RMSE of a model output on one recording (or all together)."""
+
+    fit_percent: float
+    vaf: float
+    rmse: float
+    n_samples: int
+    name: str = ""
+
+    @classmethod
+    def of(cls, y: NDArray[np.float64], y_model: NDArray[np.float64], *, name: str = "") -> Goodness:
+        """The identification's own formulas (:func:`pilotmodel.identify.result.metrics`).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> g = Goodness.of(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 2.0, 3.0]))
+        >>> g.fit_percent, g.vaf, g.rmse
+        (100.0, 100.0, 0.0)
+        """
+        ym = np.asarray(y, dtype=float).ravel()
+        yh = np.asarray(y_model, dtype=float).ravel()
+        fitp, vaf, rmse = metrics(ym, yh)
+        return cls(fit_percent=fitp, vaf=vaf, rmse=rmse, n_samples=int(ym.size), name=name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``name`` only when set)."""
+        out: dict[str, Any] = {"name": self.name} if self.name else {}
+        out.update(fit_percent=self.fit_percent, vaf=self.vaf, rmse=self.rmse, n_samples=self.n_samples)
+        return out
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ParamEstimate:
+    """One parameter's estimate with its standard error and 95 % interval."""
+
+    name: str
+    value: float
+    std: float | None = None
+    ci95: tuple[float, float] | None = None
+
+    @property
+    def unit(self) -> str:
+        """Unit from the one parameter table (:func:`pilotmodel.model.parameter_unit`)."""
+        return parameter_unit(self.name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"value", "std", "ci95", "unit"}`` (std/ci95 only when known)."""
+        out: dict[str, Any] = {"value": self.value}
+        if self.std is not None:
+            out["std"] = self.std
+        if self.ci95 is not None:
+            out["ci95"] = [self.ci95[0], self.ci95[1]]
+        out["unit"] = self.unit
+        return out
+
+
+def _estimates(result: FitResult[Any]) -> tuple[ParamEstimate, ...]:
+    params = params_of(result.params)
+    if params is None:  # pragma: no cover - a paper-structure fit always returns real lags
+        raise RealizabilityError("the fit returned a model with no time-constant form")
+    out = []
+    for k in PARAM_NAMES:
+        std = result.std.get(k)
+        ci = result.ci95.get(k)
+        out.append(ParamEstimate(name=k, value=float(getattr(params, k)),
+                                 std=None if std is None else float(std),
+                                 ci95=None if ci is None else (float(ci[0]), float(ci[1]))))
+    return tuple(out)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FitFacts:
+    """How well the model (fitted or given) explains the recordings.
+
+    For a fit every number is the fit's own (:class:`~pilotmodel.identify.FitResult`); for
+    a given model the fit measures come from the identification's formulas, and there are
+    no estimates, intervals or information criteria.
+    """
+
+    overall: Goodness
+    per_recording: tuple[Goodness, ...]
+    warnings: tuple[str, ...] = ()
+    params: tuple[ParamEstimate, ...] | None = None
+    aic: float | None = None
+    bic: float | None = None
+    method: str | None = None
+    recordings: tuple[Mapping[str, Any], ...] = ()
+    noise: Mapping[str, Any] | None = None
+
+    @classmethod
+    def of_fit(cls, result: FitResult[Any], names: Sequence[str]) -> FitFacts:
+        """The facts of a fit (every figure read from ``result``)."""
+        per = tuple(Goodness(fit_percent=rf.fit_percent, vaf=rf.vaf, rmse=rf.rmse, n_samples=rf.n_samples,
+                             name=n) for rf, n in zip(result.recordings, names, strict=True))
+        keep = ("file", "output_offset", "input_offset", "initial_output", "initial_slope")
+        recs = tuple({k: v for k, v in rf.to_dict().items() if k in keep} for rf in result.recordings)
+        overall = Goodness(fit_percent=result.fit_percent, vaf=result.vaf, rmse=result.rmse,
+                           n_samples=result.n_samples)
+        return cls(overall=overall, per_recording=per, warnings=tuple(str(w) for w in result.warnings),
+                   params=_estimates(result), aic=result.aic, bic=result.bic, method=result.method,
+                   recordings=recs, noise=dict(result.noise))
+
+    @classmethod
+    def of_model(cls, recordings: Sequence[Recording], outputs: Sequence[NDArray[np.float64]],
+                 names: Sequence[str]) -> FitFacts:
+        """The facts of a given model's outputs on the recordings."""
+        y_all = np.concatenate([r.y for r in recordings])
+        overall = Goodness.of(y_all, np.concatenate(list(outputs)))
+        per = tuple(Goodness.of(r.y, o, name=n) for r, o, n in zip(recordings, outputs, names, strict=True))
+        return cls(overall=overall, per_recording=per)
+
+    def estimate(self, name: str) -> ParamEstimate:
+        """The estimate of parameter ``name`` (KeyError for a given model)."""
+        for p in self.params or ():
+            if p.name == name:
+                return p
+        raise KeyError(f"no estimate of {name!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: the overall measures, ``params`` and the fit's details for a fit."""
+        out: dict[str, Any] = {}
+        if self.params is not None:
+            out["params"] = {p.name: p.to_dict() for p in self.params}
+        out.update(fit_percent=self.overall.fit_percent, vaf=self.overall.vaf, rmse=self.overall.rmse)
+        if self.params is not None:
+            out.update(aic=self.aic, bic=self.bic)
+        out["n_samples"] = self.overall.n_samples
+        out["warnings"] = list(self.warnings)
+        if self.params is not None:
+            out.update(method=self.method, recordings=[dict(r) for r in self.recordings],
+                       noise=dict(self.noise or {}))
+        out["per_recording"] = [g.to_dict() for g in self.per_recording]
+        return out
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ModelForms:
+    """The model's other forms: coefficients, BP2 + LP2 decomposition, poles, zero, DC gain."""
+
+    coeffs: PilotCoeffs
+    omega0: float
+    Q: float
+    bandpass_center_gain: float
+    lowpass_dc_gain: float
+    f0_hz: float
+    poles: tuple[complex, ...]
+    zero: float
+    dc_gain: float
+
+    @classmethod
+    def of(cls, model: PilotModel) -> ModelForms:
+        """The forms of ``model``."""
+        c = model.to_coeffs()
+        d = c.decomposition()
+        return cls(coeffs=c, omega0=float(d.omega0), Q=float(d.Q),
+                   bandpass_center_gain=float(d.bandpass_center_gain),
+                   lowpass_dc_gain=float(d.lowpass_dc_gain), f0_hz=float(d.f0_hz),
+                   poles=tuple(complex(p) for p in c.poles()), zero=float(c.zero()), dc_gain=float(c.dc_gain))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``coefficients``, ``decomposition``, ``poles``, ``zero``, ``dc_gain``)."""
+        return {
+            "coefficients": {k: float(v) for k, v in self.coeffs.to_dict().items()},
+            "decomposition": {"omega0": self.omega0, "f0_hz": self.f0_hz, "Q": self.Q,
+                              "bandpass_center_gain": self.bandpass_center_gain,
+                              "lowpass_dc_gain": self.lowpass_dc_gain, "tau": float(self.coeffs.tau)},
+            "poles": [{"re": p.real, "im": p.imag} for p in self.poles],
+            "zero": self.zero,
+            "dc_gain": self.dc_gain,
+        }
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Recovery:
+    """Recovered parameters against a known truth (simulated pilots)."""
+
+    truth: PilotParams
+    errors: Mapping[str, float]
+    tolerance: Mapping[str, float] = field(default_factory=lambda: dict(RECOVERY_TOLERANCE))
+
+    @classmethod
+    def of(cls, truth: PilotParams, estimate: PilotParams) -> Recovery:
+        """Errors: relative for K, T1, T2, T3; absolute (s) for tau."""
+        errs = {}
+        for k in PARAM_NAMES:
+            d = float(getattr(estimate, k)) - float(getattr(truth, k))
+            errs[k] = d if k == "tau" else d / float(getattr(truth, k))
+        return cls(truth=truth, errors=errs)
+
+    @property
+    def errors_percent(self) -> dict[str, float]:
+        """Errors in % (tau stays in seconds)."""
+        return {k: (v if k == "tau" else 100.0 * v) for k, v in self.errors.items()}
+
+    @property
+    def tolerance_percent(self) -> dict[str, float]:
+        """Tolerances in % (tau stays in seconds)."""
+        return {k: (v if k == "tau" else 100.0 * v) for k, v in self.tolerance.items()}
+
+    @property
+    def within_tolerance(self) -> bool:
+        """Every parameter within its tolerance."""
+        return all(abs(self.errors[k]) <= self.tolerance[k] for k in PARAM_NAMES)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class TrialRow:
+    """One trial's own fit."""
+
+    name: str
+    params: tuple[ParamEstimate, ...]
+    fit_percent: float
+    vaf: float
+    warnings: tuple[str, ...] = ()
+
+    def estimate(self, name: str) -> ParamEstimate:
+        """The estimate of parameter ``name``."""
+        return next(p for p in self.params if p.name == name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: name, one entry per parameter, fit_percent, vaf, warnings."""
+        return {"name": self.name, **{p.name: p.to_dict() for p in self.params},
+                "fit_percent": self.fit_percent, "vaf": self.vaf, "warnings": list(self.warnings)}
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Trials:
+    """The fits trial by trial and, with three or more, the least-squares trend of tau, T1 and K."""
+
+    rows: tuple[TrialRow, ...]
+
+    @classmethod
+    def of(cls, results: Sequence[FitResult[Any]], names: Sequence[str]) -> Trials:
+        """One row per trial fit."""
+        return cls(rows=tuple(TrialRow(name=n, params=_estimates(r), fit_percent=r.fit_percent, vaf=r.vaf,
+                                       warnings=tuple(str(w) for w in r.warnings))
+                              for r, n in zip(results, names, strict=True)))
+
+    def slope(self, name: str) -> float | None:
+        """Least-squares slope of parameter ``name`` per trial (None with fewer than three)."""
+        if len(self.rows) < 3:
+            return None
+        x = np.arange(len(self.rows), dtype=float)
+        return float(np.polyfit(x, [row.estimate(name).value for row in self.rows], 1)[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: ``rows`` and the slopes ``tau_slope_s_per_trial``, ``T1_slope_s_per_trial``,
+        ``K_slope_per_trial``."""
+        out: dict[str, Any] = {"rows": [r.to_dict() for r in self.rows]}
+        for k in ("tau", "T1", "K"):
+            s = self.slope(k)
+            if s is not None:
+                out[f"{k}_slope{'_s' if k != 'K' else ''}_per_trial"] = s
+        return out
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class StateSpaceCheck:
+    """The state-space realization against the ideal transfer function (paper Fig. 8)."""
+
+    verification: Verification
+    recording: str
+
+    @property
+    def peak_output(self) -> float:
+        """Peak |y| of the ideal response."""
+        return float(np.max(np.abs(self.verification.ideal.y)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        v = self.verification
+        return {"form": v.form, "max_abs_diff": v.max_abs_diff, "relative_max_diff": v.relative_diff,
+                "peak_output": self.peak_output, "recording": self.recording}
+
+
+def _recording_error_percent(row: DelayErrorRow) -> float | None:
+    if row.recording_rms is not None and row.recording_range:
+        return 100.0 * row.recording_rms / row.recording_range
+    return None
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DelayTable:
+    """Error of the model with Padé delays of several orders against the exact delay.
+
+    Rows come from :func:`pilotmodel.delay.delay_error_table` at ``omega0`` and ``2 omega0``
+    (the model's pole frequency); the suggested order from :func:`pilotmodel.delay.choose_delay`.
+    """
+
+    rows: tuple[DelayErrorRow, ...]
+    omega0: float
+    target_percent: float
+    choice: DelayChoice
+
+    @classmethod
+    def of(cls, model: PilotModel, *, orders: Sequence[int] = (1, 2, 3, 4, 5, 6),
+           t: NDArray[np.float64] | None = None, u: NDArray[np.float64] | None = None,
+           target_percent: float = 5.0) -> DelayTable:
+        """The table of ``model`` for Padé ``orders`` (>= 1), on a recording ``t``, ``u`` when given.
+
+        Examples
+        --------
+        >>> from pilotmodel.model import PilotParams
+        >>> tab = DelayTable.of(PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667),
+        ...                     orders=(1, 4))
+        >>> [r.order for r in tab.rows], tab.rows[1].step_rms_rel < 0.05, tab.chosen_order
+        ([1, 4], True, 3)
+        """
+        if not orders or any(isinstance(n, bool) or int(n) < 1 for n in orders):
+            raise ParameterError(f"orders must be integers >= 1, got {list(orders)!r}")
+        c = model.to_coeffs()
+        omega0 = math.sqrt(c.A2)
+        tt = None if t is None else np.asarray(t, dtype=float)
+        uu = None if u is None else np.asarray(u, dtype=float)
+        rows = delay.delay_error_table(model, [int(n) for n in orders], omega=(omega0, 2.0 * omega0),
+                                       recording_t=tt, recording_u=uu)
+        choice = delay.choose_delay(model, target=target_percent / 100.0)
+        return cls(rows=rows, omega0=omega0, target_percent=float(target_percent), choice=choice)
+
+    @property
+    def chosen_order(self) -> int:
+        """The smallest order whose step RMS error is within the target."""
+        return int(self.choice.approximation.order)
+
+    @staticmethod
+    def row_entry(row: DelayErrorRow) -> dict[str, Any]:
+        """One row as the report shows it (in percent)."""
+        return {"order": int(row.order),
+                "phase_error_deg_at_omega0": float(row.phase_error_deg[0]),
+                "phase_error_deg_at_2omega0": float(row.phase_error_deg[1]),
+                "step_max_error_percent": 100.0 * row.step_max_rel,
+                "step_rms_error_percent": 100.0 * row.step_rms_rel,
+                "recording_rms_error_percent": _recording_error_percent(row)}
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"rows": [...], "omega0", "target_percent", "chosen_order", "choice"}``."""
+        return {"rows": [self.row_entry(r) for r in self.rows], "omega0": self.omega0,
+                "target_percent": self.target_percent, "chosen_order": self.chosen_order,
+                "choice": self.choice.reason}
+
