@@ -8,7 +8,7 @@ coverage of the 95 % intervals:
 
 - ``linear``: a linear closed loop without JSBSim, altitude ``h'' = -c h' + b yoke`` (b 0.5, c 1 1/s,
   discretised exactly for the yoke interpolated linearly between samples, as the flight tests do),
-  the pilot advanced sample by sample (``flightsim.pilot_loop.OnlinePilot``), a 1-unit drop at 5 s,
+  the pilot advanced sample by sample (``flightsim.online_pilot.OnlinePilot``), a 1-unit drop at 5 s,
   remnant through a first-order lag (``flightsim.colored_noise``) added to the yoke; 60 s at 50 Hz.
   Peer in the same run: the open-loop twin (the same input, the exact response plus independent
   remnant of the same level and spectrum).
@@ -34,7 +34,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from pilotmodel.flightsim import ExperimentSpec, colored_noise, run_experiment
-from pilotmodel.flightsim.pilot_loop import OnlinePilot
+from pilotmodel.flightsim.online_pilot import OnlinePilot
 from pilotmodel.identify import fit
 from pilotmodel.model import PilotParams
 from pilotmodel.signals import Recording

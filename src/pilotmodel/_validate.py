@@ -178,11 +178,16 @@ honoured here; fill them (e.g. .filled(np.nan) and a NaN policy) or drop them fi
         raise DataError(f"{name} must have {' or '.join(map(str, dims))} dimension(s), got shape {arr.shape}")
     # A sum is non-finite whenever an element is (cheaper than an isfinite scan);
     # the exact scan runs only to name the first bad element.
-    if finite and arr.size and not math.isfinite(float(np.add.reduce(arr, axis=None))) \
-            and not np.all(np.isfinite(arr)):
+    if finite and arr.size and not _finite_sum(arr) and not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0])
         raise DataError(f"{name} must be finite, got {arr.ravel()[bad]!r} at index {bad}")
     return arr
+
+
+def _finite_sum(arr: NDArray[np.float64]) -> bool:
+    """True when the sum of ``arr`` is finite (an overflow of large finite values reads False)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return math.isfinite(float(np.add.reduce(arr, axis=None)))
 
 
 def uniform_step(t: NDArray[np.float64], *, name: str = "t", rtol: float = 1e-6) -> float:

@@ -200,7 +200,7 @@ def test_simulate_api_refuses_masked_and_complex_input() -> None:
         simulate(m, t, np.ones(50) * (1 + 1j))
     with pytest.raises(DataError, match="datetime64"):
         simulate(m, np.datetime64("2020-01-01") + np.arange(50).astype("timedelta64[s]"), np.ones(50))
-    with pytest.raises(ParameterError, match="K must be a finite real number, got np.True_"):
+    with pytest.raises(ParameterError, match=r"K must be a finite real number, got np\.True_"):
         PilotParams(K=np.bool_(True), T1=1.0, T2=0.5, T3=0.2)
 
 

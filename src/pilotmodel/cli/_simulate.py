@@ -7,8 +7,8 @@ import io as _io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .._files import atomic_write
-from ..errors import ParameterError
+from .._files import atomic_write, writable_target
+from ..errors import DataError, ParameterError
 from ._common import print_json
 
 if TYPE_CHECKING:
@@ -66,7 +66,14 @@ def run(args: argparse.Namespace) -> int:
     rec = _read_input(args)
     if Path(args.out).is_dir():
         raise ParameterError(f"--out {args.out} is a folder; give a CSV file name")
+    writable_target(args.out)  # a FIFO or a device is refused before the work, not after
     res = simulate(model, rec.t, rec.u, hold=args.hold, initial=args.initial)
+    y = np.asarray(res.y)
+    if not np.all(np.isfinite(y)):  # never write NaN or inf with exit 0
+        i = int(np.flatnonzero(~np.isfinite(y))[0])
+        raise DataError(
+            f"{args.input}: the simulated output leaves the float range at sample {i} "
+            f"(t = {float(res.t[i]):.6g} s, {y[i]!r}): the model's gain times the input is too large")
     buf = _io.StringIO()
     buf.write("time,input,output\n")
     for t, u, y in zip(res.t.tolist(), res.u.tolist(), np.asarray(res.y).tolist(), strict=True):

@@ -8,7 +8,10 @@ from typing import Any
 from ..errors import ParameterError
 from ._common import print_json
 
-__all__ = ["register"]
+__all__ = ["MAX_BOUNDARY", "register"]
+
+#: The most delays --boundary may ask for (each is a full loop analysis, about 0.1 s).
+MAX_BOUNDARY = 200
 
 
 def register(sub: Any) -> None:
@@ -41,11 +44,13 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..flightsim import linearize, stability, stability_boundary
+    from ..flightsim.loop_margins import MAX_DELAY_S
     from ..io import read_model
 
     model = read_model(args.model)
-    if args.boundary < 0 or args.boundary == 1:
-        raise ParameterError(f"--boundary takes a number of delays >= 2 (or 0 for none), got {args.boundary}")
+    if args.boundary < 0 or args.boundary == 1 or args.boundary > MAX_BOUNDARY:
+        raise ParameterError(f"--boundary takes a number of delays from 2 to {MAX_BOUNDARY} (or 0 for "
+                             f"none), got {args.boundary}")
     settings = {"yoke_gain": args.yoke_gain, "pitch_gain_per_deg": args.pitch_gain,
                 "input_scale_ft": args.input_scale}
     lin = linearize(aircraft=args.aircraft, altitude_ft=args.altitude, speed_kcas=args.speed)
@@ -55,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     if args.boundary:
         tau = model.to_coeffs().tau
         top = 2.0 * (res.tau_critical if res.tau_critical is not None else max(tau, 0.5))
+        top = min(top, MAX_DELAY_S)  # the analysis's own bound on the delay
         curve = stability_boundary(model, np.linspace(0.0, top, args.boundary), linearization=lin, **settings)
         out["boundary"] = curve.to_dict()
     if args.json:

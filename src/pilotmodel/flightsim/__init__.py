@@ -9,14 +9,15 @@ critical delay.
 
 ``jsbsim`` is an optional dependency (extra ``flightsim``); it is imported only
 in :mod:`pilotmodel.flightsim._jsbsim`.
+
+Modules: ``spec`` (the test's settings), ``experiment`` (flying the trials), ``online_pilot``
+(the pilot model stepped sample by sample, and its remnant), ``loop_margins`` (margins of any
+pilot-plant loop with the delay exact), ``aircraft_stability`` (that loop with JSBSim's
+linearization of the aircraft), ``_jsbsim`` (the engine).
 """
 
 from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint, available_aircraft, jsbsim_version
-from .experiment import CHANNELS, Experiment, Trial, pilot_population, run_experiment, run_trial
-from .loop import LinearPlant, LoopAnalysis, analyze_loop, closed_loop_unstable_count
-from .pilot_loop import OnlinePilot, colored_noise
-from .spec import AltitudeEvent, ExperimentSpec, ParamDrift
-from .stability import (
+from .aircraft_stability import (
     StabilityBoundary,
     StabilityResult,
     linearize,
@@ -25,6 +26,10 @@ from .stability import (
     stability_boundary,
     stability_for,
 )
+from .experiment import CHANNELS, Experiment, Trial, pilot_population, run_experiment, run_trial
+from .loop_margins import LinearPlant, LoopAnalysis, analyze_loop, closed_loop_unstable_count
+from .online_pilot import OnlinePilot, colored_noise
+from .spec import AltitudeEvent, ExperimentSpec, ParamDrift
 
 __all__ = [
     "CHANNELS",

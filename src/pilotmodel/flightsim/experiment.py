@@ -34,7 +34,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..model import PilotParams
 from ..signals import Provenance, Recording
 from ._jsbsim import Aircraft, TrimPoint, jsbsim_version
-from .pilot_loop import OnlinePilot, colored_noise
+from .online_pilot import OnlinePilot, colored_noise
 from .spec import AltitudeEvent, ExperimentSpec
 
 __all__ = ["CHANNELS", "Experiment", "Trial", "pilot_population", "run_experiment", "run_trial"]

@@ -20,7 +20,13 @@ from .._validate import as_float, check_nonnegative, check_positive
 from ..errors import ParameterError
 from ..model import PilotParams
 
-__all__ = ["AltitudeEvent", "ExperimentSpec", "ParamDrift"]
+__all__ = ["MAX_DURATION_S", "MAX_TOTAL_SAMPLES", "AltitudeEvent", "ExperimentSpec", "ParamDrift"]
+
+#: The longest trial, s (an hour: the test's trials last about a minute).
+MAX_DURATION_S = 3600.0
+#: The most samples one campaign records over all its pilots and trials (about 10 channels
+#: each: 5e6 samples hold some 400 MB and take JSBSim about ten minutes to fly).
+MAX_TOTAL_SAMPLES = 5_000_000
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -232,6 +238,9 @@ class ExperimentSpec:
                 raise ParameterError(f"further_events must hold AltitudeEvent values, got {ev!r}")
         set_(self, "further_events", events)
         set_(self, "duration_s", check_positive("duration_s", self.duration_s))
+        if self.duration_s > MAX_DURATION_S:
+            raise ParameterError(f"duration_s must be <= {MAX_DURATION_S:g} s (one trial), got "
+                                 f"{self.duration_s!r}")
         set_(self, "rate_hz", check_positive("rate_hz", self.rate_hz))
         set_(self, "min_fdm_rate_hz", check_positive("min_fdm_rate_hz", self.min_fdm_rate_hz))
         if self.rate_hz > 2000.0:
@@ -255,6 +264,12 @@ class ExperimentSpec:
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or int(v) < 1:
                 raise ParameterError(f"{name} must be a whole number >= 1, got {v!r}")
             set_(self, name, int(v))
+        total = self.n_trials * self.n_pilots * (round(self.duration_s * self.rate_hz) + 1)
+        if total > MAX_TOTAL_SAMPLES:
+            raise ParameterError(
+                f"{self.n_pilots} pilot(s) x {self.n_trials} trial(s) x {self.duration_s:g} s at "
+                f"{self.rate_hz:g} Hz is {total:,} samples; a campaign may record at most "
+                f"{MAX_TOTAL_SAMPLES:,} (split it into several runs)")
         set_(self, "pilot_spread", check_nonnegative("pilot_spread", self.pilot_spread))
         if not isinstance(self.drift, ParamDrift):
             raise ParameterError(f"drift must be a ParamDrift, got {self.drift!r}")

@@ -75,6 +75,7 @@ class PilotParams:
         object.__setattr__(self, "T2", check_positive("T2", self.T2))
         object.__setattr__(self, "T3", check_positive("T3", self.T3))
         object.__setattr__(self, "tau", check_nonnegative("tau", self.tau))
+        _check_coefficient_range(self)
 
     # -- conversions -------------------------------------------------------
     def canonical(self) -> PilotParams:
@@ -205,11 +206,13 @@ class PilotCoeffs:
 
     def to_params(self) -> PilotParams:
         """Convert to time constants (see :meth:`PilotParams.from_coeffs`)."""
-        disc = self.A1 * self.A1 - 4.0 * self.A2
+        # Scaled discriminant d = (A1^2 - 4 A2) / A1^2 = 1 - 4 A2/A1^2: A1^2 itself may overflow.
+        d = 1.0 - 4.0 * ((self.A2 / self.A1) / self.A1)
         # A double pole (T1 = T2) can come out a few ulps negative after rounding.
-        if -16.0 * np.finfo(float).eps * self.A1 * self.A1 <= disc < 0.0:
-            disc = 0.0
-        if disc < 0.0:
+        if -16.0 * np.finfo(float).eps <= d < 0.0:
+            d = 0.0
+        if d < 0.0:
+            disc = self.A1 * self.A1 - 4.0 * self.A2
             raise RealizabilityError(
                 f"coefficients A1={self.A1!r}, A2={self.A2!r} give complex poles "
                 f"(A1^2 - 4 A2 = {disc:.6g} < 0): the model has no time-constant "
@@ -220,19 +223,25 @@ class PilotCoeffs:
                 "coefficient A4 = 0 means K = 0, which leaves T3 undefined: "
                 "the model has no time-constant form"
             )
-        # Stable root formulas (no cancellation): p_fast = -(A1 + sqrt)/2.
-        sq = math.sqrt(disc)
-        p_fast = -(self.A1 + sq) / 2.0
+        # Stable root formulas (no cancellation, no overflow): p_fast = -(A1/2)(1 + sqrt(d)).
+        p_fast = -(self.A1 / 2.0) * (1.0 + math.sqrt(d))
         p_slow = self.A2 / p_fast
-        T1, T2 = -1.0 / p_slow, -1.0 / p_fast
-        K = self.A4 / self.A2
         T3 = self.A3 / self.A4
         if T3 <= 0.0:
             raise RealizabilityError(
                 f"A3/A4 = {T3!r} must be > 0 for a lead time constant T3 "
                 f"(A3={self.A3!r}, A4={self.A4!r}): the model has no time-constant form"
             )
-        return PilotParams(K=K, T1=T1, T2=T2, T3=T3, tau=self.tau)
+        with np.errstate(over="ignore", divide="ignore"):
+            T1, T2 = float(-1.0 / np.float64(p_slow)), -1.0 / p_fast
+            K = float(np.float64(self.A4) / self.A2)
+        try:
+            return PilotParams(K=K, T1=T1, T2=T2, T3=T3, tau=self.tau)
+        except ParameterError as exc:
+            raise RealizabilityError(
+                f"coefficients A1={self.A1!r}, A2={self.A2!r}, A3={self.A3!r}, A4={self.A4!r}: "
+                f"the time-constant form lies outside the float range ({exc})"
+            ) from None
 
     @classmethod
     def from_params(cls, params: PilotParams) -> PilotCoeffs:
@@ -255,11 +264,14 @@ class PilotCoeffs:
 
     def poles(self) -> NDArray[np.complex128]:
         """The two poles in rad/s, slowest (largest real part) first."""
-        disc = complex(self.A1 * self.A1 - 4.0 * self.A2)
-        sq = np.sqrt(disc)
-        p_fast = -(self.A1 + sq) / 2.0
-        p_slow = self.A2 / p_fast
-        return np.array([p_slow, p_fast], dtype=np.complex128)
+        d = 1.0 - 4.0 * ((self.A2 / self.A1) / self.A1)  # scaled discriminant (A1^2 may overflow)
+        if d >= 0.0:
+            p_fast = -(self.A1 / 2.0) * (1.0 + math.sqrt(d))
+            return np.array([self.A2 / p_fast, p_fast], dtype=np.complex128)
+        w0 = math.sqrt(self.A2)
+        zeta = self.A1 / (2.0 * w0)
+        re, im = -zeta * w0, w0 * math.sqrt(max(1.0 - zeta * zeta, 0.0))
+        return np.array([complex(re, im), complex(re, -im)], dtype=np.complex128)
 
     def zero(self) -> float:
         """The zero -A4/A3 in rad/s (``inf`` when A3 = 0)."""
@@ -374,6 +386,28 @@ class Decomposition:
                 ("lowpass_dc_gain", self.lowpass_dc_gain, "", "LP2 gain at DC (A4/A2)"),
                 ("tau", self.tau, "s", "transport delay (realized separately)")]
         return html_block("Decomposition: F = BP2 + LP2", html_table(rows, header=("", "value", "unit", "")))
+
+
+def _check_coefficient_range(p: PilotParams) -> None:
+    """Refuse time constants whose coefficient form (paper eq. 2) leaves the float range.
+
+    A1 = (T1 + T2)/(T1 T2) and A2 = 1/(T1 T2) must be finite and > 0, and A3, A4 finite and,
+    for K != 0, non-zero: T1 = T2 = 1e-200 (A2 = 1e400) or T1 = T2 = 1e300 (A2 = 1e-600) cannot
+    be simulated, fitted or realized, so they are refused here, once, with the rule named.
+    """
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        prod = np.float64(p.T1) * np.float64(p.T2)
+        coeffs = {"A1": (np.float64(p.T1) + p.T2) / prod, "A2": 1.0 / prod,
+                  "A3": np.float64(p.K) * p.T3 / prod, "A4": np.float64(p.K) / prod}
+    bad = [k for k, v in coeffs.items()
+           if not np.isfinite(v) or (k in ("A1", "A2") and v <= 0.0) or (p.K != 0.0 and v == 0.0)]
+    if bad:
+        shown = ", ".join(f"{k} = {float(coeffs[k]):.3g}" for k in bad)
+        raise ParameterError(
+            f"K={p.K!r}, T1={p.T1!r}, T2={p.T2!r}, T3={p.T3!r} give coefficients outside the float "
+            f"range ({shown}; A1 = (T1+T2)/(T1 T2), A2 = 1/(T1 T2), A3 = K T3/(T1 T2), "
+            "A4 = K/(T1 T2) must be finite and non-zero)"
+        )
 
 
 PilotModel = Union[PilotParams, PilotCoeffs]

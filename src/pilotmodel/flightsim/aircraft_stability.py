@@ -10,7 +10,7 @@ completed with the pilot exactly as in :func:`~pilotmodel.flightsim.run_experime
 ``u = -(h - h_ref)/input_scale_ft``,  ``yoke = F(s) u``,
 ``elevator_cmd = -yoke_gain yoke + pitch_gain_per_deg (theta - theta_trim)``.
 
-The margins are then found with the delay exact (see :mod:`pilotmodel.flightsim.loop`).
+The margins are then found with the delay exact (see :mod:`pilotmodel.flightsim.loop_margins`).
 The paper's warning, in numbers: the critical gain ``K_critical`` (over-intervention)
 and the critical delay ``tau_critical`` (fatigue) at which the loop becomes unstable.
 """
@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from .._validate import check_nonnegative, check_positive
 from ..model import PilotModel, PilotParams
 from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint
-from .loop import LinearPlant, LoopAnalysis, analyze_loop
+from .loop_margins import LinearPlant, LoopAnalysis, analyze_loop
 from .spec import ExperimentSpec
 
 __all__ = ["StabilityBoundary", "StabilityResult", "linearize", "loop_plant", "stability",

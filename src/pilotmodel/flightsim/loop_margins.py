@@ -38,14 +38,23 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
 from .._validate import frozen_array
-from ..errors import ConvergenceError, DataError
+from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotModel
 
-__all__ = ["LinearPlant", "LoopAnalysis", "analyze_loop", "closed_loop_unstable_count"]
+__all__ = ["MAX_DELAY_S", "LinearPlant", "LoopAnalysis", "analyze_loop", "check_analysable",
+           "closed_loop_unstable_count"]
 
 #: The stability contour is Re s = -SIGMA (1/s).
 SIGMA = 1e-6
 _W_MIN, _W_MAX = 1e-8, 1e4
+
+#: The pilots the analysis is built for, and answers in bounded time: a total delay (the pilot's
+#: and any extra) up to MAX_DELAY_S (the winding count must follow the delay's phase, tau omega,
+#: at 0.3 rad a step: 1e6 s would need 1e7 points a decade), pilot poles and zero between
+#: 1/MAX_TIME_CONSTANT_S and 1/MIN_TIME_CONSTANT_S rad/s, and a gain |K| in [MIN_GAIN, MAX_GAIN].
+MAX_DELAY_S = 100.0
+MIN_TIME_CONSTANT_S, MAX_TIME_CONSTANT_S = 1e-6, 1e6
+MIN_GAIN, MAX_GAIN = 1e-9, 1e9
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -143,6 +152,45 @@ class LoopAnalysis:
     crossovers: tuple[tuple[float, float], ...]
 
 
+def check_analysable(pilot: PilotModel, *, extra_delay: float = 0.0) -> None:
+    """Refuse a pilot outside the range the loop analysis answers for in bounded time.
+
+    Raises ParameterError naming the parameter, the bound and the value: a delay (with
+    ``extra_delay``) above :data:`MAX_DELAY_S`, a pole or zero whose time constant lies outside
+    [:data:`MIN_TIME_CONSTANT_S`, :data:`MAX_TIME_CONSTANT_S`], a gain K = 0 (no loop: the margins
+    are the aircraft's alone) or |K| outside [:data:`MIN_GAIN`, :data:`MAX_GAIN`].
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> check_analysable(PilotParams(K=1.0, T1=1.0, T2=0.2, T3=0.5, tau=1e6))
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: tau = 1e+06 s: the loop analysis handles delays up to 100 s
+    """
+    c = pilot.to_coeffs()
+    tau = c.tau + extra_delay
+    if not tau <= MAX_DELAY_S:
+        raise ParameterError(f"tau = {tau:.6g} s: the loop analysis handles delays up to {MAX_DELAY_S:g} s")
+    k = c.dc_gain
+    if k == 0.0 or c.A4 == 0.0:
+        raise ParameterError("K = 0: the pilot closes no loop (the margins would be the aircraft's "
+                             "alone); stability needs a pilot gain K != 0")
+    if not MIN_GAIN <= abs(k) <= MAX_GAIN:
+        raise ParameterError(f"K = {k:.6g}: the loop analysis handles pilot gains with "
+                             f"{MIN_GAIN:g} <= |K| <= {MAX_GAIN:g}")
+    corners = [("pole", abs(complex(p))) for p in c.poles()]
+    if c.A3 != 0.0:
+        corners.append(("zero", abs(c.A4 / c.A3)))
+    lo, hi = 1.0 / MAX_TIME_CONSTANT_S, 1.0 / MIN_TIME_CONSTANT_S
+    for what, w in corners:
+        if not lo <= w <= hi:
+            raise ParameterError(
+                f"the pilot's {what} at {w:.6g} rad/s (time constant {1.0 / w if w else math.inf:.6g} s): "
+                f"the loop analysis handles time constants from {MIN_TIME_CONSTANT_S:g} s to "
+                f"{MAX_TIME_CONSTANT_S:g} s")
+
+
 def _loop(pilot: PilotModel, plant: LinearPlant, s: NDArray[np.complexfloating[Any, Any]],
           *, gain: float = 1.0, extra_delay: float = 0.0) -> NDArray[np.complex128]:
     c = pilot.to_coeffs()
@@ -174,6 +222,7 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
         When the winding count does not settle on a whole number (a root on the
         contour, or a grid that cannot be refined enough).
     """
+    check_analysable(pilot)
     p_open = int(np.count_nonzero(plant.poles().real > -SIGMA))
     p_open += int(np.count_nonzero(pilot.to_coeffs().poles().real > -SIGMA))
     w = np.concatenate(([0.0], np.geomspace(_W_MIN, _W_MAX, 3000)))
@@ -193,6 +242,9 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
         if w.size > 2_000_000:
             break
     step = np.angle(vals[1:] / vals[:-1])
+    if not np.all(np.isfinite(vals)):
+        raise ConvergenceError("stability count: 1 + L(s) is not finite on the contour (the plant or "
+                               "the pilot overflows the float range there)")
     if np.any(np.abs(step) > 0.3) or np.any(vals == 0):
         raise ConvergenceError("stability count: 1 + L(s) passes through 0 on the contour "
                                "(a closed-loop root on the stability boundary)")
@@ -247,13 +299,16 @@ def analyze_loop(pilot: PilotModel, plant: LinearPlant, *, w_min: float = 1e-4,
     >>> round(a.phase_margin_deg, 2), round(a.delay_margin_s, 4)
     (54.66, 1.0371)
     """
+    check_analysable(pilot)
     grid = np.geomspace(w_min, w_max, 20000)
 
     def im_l(w: NDArray[np.float64] | float) -> NDArray[np.float64] | float:
         return np.imag(_loop(pilot, plant, 1j * np.asarray(w, dtype=np.float64)))
 
     def mag_l(w: NDArray[np.float64] | float) -> NDArray[np.float64] | float:
-        return np.log(np.abs(_loop(pilot, plant, 1j * np.asarray(w, dtype=np.float64))))
+        # log|L| (|L| = 0 where the plant has a zero on the axis: -inf, a sign like any other)
+        with np.errstate(divide="ignore"):
+            return np.log(np.abs(_loop(pilot, plant, 1j * np.asarray(w, dtype=np.float64))))
 
     cross: list[tuple[float, float]] = []
     for w in _roots(im_l, grid):

@@ -8,7 +8,9 @@ one sample at a time with no approximation beyond floating point:
   :func:`pilotmodel.simulate` and the identification fitter), and the state of
   the controllable-canonical realization ``A = [[0, 1], [-A2, -A1]]``,
   ``B = [0, 1]^T``, ``C = [A4, A3]`` is propagated with the matrix exponential of
-  the augmented matrix ``[[A, B, 0], [0, 0, 1], [0, 0, 0]]``.
+  the augmented matrix ``[[A, B, 0], [0, 0, 1], [0, 0, 0]]`` — the blocks of the project's
+  one discretization, :func:`pilotmodel.simulation.discretize.hold_blocks`, and its
+  whole-sample rule for the delay, :func:`~pilotmodel.simulation.discretize.split_delay`.
 * **Exact fractional delay.**  Write ``tau = (M - g) h`` with ``M = ceil(tau/h)``
   and ``0 <= g < 1``.  The output at ``t_k`` is the undelayed output at
   ``t_k - tau = t_(k-M) + g h``, computed exactly from the stored state at
@@ -32,22 +34,23 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
 from scipy.signal import lfilter
 
 from .._validate import check_nonnegative, check_positive
 from ..errors import DataError, ParameterError
 from ..model import PilotModel
+from ..simulation.discretize import hold_blocks, split_delay
 
 __all__ = ["OnlinePilot", "colored_noise"]
 
-#: Relative tolerance under which tau/h is treated as a whole number of samples.
-_WHOLE_RTOL = 1e-9
-
-
 @dataclass(frozen=True, kw_only=True, slots=True)
 class _Propagator:
-    """x(t0 + s) = Phi x0 + G1 u0 + G2 slope for an input u0 + slope (t - t0)."""
+    """x(t0 + s) = Phi x0 + G1 u0 + G2 slope for an input u0 + slope (t - t0).
+
+    The blocks are the project's one exact discretization
+    (:func:`pilotmodel.simulation.discretize.hold_blocks`), unpacked into floats: its ``G1``
+    multiplies the input's change over the step, ``slope s``, hence ``G2 = G1 s``.
+    """
 
     phi: tuple[float, float, float, float]
     g1: tuple[float, float]
@@ -55,15 +58,10 @@ class _Propagator:
 
     @classmethod
     def build(cls, a1: float, a2: float, s: float) -> _Propagator:
-        m = np.zeros((4, 4))
-        m[0, 1] = 1.0
-        m[1, 0] = -a2
-        m[1, 1] = -a1
-        m[1, 2] = 1.0          # B = [0, 1]^T
-        m[2, 3] = 1.0          # u' = slope
-        e = expm(m * s)
+        b = hold_blocks([[0.0, 1.0], [-a2, -a1]], [[0.0], [1.0]], s)   # B = [0, 1]^T
+        e, g0, g1 = b.Phi, b.G0[:, 0], b.G1[:, 0] * s
         return cls(phi=(float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1])),
-                   g1=(float(e[0, 2]), float(e[1, 2])), g2=(float(e[0, 3]), float(e[1, 3])))
+                   g1=(float(g0[0]), float(g0[1])), g2=(float(g1[0]), float(g1[1])))
 
 
 class OnlinePilot:
@@ -98,12 +96,11 @@ class OnlinePilot:
             raise ParameterError(f"n_samples must be >= 1, got {n_samples!r}")
         c = model.to_coeffs()
         tau = check_nonnegative("tau", c.tau)
-        q = tau / h
-        if abs(q - round(q)) <= _WHOLE_RTOL * max(1.0, q):
-            m, g = round(q), 0.0
-        else:
-            m = math.ceil(q)
-            g = m - q
+        # tau = whole h + eps (the one rule for whole samples): M = whole (+1 with a fraction),
+        # and the sub-step g h = h - eps reaches t_(k-M) + g h = t_k - tau.
+        split = split_delay(tau, h)
+        m = split.shift
+        g = split.theta / h if split.fractional else 0.0
         self._dt = h
         self._m = int(m)
         self._g = float(g)
