@@ -26,8 +26,11 @@ import control
 import numpy as np
 from scipy import signal
 
+from pilotmodel._blas import limit_blas_threads
 from pilotmodel.circuits import (
+    MonteCarloSpec,
     NgspiceRunner,
+    OpAmpModel,
     SynthesisSpec,
     default_input,
     get_opamp,
@@ -93,12 +96,13 @@ def spice_section(runner: NgspiceRunner) -> None:
         "(snapped values) | ngspice s |"
     )
     print("|---|---:|---|---:|---:|---:|---:|")
-    t, u = default_input(PAPER)
+    rec = default_input(PAPER)
+    t, u = rec.t, rec.u
     for topo in ("paper", "state-variable"):
         d = synthesize(PAPER, SynthesisSpec(topology=topo))
         dev = realized(d).response_deviation
         for kind in ("ideal", "single-pole", "boyle"):
-            v = verify_spice(d, t, u, runner=runner, opamp=get_opamp("TL072"), model_kind=kind, ac=False)
+            v = verify_spice(d, t, u, runner=runner, opamp=OpAmpModel.named("TL072", kind=kind), ac=False)
             print(
                 f"| {topo} | {d.n_opamps} | TL072 {kind} | {v.nrmse_vs_rational:.2e} | "
                 f"{v.nrmse_vs_exact:.3f} | {dev:.2e} | {v.elapsed:.2f} |"
@@ -108,13 +112,15 @@ def spice_section(runner: NgspiceRunner) -> None:
 
 def mc_section(runner: NgspiceRunner) -> None:
     print("## 3. Monte Carlo, 200 runs (R 1 %, C 5 %), paper topology\n")
-    t, u = default_input(PAPER)
+    rec = default_input(PAPER)
+    t, u = rec.t, rec.u
     d = synthesize(PAPER, SynthesisSpec())
     t0 = time.perf_counter()
-    monte_carlo(d, t, u, n=200, seed=1, runner=None, opamp=get_opamp("TL072"))
+    mcs = MonteCarloSpec(runs=200, seed=1)
+    monte_carlo(d, t, u, runner=None, opamp=get_opamp("TL072"), spec=mcs)
     t_an = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mc = monte_carlo(d, t, u, n=200, seed=1, runner=runner, opamp=get_opamp("TL072"))
+    mc = monte_carlo(d, t, u, runner=runner, opamp=get_opamp("TL072"), spec=mcs)
     t_sp = time.perf_counter() - t0 - t_an
     agree = float(np.max(np.abs(mc.errors - mc.errors_analytic)))
     print(
@@ -133,6 +139,7 @@ def mc_section(runner: NgspiceRunner) -> None:
 
 
 def main() -> None:
+    limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     runner = NgspiceRunner(timeout=600)
     delay_section()
     spice_section(runner)

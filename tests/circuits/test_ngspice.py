@@ -13,8 +13,11 @@ import pytest
 
 from pilotmodel.circuits import (
     Deck,
+    MonteCarloSpec,
     NgspiceRunner,
+    OpAmpModel,
     SynthesisSpec,
+    VerificationSpec,
     get_opamp,
     monte_carlo,
     opamp_subckt,
@@ -25,6 +28,7 @@ from pilotmodel.circuits import (
 from pilotmodel.circuits.montecarlo import draw_samples
 from pilotmodel.errors import ExternalToolError
 from pilotmodel.model import PilotCoeffs
+from pilotmodel.signals import Recording
 
 pytestmark = pytest.mark.ngspice
 
@@ -69,7 +73,7 @@ def test_runner_timeout() -> None:
 def test_tl072_circuit_matches_the_rational_model(topology: str) -> None:
     t, u = _step()
     d = synthesize(PAPER, SynthesisSpec(topology=topology, delay_order=2))
-    v = verify_spice(d, t, u, runner=RUNNER, opamp=get_opamp("TL072"), model_kind="boyle")
+    v = verify_spice(d, t, u, runner=RUNNER, opamp=OpAmpModel.named("TL072", kind="boyle"))
     # the realized (snapped) circuit differs from the target by its response deviation (~0.1 %)
     assert v.nrmse_vs_rational < 2e-3, v.nrmse_vs_rational
     # Padé [2/2] vs the true delay: the gap is the approximation's, 2-5 % NRMSE on a step
@@ -86,11 +90,10 @@ def test_ideal_opamps_and_laplace_sources() -> None:
     r = realize(
         PAPER,
         SynthesisSpec(delay_order=2),
-        opamp_model="ideal",
-        recording_t=t,
-        recording_u=u,
+        opamp=OpAmpModel.named("TL072", kind="ideal"),
+        recording=Recording(t=t, u=u, y=np.zeros_like(t)),
         runner=RUNNER,
-        ac=False,
+        verification=VerificationSpec(ac=False),
     )
     assert r.spice is not None and r.spice.nrmse_vs_rational < 2e-3
     assert r.laplace is not None
@@ -124,7 +127,7 @@ def test_boyle_model_follower_slew_and_bias(part: str) -> None:
 def test_monte_carlo_in_ngspice_agrees_with_the_analytic_runs() -> None:
     t, u = _step(5.0, 0.02)
     d = synthesize(PAPER, SynthesisSpec(delay_order=2))
-    mc = monte_carlo(d, t, u, n=3, seed=7, runner=RUNNER, opamp=get_opamp("TL072"))
+    mc = monte_carlo(d, t, u, runner=RUNNER, opamp=get_opamp("TL072"), spec=MonteCarloSpec(runs=3, seed=7))
     assert mc.errors.shape == (3,) and mc.errors_analytic.shape == (3,)
     # single-pole op-amps (GBW 3 MHz) vs ideal: the difference is far below the tolerance spread
     np.testing.assert_allclose(mc.errors, mc.errors_analytic, rtol=0.2, atol=2e-4)

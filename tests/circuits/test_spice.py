@@ -13,11 +13,12 @@ from pilotmodel.circuits import (
     BOM_COLUMNS,
     Deck,
     FakeSpiceRunner,
+    OpAmpModel,
     SynthesisSpec,
     TranSettings,
+    VerificationSpec,
     design_deck,
     error_lines,
-    get_opamp,
     in_series,
     ltspice_netlist,
     realize,
@@ -42,7 +43,7 @@ def test_titles_cannot_inject_lines_or_commands() -> None:
     t = np.array([0.0, 1.0, 2.0])
     deck = design_deck(
         d,
-        opamp=get_opamp("TL072"),
+        opamp=OpAmpModel.named("TL072"),
         t=t,
         u=np.array([0.0, 1.0, 1.0]),
         tran=TranSettings(tstep=1e-2, tstop=2.0),
@@ -70,7 +71,7 @@ def test_deck_structure() -> None:
     d = synthesize(PAPER, SynthesisSpec(delay_order=2))
     t = np.linspace(0, 5, 251)
     deck = design_deck(
-        d, opamp=get_opamp("TL072"), t=t, u=np.ones_like(t), tran=TranSettings(tstep=2e-3, tstop=5.0)
+        d, opamp=OpAmpModel.named("TL072"), t=t, u=np.ones_like(t), tran=TranSettings(tstep=2e-3, tstop=5.0)
     )
     text = deck.text
     assert text.endswith(".end\n")
@@ -127,7 +128,7 @@ def test_realize_with_a_fake_runner_and_the_writer(tmp_path) -> None:  # type: i
     fake = _fake(holder)
     spec = SynthesisSpec(delay_order=2)
     holder.append(synthesize(PAPER, spec))
-    r = realize(PAPER, spec, runner=fake, laplace=False)
+    r = realize(PAPER, spec, runner=fake, verification=VerificationSpec(laplace=False))
     assert len(fake.calls) == 1
     s = r.summary()
     assert s["spice"]["nrmse_vs_rational"] < 1e-3  # the fake is the rational model itself
@@ -169,7 +170,7 @@ def test_schematic_is_svg_with_every_part_and_the_parallel_branches() -> None:
 def test_ltspice_netlist_carries_its_input_file() -> None:
     d = synthesize(PAPER, SynthesisSpec(delay_order=2))
     t = np.linspace(0.0, 2.0, 11)
-    deck = ltspice_netlist(d, opamp=get_opamp("TL072"), t=t, u=np.ones_like(t),
+    deck = ltspice_netlist(d, opamp=OpAmpModel.named("TL072"), t=t, u=np.ones_like(t),
                            tran=TranSettings(tstep=1e-2, tstop=2.0))
     assert deck.name == "circuit_ltspice.net"  # not *.cir: ngspice batch runs of *.cir skip it
     assert "PWL file=input_ltspice.txt" in deck.text and ".control" not in deck.text

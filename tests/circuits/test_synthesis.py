@@ -140,3 +140,25 @@ def test_every_sign_combination_gives_plus_f(topology: str, a3: float, a4: float
     h_mna = mna_response(design_elements(d), s, {"in": 1.0}, "out")
     tn, td = d.target_transfer()
     assert np.max(np.abs(h_mna - _h(tn, td, s))) < 0.01 * np.max(np.abs(_h(tn, td, s)))
+
+
+@pytest.mark.parametrize("topology", ["paper", "state-variable"])
+@pytest.mark.parametrize("order", [1, 2, 3])
+@pytest.mark.parametrize(
+    ("a3", "a4"),
+    [(-0.3, 5.0), (0.3, -5.0), (3.0, -0.3), (-3.0, 0.3), (0.0, 3.0), (0.0, -3.0), (3.0, 0.0)],
+)
+def test_signs_are_derived_not_searched(topology: str, order: int, a3: float, a4: float) -> None:
+    """One term much smaller than the other, of opposite sign, or one term alone with |K| = 1.5:
+    a search that kept any wiring within 50 % of the target took the wrong one here (13-33 %
+    response deviation); the derived signs give +F(s) P(s) every time."""
+    m = PilotCoeffs(A1=3.0 if a3 == 0.0 else 4.0, A2=2.0 if a3 == 0.0 else 6.0, A3=a3, A4=a4, tau=0.4)
+    d = synthesize(m, SynthesisSpec(topology=topology, delay_order=order))
+    assert realized(d).response_deviation < 0.005
+    s = 1j * np.logspace(-1, 1, 7)
+    h_mna = mna_response(design_elements(d), s, {"in": 1.0}, "out")
+    tn, td = d.target_transfer()
+    assert np.max(np.abs(h_mna - _h(tn, td, s))) < 0.01 * np.max(np.abs(_h(tn, td, s)))
+    # an inverter only where the topology's sign and the all-pass chain's sign differ
+    n_inv = sum(st.kind == "inverter" for st in d.stages)
+    assert n_inv <= 1

@@ -1,19 +1,34 @@
 """Analog realization of the pilot model: ARC op-amp synthesis with standard parts, SPICE decks,
 ngspice verification, Monte Carlo, bill of materials and schematic (paper section V).
 
-Main entry points: :func:`realize` (model -> :class:`Realization`) and
-:func:`write_realization` (the ``--out`` folder).  Lower level: :func:`synthesize`
-(-> :class:`Design`), :func:`design_deck`, :class:`NgspiceRunner` / :class:`FakeSpiceRunner`,
-:func:`verify_spice`, :func:`monte_carlo`, the E-series helpers.
+Main entry points: :func:`realize` (model -> :class:`Realization`, options as
+:class:`SynthesisSpec`, :class:`VerificationSpec`, :class:`MonteCarloSpec` and an
+:class:`OpAmpModel`) and :func:`write_realization` (the ``--out`` folder).  Lower level:
+:func:`synthesize` (-> :class:`Design`; one module per topology in
+:mod:`pilotmodel.circuits.topologies`, one per section kind in
+:mod:`pilotmodel.circuits.sections`), :func:`design_deck`, :class:`NgspiceRunner` /
+:class:`FakeSpiceRunner`, :func:`verify_spice`, :func:`monte_carlo`, the E-series helpers.
 """
 
 from .analysis import BiasCheck, Realized, Sensitivity, bias_check, realized, sensitivity
+from .comparison import TopologyComparison, TopologyFigures, compare_topologies
+from .design import Design, Part
 from .eseries import SERIES, TOLERANCE, format_value, in_series, series_values, snap
 from .files import BOM_COLUMNS, write_realization
 from .montecarlo import MonteCarlo, draw_samples, monte_carlo
 from .ngspice import FakeSpiceRunner, NgspiceRunner, SpiceRun, SpiceRunner, error_lines
-from .opamps import MODEL_KINDS, OPAMPS, OpAmpSpec, get_opamp, opamp_subckt
-from .realize import LaplaceCheck, Realization, default_input, realize
+from .opamps import MODEL_KINDS, OPAMPS, ModelKind, OpAmpModel, OpAmpSpec, get_opamp, opamp_subckt
+from .realize import MAX_TRANSIENT_POINTS, LaplaceCheck, Realization, default_input, realize
+from .spec import (
+    DELAY_KINDS,
+    MAX_DELAY_ORDER,
+    TOPOLOGIES,
+    DelayKind,
+    MonteCarloSpec,
+    SynthesisSpec,
+    TopologyName,
+    VerificationSpec,
+)
 from .spice import (
     Deck,
     TranSettings,
@@ -24,11 +39,15 @@ from .spice import (
     sanitize_title,
 )
 from .stages import Element, Stage, chain_transfer, stage_transfer
-from .synthesis import TOPOLOGIES, Design, Part, SynthesisSpec, synthesize
+from .synthesis import as_coeffs, synthesize
+from .topologies import Topology, get_topology
 from .verify import AcComparison, SpiceVerification, nrmse, verify_spice
 
 __all__ = [
     "BOM_COLUMNS",
+    "DELAY_KINDS",
+    "MAX_DELAY_ORDER",
+    "MAX_TRANSIENT_POINTS",
     "MODEL_KINDS",
     "OPAMPS",
     "SERIES",
@@ -37,12 +56,16 @@ __all__ = [
     "AcComparison",
     "BiasCheck",
     "Deck",
+    "DelayKind",
     "Design",
     "Element",
     "FakeSpiceRunner",
     "LaplaceCheck",
+    "ModelKind",
     "MonteCarlo",
+    "MonteCarloSpec",
     "NgspiceRunner",
+    "OpAmpModel",
     "OpAmpSpec",
     "Part",
     "Realization",
@@ -53,15 +76,23 @@ __all__ = [
     "SpiceVerification",
     "Stage",
     "SynthesisSpec",
+    "Topology",
+    "TopologyComparison",
+    "TopologyFigures",
+    "TopologyName",
     "TranSettings",
+    "VerificationSpec",
+    "as_coeffs",
     "bias_check",
     "chain_transfer",
+    "compare_topologies",
     "default_input",
     "design_deck",
     "draw_samples",
     "error_lines",
     "format_value",
     "get_opamp",
+    "get_topology",
     "in_series",
     "laplace_deck",
     "ltspice_netlist",

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .design import Design
 from .opamps import OpAmpSpec
 from .stages import stage_transfer
-from .synthesis import Design
 
 __all__ = ["BiasCheck", "Realized", "Sensitivity", "bias_check", "realized", "sensitivity"]
 

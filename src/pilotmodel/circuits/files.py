@@ -13,15 +13,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
-import math
 import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._files import atomic_write_text
+from .._json import dumps
 from ..errors import MissingDependencyError
 from .realize import Realization
 from .schematic import draw_schematic
@@ -29,22 +26,6 @@ from .schematic import draw_schematic
 __all__ = ["BOM_COLUMNS", "write_realization"]
 
 BOM_COLUMNS = ("reference", "value", "series", "tolerance", "dielectric", "stage", "role")
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, complex):
-        return {"re": obj.real, "im": obj.imag}
-    return obj
 
 
 def _csv(header: list[str], rows: list[list[Any]]) -> str:
@@ -72,6 +53,18 @@ def write_realization(
     -------
     list of str
         The file names written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pilotmodel.circuits import SynthesisSpec, VerificationSpec, realize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> r = realize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...             SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False))
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     names = write_realization(folder, r, schematic=False)
+    >>> sorted(names)
+    ['bom.csv', 'circuit.cir', 'input.pwl', 'input_laplace.pwl', 'laplace.cir', 'summary.json']
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -130,5 +123,5 @@ def write_realization(
                 f"schematic.svg not drawn: {exc}",
             ]
     summary["files"] = sorted({*written, "summary.json"})
-    put("summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
+    put("summary.json", dumps(summary, indent=2) + "\n")
     return written

@@ -14,29 +14,54 @@ milliseconds each, which separates tolerance effects from op-amp effects.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..delay import model_factors, simulate_factors
-from ..errors import ParameterError
+from ..progress import Progress
+from .design import Design
 from .ngspice import SpiceRunner
-from .opamps import OpAmpSpec
+from .opamps import ModelKind, OpAmpModel, OpAmpSpec
+from .references import rational_output, transfer_output
+from .spec import MonteCarloSpec
 from .spice import Deck, design_deck
-from .synthesis import Design
 from .verify import nrmse, parse_wrdata, tran_settings
 
-__all__ = ["MonteCarlo", "draw_samples", "monte_carlo"]
+__all__ = ["MonteCarlo", "MonteCarloSpec", "draw_samples", "monte_carlo", "monte_carlo_deck"]
 
 
 def draw_samples(design: Design, n: int, *, seed: int | None = 0) -> dict[str, NDArray[np.float64]]:
-    """``n`` draws of every passive part: reference -> values (Ω or F)."""
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise ParameterError(f"number of Monte Carlo runs must be an integer >= 1, got {n!r}")
-    rng = np.random.default_rng(seed)
+    """``n`` draws of every passive part: reference -> values (Ω or F).
+
+    Parameters
+    ----------
+    design : Design
+    n : int
+        Number of draws, >= 1.
+    seed : int or None
+        Seed (an integer >= 0), or None for fresh entropy.
+
+    Returns
+    -------
+    dict
+        Part reference -> ``n`` values, each ``nominal (1 + tol z / 3)`` with z a standard
+        normal truncated at +-3 (no part outside its tolerance band).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> draws = draw_samples(d, 4, seed=1)
+    >>> c1 = next(p for p in d.parts if p.ref == "C1")
+    >>> len(draws["R1"]), bool(abs(draws["C1"] / c1.value - 1).max() <= c1.tolerance)
+    (4, True)
+    """
+    spec = MonteCarloSpec(runs=n, seed=seed)  # checks n and seed
+    rng = np.random.default_rng(spec.seed)
     out: dict[str, NDArray[np.float64]] = {}
     for p in design.parts:
         if p.kind == "OPAMP":
@@ -74,7 +99,7 @@ class MonteCarlo:
     yield_fraction: float
     yield_analytic: float
     seed: int | None
-    model_kind: str
+    model_kind: ModelKind
     r_tolerance: float
     c_tolerance: float
     elapsed: float = 0.0
@@ -113,8 +138,7 @@ def monte_carlo_deck(
     *,
     t: ArrayLike,
     u: ArrayLike,
-    opamp: OpAmpSpec | None,
-    model_kind: str,
+    opamp: OpAmpModel,
     max_step: float,
 ) -> Deck:
     """One deck running every sample: ``alter`` the parts, ``tran``, write ``mc_NNNN.txt``."""
@@ -123,7 +147,6 @@ def monte_carlo_deck(
     base = design_deck(
         design,
         opamp=opamp,
-        model_kind=model_kind,
         t=tt,
         u=uu,
         tran=tran,
@@ -159,16 +182,10 @@ def monte_carlo(
     t: ArrayLike,
     u: ArrayLike,
     *,
-    n: int = 200,
-    seed: int | None = 0,
-    limit: float = 0.02,
     runner: SpiceRunner | None,
     opamp: OpAmpSpec | None,
-    model_kind: str = "single-pole",
-    max_step: float = 5e-3,
-    chunk: int = 25,
-    workers: int = 2,
-    progress: Callable[[int], None] | None = None,
+    spec: MonteCarloSpec | None = None,
+    progress: Progress | None = None,
 ) -> MonteCarlo:
     """Monte Carlo of the design over its part tolerances.
 
@@ -177,57 +194,59 @@ def monte_carlo(
     design : Design
     t, u : array_like
         Uniform input samples.
-    n : int
-        Number of runs (>= 200 recommended).
-    seed : int or None
-        Seed of the draws (reproducible).
-    limit : float
-        Yield limit on the NRMSE against the rational-delay model (default 2 % of range).
     runner : SpiceRunner or None
         None: analytic runs only (``errors`` is then empty).
     opamp : OpAmpSpec or None
-    model_kind : str
-        Op-amp model in the SPICE runs; default ``"single-pole"`` (A0, GBW, Ro), since at
-        sub-hertz frequencies the spread comes from the passives and the macromodel would
-        make each run about ten times slower.
-    max_step : float
-        Output/integration step, s.
-    chunk, workers : int
-        Runs per ngspice process, and processes at a time.
-    progress : callable, optional
-        Called with the number of runs finished after each chunk.
+        The part in the SPICE runs, modelled as ``spec.opamp_kind`` says (None only with
+        ``opamp_kind="ideal"``).
+    spec : MonteCarloSpec, optional
+        Runs, seed, yield limit, op-amp model, step, chunks (default ``MonteCarloSpec()``:
+        200 runs, seed 0, limit 2 %, single-pole op-amps).
+    progress : Progress, optional
+        Called as ``progress(runs finished, runs, "monte carlo")`` after each chunk.
 
     Returns
     -------
     MonteCarlo
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> t = np.arange(0.0, 5.0, 0.02)
+    >>> mc = monte_carlo(d, t, (t >= 0.3).astype(float), runner=None, opamp=None,
+    ...                  spec=MonteCarloSpec(runs=20, seed=1, opamp_kind="ideal"))
+    >>> mc.n_runs, mc.errors.size, bool(0 < mc.errors_analytic.max() < 0.05)
+    (20, 0, True)
     """
-    if not (isinstance(limit, int | float) and limit > 0):
-        raise ParameterError(f"Monte Carlo yield limit must be > 0, got {limit!r}")
+    spec = spec or MonteCarloSpec()
+    n, seed, limit, max_step, chunk = spec.runs, spec.seed, spec.limit, spec.max_step, spec.chunk
+    op = OpAmpModel(part=opamp, kind=spec.opamp_kind)
     tt, uu = np.asarray(t, float), np.asarray(u, float)
     samples = draw_samples(design, n, seed=seed)
     tran = tran_settings(tt, max_step=max_step)
     m = round(tran.tstop / tran.tstep) + 1
     grid = np.arange(m) * tran.tstep
     ug = np.interp(grid, tt - tt[0], uu)
-    ref = simulate_factors(model_factors(design.target, design.delay), grid, ug, initial="steady")
+    ref = rational_output(design, grid, ug)
     # analytic: exact rational response of each drawn circuit (ideal op-amps)
     ea = np.empty(n)
     for i in range(n):
-        num, den = design.transfer({k: v[i] for k, v in samples.items()})
-        y = simulate_factors([(num, den)], grid, ug, initial="steady")
+        y = transfer_output(design.transfer({k: v[i] for k, v in samples.items()}), grid, ug)
         ea[i] = nrmse(y, ref)
     es = np.empty(0)
     elapsed = 0.0
     if runner is not None:
         # chunks of runs, each one ngspice process, two at a time (ngspice is single-threaded)
-        starts = list(range(0, n, max(1, int(chunk))))
+        starts = list(range(0, n, chunk))
 
         def one(lo: int) -> tuple[int, NDArray[np.float64], float]:
-            hi = min(lo + max(1, int(chunk)), n)
+            hi = min(lo + chunk, n)
             part = {k: v[lo:hi] for k, v in samples.items()}
-            deck = monte_carlo_deck(
-                design, part, t=tt, u=uu, opamp=opamp, model_kind=model_kind, max_step=max_step
-            )
+            deck = monte_carlo_deck(design, part, t=tt, u=uu, opamp=op, max_step=max_step)
             run = runner.run(deck)
             out = np.empty(hi - lo)
             for i in range(hi - lo):
@@ -236,13 +255,15 @@ def monte_carlo(
             return lo, out, run.elapsed
 
         es = np.empty(n)
-        with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
+        done = 0
+        with ThreadPoolExecutor(max_workers=spec.workers) as pool:
             for lo, errs, el in pool.map(one, starts):
                 es[lo : lo + errs.size] = errs
                 elapsed += el
+                done += errs.size
                 if progress is not None:
-                    progress(errs.size)
-    spec = design.spec
+                    progress(done, n, "monte carlo")
+    parts = design.spec
     return MonteCarlo(
         n_runs=int(n),
         errors=es,
@@ -251,8 +272,8 @@ def monte_carlo(
         yield_fraction=float(np.mean(es <= limit)) if es.size else float(np.mean(ea <= limit)),
         yield_analytic=float(np.mean(ea <= limit)),
         seed=seed,
-        model_kind=model_kind,
-        r_tolerance=spec.resistor_tolerance,
-        c_tolerance=spec.capacitor_tolerance,
+        model_kind=spec.opamp_kind,
+        r_tolerance=parts.resistor_tolerance,
+        c_tolerance=parts.capacitor_tolerance,
         elapsed=elapsed,
     )

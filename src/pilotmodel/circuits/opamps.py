@@ -33,10 +33,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 from ..errors import ParameterError
 
-__all__ = ["OPAMPS", "OpAmpSpec", "get_opamp", "opamp_subckt"]
+__all__ = ["MODEL_KINDS", "OPAMPS", "ModelKind", "OpAmpModel", "OpAmpSpec", "get_opamp", "opamp_subckt"]
+
+#: How an op-amp is modelled in a deck: an ideal VCVS, a linear single-pole model, or the
+#: Boyle-type macromodel generated from datasheet figures.
+ModelKind = Literal["ideal", "single-pole", "boyle"]
 
 #: Thermal voltage at 27 °C (SPICE's default temperature), V.
 VT = 0.025864
@@ -69,6 +74,13 @@ class OpAmpSpec:
     input_type : {"pjf", "njf", "npn", "pnp"}
     source : str
         Where the figures come from.
+
+    Examples
+    --------
+    >>> spec = OpAmpSpec(name="fast", gbw_hz=10e6, slew_v_per_us=20.0, a0=1e5, ib=1e-12,
+    ...                  ios=1e-13, rout=50.0, cmrr_db=90.0)
+    >>> spec.supply, spec.input_type
+    (15.0, 'pjf')
     """
 
     name: str
@@ -153,15 +165,87 @@ OPAMPS: dict[str, OpAmpSpec] = {
 }
 
 #: The model kinds a deck may use.
-MODEL_KINDS = ("ideal", "single-pole", "boyle")
+MODEL_KINDS: tuple[ModelKind, ...] = get_args(ModelKind)
 
 
 def get_opamp(name: str) -> OpAmpSpec:
-    """The parameter set of a known part (case-insensitive)."""
+    """The parameter set of a known part (case-insensitive).
+
+    Parameters
+    ----------
+    name : str
+        ``"TL072"``, ``"OPA2277"`` or ``"LM358"``.
+
+    Returns
+    -------
+    OpAmpSpec
+
+    Raises
+    ------
+    ParameterError
+        An unknown part (the message lists the known ones).
+
+    Examples
+    --------
+    >>> get_opamp("tl072").gbw_hz
+    3000000.0
+    """
     key = str(name).upper()
     if key not in OPAMPS:
         raise ParameterError(f"op-amp must be one of {', '.join(OPAMPS)}, got {name!r}")
     return OPAMPS[key]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class OpAmpModel:
+    """An op-amp as a deck uses it: the part's datasheet figures and how they are modelled.
+
+    Parameters
+    ----------
+    part : OpAmpSpec or None
+        Datasheet figures; ``None`` only with ``kind="ideal"`` (an ideal VCVS needs none).
+    kind : {"boyle", "single-pole", "ideal"}
+        Boyle-type macromodel, linear single-pole model (A0, GBW, Ro) or ideal VCVS.
+
+    Examples
+    --------
+    >>> m = OpAmpModel.named("TL072")
+    >>> m.name, m.kind
+    ('TL072', 'boyle')
+    >>> OpAmpModel.named("LM358", kind="single-pole").with_kind("ideal").kind
+    'ideal'
+    >>> OpAmpModel(part=None, kind="ideal").name
+    'ideal'
+    """
+
+    part: OpAmpSpec | None
+    kind: ModelKind = "boyle"
+
+    def __post_init__(self) -> None:
+        if self.kind not in MODEL_KINDS:
+            raise ParameterError(
+                f"op-amp model kind must be one of {', '.join(MODEL_KINDS)}, got {self.kind!r}"
+            )
+        if self.part is None and self.kind != "ideal":
+            raise ParameterError(f"op-amp model kind {self.kind!r} needs datasheet figures (an OpAmpSpec)")
+
+    @classmethod
+    def named(cls, name: str, *, kind: ModelKind = "boyle") -> OpAmpModel:
+        """The model of a known part (see :data:`OPAMPS`), case-insensitive."""
+        return cls(part=get_opamp(name), kind=kind)
+
+    @property
+    def name(self) -> str:
+        """The part's name (``"ideal"`` when there is no part)."""
+        return self.part.name if self.part is not None else "ideal"
+
+    def with_kind(self, kind: ModelKind) -> OpAmpModel:
+        """The same part modelled another way."""
+        return OpAmpModel(part=self.part, kind=kind)
+
+    def subckt(self, *, name: str = "opamp") -> str:
+        """SPICE text of the 3-terminal subcircuit ``name inp inn out`` (see :func:`opamp_subckt`)."""
+        return opamp_subckt(self.part, kind=self.kind, name=name)
 
 
 def _g(x: float) -> str:
@@ -169,7 +253,7 @@ def _g(x: float) -> str:
 
 
 def opamp_subckt(
-    spec: OpAmpSpec | None, *, kind: str = "boyle", name: str = "opamp", c2: float = 15e-12
+    spec: OpAmpSpec | None, *, kind: ModelKind = "boyle", name: str = "opamp", c2: float = 15e-12
 ) -> str:
     """SPICE text of a 3-terminal op-amp subcircuit ``name inp inn out``.
 

@@ -1,49 +1,141 @@
-"""The high-level entry point: model -> synthesized circuit -> SPICE verification -> Realization."""
+"""The high-level entry point: model -> synthesized circuit -> SPICE verification -> Realization.
+
+:func:`realize` takes the model and three option values (:class:`SynthesisSpec`,
+:class:`VerificationSpec`, :class:`MonteCarloSpec`), the op-amp as an :class:`OpAmpModel`
+and the input as a :class:`~pilotmodel.signals.Recording`, and returns a
+:class:`Realization`.  It refuses, with the bound named, what cannot be simulated in
+bounded time and memory (a transient of more than :data:`MAX_TRANSIENT_POINTS` points), and
+treats a delay within rounding of zero (below :data:`pilotmodel.allpass.TAU_NEGLIGIBLE`) as zero.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from .._display import html_block, html_table, one_line
-from .._validate import frozen_array, uniform_step
+from ..allpass import TAU_NEGLIGIBLE
 from ..delay import DelayChoice, DelayErrorRow, choose_delay, delay_error_table
-from ..errors import ParameterError, PilotModelWarning
-from ..model import PilotModel
+from ..errors import ParameterError, PilotModelWarning, RealizabilityError
+from ..model import PilotCoeffs, TransferModel
+from ..progress import Progress, as_progress
+from ..signals import Provenance, Recording
 from .analysis import BiasCheck, Realized, Sensitivity, bias_check, realized, sensitivity
+from .comparison import TopologyComparison, compare_topologies
+from .design import Design
 from .eseries import format_value
-from .montecarlo import MonteCarlo, monte_carlo
+from .montecarlo import MonteCarlo
+from .montecarlo import monte_carlo as run_monte_carlo
 from .ngspice import NgspiceRunner, SpiceRunner
-from .opamps import MODEL_KINDS, OpAmpSpec, get_opamp
+from .opamps import OpAmpModel
+from .references import exact_output, rational_output
+from .spec import MonteCarloSpec, SynthesisSpec, VerificationSpec
 from .spice import Deck, design_deck, laplace_deck, ltspice_netlist
-from .synthesis import TOPOLOGIES, Design, SynthesisSpec, synthesize
-from .verify import SpiceVerification, model_outputs, nrmse, parse_wrdata, tran_settings, verify_spice
+from .synthesis import as_coeffs, synthesize
+from .verify import SPICE_MAX_STEP, SpiceVerification, nrmse, parse_wrdata, tran_settings, verify_spice
 
-__all__ = ["LaplaceCheck", "Realization", "default_input", "realize"]
+__all__ = [
+    "MAX_INPUT_VOLTS",
+    "MAX_TRANSIENT_POINTS",
+    "LaplaceCheck",
+    "Realization",
+    "default_input",
+    "realize",
+    "without_negligible_delay",
+]
+
+#: Largest transient (points of the ngspice output grid, one per input sample or finer) that
+#: :func:`realize` builds and simulates: about a minute of ngspice with macromodels and a few
+#: hundred MB of memory.  Longer inputs are refused, naming this bound.
+MAX_TRANSIENT_POINTS = 1_000_000
+#: Largest input amplitude, as a multiple of the op-amp supply: a larger input only clips.
+MAX_INPUT_VOLTS = 100.0
+def without_negligible_delay(c: PilotCoeffs) -> PilotCoeffs:
+    """``c`` with tau = 0 when the delay is below :data:`pilotmodel.allpass.TAU_NEGLIGIBLE`.
+
+    Every rational approximation of such a delay is the identity, so the circuit has no
+    all-pass section, and the decks hold no delay line (an ngspice line of 1e-30 s would
+    only shrink its time step).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> c = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=1e-30)
+    >>> without_negligible_delay(c).tau, without_negligible_delay(dataclasses.replace(c, tau=0.1)).tau
+    (0.0, 0.1)
+    """
+    return dataclasses.replace(c, tau=0.0) if 0.0 < c.tau < TAU_NEGLIGIBLE else c
 
 
-def default_input(model: PilotModel, *, dt: float = 0.01) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _check_points(duration: float, dt: float, what: str) -> None:
+    m = max(1, math.ceil(dt / SPICE_MAX_STEP - 1e-9)) if dt > 0 else 1
+    points = duration / dt * m + 1 if dt > 0 else math.inf
+    if not (math.isfinite(points) and points <= MAX_TRANSIENT_POINTS):
+        step = dt / m
+        raise RealizabilityError(
+            f"{what} needs a transient of {points:.3g} points ({duration:.3g} s on a "
+            f"{step * 1e3:.3g} ms grid): more than the {MAX_TRANSIENT_POINTS:,} points realize "
+            "simulates in bounded time and memory"
+        )
+
+
+def default_input(model: TransferModel, *, dt: float = 0.01) -> Recording:
     """The default test input: a unit step at 0.5 s (one-sample ramp), long enough to settle.
 
     Duration max(10 s, 0.5 + tau + 8 T_slow), rounded up to a whole second.
+
+    Parameters
+    ----------
+    model : TransferModel
+    dt : float
+        Sampling step, s.
+
+    Returns
+    -------
+    Recording
+        ``u`` the step, ``y`` zeros, provenance notes saying what it is.
+
+    Raises
+    ------
+    RealizabilityError
+        When the duration needs more than :data:`MAX_TRANSIENT_POINTS` transient points
+        (a delay or time constant too long to simulate in bounded time and memory).
+
+    Examples
+    --------
+    >>> rec = default_input(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667))
+    >>> rec.duration, rec.dt, float(rec.u[49]), float(rec.u[50])
+    (10.0, 0.01, 0.0, 1.0)
     """
-    c = model.to_coeffs()
+    c = as_coeffs(model)
     slow = float(np.min(np.abs(c.poles().real)))
-    t_end = math.ceil(max(10.0, 0.5 + c.tau + 8.0 / slow))
+    t_span = max(10.0, 0.5 + c.tau + 8.0 / slow) if slow > 0 else math.inf
+    _check_points(t_span, dt, f"the default step input for tau = {c.tau:g} s and a slowest time constant of "
+                              f"{1.0 / slow if slow > 0 else math.inf:.3g} s")
+    t_end = math.ceil(t_span)
     t = np.round(np.arange(0.0, t_end + dt / 2, dt), 12)
     u = (t >= 0.5 - 1e-12).astype(float)
-    return t, u
+    return Recording(t=t, u=u, y=np.zeros_like(t),
+                     provenance=Provenance(notes=("default: unit step at 0.5 s",)))
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class LaplaceCheck:
-    """The paper's Laplace-source realization in ngspice (s_xfer + exact line delay)."""
+    """The paper's Laplace-source realization in ngspice (s_xfer + exact line delay).
+
+    Attributes
+    ----------
+    nrmse_exact_delay : float
+        s_xfer F plus a lossless line against the exact model (fraction of range).
+    nrmse_rational_delay : float
+        s_xfer F and s_xfer P against the model with the same rational delay.
+    deck : Deck
+    """
 
     nrmse_exact_delay: float
     nrmse_rational_delay: float
@@ -66,9 +158,8 @@ class Realization:
     ----------
     design : Design
         Stages and parts with their standard values.
-    opamp : OpAmpSpec
-    opamp_model : str
-        ``"boyle"``, ``"single-pole"`` or ``"ideal"`` in the decks.
+    opamp : OpAmpModel
+        The op-amp part and its model in the decks (``opamp.kind``: boyle, single-pole, ideal).
     delay : DelayChoice
         The rational delay, its error row and the error table of the orders tried.
     delay_table : tuple of DelayErrorRow
@@ -78,32 +169,38 @@ class Realization:
         Realized coefficients, poles, gains, delay and their deviation from the target.
     sensitivity : Sensitivity
     bias : tuple of BiasCheck
-    comparison : dict
-        Both topologies side by side: op-amp count, part count, sensitivity, deviation.
+    comparison : TopologyComparison
+        Every topology side by side: op-amp count, part count, sensitivity, deviation.
     deck : Deck
         ``circuit.cir`` (runs as it is with ``ngspice -b`` in its folder).
     extra_decks : tuple of Deck
         ``laplace.cir`` (s_xfer + exact delay) and, on request, the LTspice netlist.
-    t, u : ndarray
-        The input used; ``input_label`` says where it came from.
+    recording : Recording
+        The input used (``u`` on uniform ``t``); ``input_label`` says where it came from.
+    input_label : str
     spice : SpiceVerification or None
     laplace : LaplaceCheck or None
     monte_carlo : MonteCarlo or None
     warnings : tuple of str
+
+    Examples
+    --------
+    >>> m = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+    >>> r = realize(m, SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False))
+    >>> r.opamp.name, r.opamp.kind, r.bom_rows()[1]["reference"], r.t.size
+    ('TL072', 'boyle', 'R1', 1001)
     """
 
     design: Design
-    opamp: OpAmpSpec
-    opamp_model: str
+    opamp: OpAmpModel
     delay: DelayChoice
     realized: Realized
     sensitivity: Sensitivity
     bias: tuple[BiasCheck, ...]
-    comparison: dict[str, dict[str, object]]
+    comparison: TopologyComparison
     deck: Deck
     extra_decks: tuple[Deck, ...]
-    t: NDArray[np.float64]
-    u: NDArray[np.float64]
+    recording: Recording
     input_label: str
     spice: SpiceVerification | None = None
     laplace: LaplaceCheck | None = None
@@ -114,7 +211,7 @@ class Realization:
     def _figures(self) -> list[tuple[str, object]]:
         d, a = self.design, self.delay.approximation
         rows: list[tuple[str, object]] = [
-            ("topology", d.topology), ("op-amps", f"{d.n_opamps} x {self.opamp.name} ({self.opamp_model})"),
+            ("topology", d.topology), ("op-amps", f"{d.n_opamps} x {self.opamp.name} ({self.opamp.kind})"),
             ("parts", len(d.parts)), ("delay", f"{a.kind} order {a.order}, tau = {a.tau:.5g} s"),
             ("response deviation", f"{self.realized.response_deviation:.3%}"), ("input", self.input_label)]
         if self.spice is not None:
@@ -137,6 +234,16 @@ class Realization:
             html_table(bom, header=("reference", "value", "series", "tolerance", "stage", "role"),
                        caption="bill of materials"),
             notes=tuple(f"warning: {w}" for w in self.warnings))
+
+    @property
+    def t(self) -> NDArray[np.float64]:
+        """Times of the input, s."""
+        return self.recording.t
+
+    @property
+    def u(self) -> NDArray[np.float64]:
+        """The input samples."""
+        return self.recording.u
 
     def bom_rows(self) -> list[dict[str, str]]:
         """Bill of materials: reference, value (``1.02k``, ``470n``), series, tolerance, dielectric,
@@ -177,6 +284,7 @@ class Realization:
             params: dict[str, float] | None = c.to_params().to_dict()
         except ValueError:
             params = None
+        part = self.opamp.part
         out: dict[str, object] = {
             "target": {"coefficients": c.to_dict(), "params": params, "has_real_poles": c.has_real_poles},
             "topology": d.topology,
@@ -192,15 +300,15 @@ class Realization:
             ],
             "opamp": {
                 "name": self.opamp.name,
-                "model": self.opamp_model,
-                "gbw_hz": self.opamp.gbw_hz,
-                "slew_v_per_us": self.opamp.slew_v_per_us,
-                "a0": self.opamp.a0,
-                "ib": self.opamp.ib,
-                "ios": self.opamp.ios,
-                "rout": self.opamp.rout,
-                "supply": self.opamp.supply,
-                "source": self.opamp.source,
+                "model": self.opamp.kind,
+                "gbw_hz": part.gbw_hz if part else None,
+                "slew_v_per_us": part.slew_v_per_us if part else None,
+                "a0": part.a0 if part else None,
+                "ib": part.ib if part else None,
+                "ios": part.ios if part else None,
+                "rout": part.rout if part else None,
+                "supply": part.supply if part else None,
+                "source": part.source if part else None,
             },
             "spec": {
                 "series": d.spec.series,
@@ -214,7 +322,7 @@ class Realization:
             "delay": {**self.delay.to_dict(), "orders": [r.to_dict() for r in self.delay_table]},
             "realized": self.realized.to_dict(),
             "sensitivity": self.sensitivity.to_dict(),
-            "comparison": self.comparison,
+            "comparison": self.comparison.to_dict(),
             "bias_check": [b.to_dict() for b in self.bias],
             "input": {
                 "source": self.input_label,
@@ -231,142 +339,113 @@ class Realization:
         return out
 
 
-def _compare(model: PilotModel, spec: SynthesisSpec, design: Design) -> dict[str, dict[str, object]]:
-    out: dict[str, dict[str, object]] = {}
-    for topo in TOPOLOGIES:
-        dd = (
-            design
-            if topo == design.topology
-            else synthesize(
-                model,
-                dataclasses.replace(spec, topology=topo),
-                delay=design.delay,
-            )
-        )
-        s = sensitivity(dd)
-        r = realized(dd)
-        out[topo] = {
-            "n_opamps": dd.n_opamps,
-            "n_passives": sum(p.kind != "OPAMP" for p in dd.parts),
-            "max_sensitivity": s.max_value,
-            "max_sensitivity_part": s.max_part,
-            "predicted_spread": s.spread,
-            "response_deviation": r.response_deviation,
-            "shared_poles": topo == "state-variable",
-        }
-    return out
-
-
-def _laplace(
-    design: Design, t: NDArray[np.float64], u: NDArray[np.float64], runner: SpiceRunner, deck: Deck
-) -> LaplaceCheck:
+def _laplace(design: Design, rec: Recording, runner: SpiceRunner, deck: Deck) -> LaplaceCheck:
     run = runner.run(deck)
     tab = parse_wrdata(run.outputs["laplace.txt"], what="laplace.txt")
+    t, u = rec.t, rec.u
     tran = tran_settings(t)
     n = round(tran.tstop / tran.tstep) + 1
     grid = np.arange(n) * tran.tstep
     ug = np.interp(grid, t - t[0], u)
-    refs = model_outputs(design, grid, ug)
     ye = np.interp(grid, tab[:, 0], tab[:, 2])
     yr = np.interp(grid, tab[:, 0], tab[:, 3])
     return LaplaceCheck(
-        nrmse_exact_delay=nrmse(ye, refs["exact"]),
-        nrmse_rational_delay=nrmse(yr, refs["rational"]),
+        nrmse_exact_delay=nrmse(ye, exact_output(design, grid, ug)),
+        nrmse_rational_delay=nrmse(yr, rational_output(design, grid, ug)),
         deck=deck,
     )
 
 
+def _check_input(rec: Recording, opamp: OpAmpModel) -> None:
+    _check_points(rec.duration, rec.dt, f"the input ({rec.n_samples} samples at {rec.dt:g} s)")
+    supply = opamp.part.supply if opamp.part is not None else 15.0
+    peak = float(np.max(np.abs(rec.u)))
+    if peak > MAX_INPUT_VOLTS * supply:
+        raise ParameterError(
+            f"input amplitude max |u| = {peak:.3g} is more than {MAX_INPUT_VOLTS:g} x the op-amp supply "
+            f"({supply:g} V): the circuit would only clip; scale the input to volts"
+        )
+
+
 def realize(
-    model: PilotModel,
+    model: TransferModel,
     spec: SynthesisSpec | None = None,
     *,
-    opamp: str | OpAmpSpec = "TL072",
-    opamp_model: str = "boyle",
-    recording_t: ArrayLike | None = None,
-    recording_u: ArrayLike | None = None,
+    opamp: OpAmpModel | str = "TL072",
+    recording: Recording | None = None,
     input_label: str = "",
+    verification: VerificationSpec | None = None,
+    monte_carlo: MonteCarloSpec | None = None,
     runner: SpiceRunner | None = None,
-    spice: bool = True,
-    ac: bool = True,
-    laplace: bool = True,
-    monte_carlo_runs: int = 0,
-    monte_carlo_limit: float = 0.02,
-    monte_carlo_model: str = "single-pole",
-    seed: int | None = 0,
-    ltspice: bool = False,
-    bias_threshold: float = 1e-3,
-    progress: object = None,
-    mc_progress: Callable[[int], None] | None = None,
+    progress: Progress | None = None,
 ) -> Realization:
     """Synthesize, build the decks and (optionally) verify the analog realization of ``model``.
 
     Parameters
     ----------
-    model : PilotParams or PilotCoeffs
+    model : PilotParams, PilotCoeffs or a TransferModel of that form
     spec : SynthesisSpec, optional
         Topology, E-series, impedance level, delay order/target.
-    opamp : str or OpAmpSpec
-        ``"TL072"``, ``"OPA2277"``, ``"LM358"`` or datasheet figures.
-    opamp_model : {"boyle", "single-pole", "ideal"}
-    recording_t, recording_u : array_like, optional
-        The input (uniform t, s); default :func:`default_input` (a unit step).
+    opamp : OpAmpModel or str
+        The op-amp and its model in the decks; a name (``"TL072"``, ``"OPA2277"``,
+        ``"LM358"``) means its Boyle-type macromodel.
+    recording : Recording, optional
+        The input (``u`` on uniform ``t``); default :func:`default_input` (a unit step).
     input_label : str
         Where the input came from (for the summary).
+    verification : VerificationSpec, optional
+        SPICE transient, AC sweep, Laplace-source deck, LTspice netlist, bias threshold
+        (default ``VerificationSpec()``: all but the LTspice netlist).
+    monte_carlo : MonteCarloSpec, optional
+        The Monte Carlo over the part tolerances; None for none.  Its SPICE runs happen with
+        ``verification.spice``; without, only the analytic runs.
     runner : SpiceRunner, optional
         Default :class:`~pilotmodel.circuits.ngspice.NgspiceRunner`.
-    spice : bool
-        Run the transient (and AC) in SPICE and compare.
-    ac, laplace : bool
-        Also the AC sweep; also the Laplace-source (s_xfer + exact delay) deck.
-    monte_carlo_runs : int
-        0 for none; >= 200 recommended.
-    monte_carlo_limit : float
-        Yield limit on the NRMSE (fraction of range).
-    monte_carlo_model : str
-        Op-amp model of the Monte Carlo runs (default single-pole, see :func:`monte_carlo`).
-    seed : int or None
-    ltspice : bool
-        Also build an LTspice-compatible netlist.
-    bias_threshold : float
-        DC error (V) above which the bias-current check warns (PilotModelWarning).
-    progress : object, optional
-        Anything with ``stage(text)`` (the CLI's Progress).
-    mc_progress : callable, optional
-        Called with the number of Monte Carlo runs finished, after each chunk.
+    progress : Progress, optional
+        Called as ``progress(step, None, what)`` at each step and
+        ``progress(runs, total, "monte carlo")`` during the Monte Carlo.
 
     Returns
     -------
     Realization
 
+    Raises
+    ------
+    RealizabilityError
+        A model the topologies cannot build, no part values, or an input (default or given)
+        longer than :data:`MAX_TRANSIENT_POINTS` transient points.
+    ParameterError
+        An input larger than :data:`MAX_INPUT_VOLTS` times the op-amp supply.
+
     Examples
     --------
-    >>> from pilotmodel.model import PilotCoeffs
     >>> m = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
-    >>> r = realize(m, SynthesisSpec(delay_order=2), spice=False)
+    >>> r = realize(m, SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False))
     >>> r.design.n_opamps, r.summary()["spice"] is None
     (6, True)
     """
     spec = spec or SynthesisSpec()
-    ops = opamp if isinstance(opamp, OpAmpSpec) else get_opamp(opamp)
-    if opamp_model not in MODEL_KINDS:
-        raise ParameterError(f"opamp_model must be one of {', '.join(MODEL_KINDS)}, got {opamp_model!r}")
-    c = model.to_coeffs()
+    check = verification or VerificationSpec()
+    ops = opamp if isinstance(opamp, OpAmpModel) else OpAmpModel.named(opamp)
+    report = as_progress(progress)
+    c = without_negligible_delay(as_coeffs(model))
+    step = 0
 
     def stage(text: str) -> None:
-        fn = getattr(progress, "stage", None)
-        if callable(fn):
-            fn(text)
+        nonlocal step
+        step += 1
+        report(step, None, text)
 
-    if recording_t is None or recording_u is None:
-        t, u = default_input(c)
+    if recording is None:
+        rec = default_input(c)
         label = input_label or "default: unit step at 0.5 s"
     else:
-        t = np.array(frozen_array("recording t", recording_t))
-        u = np.array(frozen_array("recording u", recording_u))
-        if t.shape != u.shape:
-            raise ParameterError(f"recording t and u must have the same length, got {t.size} and {u.size}")
-        uniform_step(t, name="recording time")
+        if not isinstance(recording, Recording):
+            raise ParameterError(f"recording must be a Recording, got {type(recording).__name__}")
+        rec = recording
         label = input_label or "recording"
+    _check_input(rec, ops)
+    t, u = rec.t, rec.u
     stage("choosing the delay approximation")
     choice = choose_delay(
         c, order=spec.delay_order, target=spec.delay_error, kind=spec.delay_kind, recording_t=t, recording_u=u
@@ -378,67 +457,62 @@ def realize(
     design = synthesize(c, spec, delay=choice.approximation)
     real = realized(design)
     sens = sensitivity(design)
-    bias = bias_check(design, ops, threshold=bias_threshold)
+    bias = bias_check(design, ops.part, threshold=check.bias_threshold)
     notes: list[str] = []
     for b in bias:
-        if b.warn:
+        if b.warn and ops.part is not None:
             msg = (
-                f"{b.opamp} ({b.stage}): input bias current {ops.ib:g} A x "
+                f"{b.opamp} ({b.stage}): input bias current {ops.part.ib:g} A x "
                 f"{max(b.r_plus, b.r_minus):.3g} ohm "
-                f"gives about {b.error_v * 1e3:.3g} mV DC error (threshold {bias_threshold * 1e3:g} mV); "
-                "use a FET-input op-amp or lower impedances"
+                f"gives about {b.error_v * 1e3:.3g} mV DC error "
+                f"(threshold {check.bias_threshold * 1e3:g} mV); use a FET-input op-amp or lower impedances"
             )
             notes.append(msg)
             warnings.warn(msg, PilotModelWarning, stacklevel=2)
-    comparison = _compare(c, spec, design)
+    comparison = compare_topologies(c, spec, design)
     tran = tran_settings(t)
     deck = design_deck(
         design,
         opamp=ops,
-        model_kind=opamp_model,
         t=t,
         u=u,
         tran=tran,
-        ac=(1e-3, 100.0) if ac else None,
+        ac=(1e-3, 100.0) if check.ac else None,
         title=f"pilotmodel {design.topology} realization, {ops.name}",
     )
     extra: list[Deck] = []
-    ldeck = laplace_deck(design, t=t, u=u, tran=tran) if laplace else None
+    ldeck = laplace_deck(design, t=t, u=u, tran=tran) if check.laplace else None
     if ldeck is not None:
         extra.append(ldeck)
-    if ltspice:
-        extra.append(ltspice_netlist(design, opamp=ops, model_kind=opamp_model, t=t, u=u, tran=tran))
+    if check.ltspice:
+        extra.append(ltspice_netlist(design, opamp=ops, t=t, u=u, tran=tran))
     ver = lap = mc = None
-    if spice or monte_carlo_runs:
+    if check.spice or monte_carlo is not None:
         runner = runner or NgspiceRunner()
-    if spice:
+    if check.spice:
         assert runner is not None
-        stage(f"ngspice transient{' + AC' if ac else ''} ({ops.name} {opamp_model} model)")
-        ver = verify_spice(design, t, u, runner=runner, opamp=ops, model_kind=opamp_model, ac=ac, deck=deck)
+        stage(f"ngspice transient{' + AC' if check.ac else ''} ({ops.name} {ops.kind} model)")
+        ver = verify_spice(design, t, u, runner=runner, opamp=ops, ac=check.ac, deck=deck)
         if ldeck is not None:
             stage("ngspice Laplace-source realization (s_xfer + exact line delay)")
-            lap = _laplace(design, t, u, runner, ldeck)
-    if monte_carlo_runs:
+            lap = _laplace(design, rec, runner, ldeck)
+    if monte_carlo is not None:
         stage(
-            f"Monte Carlo: {monte_carlo_runs} runs (R {spec.resistor_tolerance:.0%}, "
-            f"C {spec.capacitor_tolerance:.0%}, {monte_carlo_model} op-amps)"
+            f"Monte Carlo: {monte_carlo.runs} runs (R {spec.resistor_tolerance:.0%}, "
+            f"C {spec.capacitor_tolerance:.0%}, {monte_carlo.opamp_kind} op-amps)"
         )
-        mc = monte_carlo(
+        mc = run_monte_carlo(
             design,
             t,
             u,
-            n=int(monte_carlo_runs),
-            seed=seed,
-            limit=monte_carlo_limit,
-            runner=runner if spice else None,
-            opamp=ops,
-            model_kind=monte_carlo_model,
-            progress=mc_progress,
+            runner=runner if check.spice else None,
+            opamp=ops.part,
+            spec=monte_carlo,
+            progress=report,
         )
     return Realization(
         design=design,
         opamp=ops,
-        opamp_model=opamp_model,
         delay=choice,
         realized=real,
         sensitivity=sens,
@@ -446,8 +520,7 @@ def realize(
         comparison=comparison,
         deck=deck,
         extra_decks=tuple(extra),
-        t=t,
-        u=u,
+        recording=rec,
         input_label=label,
         spice=ver,
         laplace=lap,
@@ -459,3 +532,4 @@ def realize(
         if c.tau > 0
         else (),
     )
+

@@ -11,8 +11,8 @@ circuit node.  The deck ``circuit.cir`` is the full connection list.  Needs
 from __future__ import annotations
 
 from ..errors import missing_dependency
+from .design import Design
 from .eseries import format_value
-from .synthesis import Design
 
 __all__ = ["draw_schematic"]
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,8 +44,10 @@ from ..errors import ParameterError
 
 __all__ = [
     "Element",
+    "ElementKind",
     "Rational",
     "Stage",
+    "StageKind",
     "chain_transfer",
     "rat_add",
     "rat_mul",
@@ -53,6 +56,13 @@ __all__ = [
 
 Rational = tuple[NDArray[np.float64], NDArray[np.float64]]
 GROUND = "0"
+
+#: Kinds of element: resistor (Ω), capacitor (F), op-amp.
+ElementKind = Literal["R", "C", "OPAMP"]
+#: Kinds of stage (the module docstring gives each one's wiring and transfer function).
+StageKind = Literal[
+    "buffer", "sk_lp", "mfb_bp", "allpass2", "allpass1", "tow_thomas", "diff_amp", "summer", "inverter"
+]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -76,7 +86,7 @@ class Element:
     """
 
     role: str
-    kind: str
+    kind: ElementKind
     nodes: tuple[str, ...]
     value: float = 0.0
     ideal: float = 0.0
@@ -103,7 +113,7 @@ class Stage:
     """
 
     label: str
-    kind: str
+    kind: StageKind
     inputs: tuple[str, ...]
     outputs: Mapping[str, str]
     elements: tuple[Element, ...]

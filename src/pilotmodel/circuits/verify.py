@@ -2,10 +2,10 @@
 
 The transient is resampled by ngspice (``linearize``) onto a uniform grid that
 contains every input sample, so the references are exact for the same
-piecewise-linear input: the exact model (true delay) via
-:func:`pilotmodel.simulate` and the model with the chosen rational delay via
-:func:`pilotmodel.delay.simulate_factors`, both from the steady state of the
-first input sample (ngspice's operating point).  Errors are NRMSE: RMS of the
+piecewise-linear input: the exact model (true delay) and the model with the chosen
+rational delay, both from :mod:`pilotmodel.circuits.references` (the one simulator,
+:mod:`pilotmodel.simulation`), from the steady state of the first input sample
+(ngspice's operating point).  Errors are NRMSE: RMS of the
 difference divided by the range (max - min) of the reference output.
 """
 
@@ -20,15 +20,27 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import frozen_array
-from ..delay import model_factors, simulate_factors
 from ..errors import ExternalToolError, ParameterError
-from ..simulation import simulate
+from .design import Design
 from .ngspice import SpiceRun, SpiceRunner
-from .opamps import OpAmpSpec
+from .opamps import OpAmpModel
+from .references import exact_output, rational_output
 from .spice import Deck, TranSettings, design_deck
-from .synthesis import Design
 
-__all__ = ["AcComparison", "SpiceVerification", "nrmse", "parse_wrdata", "spice_grid", "verify_spice"]
+__all__ = [
+    "SPICE_MAX_STEP",
+    "AcComparison",
+    "SpiceVerification",
+    "model_outputs",
+    "nrmse",
+    "parse_wrdata",
+    "spice_grid",
+    "tran_settings",
+    "verify_spice",
+]
+
+#: Largest step of the ngspice output grid (and of its integration) in the verification, s.
+SPICE_MAX_STEP = 2e-3
 
 
 def nrmse(y: ArrayLike, ref: ArrayLike) -> float:
@@ -49,7 +61,7 @@ def parse_wrdata(text: str, *, what: str) -> NDArray[np.float64]:
     return arr
 
 
-def spice_grid(t: ArrayLike, *, max_step: float = 2e-3) -> tuple[float, int]:
+def spice_grid(t: ArrayLike, *, max_step: float = SPICE_MAX_STEP) -> tuple[float, int]:
     """Output step for ngspice and the number of sub-steps per input sample.
 
     The step divides the input's sampling step, so every PWL corner is a grid point.
@@ -58,15 +70,6 @@ def spice_grid(t: ArrayLike, *, max_step: float = 2e-3) -> tuple[float, int]:
     dt = float(tt[1] - tt[0])
     m = max(1, math.ceil(dt / max_step - 1e-9))
     return dt / m, m
-
-
-def _references(
-    design: Design, t: NDArray[np.float64], u: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    c = design.target
-    exact = simulate(c, t, u, initial="steady").y
-    rational = simulate_factors(model_factors(c, design.delay), t, u, initial="steady")
-    return np.asarray(exact), rational
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -162,7 +165,7 @@ class SpiceVerification:
         return out
 
 
-def tran_settings(t: NDArray[np.float64], *, max_step: float = 2e-3) -> TranSettings:
+def tran_settings(t: NDArray[np.float64], *, max_step: float = SPICE_MAX_STEP) -> TranSettings:
     """Transient settings covering ``t`` on a grid that contains every input sample."""
     h, _ = spice_grid(t, max_step=max_step)
     return TranSettings(tstep=h, tstop=float(t[-1] - t[0]))
@@ -174,10 +177,9 @@ def verify_spice(
     u: ArrayLike,
     *,
     runner: SpiceRunner,
-    opamp: OpAmpSpec | None,
-    model_kind: str = "boyle",
+    opamp: OpAmpModel,
     ac: bool = True,
-    max_step: float = 2e-3,
+    max_step: float = SPICE_MAX_STEP,
     title: str = "pilotmodel ARC realization",
     deck: Deck | None = None,
 ) -> SpiceVerification:
@@ -190,8 +192,8 @@ def verify_spice(
         Uniform input samples (s; any start, shifted to 0).
     runner : SpiceRunner
         :class:`~pilotmodel.circuits.ngspice.NgspiceRunner` or a fake.
-    opamp : OpAmpSpec or None
-    model_kind : {"ideal", "single-pole", "boyle"}
+    opamp : OpAmpModel
+        The op-amp part and its model in the deck.
     ac : bool
         Also run and compare the AC sweep (0.001 .. 100 Hz).
     max_step : float
@@ -212,7 +214,6 @@ def verify_spice(
         deck = design_deck(
             design,
             opamp=opamp,
-            model_kind=model_kind,
             t=tt,
             u=uu,
             tran=tran,
@@ -227,7 +228,7 @@ def verify_spice(
     # ngspice's linearized grid equals ours; interpolate anyway to be robust to a last-point rounding
     y_spice = np.interp(grid, ts, ys)
     u_grid = np.asarray(np.interp(grid, tt - tt[0], uu), dtype=np.float64)
-    y_exact, y_rat = _references(design, grid, u_grid)
+    y_exact, y_rat = exact_output(design, grid, u_grid), rational_output(design, grid, u_grid)
     acc = None
     if ac and "ac.txt" in run.outputs:
         at = parse_wrdata(run.outputs["ac.txt"], what="ac.txt")
@@ -279,7 +280,6 @@ def verify_spice(
 
 def model_outputs(design: Design, t: ArrayLike, u: ArrayLike) -> Mapping[str, NDArray[np.float64]]:
     """Exact and rational-delay model outputs on ``u(t)`` (for fakes and reports)."""
-    tt = np.asarray(t, float)
+    tt = np.asarray(t, float) - float(np.asarray(t, float)[0])
     uu = np.asarray(u, float)
-    e, r = _references(design, tt - tt[0], uu)
-    return {"exact": e, "rational": r}
+    return {"exact": exact_output(design, tt, uu), "rational": rational_output(design, tt, uu)}

@@ -10,7 +10,7 @@ import warnings
 from typing import Any
 
 from ..errors import ParameterError, PilotModelWarning
-from ._common import Progress, print_json
+from ._common import print_json
 
 __all__ = ["register"]
 
@@ -38,6 +38,16 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0 (a seed of the draws), got {text!r}")
     return v
 
 
@@ -137,7 +147,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--c-tol", type=_positive, default=None, metavar="F", help="capacitor tolerance (default series)"
     )
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="Monte Carlo seed, an integer >= 0 (default 0)")
     p.add_argument("--ltspice", action="store_true", help="also write an LTspice netlist")
     p.add_argument(
         "--timeout", type=_positive, default=300.0, metavar="S", help="ngspice timeout per run (s)"
@@ -151,8 +161,17 @@ def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
     import numpy as np
 
-    from ..circuits import NgspiceRunner, SynthesisSpec, realize, write_realization
+    from ..circuits import (
+        MonteCarloSpec,
+        NgspiceRunner,
+        OpAmpModel,
+        SynthesisSpec,
+        VerificationSpec,
+        realize,
+        write_realization,
+    )
     from ..io import read_csv, read_model, read_recording
+    from ..progress import TerminalProgress
 
     model = read_model(args.model)
     spec = SynthesisSpec(
@@ -169,42 +188,36 @@ def run(args: argparse.Namespace) -> int:
         r_tolerance=args.r_tol,
         c_tolerance=args.c_tol,
     )
-    t = u = None
+    check = VerificationSpec(spice=args.spice, ac=not args.no_ac, ltspice=args.ltspice)
+    mc = None
+    if args.monte_carlo:
+        mc = MonteCarloSpec(runs=args.monte_carlo, limit=args.mc_limit, seed=args.seed)
+    opamp = OpAmpModel.named(args.opamp, kind=args.opamp_model)
+    rec = None
     label = ""
     if args.input is not None:
         if str(args.input).lower().endswith(".csv"):
             rec = read_csv(args.input, time_col=args.time_col, input_col=args.input_col, require_output=False)
         else:
             rec = read_recording(args.input, time_col=args.time_col, input_col=args.input_col)
-        t, u = rec.t, rec.u
         label = f"{args.input} (column {args.input_col or 'input'})"
     elif args.input_col is not None:
         raise ParameterError("--input-col goes with --input")
-    steps = 2 + int(args.spice) + int(bool(args.monte_carlo))
-    prog = Progress(steps, "realize", quiet=args.quiet or args.json)
+    prog = TerminalProgress("realize", force=True, quiet=args.quiet or args.json)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PilotModelWarning)
         r = realize(
             model,
             spec,
-            opamp=args.opamp,
-            opamp_model=args.opamp_model,
-            recording_t=t,
-            recording_u=u,
+            opamp=opamp,
+            recording=rec,
             input_label=label,
+            verification=check,
+            monte_carlo=mc,
             runner=NgspiceRunner(timeout=args.timeout),
-            spice=args.spice,
-            ac=not args.no_ac,
-            monte_carlo_runs=args.monte_carlo,
-            monte_carlo_limit=args.mc_limit,
-            seed=args.seed,
-            mc_progress=Progress(args.monte_carlo, "monte carlo", quiet=args.quiet or args.json).advance
-            if args.monte_carlo
-            else None,
-            ltspice=args.ltspice,
             progress=prog,
         )
-    prog.stage("writing the output folder")
+    prog(0, None, "writing the output folder")
     write_realization(args.out, r)
     with open(os.path.join(args.out, "summary.json"), encoding="utf-8") as fh:
         summary = json.load(fh)

@@ -1,0 +1,50 @@
+"""The model outputs a circuit is compared with, all from the one simulator.
+
+* ``exact``: the model with its true delay, :func:`pilotmodel.simulation.simulate`;
+* ``rational``: the model with the rational delay the circuit builds, F(s) times the
+  all-pass sections, simulated as a chain of low-order factors;
+* a drawn circuit's own rational transfer function (the Monte Carlo's analytic runs).
+
+Every output is the exact response to the piecewise-linear input through the samples, from
+the steady state of the first sample (ngspice's operating point).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..delay import model_factors, simulate_factors
+from ..simulation import simulate
+from .design import Design
+from .stages import Rational
+
+__all__ = ["exact_output", "rational_output", "transfer_output"]
+
+
+def exact_output(design: Design, t: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
+    """Output of the target model with its true delay on ``u(t)`` (uniform t, from steady state).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> t = np.arange(0.0, 10.0, 0.01)
+    >>> round(float(exact_output(d, t, np.ones_like(t))[-1]), 4)  # steady state: K = A4/A2
+    0.7333
+    """
+    return np.asarray(simulate(design.target, t, u, initial="steady").y, dtype=np.float64)
+
+
+def rational_output(design: Design, t: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
+    """Output of the target with the rational delay the design builds, F(s) P(s), on ``u(t)``."""
+    factors = model_factors(design.target, design.delay)
+    return np.asarray(simulate_factors(factors, t, u, initial="steady"), dtype=np.float64)
+
+
+def transfer_output(transfer: Rational, t: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
+    """Output of one rational transfer function ``(num, den)`` on ``u(t)``, from steady state."""
+    return np.asarray(simulate_factors([transfer], t, u, initial="steady"), dtype=np.float64)

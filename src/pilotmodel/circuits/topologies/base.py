@@ -1,0 +1,60 @@
+"""The :class:`Topology` protocol and what a topology build returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
+from ...model import PilotCoeffs
+from ..sections.base import Sign
+from ..spec import SynthesisSpec, TopologyName
+from ..stages import Stage
+
+__all__ = ["FILTER_NODE", "FilterBuild", "Topology"]
+
+#: The node a topology's filter part drives (the delay's all-pass chain reads it).
+FILTER_NODE = "f"
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FilterBuild:
+    """The filter part F(s) of a design, from the circuit input ``in`` to :data:`FILTER_NODE`.
+
+    Attributes
+    ----------
+    stages : tuple of Stage
+        In signal order; the last one drives ``f``.
+    sign : {1, -1}
+        Node ``f`` carries ``sign * F(s)`` times the input (ideal op-amps).
+    notes : tuple of str
+        Remarks (a section whose values left the resistor range).
+    """
+
+    stages: tuple[Stage, ...]
+    sign: Sign
+    notes: tuple[str, ...] = ()
+
+
+class Topology(Protocol):
+    """One circuit topology for the filter part F(s) = (A3 s + A4)/(s^2 + A1 s + A2).
+
+    A topology derives its stages' signs and gains from the coefficients: it realizes
+    ``want * F`` at node ``f`` where the structure allows that choice for free (the
+    orientation of a difference amplifier, which low-pass output a summer reads), and says
+    in :attr:`FilterBuild.sign` which sign it realized; the dispatcher
+    (:func:`pilotmodel.circuits.synthesize`) adds an inverter only when the product of the
+    filter's and the delay chain's signs is negative.
+    """
+
+    #: The name users give (``SynthesisSpec.topology``).
+    name: ClassVar[TopologyName]
+
+    def build(self, target: PilotCoeffs, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
+        """The stages realizing ``±F(s)`` of ``target`` from ``in`` to ``f``.
+
+        Raises
+        ------
+        RealizabilityError
+            No part values realize a section.
+        """
+        ...
