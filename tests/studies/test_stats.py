@@ -17,9 +17,10 @@ from scipy import stats as sps
 
 from pilotmodel.errors import DataError, ParameterError
 from pilotmodel.report.check import check_report
+from pilotmodel.studies.analysis import analyze
 from pilotmodel.studies.page import write_study
-from pilotmodel.studies.stats import analyze, holm, ols_trend
 from pilotmodel.studies.table import PARAMS, ResultsTable, empty_row
+from pilotmodel.studies.trend_tests import holm, ols_trend
 
 BASE = {"K": 1.0, "T1": 1.0, "T2": 0.15, "T3": 2.0, "tau": 0.45}
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from pilotmodel.studies.analysis import analyze
 from pilotmodel.studies.batch import run_batch
-from pilotmodel.studies.stats import analyze
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import make_study
 

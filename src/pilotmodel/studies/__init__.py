@@ -11,11 +11,12 @@
 * :func:`make_study` writes a synthetic study with known parameters and planted trends.
 """
 
+from .analysis import analyze
 from .batch import BatchProgress, BatchResult, joint_path, run_batch
 from .discovery import FilePattern, StudyItem, discover, find_files, read_manifest
 from .page import StudyOutput, write_study
 from .runner import StopFlag
-from .stats import StudyStats, analyze
+from .stats import StudyStats
 from .store import open_store, read_results
 from .synthetic import SyntheticStudy, make_study
 from .table import COLUMNS, PARAMS, ResultsTable

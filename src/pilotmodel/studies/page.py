@@ -26,9 +26,11 @@ from typing import Any
 from .._files import atomic_write_bytes, atomic_write_text
 from .._version import __version__
 from ..report.html import Figure, Metrics, Note, Num, Page, Paragraph, Section, Table, render_page
+from .analysis import analyze
 from .plots import UNITS, slopes_figure, spread_figure, trends_figure, variance_figure
-from .stats import MAD_CONSISTENCY, StudyStats, analyze
+from .stats import StudyStats
 from .table import PARAMS, ResultsTable
+from .trend_tests import MAD_CONSISTENCY
 
 __all__ = ["StudyOutput", "build_page", "write_study"]
 

@@ -14,8 +14,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..report.plots import COLORS, figure_png, new_figure
-from .stats import StudyStats, trend_x
+from .stats import StudyStats
 from .table import PARAMS, ResultsTable
+from .trend_axis import trend_x
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes

@@ -1,0 +1,62 @@
+"""The abscissa of a pilot's trend: trial number, session number, or order of the recordings."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ParameterError
+
+__all__ = ["STEP_NAME", "pick_axis", "trend_x"]
+
+_NUM = re.compile(r"[-+]?\d+(?:\.\d+)?")
+#: What one step of each axis is called in the findings ("per trial", "per recording").
+STEP_NAME = {"trial": "trial", "session": "session", "order": "recording"}
+
+
+def _number(text: str) -> float | None:
+    m = _NUM.search(str(text))
+    return float(m.group()) if m else None
+
+
+def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.float64], str]:
+    """The trend's abscissa for one pilot's rows, and what it is ("trial", "session" or "order").
+
+    ``by`` "trial" or "session" takes the first number in each row's trial (session) name; when a
+    name holds no number, or ``by`` is "order", the rows are ranked by session, then trial (1, 2…).
+    """
+    trial = [_number(r["trial"]) for r in rows]
+    sess = [_number(r["session"]) for r in rows]
+    if by == "trial" and all(v is not None for v in trial):
+        return np.array(trial, dtype=float), "trial"
+    if by == "session" and all(v is not None for v in sess):
+        return np.array(sess, dtype=float), "session"
+
+    def key(i: int) -> tuple[float, str, float, str, str]:
+        r = rows[i]
+        s, t = sess[i], trial[i]
+        return (s if s is not None else math.inf, str(r["session"]),
+                t if t is not None else math.inf, str(r["trial"]), str(r["file"]))
+
+    order = sorted(range(len(rows)), key=key)
+    x = np.empty(len(rows))
+    x[order] = np.arange(1, len(rows) + 1, dtype=float)
+    return x, "order"
+
+
+def pick_axis(by: str, groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
+    if by not in ("auto", "trial", "session", "order"):
+        raise ParameterError(f"--by must be auto, trial, session or order, got {by!r}")
+    if by != "auto":
+        return by
+    multi_session = any(len({r["session"] for r in rows}) > 1 for rows in groups.values())
+    if multi_session:
+        return "order"
+    if all(_number(r["trial"]) is not None for rows in groups.values() for r in rows):
+        return "trial"
+    return "order"
