@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 from collections.abc import Sequence
@@ -24,10 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from .._files import atomic_write_bytes, atomic_write_text
+from .._json import dumps
 from .._version import __version__
+from ..model import parameter_unit
 from ..report.html import Figure, Metrics, Note, Num, Page, Paragraph, Section, Table, render_page
 from .analysis import analyze
-from .plots import UNITS, slopes_figure, spread_figure, trends_figure, variance_figure
+from .plots import slopes_figure, spread_figure, trends_figure, variance_figure
 from .stats import StudyStats
 from .table import PARAMS, ResultsTable
 from .trend_tests import MAD_CONSISTENCY
@@ -47,16 +48,6 @@ class StudyOutput:
     trends_csv: str
     figures: tuple[str, ...]
     stats: StudyStats
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _n(value: float | int | None, key: str, digits: int = 4, unit: str = "") -> Num:
@@ -104,7 +95,7 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
     idx = {(t.pilot, t.param): i for i, t in enumerate(stats.trends)}
     trend_blocks: list[Any] = []
     for p in ("tau", "T1"):
-        unit = UNITS[p]
+        unit = parameter_unit(p)
         rows = []
         for t in stats.trends:
             if t.param != p:
@@ -155,7 +146,8 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
                           _n(s.sd, f"pilots[{i}].params.{p}.sd", 2)))
         srows.append(tuple(cells))
     sections.append(Section(title="Pilots", anchor="pilots", blocks=(Table(
-        columns=("pilot", "trials", "fit %", *(f"{_SYM[p]}{' (s)' if UNITS[p] else ''}" for p in PARAMS)),
+        columns=("pilot", "trials", "fit %",
+                 *(f"{_SYM[p]}{' (s)' if parameter_unit(p) else ''}" for p in PARAMS)),
         rows=tuple(srows), caption="Mean ± SD over each pilot's trials"),)))
 
     # variance components
@@ -286,7 +278,7 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
              "trends": out / "trends.csv"}
     atomic_write_text(paths["pilots"], _csv_text(pil_head, pil_rows))
     atomic_write_text(paths["trends"], _csv_text(tr_head, tr_rows))
-    atomic_write_text(paths["json"], json.dumps(_jsonable(data), indent=2) + "\n")
+    atomic_write_text(paths["json"], dumps(data, indent=2) + "\n")
     atomic_write_text(paths["html"], render_page(page))
     return StudyOutput(html=str(paths["html"]), json=str(paths["json"]), pilots_csv=str(paths["pilots"]),
                        trends_csv=str(paths["trends"]), figures=tuple(fig_paths), stats=stats)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..model import parameter_unit
 from ..report.plots import COLORS, figure_png, new_figure
 from .stats import StudyStats
 from .table import PARAMS, ResultsTable
@@ -22,7 +23,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
 __all__ = [
-    "UNITS",
     "plot_parameter_by_pilot",
     "plot_parameter_trend",
     "plot_slopes",
@@ -32,8 +32,6 @@ __all__ = [
     "variance_figure",
 ]
 
-#: Unit of each parameter.
-UNITS: Mapping[str, str] = {"K": "", "T1": "s", "T2": "s", "T3": "s", "tau": "s"}
 _LABEL = {"K": "K", "T1": "T1", "T2": "T2", "T3": "T3", "tau": "τ"}
 _PALETTE = ("#1f5fa8", "#e8590c", "#2b8a3e", "#862e9c", "#495057", "#f08c00", "#0b7285", "#c2255c",
             "#5c940d", "#364fc7")
@@ -53,7 +51,7 @@ def _groups(table: ResultsTable) -> dict[str, list[Mapping[str, Any]]]:
 
 
 def _label(param: str) -> str:
-    unit = UNITS.get(param, "")
+    unit = parameter_unit(param)
     return f"{_LABEL.get(param, param)} ({unit})" if unit else _LABEL.get(param, param)
 
 
@@ -136,7 +134,7 @@ def plot_slopes(stats: StudyStats, param: str, *, ax: Axes) -> Axes:
         ax.legend(fontsize=7.5, loc="lower right")
     ax.set_yticks(y)
     ax.set_yticklabels([t.pilot for t in trends], fontsize=8)
-    unit = UNITS.get(param, "")
+    unit = parameter_unit(param)
     ax.set_xlabel(f"slope of {_LABEL.get(param, param)} ({unit + ' ' if unit else ''}per {stats.x})")
     ax.set_title(f"{_LABEL.get(param, param)}: trend per pilot (orange: significant)")
     return ax
