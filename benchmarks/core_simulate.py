@@ -26,6 +26,7 @@ import scipy
 from scipy import signal
 
 import pilotmodel as pm
+from pilotmodel._blas import limit_blas_threads
 
 PAPER = pm.PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 DT = 0.01
@@ -57,6 +58,7 @@ def best_of(fn, repeat: int) -> float:
 
 
 def main() -> None:
+    limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-n", type=int, default=1_000_000)
     args = ap.parse_args()

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from pilotmodel._blas import limit_blas_threads
 from pilotmodel.flightsim import ExperimentSpec, colored_noise, run_experiment
 from pilotmodel.identify import fit
 from pilotmodel.model import PilotParams
@@ -44,6 +45,7 @@ def passes(err: np.ndarray) -> bool:
 
 
 def main() -> None:
+    limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=4)
     ap.add_argument("--cutoff", type=float, default=1.6)

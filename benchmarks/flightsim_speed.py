@@ -24,6 +24,7 @@ import time
 import numpy as np
 from scipy.signal import cont2discrete
 
+from pilotmodel._blas import limit_blas_threads
 from pilotmodel.flightsim import Aircraft, ExperimentSpec, OnlinePilot, run_trial
 from pilotmodel.model import PilotParams
 from pilotmodel.simulation import simulate
@@ -93,6 +94,7 @@ def best(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
 
 
 def main() -> None:
+    limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
