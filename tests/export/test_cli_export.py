@@ -101,3 +101,12 @@ def test_missing_compiler(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     assert "no C compiler found" in err
     err = _refused([MODEL, "--to", "c", "--rate", "50", "--check", REC], tmp_path, capsys)
     assert "no C compiler found" in err
+
+
+def test_fmi3_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "f3"
+    assert main(["export", str(MODEL), "--to", "fmu", "--fmi", "3.0", "--rate", "50", "--out",
+                 str(out), "--check", str(REC), "--json", "--quiet"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["fmu"]["fmi_version"] == "3.0" and s["check"]["passed"]
+    assert s["check"]["max_rel_diff"] <= 1e-9 and s["check"]["details"]["validation_problems"] == []

@@ -154,3 +154,48 @@ def test_fmu_source_under_sanitizers(tmp_path: Path) -> None:
         ref = simulate_tf(m.num, m.den, t, u, tau=tau).y
         assert np.array_equal(y[:u.size], y[u.size:])
         assert np.max(np.abs(y[:u.size] - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_fmi3(tmp_path: Path) -> None:
+    """FMI 3.0 costs one more wrapper: valid for fmpy's checker, exact in fmpy's co-simulation
+    (parameters live too), and it exports every function of the standard's header."""
+    import re
+    import shutil
+
+    from pilotmodel.export.fmu import fmi_headers
+
+    m = MODELS["precision"]
+    p = tmp_path / "m3.fmu"
+    p.write_bytes(build_fmu(m, rate_hz=50.0, fmi_version="3.0").data)
+    assert validate_fmu(str(p)) == []
+    md = fmpy.read_model_description(str(p))
+    assert md.fmiVersion == "3.0"
+    t = np.arange(1500) / 50.0
+    u = walk(1500)
+    y = _simulate(p, t, u, start_values={"tau": 0.31})
+    ref = simulate_tf(m.num, m.den, t, u, tau=0.31).y
+    assert np.max(np.abs(y - ref)) <= 1e-9 * np.max(np.abs(ref))
+    with zipfile.ZipFile(p) as z:
+        so = tmp_path / "lib.so"
+        so.write_bytes(z.read("binaries/x86_64-linux/pilot_model.so"))
+    nm = shutil.which("nm")
+    assert nm
+    exported = set(re.findall(r" T (fmi3\w+)", subprocess.run(
+        [nm, "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout))
+    declared = set(re.findall(r"fmi3(\w+)TYPE\s*\(", fmi_headers("3.0")["fmi3FunctionTypes.h"]))
+    assert {f"fmi3{n}" for n in declared} == exported and len(exported) >= 70
+
+
+def test_fmi2_exports_all_functions(fmus: dict[str, Path], tmp_path: Path) -> None:
+    """The FMI 2.0 binary exports the 34 functions of a co-simulation FMU (nm -D)."""
+    import re
+    import shutil
+
+    with zipfile.ZipFile(fmus["paper"]) as z:
+        so = tmp_path / "lib.so"
+        so.write_bytes(z.read("binaries/linux64/pilot_model.so"))
+    nm = shutil.which("nm")
+    assert nm
+    exported = set(re.findall(r" T (fmi2\w+)", subprocess.run(
+        [nm, "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout))
+    assert len(exported) == 34 and {"fmi2DoStep", "fmi2Instantiate", "fmi2GetReal"} <= exported

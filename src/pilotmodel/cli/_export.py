@@ -28,7 +28,8 @@ def register(sub: Any) -> None:
                     "--to c writes pilot_filter.h/.c (C99, no heap, no libm in the step; double, "
                     "float, or Q15/Q31 fixed point scaled so that no overflow occurs for "
                     "--input-range, with the error bound reported); --to fmu an FMI 2.0 "
-                    "co-simulation FMU built here; --to octave a .m script for MATLAB and GNU "
+                    "co-simulation FMU built here (--fmi 3.0: FMI 3.0); --to octave a .m script "
+                    "for MATLAB and GNU "
                     "Octave. With --check RECORDING the export is compiled or run on the "
                     "recording's input and compared with the exact simulation.",
     )
@@ -43,6 +44,8 @@ def register(sub: Any) -> None:
                         "write --input-range=-2:2 when LO is negative)")
     p.add_argument("--hold", choices=["linear", "zero"], default="linear",
                    help="reading of the input samples (default: linear)")
+    p.add_argument("--fmi", choices=["2.0", "3.0"], default="2.0",
+                   help="FMI version of the FMU (default: 2.0)")
     p.add_argument("--name", default="pilot_model", metavar="ID",
                    help="FMU model identifier and script name (default: pilot_model)")
     p.add_argument("--check", metavar="RECORDING", default=None,
@@ -81,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     model = read_transfer_model(args.model)
     show(0, None, f"building the {args.to} export at {args.rate:g} Hz")
     e = export_files(model, to=args.to, rate_hz=args.rate, precision=args.precision,
-                     input_range=input_range, hold=args.hold, name=args.name)
+                     input_range=input_range, hold=args.hold, name=args.name,
+                     fmi_version=args.fmi)
     check = None
     if args.check:
         fmt = detect_format(args.check)

@@ -31,7 +31,7 @@ from ._discrete import DiscreteFilter, Hold, discretize, model_arrays
 from ._toolchain import find_compiler, run_c_filter
 from .c_code import Precision, c_module
 from .fixed import FixedDesign
-from .fmu import build_fmu
+from .fmu import FmiVersion, build_fmu
 from .octave import octave_script
 
 __all__ = ["TARGETS", "Check", "Export", "Target", "check_export", "check_rate", "export_files",
@@ -111,7 +111,7 @@ class Export:
 
 def export_files(model: Any, *, to: Target, rate_hz: float, precision: Precision = "double",
                  input_range: tuple[float, float] = (-1.0, 1.0), hold: Hold = "linear",
-                 name: str = "pilot_model") -> Export:
+                 name: str = "pilot_model", fmi_version: FmiVersion = "2.0") -> Export:
     """Build the files exporting ``model`` to a target.
 
     Parameters
@@ -129,6 +129,8 @@ def export_files(model: Any, *, to: Target, rate_hz: float, precision: Precision
         Reading of the input samples.
     name : str
         FMU model identifier and script name.
+    fmi_version : {"2.0", "3.0"}
+        FMI version of the FMU.
 
     Returns
     -------
@@ -165,9 +167,10 @@ def export_files(model: Any, *, to: Target, rate_hz: float, precision: Precision
         summary["interface"] = {"type": "pilot_filter", "init": "void pilot_filter_init(pilot_filter *f)",
                                 "step": "double pilot_filter_step(pilot_filter *f, double u)"}
     elif to == "fmu":
-        b = build_fmu(model, rate_hz=rate_hz, hold=hold, model_identifier=name)
+        b = build_fmu(model, rate_hz=rate_hz, hold=hold, model_identifier=name,
+                      fmi_version=fmi_version)
         files[f"{name}.fmu"] = b.data
-        summary["fmu"] = {"fmi_version": "2.0", "kind": "co-simulation",
+        summary["fmu"] = {"fmi_version": fmi_version, "kind": "co-simulation",
                           "model_identifier": name, "guid": b.guid, "members": list(b.members),
                           "step_size": f.dt, "input": "u", "output": "y",
                           "parameters": ["tau", *(f"b{i}" for i in range(num.size)),
