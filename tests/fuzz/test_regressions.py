@@ -76,9 +76,10 @@ def test_model_json_numbers_and_nesting(tmp_path: Path, name: str) -> None:
 def test_tiny_time_constants_everywhere(tmp_path: Path) -> None:
     m = _model(tmp_path, "tiny", T1=1e-300, T2=1e-300)
     rec = _step_csv(tmp_path)
-    for argv in (["model", "--model", m], ["stability", m], ["simulate", "--model", m, "--input", rec,
-                 "--out", tmp_path / "o.csv"], ["experiment", "--pilot", m, "--trials", "1", "--quiet",
-                 "--out", tmp_path / "exp"], ["report", rec, "--model", m, "--quiet", "--out", tmp_path / "r"]):
+    for argv in (["model", "--model", m], ["stability", m],
+                 ["simulate", "--model", m, "--input", rec, "--out", tmp_path / "o.csv"],
+                 ["experiment", "--pilot", m, "--trials", "1", "--quiet", "--out", tmp_path / "exp"],
+                 ["report", rec, "--model", m, "--quiet", "--out", tmp_path / "r"]):
         _refused(run([str(a) for a in argv], bound_s=120), "T1=1e-300")
 
 
@@ -86,7 +87,8 @@ def test_tiny_time_constants_everywhere(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("change", "needle"), [({"K": 0.0}, "K = 0"), ({"T1": 1e300}, "time constant"),
                                                 ({"tau": 1e6}, "delays up to 100 s")])
-def test_stability_refuses_what_it_cannot_analyse(tmp_path: Path, change: dict[str, float], needle: str) -> None:
+def test_stability_refuses_what_it_cannot_analyse(tmp_path: Path, change: dict[str, float],
+                                                  needle: str) -> None:
     v = run(["stability", str(_model(tmp_path, "m", **change))], bound_s=60)
     _refused(v, needle)
     assert v.seconds < 30  # refused before the analysis, not after minutes of it
@@ -160,5 +162,6 @@ def test_duplicate_output_column_is_refused(tmp_path: Path) -> None:
 @pytest.mark.parametrize("value", ["nan", "inf", "-1"])
 def test_demo_setup_seconds_refused_before_writing(tmp_path: Path, value: str) -> None:
     out = tmp_path / "demo"
-    _refused(run(["demo", "--quick", "--quiet", "--out", str(out), f"--setup-seconds={value}"]), "--setup-seconds")
+    v = run(["demo", "--quick", "--quiet", "--out", str(out), f"--setup-seconds={value}"])
+    _refused(v, "--setup-seconds")
     assert not out.exists()
