@@ -93,6 +93,8 @@ def test_missing_file_is_one_line_and_exit_2(tmp_path: Path, argv: list[str]) ->
     err = str(r["err"]).strip()
     assert len(err.splitlines()) == 1 and "missing." in err and "Traceback" not in err
     assert not any(tmp_path.iterdir()), "a refused input left a file"
+    # the files are read before the implementation's imports: a refused file costs numpy, not scipy
+    assert not [m for m in r["loaded"] if m == "scipy" or m.startswith("scipy.")], r["loaded"]
 
 
 def test_realize_choices_match_the_circuits_package() -> None:

@@ -130,12 +130,12 @@ def _model_json(res: FitResult) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Read, fit, print (and write the model)."""
+    recs = _read(args)  # the files first: a bad one is refused before the fit's heavy imports
     from ..identify import fit, fit_trials
 
     spec = spec_from_args(args)
     if args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0, got {args.bootstrap}")
-    recs = _read(args)
     quiet = args.quiet
     if args.per_trial:
         prog = Progress(len(recs), "fit", quiet=quiet or len(recs) < 2)

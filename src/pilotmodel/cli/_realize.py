@@ -159,6 +159,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
+    from ..io import read_csv, read_model, read_recording
+
+    model = read_model(args.model)  # before the circuits' imports: a bad file is refused at once
     import numpy as np
 
     from ..circuits import (
@@ -170,10 +173,8 @@ def run(args: argparse.Namespace) -> int:
         realize,
         write_realization,
     )
-    from ..io import read_csv, read_model, read_recording
     from ..progress import TerminalProgress
 
-    model = read_model(args.model)
     spec = SynthesisSpec(
         topology=args.topology,
         series=args.series,

@@ -60,10 +60,11 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..io import read_model
-    from ..simulation import simulate
 
     model = read_model(args.model)
     rec = _read_input(args)
+    from ..simulation import simulate  # after the files: a bad one is refused before scipy loads
+
     if Path(args.out).is_dir():
         raise ParameterError(f"--out {args.out} is a folder; give a CSV file name")
     writable_target(args.out)  # a FIFO or a device is refused before the work, not after
