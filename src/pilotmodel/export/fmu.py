@@ -6,7 +6,13 @@ variability ``fixed``); it discretizes them exactly at the end of initialization
 communication step equal to the sampling period.  FMI 3.0 adds the independent variable
 ``time``; the functions of capabilities it does not declare (model exchange, scheduled
 execution, event mode, FMU state, derivatives, clocks) are generated from the standard's
-header as stubs that refuse the call.  The FMI headers are the standard's (2-Clause BSD) as
+header as stubs that refuse the call.
+
+The output at a communication point is computed from the input set at that point, so it is
+exact for any master that sets the inputs before it reads the outputs.  Only a delay under
+one sample makes the output depend on the current input (direct feedthrough); fmpy's
+co-simulation loop reads the outputs after ``doStep`` and before it sets the next input, so
+there it sees the previous sample's input (a delay of one sample or more is unaffected).  The FMI headers are the standard's (2-Clause BSD) as
 shipped in fmpy's package (``fmpy/c-code``); nothing is downloaded.
 """
 
