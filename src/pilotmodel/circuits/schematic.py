@@ -43,9 +43,8 @@ def draw_schematic(design: Design, *, opamp_name: str = "") -> str:
         When schemdraw is not installed.
     """
     try:
-        import matplotlib  # schemdraw may pick a GUI backend otherwise
-
-        matplotlib.use("Agg")
+        # no matplotlib.use() here: the backend is the caller's choice; the SVG backend below draws
+        # without a matplotlib figure
         import schemdraw
         import schemdraw.elements as elm
     except ImportError:
