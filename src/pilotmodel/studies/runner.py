@@ -14,6 +14,11 @@ group (a terminal) does not print a traceback per worker.
 A worker process that dies (segmentation fault, out of memory) breaks the pool: the pool is started
 again and each task that was in flight is rerun alone; one that kills its worker even alone is given
 up and ``crash_rows(task, reason)`` supplies its rows.  The others carry on.
+
+A worker never outlives the batch that started it: it takes the default SIGTERM action (a forked
+worker would otherwise inherit the batch's stop handler and ignore SIGTERM), and it exits by
+itself within :data:`ORPHAN_CHECK_S` seconds once its parent is gone (a ``kill -9`` of the batch,
+after which the pool's own shutdown never runs).
 """
 
 from __future__ import annotations
