@@ -13,11 +13,16 @@ table; the tables are checked to hold the same estimates.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import math
 import os
+import signal
+import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -65,11 +70,46 @@ def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
             "workers": used, "table": str(out)}
 
 
+@contextlib.contextmanager
+def _cli_cluster(folder: Path) -> Iterator[str]:
+    """``dask scheduler`` and two ``dask worker`` processes (1 thread each) on 127.0.0.1."""
+    folder.mkdir(parents=True, exist_ok=True)
+    dask = [str(Path(sys.executable).with_name("dask"))]
+    sfile = folder / "scheduler.json"
+    sfile.unlink(missing_ok=True)
+    procs = [subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(sfile)], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)]
+    try:
+        while not sfile.exists() or not sfile.read_text().strip():
+            time.sleep(0.1)
+        for k in (1, 2):
+            procs.append(subprocess.Popen([*dask, "worker", "--scheduler-file", str(sfile), "--nthreads", "1",
+                                           "--host", "127.0.0.1", "--no-dashboard", "--name", f"w{k}",
+                                           "--local-directory", str(folder / f"w{k}")],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                          start_new_session=True))
+        import distributed
+
+        address = json.loads(sfile.read_text())["address"]
+        with distributed.Client(address, set_as_default=False) as c:
+            c.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            p.wait(30)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=200, help="number of recordings (default 200)")
-    ap.add_argument("--only", nargs="+", choices=("w1", "w2", "dask"), default=["w1", "w2", "dask"],
-                    help="configurations to run (default all: 1 worker, 2 workers, Dask)")
+    ap.add_argument("--only", nargs="+", choices=("w1", "w2", "dask", "dask-cli"),
+                    default=["w1", "w2", "dask", "dask-cli"],
+                    help="configurations to run (default all: 1 worker, 2 workers, Dask LocalCluster, "
+                         "Dask scheduler + workers from the command line)")
     ap.add_argument("--keep", metavar="DIR", help="keep the data and tables in DIR")
     args = ap.parse_args(argv)
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="pm-bench-studies-"))
@@ -82,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         make_data(data, args.n)
         print(f"made {args.n} recordings (60 s at 30 Hz) in {time.perf_counter() - t0:.1f} s under {root}",
               file=sys.stderr)
-    for name in ("w1.csv", "w2.csv", "dask.csv"):
+    for name in ("w1.csv", "w2.csv", "dask.csv", "dask-cli.csv"):
         (root / name).unlink(missing_ok=True)
     rows = []
     if "w1" in args.only:
@@ -96,6 +136,10 @@ def main(argv: list[str] | None = None) -> int:
                                       dashboard_address=None, silence_logs=40) as cluster:
             rows.append(_measure("Dask LocalCluster, 2 workers", data, root / "dask.csv",
                                  scheduler=cluster.scheduler_address))
+    if "dask-cli" in args.only:
+        with _cli_cluster(root / "cluster") as address:
+            rows.append(_measure("Dask scheduler + 2 `dask worker` (CLI, nanny)", data, root / "dask-cli.csv",
+                                 scheduler=address))
     # the same estimates in every table, to a tiny fraction of their standard errors (the optimizer's
     # stopping point can move in the last digits with numpy's alignment-dependent SIMD sums)
     ref = {r["file"]: r for r in read_results(rows[0]["table"]).rows}
@@ -118,6 +162,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{(base / float(r['wall'])) if rows[0]['workers'] == 1 else math.nan:.2f}× | "
               f"{float(r['fit_mean']):.3f} | "
               f"{1e3 * float(r['overhead']):.1f} | {est / 60:.1f} min |")
+    pool = next((r for r in rows if r["label"].startswith("2 local")), None)
+    if pool is not None:
+        print("\n| Dask configuration | mean fit / pool's | throughput / pool's |")
+        print("|---|---:|---:|")
+        for r in rows:
+            if str(r["label"]).startswith("Dask"):
+                print(f"| {r['label']} | {float(r['fit_mean']) / float(pool['fit_mean']):.3f} | "
+                      f"{float(r['rate']) / float(pool['rate']):.3f} |")
     print(f"\nAll tables hold the same estimates: largest difference {worst:.1e} standard errors.")
     return 0
 
