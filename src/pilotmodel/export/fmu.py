@@ -12,8 +12,10 @@ The output at a communication point is computed from the input set at that point
 exact for any master that sets the inputs before it reads the outputs.  Only a delay under
 one sample makes the output depend on the current input (direct feedthrough); fmpy's
 co-simulation loop reads the outputs after ``doStep`` and before it sets the next input, so
-there it sees the previous sample's input (a delay of one sample or more is unaffected).  The FMI headers are the standard's (2-Clause BSD) as
-shipped in fmpy's package (``fmpy/c-code``); nothing is downloaded.
+there it sees the previous sample's input (a delay of one sample or more is unaffected).
+
+The FMI headers are the standard's (2-Clause BSD) as shipped in fmpy's package
+(``fmpy/c-code``); nothing is downloaded.
 """
 
 from __future__ import annotations
@@ -270,6 +272,13 @@ def build_fmu(model: Any, *, rate_hz: float, hold: Hold = "linear",
         No C compiler, a failed build, or a platform without a binary folder.
     MissingDependencyError
         fmpy (for the FMI headers) is not installed.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> b = build_fmu(PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667), rate_hz=50.0)
+    >>> b.members[:2]
+    ('modelDescription.xml', 'binaries/linux64/pilot_model.so')
     """
     if not model_identifier.isidentifier() or not model_identifier.isascii():
         raise ExternalToolError(f"model identifier {model_identifier!r} is not a C identifier")

@@ -188,6 +188,15 @@ def write_export(e: Export, out: str | os.PathLike[str]) -> list[Path]:
 
     The files are written into a new folder beside ``out`` first; it is renamed to ``out``
     (or its files moved into an existing ``out``) only when all are written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "c"
+    >>> [f.name for f in write_export(export_files(p, to="c", rate_hz=50.0), out)]
+    ['export.json', 'pilot_filter.c', 'pilot_filter.h']
     """
     target = Path(out)
     if target.exists() and not target.is_dir():
@@ -366,6 +375,16 @@ def check_export(e: Export, t: ArrayLike, u: ArrayLike, *, timing: bool = True,
         No compiler / Octave, or the realization failed to build or run.
     ParameterError
         When the recording's rate is not the export's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(500) / 50.0
+    >>> c = check_export(export_files(p, to="c", rate_hz=50.0), t, np.sin(t), timing=False)
+    >>> c.passed, c.max_rel_diff < 1e-12
+    (True, True)
     """
     tt = np.asarray(t, dtype=float).ravel()
     uu = np.asarray(u, dtype=float).ravel()
