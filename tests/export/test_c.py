@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import shutil
 import subprocess
 from pathlib import Path
@@ -210,3 +211,26 @@ def test_double_at_a_high_rate_against_the_state_stepper() -> None:
     f = discretize(m.num, m.den, m.tau, rate_hz=rate)
     y = run_c_filter(c_module(f).files(), u).y
     assert np.max(np.abs(y - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("prec", ["double", "q15"])
+def test_exported_test_vector(prec: str) -> None:
+    """The C export carries a test vector (input, exact expected output) so a target can check
+    itself: the compiled module reproduces it within the tolerance export.json states."""
+    import json
+
+    from pilotmodel.export import export_files
+
+    e = export_files(MODELS["precision"], to="c", rate_hz=50.0, precision=prec,  # type: ignore[arg-type]
+                     input_range=(-1.5, 1.5))
+    rows = np.loadtxt(io.StringIO(e.files["pilot_filter_vector.csv"].decode()), delimiter=",",
+                      skiprows=1)
+    meta = json.loads(e.files["export.json"])["test_vector"]
+    y = run_c_filter({k: v.decode() for k, v in e.files.items() if k.endswith((".c", ".h"))},
+                     rows[:, 0]).y
+    err = np.max(np.abs(y - rows[:, 1]))
+    if prec == "double":
+        assert err <= meta["tolerance"] * np.max(np.abs(rows[:, 1]))
+    else:
+        assert err <= meta["tolerance"]
+    assert rows.shape[0] > e.filter.delay_samples + 50 and np.max(np.abs(rows[:, 0])) <= 1.5

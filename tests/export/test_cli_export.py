@@ -46,7 +46,7 @@ def test_export_and_check(to: str, precision: str, promise: float | None, tmp_pa
     assert (out / "export.json").is_file()
     if to == "c":
         assert {p.name for p in out.iterdir()} == {"pilot_filter.h", "pilot_filter.c",
-                                                     "export.json"}
+                                                     "export.json", "pilot_filter_vector.csv"}
         assert c["ns_per_step"] > 0 and c["simulate_ns_per_sample"] > 0
         if precision == "q31":
             assert c["saturations"] == 0

@@ -35,7 +35,7 @@ from .fmu import FmiVersion, build_fmu
 from .octave import octave_script
 
 __all__ = ["TARGETS", "Check", "Export", "Target", "check_export", "check_rate", "export_files",
-           "write_export"]
+           "reference_vector", "write_export"]
 
 Target = Literal["c", "fmu", "octave"]
 TARGETS: tuple[str, ...] = ("c", "fmu", "octave")
@@ -142,7 +142,7 @@ def export_files(model: Any, *, to: Target, rate_hz: float, precision: Precision
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> e = export_files(p, to="c", rate_hz=50.0)
     >>> sorted(e.files)
-    ['export.json', 'pilot_filter.c', 'pilot_filter.h']
+    ['export.json', 'pilot_filter.c', 'pilot_filter.h', 'pilot_filter_vector.csv']
     """
     if to not in TARGETS:
         raise ParameterError(f"--to must be one of {', '.join(TARGETS)}, got {to!r}")
@@ -166,6 +166,14 @@ def export_files(model: Any, *, to: Target, rate_hz: float, precision: Precision
             summary["fixed_point"] = fixed.summary()
         summary["interface"] = {"type": "pilot_filter", "init": "void pilot_filter_init(pilot_filter *f)",
                                 "step": "double pilot_filter_step(pilot_filter *f, double u)"}
+        vec, tol = reference_vector(f, input_range if fixed is not None else (-1.0, 1.0))
+        files["pilot_filter_vector.csv"] = vec.encode()
+        summary["test_vector"] = {
+            "file": "pilot_filter_vector.csv", "columns": ["input", "expected_output"],
+            "reference": "pilotmodel.simulate_tf (exact), from rest",
+            "tolerance": tol if fixed is None else fixed.error_bound_double,
+            "tolerance_is": "relative to max |expected_output|" if fixed is None
+            else "absolute (the fixed-point error bound)"}
     elif to == "fmu":
         b = build_fmu(model, rate_hz=rate_hz, hold=hold, model_identifier=name,
                       fmi_version=fmi_version)
@@ -183,6 +191,36 @@ def export_files(model: Any, *, to: Target, rate_hz: float, precision: Precision
                   summary=summary)
 
 
+def reference_vector(f: DiscreteFilter, input_range: tuple[float, float] = (-1.0, 1.0)
+                ) -> tuple[str, float]:
+    """A test vector for the C module: CSV ``input,expected_output`` and its tolerance.
+
+    The input (within ``input_range``) is a step from rest at the first sample, a ramp and a
+    sine, long enough to pass the delay and let the slowest mode settle (at most 5000
+    samples); the expected output is the exact simulation.  The tolerance returned is the
+    double promise (1e-12 of the output scale); fixed-point targets use their error bound.
+    """
+    poles = np.roots(f.den) if f.den.size > 1 else np.zeros(0)
+    slow = float(np.min(np.abs(poles[poles != 0]))) if np.any(poles != 0) else 1.0
+    n = int(min(5000, f.delay_samples + 1 + math.ceil(24.0 / slow * f.rate_hz)))
+    n = max(n, 60)
+    k = np.arange(n)
+    lo, hi = input_range
+    amp = 0.5 * min(abs(lo), abs(hi)) if lo < 0 < hi else 0.25 * (hi - lo)
+    mid = 0.5 * (lo + hi) if not lo < 0 < hi else 0.0
+    third = n // 3
+    u = np.where(k < third, amp, 0.0)
+    ramp = (k >= third) & (k < 2 * third)
+    u[ramp] = amp - 2 * amp * (k[ramp] - third) / max(third, 1)
+    u[k >= 2 * third] = 0.8 * amp * np.sin(2 * np.pi * (k[k >= 2 * third] - 2 * third)
+                                            / max(n / 6, 2))
+    u = u + mid
+    y = simulate_tf(f.num, f.den, k * f.dt, u, tau=f.tau, hold=f.hold).y
+    lines = ["input,expected_output"]
+    lines += [f"{a!r},{b!r}" for a, b in zip(u.tolist(), np.asarray(y).tolist(), strict=True)]
+    return "\n".join(lines) + "\n", TOLERANCE["double"]
+
+
 def write_export(e: Export, out: str | os.PathLike[str]) -> list[Path]:
     """Write the files into the folder ``out``: all of them or, on any error, none.
 
@@ -196,7 +234,7 @@ def write_export(e: Export, out: str | os.PathLike[str]) -> list[Path]:
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "c"
     >>> [f.name for f in write_export(export_files(p, to="c", rate_hz=50.0), out)]
-    ['export.json', 'pilot_filter.c', 'pilot_filter.h']
+    ['export.json', 'pilot_filter.c', 'pilot_filter.h', 'pilot_filter_vector.csv']
     """
     target = Path(out)
     if target.exists() and not target.is_dir():
