@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import struct
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -60,16 +60,33 @@ def record(out: Path, packets: Sequence[bytes], *, rate_hz: float = 500.0, **spe
     """Replay ``packets`` at ``rate_hz`` into a session on 127.0.0.1 and return its summary."""
     sock = open_udp(("127.0.0.1", 0))
     to = sock.getsockname()[:2]
-    sender = threading.Thread(target=replay, args=(packets, to), kwargs={"rate_hz": rate_hz,
-                                                                        "start_delay_s": 0.05})
+    done = threading.Event()
+
+    def send() -> None:
+        try:
+            replay(packets, to, rate_hz=rate_hz, start_delay_s=0.05)
+        finally:
+            done.set()       # the session ends once the socket holds nothing more
+
+    sender = threading.Thread(target=send)
     sender.start()
     try:
-        return run_session(SessionSpec(out_dir=out, wait_s=spec.pop("wait_s", 0.6), **spec), sock)
+        return run_session(SessionSpec(out_dir=out, wait_s=spec.pop("wait_s", 10.0), **spec), sock,
+                           stop=done)
     finally:
         sender.join(30)
         sock.close()
 
 
-@pytest.fixture()
-def run_record() -> Callable[..., Any]:
-    return record
+def when_done(fake: FakeXPlane) -> threading.Event:
+    """An event set when a started fake has stopped (so a session can end without an idle wait)."""
+    done = threading.Event()
+
+    def wait() -> None:
+        try:
+            fake.join(120)
+        finally:
+            done.set()
+
+    threading.Thread(target=wait, daemon=True).start()
+    return done

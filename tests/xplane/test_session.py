@@ -24,7 +24,7 @@ from pilotmodel.xplane import (
 )
 from pilotmodel.xplane.writer import LiveWriter, check_out_dir
 
-from .conftest import independent_rows, record
+from .conftest import independent_rows, record, when_done
 
 
 def _csv_rows(path: Path) -> list[dict[str, float]]:
@@ -53,7 +53,7 @@ def test_clean_stream_is_written_whole(tmp_path: Path, fake_stream: list[bytes])
     assert s.rows == 401 == _check_against_sent(tmp_path / "rec", fake_stream)
     assert s.counts["lost"] == 0 and s.counts["malformed"] == 0 and not s.marked
     assert s.nominal_dt_s == pytest.approx(0.02, rel=1e-4)
-    assert s.stopped == "idle"
+    assert s.stopped == "stopped"
 
 
 @pytest.mark.parametrize("faults", [
@@ -141,10 +141,10 @@ def test_instructor_event_over_dref(tmp_path: Path) -> None:
     """drop=100ft@2s: the recorder writes local_y - 30.48 m; the fake's aircraft is 100 ft lower."""
     sock = open_udp(("127.0.0.1", 0))
     fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=6.0, time_scale=5.0).start()
-    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=1.0,
+    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=10.0,
                        events=(parse_event("drop=100ft@2s"),))
     try:
-        s = run_session(spec, sock)
+        s = run_session(spec, sock, stop=when_done(fake))
     finally:
         sock.close()
     run = fake.join(30)
@@ -166,9 +166,9 @@ def test_rref_source(tmp_path: Path) -> None:
     """--rref: rows from RREF replies (elevation in m recorded as ft), sent back to the requester."""
     sock = open_udp(("127.0.0.1", 0))
     fake = FakeXPlane(send_to=("127.0.0.1", 9), duration_s=3.0, time_scale=20.0).start()
-    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=0.6, source="rref")
+    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=10.0, source="rref")
     try:
-        s = run_session(spec, sock)
+        s = run_session(spec, sock, stop=when_done(fake))
     finally:
         sock.close()
     run = fake.join(30)
@@ -207,9 +207,9 @@ def test_select_asks_xplane_for_the_sets(tmp_path: Path) -> None:
     sock = open_udp(("127.0.0.1", 0))
     fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=3.0, time_scale=20.0,
                       sets=("times",)).start()
-    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=0.6, select=True)
+    spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=10.0, select=True)
     try:
-        s = run_session(spec, sock)
+        s = run_session(spec, sock, stop=when_done(fake))
     finally:
         sock.close()
     fake.join(30)
@@ -239,7 +239,7 @@ def test_selection_change_marks_the_trial(tmp_path: Path, fake_stream: list[byte
         return encode_data(g)
 
     s = record(tmp_path / "rec", fake_stream[:100] + [without_attitude(p) for p in fake_stream[100:]],
-               wait_s=2.0)    # 0.6 s of unusable packets: the default wait would end the recording
+               wait_s=10.0)   # 0.6 s of unusable packets: a short wait would end the recording
     assert s.rows == 100 and s.counts["incomplete"] == 301
     assert any("Data Output selection changed" in m for m in s.marked)
 
@@ -248,3 +248,14 @@ def test_clock_going_back_marks_the_trial(tmp_path: Path, fake_stream: list[byte
     s = record(tmp_path / "rec", fake_stream[:200] + fake_stream[:60])    # X-Plane restarted
     assert s.rows == 200 and s.counts["reordered"] == 60
     assert any("clock went back by 3.98 s" in m for m in s.marked)
+
+
+def test_idle_ends_the_recording(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    sock = open_udp(("127.0.0.1", 0))
+    try:
+        from pilotmodel.xplane.replay import replay
+        replay(fake_stream[:30], sock.getsockname()[:2], rate_hz=1000.0)   # all waiting in the socket
+        s = run_session(SessionSpec(out_dir=tmp_path / "rec", wait_s=0.3), sock)
+    finally:
+        sock.close()
+    assert s.stopped == "idle" and s.rows == 30

@@ -20,8 +20,9 @@ for X-Plane's artificial stability that keeps the phugoid damped.
 It is a test double, not a simulator: only loopback addresses are accepted, and it
 stops by itself after ``duration_s`` of simulated time or ``timeout_s`` of wall time.
 With ``lockstep`` it waits (at most ``lockstep_timeout_s``) after each frame for the
-yoke write that answers it, while the pitch override is held, so a closed loop runs as
-fast as both sides can and gives
+yoke write that answers it, from the first frame until the pitch override is released,
+so a closed loop runs as fast as both sides can, every frame answered by its own yoke
+write, and gives
 the same flight on a loaded machine as on an idle one.
 """
 
@@ -105,7 +106,8 @@ class FakeXPlane:
     time_scale : float or None
         Simulated seconds per wall second (1: real time); None: no pacing.
     lockstep : bool
-        While the pitch override is held, wait after each frame for the yoke write answering it.
+        Until the pitch override is released, wait after each frame for the yoke write
+        answering it (a closed-loop test double: without a controller it crawls).
     lockstep_timeout_s : float
         Longest wait for that write.
     timeout_s : float
@@ -169,6 +171,7 @@ class FakeXPlane:
         self.yoke_cmd = 0.0
         self._subs: dict[tuple[Address, int], tuple[int, str]] = {}
         self._answered = False
+        self._released = False
         self.yoke_applied = 0.0
 
     # -- threads ------------------------------------------------------------------------
@@ -217,6 +220,8 @@ class FakeXPlane:
                 self.yoke_cmd = max(-1.0, min(1.0, pkt.value))
                 self._answered = True
             elif pkt.path in (OVERRIDE_PITCH, OVERRIDE_JOYSTICK):
+                if self.override and pkt.value == 0.0:
+                    self._released = True
                 self.override = pkt.value != 0.0
         elif isinstance(pkt, RrefRequest):
             key = (addr, pkt.index)
@@ -299,7 +304,7 @@ class FakeXPlane:
                         r.stopped = "duration"
                         break
                     self._answered = False
-                    if self.lockstep and self.override:
+                    if self.lockstep and (self.override or not self._released):
                         self._drain(ac, t, local_y, time.monotonic() + self.lockstep_timeout_s)
                     if self.time_scale is not None:
                         self._drain(ac, t, local_y, start + (k + 1) * dt / self.time_scale)

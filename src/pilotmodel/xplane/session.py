@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import statistics
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -127,6 +128,7 @@ class _Session:
     def __init__(self, spec: SessionSpec, sock: socket, controller: Controller | None,
                  display: TextIO | None, clock: Callable[[], float]) -> None:
         self.spec, self.sock, self.controller, self.clock = spec, sock, controller, clock
+        self.stop: threading.Event | None = None
         self.display = _Display(display)
         self.counts: dict[str, int] = {k: 0 for k in (
             "data", "rref", "other", "malformed", "incomplete", "nonfinite", "duplicate", "conflicting",
@@ -410,6 +412,9 @@ class _Session:
                         self.writer.flush()
                     if self.capture is not None:
                         self.capture.flush()
+                    if self.stop is not None and self.stop.is_set():
+                        stopped = "stopped"
+                        break
                     continue
                 except ConnectionRefusedError:   # ICMP unreachable after a send to a closed port
                     continue
@@ -461,8 +466,9 @@ class _Session:
 
 
 def run_session(spec: SessionSpec, sock: socket, *, controller: Controller | None = None,
-                display: TextIO | None = None, clock: Callable[[], float] = time.monotonic) -> Summary:
-    """Record from ``sock`` (bound by the caller) until the duration, idleness or Ctrl-C.
+                display: TextIO | None = None, clock: Callable[[], float] = time.monotonic,
+                stop: threading.Event | None = None) -> Summary:
+    """Record from ``sock`` (bound by the caller) until the duration, idleness, ``stop`` or Ctrl-C.
 
     Parameters
     ----------
@@ -475,6 +481,8 @@ def run_session(spec: SessionSpec, sock: socket, *, controller: Controller | Non
         Where the live display goes (None: no display).
     clock : callable
         Wall clock, s.
+    stop : threading.Event, optional
+        Set from another thread to end the session once no packet is waiting.
 
     Returns
     -------
@@ -487,6 +495,7 @@ def run_session(spec: SessionSpec, sock: socket, *, controller: Controller | Non
     """
     check_out_dir(spec.out_dir, overwrite=spec.overwrite)
     session = _Session(spec, sock, controller, display, clock)
+    session.stop = stop
     summary = session.run()
     if summary.rows == 0:
         c = summary.counts
