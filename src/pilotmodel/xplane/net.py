@@ -84,6 +84,17 @@ def open_udp(address: Address, *, option: str = "--listen") -> socket.socket:
     ------
     ParameterError
         The port is in use, the address is not on this machine, or binding is refused.
+
+    Examples
+    --------
+    >>> s = open_udp(("127.0.0.1", 0))
+    >>> s.getsockname()[0]
+    '127.0.0.1'
+    >>> open_udp(s.getsockname()[:2])                 # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: --listen 127.0.0.1:...: port ... is in use ...
+    >>> s.close()
     """
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:

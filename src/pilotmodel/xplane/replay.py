@@ -204,7 +204,19 @@ class CaptureWriter:
 
 
 def read_stream(path: str | os.PathLike[str]) -> tuple[list[float], list[bytes]]:
-    """Read a capture file: (times, packets).  A cut-off last record is dropped (crash-safe)."""
+    """Read a capture file: (times, packets).  A cut-off last record is dropped (crash-safe).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "cap.bin"
+    >>> write_stream(p, [b"DATA*" + bytes(36), b"junk"], [0.0, 0.02])
+    >>> read_stream(p)[0], len(read_stream(p)[1][0])
+    ([0.0, 0.02], 41)
+    >>> _ = p.write_bytes(p.read_bytes()[:-2])       # killed while writing the last record
+    >>> len(read_stream(p)[1])
+    1
+    """
     p = Path(path)
     try:
         raw = p.read_bytes()

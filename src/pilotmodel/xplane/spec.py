@@ -57,6 +57,18 @@ class SessionSpec:
     capture : Path or None
         Also append every datagram received, as it arrives, to this packet capture
         (:func:`pilotmodel.xplane.replay.read_stream` reads it back, even cut short).
+
+    Examples
+    --------
+    >>> from pilotmodel.xplane.events import parse_event
+    >>> spec = SessionSpec(out_dir="rec", xplane=("127.0.0.1", 49000), duration_s=60,
+    ...                    events=(parse_event("drop=100ft@10s"),))
+    >>> spec.events[0].delta_m
+    -30.48
+    >>> SessionSpec(out_dir="rec", events=spec.events)   # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: --event needs --xplane HOST:PORT ...
     """
 
     out_dir: Path

@@ -39,6 +39,18 @@ def check_out_dir(out_dir: str | os.PathLike[str], *, overwrite: bool = False) -
     ParameterError
         ``out_dir`` is a file, cannot be created or written, or already holds a
         recording (unless ``overwrite``).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> check_out_dir(d / "new") == d / "new"
+    True
+    >>> _ = (d / "new" / "Data.txt").write_text("")
+    >>> check_out_dir(d / "new")                      # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: --out ...: already holds Data.txt; choose a new folder (or --overwrite)
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
