@@ -213,3 +213,26 @@ def test_replay_command_with_faults(tmp_path: Path, fake_stream: list[bytes]) ->
         alt = [float(r["altitude_ft"]) for r in csv.DictReader(fh)]
     assert alt == [g[20][2] for g in expect] and len(alt) < len(fake_stream)
     assert main(["xplane", "replay", str(cap), "--to", "10.0.0.1:5000"]) == 2
+
+
+def test_fake_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from pilotmodel.xplane import SessionSpec, open_udp, run_session
+
+    sock = open_udp(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    done = threading.Event()
+    result: dict[str, object] = {}
+    th = threading.Thread(target=lambda: result.update(s=run_session(
+        SessionSpec(out_dir=tmp_path / "rec", wait_s=10.0), sock, stop=done)))
+    th.start()
+    try:
+        rc = main(["xplane", "fake", "--send", f"127.0.0.1:{port}", "--listen", "127.0.0.1:0",
+                   "--duration", "1", "--time-scale", "10", "--json"])
+    finally:
+        done.set()
+        th.join(30)
+        sock.close()
+    assert rc == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["frames"] == 51 and info["stopped"] == "duration"
+    assert result["s"].rows == 51                                   # type: ignore[attr-defined]

@@ -259,3 +259,23 @@ def test_idle_ends_the_recording(tmp_path: Path, fake_stream: list[bytes]) -> No
     finally:
         sock.close()
     assert s.stopped == "idle" and s.rows == 30
+
+
+def test_xplane_9_numbering(tmp_path: Path) -> None:
+    """X-Plane 9 sends pitch in set 18 and AoA in 19 (10-12: 17 and 18): the version picks the names."""
+    sock = open_udp(("127.0.0.1", 0))
+    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=1.0, time_scale=20.0, version=9).start()
+    try:
+        s = run_session(SessionSpec(out_dir=tmp_path / "rec", wait_s=10.0, version=9), sock,
+                        stop=when_done(fake))
+    finally:
+        sock.close()
+    run = fake.join(30)
+    rec = read_csv(tmp_path / "rec" / "recording.csv")
+    assert s.rows == run.frames and "pitch_deg" in rec.channels
+    assert abs(float(rec.channels["pitch_deg"][0])) < 10.0     # a trimmed pitch, not a heading
+
+
+def test_fake_is_loopback_only() -> None:
+    with pytest.raises(ParameterError, match="loopback addresses only"):
+        FakeXPlane(send_to=("10.0.0.1", 49001))
