@@ -234,3 +234,24 @@ def test_exported_test_vector(prec: str) -> None:
     else:
         assert err <= meta["tolerance"]
     assert rows.shape[0] > e.filter.delay_samples + 50 and np.max(np.abs(rows[:, 0])) <= 1.5
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_q15_keeps_the_poles(rate: float) -> None:
+    """The delta form in real Schur coordinates keeps the quantized poles: Q15's time constants
+    are within 1e-4 (relative) of the exact ones, where Q15 direct-form coefficients of the same
+    model at 100 Hz move the slow pole by about 4 % (round a1, a2 of z^2 + a1 z + a2 to 2^-14)."""
+    from pilotmodel.export import design_fixed
+
+    m = MODELS["paper"]
+    f = discretize(m.num, m.den, m.tau, rate_hz=rate)
+    d = design_fixed(f, precision="q15", input_range=(-1.0, 1.0))
+    n = f.order
+    Phiq = np.eye(n) + d.coef[:, :n] * 2.0 ** -d.shift[:, None].astype(float)
+    T = np.sort(-1.0 / (np.log(np.linalg.eigvals(Phiq).real) * rate))
+    T0 = np.sort(-1.0 / (np.log(np.linalg.eigvals(f.Phi).real) * rate))
+    assert np.max(np.abs(T / T0 - 1)) < 1e-4
+    if rate == 100.0:  # the direct form's coefficients, quantized to Q15 with postShift 1
+        aq = np.round(np.poly(f.Phi)[1:] * 2 ** 14) / 2 ** 14
+        Td = np.sort(-1.0 / (np.log(np.abs(np.roots([1.0, *aq]))) * rate))
+        assert np.max(np.abs(Td / T0 - 1)) > 1e-2
