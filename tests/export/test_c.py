@@ -255,3 +255,16 @@ def test_q15_keeps_the_poles(rate: float) -> None:
         aq = np.round(np.poly(f.Phi)[1:] * 2 ** 14) / 2 ** 14
         Td = np.sort(-1.0 / (np.log(np.abs(np.roots([1.0, *aq]))) * rate))
         assert np.max(np.abs(Td / T0 - 1)) > 1e-2
+
+
+def test_fixed_point_zero_order_hold() -> None:
+    """Q31 with the held reading (Gb = 0) within its bound of simulate(hold='zero')."""
+    m = MODELS["paper"]
+    f = discretize(m.num, m.den, m.tau, rate_hz=100.0, hold="zero")
+    mod = c_module(f, precision="q31", input_range=(-1.0, 1.0))
+    assert mod.fixed is not None
+    w = walk(2000, seed=13)
+    ref = _ref(m, np.arange(w.size) / 100.0, w, "zero")
+    run = run_c_filter(mod.files(), w)
+    assert run.saturations == 0
+    assert np.max(np.abs(run.y - ref)) <= mod.fixed.error_bound_double

@@ -199,3 +199,14 @@ def test_fmi2_exports_all_functions(fmus: dict[str, Path], tmp_path: Path) -> No
     exported = set(re.findall(r" T (fmi2\w+)", subprocess.run(
         [nm, "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout))
     assert len(exported) == 34 and {"fmi2DoStep", "fmi2Instantiate", "fmi2GetReal"} <= exported
+
+
+def test_fmu_zero_order_hold(tmp_path: Path) -> None:
+    """Exported with the held reading of the samples, the FMU matches simulate(hold='zero')."""
+    m = MODELS["complex"]
+    p = tmp_path / "zoh.fmu"
+    p.write_bytes(build_fmu(m, rate_hz=50.0, hold="zero").data)
+    t = np.arange(1000) / 50.0
+    u = walk(1000, seed=12)
+    ref = simulate_tf(m.num, m.den, t, u, tau=m.tau, hold="zero").y
+    assert np.max(np.abs(_simulate(p, t, u) - ref)) <= 1e-9 * np.max(np.abs(ref))
