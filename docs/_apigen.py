@@ -29,6 +29,7 @@ TITLES: dict[str, str] = {
     "pilotmodel.studies": "Studies",
     "pilotmodel.export": "Export",
     "pilotmodel.xplane": "X-Plane",
+    "pilotmodel.demo": "The whole chain in one call",
     "pilotmodel.progress": "Progress reporting",
 }
 
@@ -112,7 +113,7 @@ def namespace_page(module_name: str, title: str, home: dict[int, str]) -> str:
         groups[_kind(obj)].append(name)
     heading = f"``{module_name}``: {title}"
     lines = [heading, "=" * len(heading), "", f".. automodule:: {module_name}", "   :no-members:",
-             "   :no-index:", "", f".. currentmodule:: {module_name}", ""]
+             "", f".. currentmodule:: {module_name}", ""]
     for group, names in groups.items():
         if not names:
             continue
@@ -185,7 +186,7 @@ def top_level_page(home: dict[int, str]) -> str:
     """
     heading = f"``pilotmodel``: {TITLES['pilotmodel'][0].lower()}{TITLES['pilotmodel'][1:]}"
     lines = [heading, "=" * len(heading), "", ".. automodule:: pilotmodel", "   :no-members:",
-             "   :no-index:", "", ".. currentmodule:: pilotmodel", "",
+             "", ".. currentmodule:: pilotmodel", "",
              "Everything below is importable as ``pilotmodel.<name>``; the heavier layers",
              "(identification, circuits, flight tests, reports, studies) load on first use.", "",
              ".. list-table::", "   :header-rows: 1", "   :widths: 30 70", "",
@@ -202,6 +203,18 @@ def top_level_page(home: dict[int, str]) -> str:
         lines += ["Defined here", "------------", "", ".. autosummary::", "   :toctree: generated/", ""]
         lines += [f"   {n}" for n in own] + [""]
     return "\n".join(lines)
+
+
+def top_level_aliases() -> dict[str, str]:
+    """``pilotmodel.<name>`` -> the qualified name it is documented under, for every name of
+    ``pilotmodel.__all__`` that a subpackage or module also exports."""
+    home = homes()
+    out = {}
+    for name in public_names("pilotmodel"):
+        where = home_of(name, home)
+        if where is not None:
+            out[f"pilotmodel.{name}"] = where
+    return out
 
 
 def _write(path: Path, text: str) -> None:
@@ -223,6 +236,25 @@ def write_api(docs_dir: Path) -> list[Path]:
                else namespace_page(module_name, title, home))
         written.append(path)
         toc.append(f"   {stem}")
+    # Stubs of names no longer listed (renamed, moved, now linked to another home) would be
+    # pages outside every toctree: remove them.
+    listed = set()
+    for path in written:
+        block = False
+        for line in path.read_text(encoding="utf-8").splitlines():
+            if line.startswith(".. currentmodule:: "):
+                current = line.split()[-1]
+            if line.startswith(".. autosummary::"):
+                block = True
+            elif block and line.startswith("   ") and not line.strip().startswith(":"):
+                listed.add(f"{current}.{line.strip()}")
+            elif block and line and not line.startswith(" "):
+                block = False
+    generated = api / "generated"
+    if generated.is_dir():
+        for stub in generated.glob("*.rst"):
+            if stub.stem not in listed:
+                stub.unlink()
     index = api / "index.rst"
     _write(index, "\n".join(["API reference", "=============", "",
                              "Every public object: the names in ``pilotmodel.__all__`` and in the",

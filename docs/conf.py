@@ -10,6 +10,7 @@ import os
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -18,7 +19,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
-from _apigen import write_api  # noqa: E402
+from _apigen import top_level_aliases, write_api  # noqa: E402
 
 import pilotmodel  # noqa: E402
 
@@ -29,7 +30,7 @@ API_PAGES = [str(p.relative_to(HERE)) for p in write_api(HERE)]
 _CODE = re.compile(r"(``.*?``|`[^`]*`)")
 
 
-def _escape_bars(app: object, what: str, name: str, obj: object, options: object,
+def _escape_bars(app: Any, what: str, name: str, obj: object, options: object,
                  lines: list[str]) -> None:
     """Let prose write ``|x|`` for an absolute value: escape bars outside code and tables.
 
@@ -53,8 +54,27 @@ def _escape_bars(app: object, what: str, name: str, obj: object, options: object
             literal_indent = indent
 
 
-def setup(app: object) -> None:
-    app.connect("autodoc-process-docstring", _escape_bars)  # type: ignore[attr-defined]
+#: ``pilotmodel.<name>`` -> where the object is described (its subpackage), so that a
+#: reference to the curated name (``:func:`pilotmodel.fit```) links to the description.
+ALIASES = top_level_aliases()
+
+
+def _resolve_alias(app: Any, env: Any, node: Any, contnode: Any) -> Any:
+    """Resolve an unresolved ``pilotmodel.X`` reference through :data:`ALIASES`."""
+    if node.get("refdomain") != "py":
+        return None
+    target = node.get("reftarget", "")
+    for alias, home in ALIASES.items():
+        if target == alias or target.startswith(alias + "."):
+            new = home + target[len(alias):]
+            return env.get_domain("py").resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
+                                                     new, node, contnode)
+    return None
+
+
+def setup(app: Any) -> None:
+    app.connect("autodoc-process-docstring", _escape_bars)
+    app.connect("missing-reference", _resolve_alias)
 
 
 project = "pilotmodel"
@@ -67,6 +87,7 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax served from _static: the pages load nothing from the network
     "sphinx.ext.viewcode",
     "numpydoc",
     "myst_parser",
@@ -102,7 +123,8 @@ sphinx_gallery_conf = {
     "image_scrapers": ("matplotlib",),
     "reset_modules": ("matplotlib",),
     "within_subsection_order": "FileNameSortKey",
-    "write_computation_times": True,
+    # The execution-time tables load jQuery and DataTables from a CDN: not written.
+    "write_computation_times": False,
 }
 
 html_theme = "alabaster"
@@ -115,3 +137,4 @@ html_theme_options = {
 }
 html_static_path: list[str] = []
 html_show_sourcelink = False
+html_show_sphinx = False
