@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 
 import pilotmodel as pm
@@ -10,6 +13,14 @@ from pilotmodel.model import PilotParams
 from pilotmodel.signals import Provenance, Recording
 
 PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_blas_thread() -> Iterator[None]:
+    """One BLAS thread, as the command line runs (tiny matrices: threads only cost time)."""
+    from pilotmodel._blas import blas_limits
+    with blas_limits(1):
+        yield
 
 
 def make_input(kind: str, t: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.float64]:

@@ -35,6 +35,8 @@ COMMANDS = (
     "model",
     "simulate",
     "fit",
+    "frf",
+    "compare",
     "experiment",
     "stability",
     "batch",

@@ -22,10 +22,12 @@ def register(sub: Any) -> None:
     """Add the ``fit`` subcommand."""
     p = sub.add_parser(
         "fit", help="fit the pilot model to recordings",
-        description="Fit F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s) to one or several recordings "
-                    "of one pilot (shared parameters; --per-trial fits each alone). Output error, global "
-                    "search over lags and delay (no start needed), joint refinement, standard errors and "
-                    "95 % intervals honest under coloured residuals.",
+        description="Fit a model structure (default paper: F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) "
+                    "e^(-tau s); also coeffs, precision, gain-nm, lead-nm, or auto: all, lowest BIC chosen) "
+                    "to one or several recordings of one pilot (shared parameters; --per-trial fits each "
+                    "alone). Output error, global search over the denominator and the delay (no start "
+                    "needed), joint refinement, standard errors and 95 % intervals honest under coloured "
+                    "residuals. --domain frequency fits the measured frequency response instead.",
     )
     p.add_argument("recordings", nargs="+", metavar="REC",
                    help="recording files (CSV, X-Plane Data.txt, .mat)")
@@ -43,6 +45,15 @@ def register(sub: Any) -> None:
                         "removed); a recording without a step is refused")
     p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
     add_fit_options(p)
+    p.add_argument("--structure", default="paper", metavar="NAME",
+                   help="model structure: paper (default), coeffs, precision, gain-nm, lead-nm, or auto "
+                        "(every structure fitted, the lowest BIC chosen, the table of all printed)")
+    p.add_argument("--domain", choices=("time", "frequency"), default="time",
+                   help="time (default): output error on the samples; frequency: fit the measured "
+                        "frequency response at the forcing frequencies (multisine data; see 'frf')")
+    p.add_argument("--forcing-col", default=None,
+                   help="with --domain frequency: the forcing signal's column (default: the input's "
+                        "line spectrum)")
     p.add_argument("--per-trial", action="store_true", help="fit each recording on its own")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="MODEL.json",
@@ -52,16 +63,16 @@ def register(sub: Any) -> None:
 
 
 def _pairs(items: list[str], flag: str) -> dict[str, str]:
-    from ..identify import PARAM_NAMES
+    from ..model import PARAMETERS
 
     out: dict[str, str] = {}
     for item in items:
         for part in item.split(","):
             name, sep, val = part.partition("=")
             name = name.strip()
-            if not sep or name not in PARAM_NAMES or not val.strip():
-                raise ParameterError(f"{flag} {part!r}: expected NAME=VALUE with NAME one of "
-                                     f"{', '.join(PARAM_NAMES)}")
+            if not sep or name not in PARAMETERS or not val.strip():
+                raise ParameterError(f"{flag} {part!r}: expected NAME=VALUE with NAME a parameter of the "
+                                     f"structure ({', '.join(PARAMETERS)})")
             out[name] = val.strip()
     return out
 
@@ -105,8 +116,11 @@ def spec_from_args(args: argparse.Namespace) -> FitSpec:
             raise ParameterError(f"--bound {k}={v!r}: expected LO:HI numbers") from None
         if not sep:
             raise ParameterError(f"--bound {k}={v!r}: expected LO:HI")
+    if args.seed < 0:
+        raise ParameterError(f"--seed must be >= 0 (a bootstrap seed), got {args.seed}")
     return FitSpec(fixed=fixed, bounds=bounds, offsets=not args.no_offsets, initial=args.initial,
-                   bootstrap=args.bootstrap, seed=args.seed, noise=args.noise)
+                   bootstrap=args.bootstrap, seed=args.seed, noise=args.noise,
+                   structure=getattr(args, "structure", "paper"))
 
 
 def _read(args: argparse.Namespace) -> list[Recording]:
@@ -132,10 +146,16 @@ def run(args: argparse.Namespace) -> int:
     """Read, fit, print (and write the model)."""
     recs = _read(args)  # the files first: a bad one is refused before the fit's heavy imports
     from ..identify import fit, fit_trials
+    from ..identify.spec import STRUCTURE_CHOICES
 
+    if args.structure not in STRUCTURE_CHOICES:
+        raise ParameterError(f"--structure {args.structure!r}: expected one of "
+                             f"{', '.join(STRUCTURE_CHOICES)}")
     spec = spec_from_args(args)
     if args.bootstrap < 0:
         raise ParameterError(f"--bootstrap must be >= 0, got {args.bootstrap}")
+    if args.domain == "frequency":
+        return _run_frequency(args, recs, spec)
     quiet = args.quiet
     if args.per_trial:
         prog = Progress(len(recs), "fit", quiet=quiet or len(recs) < 2)
@@ -161,6 +181,23 @@ def run(args: argparse.Namespace) -> int:
         out = res.to_dict()
         out["files"] = [r.file for r in res.recordings]
         print_json(out)
+    else:
+        print(res.summary())
+    return 0
+
+
+def _run_frequency(args: argparse.Namespace, recs: list[Recording], spec: FitSpec) -> int:
+    """``fit --domain frequency``: the measured frequency response, then each structure fitted to it."""
+    from ..identify.frf import fit_frf, measure_frf
+
+    frf = measure_frf(recs, forcing=args.forcing_col, input_name=args.input_col or "input",
+                      output_name=args.output_col or "output")
+    res = fit_frf(frf, spec)
+    if args.out:
+        from .._json import dumps
+        atomic_write_text(args.out, dumps(res.to_dict()) + "\n")
+    if args.json:
+        print_json(res.to_dict())
     else:
         print(res.summary())
     return 0

@@ -24,10 +24,12 @@ from scipy.signal import lfilter
 from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotParams
 from ..signals import Recording
+from ._assemble import snap_delay
 from ._grid import grid_search, t_grid
 from ._noise import ARModel, block_length, fit_ar, sandwich
 from ._prep import Prepared, prepare
 from ._refine import NAMES, Layout, Refined, _whitened, evaluate, initial_nuisance, refine
+from .metrics import fit_metrics
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
 
@@ -48,8 +50,36 @@ def _as_list(recordings: Recording | Sequence[Recording]) -> list[Recording]:
     return recs
 
 
-def _prepare_all(recs: list[Recording], spec: FitSpec) -> list[Prepared]:
-    preps = [prepare(r, offsets=spec.offsets, estimate_initial=spec.initial == "estimate") for r in recs]
+def _p2(arrays: Sequence[NDArray[np.float64]]) -> float:
+    """A power of two near the largest magnitude (exact to divide by; 1 for zero or non-finite)."""
+    m = max(float(np.max(np.abs(a))) for a in arrays)
+    if not math.isfinite(m) or m == 0.0:
+        return 1.0
+    return float(2.0 ** round(math.log2(m)))
+
+
+def _scales(recs: Sequence[Recording]) -> tuple[float, float]:
+    """(input scale, output scale): the fit runs on u/su and y/sy, so it does not depend on the
+    data's units (K scales by sy/su, the time constants and the delay do not change) and the
+    sums of squares neither overflow nor underflow."""
+    for r in recs:
+        where = r.provenance.file or "recording"
+        for name, a in (("input", r.u), ("output", r.y)):
+            if not np.all(np.isfinite(a)):
+                raise DataError(f"{where}: the {name} has non-finite values")
+    return _p2([r.u for r in recs]), _p2([r.y for r in recs])
+
+
+def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float] = (1.0, 1.0)
+                 ) -> list[Prepared]:
+    su, sy = scale
+    preps = []
+    for r in recs:
+        p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial == "estimate")
+        if (su, sy) != (1.0, 1.0):
+            p = Prepared(t_rel=p.t_rel, dt=p.dt, v=p.v / su, y=p.y / sy, u_ref=p.u_ref / su,
+                         offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name)
+        preps.append(p)
     n_shared = len(spec.free)
     for r, p in zip(recs, preps, strict=True):
         where = r.provenance.file or "recording"
@@ -58,15 +88,28 @@ def _prepare_all(recs: list[Recording], spec: FitSpec) -> list[Prepared]:
         if p.n < need:
             raise DataError(f"{where}: {p.n} samples are too few for the model: at least {need} "
                             f"needed for {k} parameters")
-        if np.ptp(r.u) == 0:
+        if np.ptp(p.v) == 0:
             raise DataError(f"{where}: the input is constant ({r.u[0]!r}): nothing excites the pilot")
-        if np.ptp(r.y) == 0:
+        if np.ptp(p.y) == 0:
             raise DataError(f"{where}: the output is constant ({r.y[0]!r}): no response to fit")
         tau_min = spec.fixed.get("tau", spec.bounds["tau"][0])
         if tau_min >= 0.9 * r.duration:
             raise DataError(f"{where}: the recording ({r.duration:.3g} s) is too short for a delay "
                             f"of {tau_min:.3g} s")
     return preps
+
+
+#: Parameters that scale with the gain (output unit per input unit); the others do not.
+GAIN_PARAMS = ("K", "A3", "A4")
+
+
+def _scaled_spec(spec: FitSpec, g: float) -> FitSpec:
+    """The options for the fit on normalized data (gain bounds and fixed gains divided by g)."""
+    if g == 1.0:
+        return spec
+    bounds = {k: ((lo / g, hi / g) if k in GAIN_PARAMS else (lo, hi)) for k, (lo, hi) in spec.bounds.items()}
+    fixed = {k: (v / g if k in GAIN_PARAMS else v) for k, v in spec.fixed.items()}
+    return spec.replace(bounds=bounds, fixed=fixed)
 
 
 def _bounds_for(spec: FitSpec, dur: float) -> dict[str, tuple[float, float]]:
@@ -183,12 +226,14 @@ def _cost(preps: list[Prepared], lay: Layout, x: NDArray[np.float64],
 
 
 def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
-        progress: ProgressFn | None = None) -> FitResult:
-    """Fit ``F(s) = K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s)`` to one or several recordings.
+        structure: str | None = None, progress: ProgressFn | None = None) -> FitResult:
+    """Fit a model structure (default ``paper``: ``K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s)``).
 
-    Several recordings (of one pilot) share K, T1, T2, T3 and tau; each has its own offsets and
-    initial state.  No starting guess is needed: a global search over the lags and the delay
-    (numerator eliminated exactly) precedes a joint refinement (see the module docstring).
+    Several recordings (of one pilot) share the structure's parameters; each has its own offsets
+    and initial state.  No starting guess is needed: a global search over the denominator and the
+    delay (numerator eliminated exactly) precedes a joint refinement (see the module docstring,
+    and ``identify._general`` for the other structures).  The data are normalized internally, so
+    the result does not depend on their units: scaling the input or the output scales K only.
 
     Parameters
     ----------
@@ -196,8 +241,12 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
         Input ``u`` (the stimulus, e.g. altitude deviation), output ``y`` (the yoke).
     spec : FitSpec, optional
         Bounds, fixed parameters, offsets, initial state, bootstrap (defaults: :class:`FitSpec`).
+    structure : str, optional
+        Overrides ``spec.structure``: ``paper``, ``coeffs``, ``precision``, ``gain-nm``,
+        ``lead-nm`` or ``auto`` (every structure; the lowest BIC chosen, the table of all in
+        ``FitResult.comparison``).
     progress : callable, optional
-        ``progress(done, total)`` after each bootstrap draw.
+        ``progress(done, total)`` after each bootstrap draw (each structure with ``auto``).
 
     Returns
     -------
@@ -233,20 +282,146 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     (0.2, 1200)
     """
     spec = spec or FitSpec()
+    if structure is not None:
+        spec = spec.replace(structure=str(structure))
     recs = _as_list(recordings)
-    preps = _prepare_all(recs, spec)
-    bounds = _bounds_for(spec, min(r.duration for r in recs))
-    lay = Layout.build(preps, spec.fixed)
-    best, n_starts, sols = _global(preps, spec, bounds, lay)
-    best, split = _split_fold(preps, lay, bounds, best, spec)
+    scale = _scales(recs)
+    if spec.structure == "auto":
+        return _fit_auto(recs, spec, progress, scale)
+    res = _fit_one(recs, spec, progress, scale)
+    if spec.structure == "paper":
+        res = _suggest(recs, spec, res, scale)
+    return res
+
+
+def _fit_one(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
+             scale: tuple[float, float]) -> FitResult:
+    if spec.structure == "paper":
+        return _fit_paper(recs, spec, progress, scale)
+    return _fit_general(recs, spec, scale)
+
+
+def _fit_paper(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
+               scale: tuple[float, float]) -> FitResult:
+    sspec = _scaled_spec(spec, scale[1] / scale[0])
+    preps = _prepare_all(recs, sspec, scale)
+    bounds = _bounds_for(sspec, min(r.duration for r in recs))
+    lay = Layout.build(preps, sspec.fixed)
+    best, n_starts, sols = _global(preps, sspec, bounds, lay)
+    best, split = _split_fold(preps, lay, bounds, best, sspec)
     if split is not best:
         sols.append(split)
     method = f"global grid ({n_starts} start(s)) + joint refinement ({best.nfev} evaluations)"
     white_best = best
-    best, how, rivals = _noise_refine(preps, lay, bounds, best, spec, [s.x for s in sols])
+    best, how, rivals = _noise_refine(preps, lay, bounds, best, sspec, [s.x for s in sols])
     if best.whiten is None:
         rivals = [r for r in sols if r is not white_best]
-    return _finish(recs, preps, spec, lay, bounds, best, method + how, progress, rivals)
+    return _finish(recs, preps, spec, lay, bounds, best, method + how, progress, rivals, scale=scale)
+
+
+def _taus(spec: FitSpec, bounds: dict[str, tuple[float, float]], preps: list[Prepared]
+          ) -> NDArray[np.float64]:
+    if "tau" in spec.fixed:
+        return np.array([spec.fixed["tau"]])
+    lo, hi = bounds["tau"]
+    step = spec.tau_step or max(min(p.dt for p in preps), 0.01)
+    return np.arange(lo, hi + 1e-9 * step, step)
+
+
+def _fit_general(recs: list[Recording], spec: FitSpec, scale: tuple[float, float]) -> FitResult:
+    from ._assemble import general_result
+    from ._general import fit_structure
+    sspec = _scaled_spec(spec, scale[1] / scale[0])
+    preps = _prepare_all(recs, sspec, scale)
+    bounds = _bounds_for(sspec, min(r.duration for r in recs))
+    gf = fit_structure(preps, sspec.structure, bounds=bounds, fixed=sspec.fixed,
+                       taus=_taus(sspec, bounds, preps), noise=sspec.noise,
+                       per_decade=sspec.grid_per_decade, max_starts=sspec.max_starts)
+    return general_result(recs, preps, spec, bounds, gf, scale)
+
+
+def _row(res: FitResult) -> dict[str, object]:
+    return {"structure": res.structure, "params": res.values,
+            "std": {k: float(res.std[k]) for k in res.names}, "loglik": res.loglik, "aic": res.aic,
+            "bic": res.bic, "vaf": res.vaf, "fit_percent": res.fit_percent, "n_params": res.n_params,
+            "warnings": len(res.warnings)}
+
+
+def _fit_auto(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
+              scale: tuple[float, float]) -> FitResult:
+    """Every structure fitted; the lowest BIC chosen; the table of all in ``comparison``."""
+    from dataclasses import replace as dc_replace
+
+    from ..model import STRUCTURE_NAMES
+    results: list[FitResult] = []
+    failed: list[str] = []
+    for i, name in enumerate(STRUCTURE_NAMES):
+        try:
+            results.append(_fit_one(recs, spec.for_structure(name), None, scale))
+        except (ConvergenceError, np.linalg.LinAlgError) as exc:
+            failed.append(f"{name}: {exc}")
+        if progress is not None:
+            progress(i + 1, len(STRUCTURE_NAMES))
+    if not results:
+        raise ConvergenceError("no structure could be fitted: " + "; ".join(failed))
+    # structures that describe the same transfer functions (lead-nm and coeffs; gain-nm inside
+    # both) tie in BIC on the same optimum: the more specific one is kept then
+    pref = {n: i for i, n in enumerate(TIE_ORDER)}
+    top = min(r.bic for r in results)
+    tied = [r for r in results if r.bic - top <= 1e-6 * max(abs(top), 1.0)]
+    best = min(tied, key=lambda r: pref.get(r.structure, len(pref)))
+    rows = []
+    for r in results:
+        row = _row(r)
+        row["chosen"] = r is best
+        row["delta_bic"] = r.bic - best.bic
+        rows.append(row)
+    others = sorted((r for r in results if r is not best), key=lambda r: r.bic)
+    nxt = (f"next {others[0].structure!r}, BIC higher by {others[0].bic - best.bic:.2f}" if others
+           else "the only one")
+    notes = [f"structure {best.structure!r} chosen by the lowest BIC ({best.bic:.2f}; {nxt})"]
+    notes += [f"structure not fitted: {f}" for f in failed]
+    return dc_replace(best, comparison=tuple(rows), warnings=(*best.warnings, *notes))
+
+
+#: Preference among structures whose BIC ties (the same fit): the more specific first.
+TIE_ORDER = ("gain-nm", "lead-nm", "precision", "paper", "coeffs")
+
+
+def _suggest(recs: list[Recording], spec: FitSpec, res: FitResult, scale: tuple[float, float]) -> FitResult:
+    """When ``paper`` ends on T1 = T2 or tau on a bound, name the structure the data prefer (BIC)."""
+    from dataclasses import replace as dc_replace
+
+    from ..model import STRUCTURE_NAMES
+    p = res.params
+    lo, hi = spec.bounds["tau"]
+    hi = min(hi, 0.9 * min(r.duration for r in recs))
+    fold = "T1" not in spec.fixed and "T2" not in spec.fixed and abs(p.T1 - p.T2) <= 0.02 * max(p.T1, p.T2)
+    tol = 1e-3 * (hi - lo)
+    tau_edge = "tau" not in spec.fixed and (abs(p.tau - lo) <= tol or abs(p.tau - hi) <= tol)
+    if not (fold or tau_edge):
+        return res
+    best, best_name = res.bic, "paper"
+    dt = min(r.dt for r in recs)
+    quick = spec.replace(grid_per_decade=6, max_starts=2, bootstrap=0,
+                         tau_step=max(spec.tau_step or 0.0, 2 * dt, 0.02))
+    for name in STRUCTURE_NAMES[1:]:
+        if name == "coeffs":
+            continue  # the same transfer functions as lead-nm (and paper's with real poles)
+        try:
+            other = _fit_one(recs, quick.for_structure(name), None, scale)
+        except (ConvergenceError, np.linalg.LinAlgError, ParameterError, DataError):
+            continue
+        if other.bic < best:
+            best, best_name = other.bic, name
+    why = "T1 = T2" if fold else f"tau on its bound ({p.tau:.4g} s)"
+    if best_name == "paper":
+        msg = f"the 'paper' fit ends on {why}; no other structure fits these data better by BIC"
+    else:
+        msg = (f"the 'paper' fit ends on {why}: the data prefer the {best_name!r} structure (BIC lower "
+               f"by {res.bic - best:.2f}); ask for it with --structure {best_name} (structure="
+               f"{best_name!r} in the API), or --structure auto")
+    return dc_replace(res, warnings=(*res.warnings, msg))
 
 
 def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
@@ -257,16 +432,22 @@ def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
     parameters); :func:`fit` needs no start.
     """
     spec = spec or FitSpec()
+    if spec.structure != "paper":
+        raise ParameterError(f"fit_local fits the 'paper' structure only, got {spec.structure!r}")
     recs = _as_list(recordings)
-    preps = _prepare_all(recs, spec)
-    bounds = _bounds_for(spec, min(r.duration for r in recs))
-    lay = Layout.build(preps, spec.fixed)
+    scale = _scales(recs)
+    g = scale[1] / scale[0]
+    sspec = _scaled_spec(spec, g)
+    preps = _prepare_all(recs, sspec, scale)
+    bounds = _bounds_for(sspec, min(r.duration for r in recs))
+    lay = Layout.build(preps, sspec.fixed)
     th = start.to_dict()
-    th.update(spec.fixed)
+    th["K"] = th["K"] / g
+    th.update(sspec.fixed)
     best = refine(preps, lay, _start_vector(preps, lay, th, bounds), bounds)
-    best, how, _ = _noise_refine(preps, lay, bounds, best, spec)
+    best, how, _ = _noise_refine(preps, lay, bounds, best, sspec)
     return _finish(recs, preps, spec, lay, bounds, best, f"local refinement ({best.nfev} evaluations){how}",
-                   None)
+                   None, scale=scale)
 
 
 def fit_trials(recordings: Sequence[Recording], spec: FitSpec | None = None) -> tuple[FitResult, ...]:
@@ -343,7 +524,8 @@ def _ordered(th: dict[str, float], cov: NDArray[np.float64], spec: FitSpec
 
 
 def _rivals(best: Refined, rivals: Sequence[Refined], lay: Layout, spec: FitSpec,
-            ci95: dict[str, tuple[float, float]]) -> tuple[dict[str, tuple[float, float]], list[str]]:
+            ci95: dict[str, tuple[float, float]], g: float = 1.0
+            ) -> tuple[dict[str, tuple[float, float]], list[str]]:
     """Extend the intervals over other local optima that the data cannot reject.
 
     The 95 % profile-likelihood interval of a parameter holds every value whose profiled
@@ -361,11 +543,15 @@ def _rivals(best: Refined, rivals: Sequence[Refined], lay: Layout, spec: FitSpec
     out = dict(ci95)
     notes: list[str] = []
     th_b, _ = _ordered(lay.shared(best.x), np.zeros((5, 5)), spec)
+    th_b["K"] *= g
+    gv = np.array([g, 1.0, 1.0, 1.0, 1.0])
     for r in rivals:
         d = (r.cost - best.cost) / s2 if s2 > 0 else math.inf
         if not 0.0 <= d < CHI2_95:
             continue
         th_r, cov_r = _ordered(lay.shared(r.x), _covariance(r, lay, spec)[0], spec)
+        th_r["K"] *= g
+        cov_r = cov_r * np.outer(gv, gv)
         if all(abs(th_r[k] - th_b[k]) <= 1e-3 * max(abs(th_b[k]), 1e-3) for k in NAMES):
             continue  # the same optimum
         shrink = math.sqrt(1.0 - d / CHI2_95)
@@ -384,7 +570,13 @@ def _rivals(best: Refined, rivals: Sequence[Refined], lay: Layout, spec: FitSpec
 
 def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: Layout,
             bounds: dict[str, tuple[float, float]], best: Refined, method: str,
-            progress: ProgressFn | None, rivals: Sequence[Refined] = ()) -> FitResult:
+            progress: ProgressFn | None, rivals: Sequence[Refined] = (),
+            scale: tuple[float, float] = (1.0, 1.0)) -> FitResult:
+    """Assemble the result; ``preps``, ``bounds`` and ``best`` are on the normalized data
+    (input / su, output / sy), everything reported is in the data's own units."""
+    su, sy = scale
+    g = sy / su
+    gv = np.array([g, 1.0, 1.0, 1.0, 1.0])
     x = best.x
     th = lay.shared(x)
     N = sum(p.n for p in preps)
@@ -392,25 +584,29 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
     n_ar = sum(a.size for a in best.whiten or ())
     N_eff = sum(best.blocks)
     cov, models = _covariance(best, lay, spec)
+    cov = cov * np.outer(gv, gv)
     # per-recording pieces, computed in the (possibly unswapped) basis of the refinement
     per: list[RecordingFit] = []
     at = 0
     for i, (r, p) in enumerate(zip(recs, preps, strict=True)):
         nu = lay.nuisance(x, i)
-        res = best.residuals[at: at + p.n]
+        res = best.residuals[at: at + p.n] * sy
         at += p.n
-        yhat = p.y - res
-        fp, vaf, rmse = metrics(p.y, yhat)
-        y_off = float(nu[0]) if p.offsets else 0.0
+        y = p.y * sy
+        yhat = y - res
+        fp, vaf, rmse = metrics(y, yhat)
+        y_off = float(nu[0]) * sy if p.offsets else 0.0
         if p.estimate_initial:
             c1, c2 = float(nu[-2]), float(nu[-1])
-            init_out, init_slope, u_off = c1, -c1 / th["T1"] + c2, p.u_ref
+            init_out, init_slope, u_off = c1 * sy, (-c1 / th["T1"] + c2) * sy, p.u_ref * su
         else:
             init_out, init_slope = 0.0, 0.0
-            u_off = p.u_ref + float(nu[-1]) if p.offsets else 0.0
+            u_off = (p.u_ref + float(nu[-1])) * su if p.offsets else 0.0
         per.append(RecordingFit(file=r.provenance.file, n_samples=p.n, output_offset=y_off,
                                 input_offset=u_off, initial_output=init_out, initial_slope=init_slope,
                                 fit_percent=fp, vaf=vaf, rmse=rmse, y_model=yhat, residuals=res))
+    th["K"] *= g
+    th["tau"] = snap_delay(th["tau"], bounds["tau"])
     swapped = "T1" not in spec.fixed and "T2" not in spec.fixed and th["T1"] < th["T2"]
     if swapped:
         th["T1"], th["T2"] = th["T2"], th["T1"]
@@ -426,42 +622,40 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
         warnings.append("the Jacobian is singular: some parameters are not identifiable from these data")
     boot = None
     ci95 = _wald(params, std)
-    ci95, rival_notes = _rivals(best, rivals, lay, spec, ci95)
+    ci95, rival_notes = _rivals(best, rivals, lay, spec, ci95, g)
     warnings += rival_notes
     if spec.bootstrap:
         boot, std_b, ci_b = _bootstrap(preps, lay, bounds, best, models, spec, progress)
+        std_b["K"] *= g
+        ci_b["K"] = (ci_b["K"][0] * g, ci_b["K"][1] * g)
         boot["jacobian_std"] = std
         boot["jacobian_ci95"] = {k_: list(v) for k_, v in ci95.items()}
         # a percentile interval must hold the estimate itself
         ci95 = {k_: (min(lo, getattr(params, k_)), max(hi, getattr(params, k_)))
                 for k_, (lo, hi) in ci_b.items()}
         std = std_b
-    y_all = [p.y for p in preps]
-    r_all = best.residuals
-    dev = float(sum(np.sum((y - y.mean()) ** 2) for y in y_all))
-    rss = float(r_all @ r_all)
-    fitp = 100.0 * (1.0 - math.sqrt(rss / dev)) if dev > 0 else math.nan
-    var_r = float(sum(p.n * np.var(rf.residuals) for p, rf in zip(preps, per, strict=True)))
-    vaf = 100.0 * (1.0 - var_r / dev) if dev > 0 else math.nan
-    rmse = math.sqrt(rss / N)
     k_all = k + n_ar  # AR coefficients of the noise model count as parameters too
-    ll = N_eff * math.log(2 * math.pi * max(best.cost, 1e-300) / N_eff) + N_eff
-    warnings += _identifiability(params, std, cov, ci95, lay, bounds, spec)
-    if fitp < 0:
-        warnings.append(f"fit {fitp:.1f} %: the model explains less than the output's mean does")
+    fm = fit_metrics([rf.residuals + rf.y_model for rf in per], [rf.residuals for rf in per],
+                     cost=best.cost * sy * sy, n_eff=N_eff, n_params=k_all)
+    ubounds = dict(bounds)
+    ubounds["K"] = (bounds["K"][0] * g, bounds["K"][1] * g)
+    warnings += _identifiability(params, std, cov, ci95, lay, ubounds, spec)
+    if fm.fit_percent < 0:
+        warnings.append(f"fit {fm.fit_percent:.1f} %: the model explains less than the output's mean does")
     noise = {"model": "AR" if best.whiten is not None else "white",
              "ar_order": [a.size for a in best.whiten] if best.whiten is not None else [0] * len(preps),
              "ar_coefficients": [a.tolist() for a in best.whiten] if best.whiten is not None else [],
-             "innovation_variance": [float(best.wres[a: a + n] @ best.wres[a: a + n] / n) for a, n in
-                                     zip(np.cumsum((0, *best.blocks))[:-1], best.blocks, strict=True)],
+             "innovation_variance": [float(best.wres[a: a + n] @ best.wres[a: a + n] / n) * sy * sy
+                                     for a, n in zip(np.cumsum((0, *best.blocks))[:-1], best.blocks,
+                                                     strict=True)],
              "leftover_ar_order": [m.order for m in models],
              "covariance": "white" if spec.noise == "white" or all(m.order == 0 for m in models)
              else "sandwich"}
-    return FitResult(params=params, std=std, ci95=ci95, fit_percent=fitp, vaf=vaf, rmse=rmse,
-                     aic=ll + 2 * k_all, bic=ll + k_all * math.log(N_eff), n_samples=N,
-                     warnings=tuple(warnings), recordings=tuple(per), cov=cov, spec=spec, cost=best.cost,
-                     n_params=k_all, noise=noise,
-                     method=method, bootstrap=boot)
+    return FitResult(params=params, std=std, ci95=ci95, fit_percent=fm.fit_percent, vaf=fm.vaf,
+                     rmse=fm.rmse, aic=fm.aic, bic=fm.bic, n_samples=N, warnings=tuple(warnings),
+                     recordings=tuple(per), cov=cov, spec=spec, cost=best.cost * sy * sy,
+                     n_params=k_all, noise=noise, method=method, bootstrap=boot, structure="paper",
+                     loglik=fm.loglik)
 
 
 #: chi-square quantile (1 degree of freedom, 0.95) and the normal quantile (0.975).

@@ -7,16 +7,17 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from statistics import NormalDist
-from types import MappingProxyType
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._display import html_block, html_table, one_line
 from ..errors import ParameterError
-from ..model import PilotParams
-from .spec import PARAM_NAMES, FitSpec
+from ..model import PARAMETERS, as_structure_model, get_structure
+from .spec import FitSpec, FrozenMap
+
+M = TypeVar("M")
 
 __all__ = ["FitResult", "RecordingFit"]
 
@@ -64,15 +65,18 @@ class RecordingFit:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
-class FitResult:
-    """Estimates of the pilot model from one or several recordings, with their uncertainty.
+class FitResult(Generic[M]):
+    """Estimates of a pilot model from one or several recordings, with their uncertainty.
 
     Attributes
     ----------
-    params : PilotParams
-        The estimate, canonical (T1 >= T2 unless a lag was fixed).
+    params : PilotParams or StructureModel
+        The estimate: a :class:`~pilotmodel.model.PilotParams` for the ``paper`` structure
+        (canonical, T1 >= T2 unless a lag was fixed), a :class:`~pilotmodel.model.StructureModel`
+        for the others.  Either has ``num``, ``den`` and ``tau``.
     std : dict of str to float
-        Standard errors of K, T1, T2, T3, tau (0 for fixed parameters).  From the Jacobian with
+        Standard errors of the structure's parameters (K, T1, T2, T3, tau for ``paper``; 0 for
+        fixed parameters).  From the Jacobian with
         the sandwich covariance under an AR model of the residuals (or from the bootstrap,
         when it was asked for).
     ci95 : dict of str to (float, float)
@@ -89,8 +93,9 @@ class FitResult:
     rmse : float
         Root mean square of the residuals (output unit).
     aic, bic : float
-        Gaussian log-likelihood criteria, ``N ln(2 pi RSS/N) + N + 2k`` and ``... + k ln N``,
-        k counting every estimated parameter (offsets and initial states included).
+        Gaussian log-likelihood criteria, ``-2 loglik + 2k`` and ``-2 loglik + k ln N``,
+        k counting every estimated parameter (offsets, initial states and AR noise
+        coefficients included); computed in :mod:`pilotmodel.identify.metrics`.
     n_samples : int
         Samples used, all recordings together.
     warnings : tuple of str
@@ -98,8 +103,9 @@ class FitResult:
         wider than the estimate) and fit problems.
     recordings : tuple of RecordingFit
         Per recording: offsets, initial state, metrics, model output and residuals.
-    cov : ndarray, shape (5, 5)
-        Covariance of (K, T1, T2, T3, tau); zero rows/columns for fixed parameters.
+    cov : ndarray, shape (n, n)
+        Covariance of the structure's parameters in :attr:`names` order; zero rows/columns for
+        fixed parameters.
     spec : FitSpec
         The options used.
     cost : float
@@ -113,6 +119,13 @@ class FitResult:
         How the estimate was found (global grid + refinement, starts, evaluations).
     bootstrap : dict or None
         Bootstrap summary (draws, block length, failures) when one was run.
+    structure : str
+        The structure fitted (``paper``, ``coeffs``, ``precision``, ``gain-nm``, ``lead-nm``).
+    loglik : float
+        Gaussian log-likelihood at the estimate (the objective's errors).
+    comparison : tuple of dict
+        With ``structure="auto"``: one row per structure fitted (structure, parameters,
+        log-likelihood, AIC, BIC, VAF, n_params), the chosen one marked; else empty.
 
     Examples
     --------
@@ -130,7 +143,7 @@ class FitResult:
     ['K', 'T1', 'T2', 'T3', 'aic']
     """
 
-    params: PilotParams
+    params: M
     std: Mapping[str, float]
     ci95: Mapping[str, tuple[float, float]]
     fit_percent: float
@@ -148,13 +161,51 @@ class FitResult:
     noise: Mapping[str, Any] = field(default_factory=dict)
     method: str = ""
     bootstrap: Mapping[str, Any] | None = None
+    structure: str = "paper"
+    loglik: float = math.nan
+    comparison: tuple[Mapping[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "std", MappingProxyType(dict(self.std)))
-        object.__setattr__(self, "ci95", MappingProxyType(dict(self.ci95)))
+        object.__setattr__(self, "std", FrozenMap(self.std))
+        object.__setattr__(self, "ci95", FrozenMap(self.ci95))
+        object.__setattr__(self, "noise", FrozenMap(self.noise))
+        if self.bootstrap is not None:
+            object.__setattr__(self, "bootstrap", FrozenMap(self.bootstrap))
+        object.__setattr__(self, "comparison", tuple(FrozenMap(r) for r in self.comparison))
         cov = np.array(self.cov, dtype=float)
         cov.setflags(write=False)
         object.__setattr__(self, "cov", cov)
+
+    # -- the structure -----------------------------------------------------------------
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The structure's parameter names, in order (``tau`` last)."""
+        return get_structure(self.structure).names
+
+    @property
+    def model(self) -> Any:
+        """The estimate as a model (PilotParams for ``paper``; a StructureModel otherwise)."""
+        return self.params
+
+    @property
+    def values(self) -> dict[str, float]:
+        """The estimates by name."""
+        return {k: float(v) for k, v in as_structure_model(self.params).values.items()}
+
+    @property
+    def num(self) -> NDArray[np.float64]:
+        """Numerator of the estimate (descending powers of s)."""
+        return np.asarray(self.params.num, dtype=np.float64)  # type: ignore[attr-defined]
+
+    @property
+    def den(self) -> NDArray[np.float64]:
+        """Denominator of the estimate (descending powers of s)."""
+        return np.asarray(self.params.den, dtype=np.float64)  # type: ignore[attr-defined]
+
+    @property
+    def tau(self) -> float:
+        """Delay estimate, s."""
+        return float(self.params.tau)  # type: ignore[attr-defined]
 
     # -- views -------------------------------------------------------------------
     @property
@@ -187,10 +238,11 @@ class FitResult:
             raise ParameterError(f"alpha must be in (0, 1), got {alpha!r}")
         z = NormalDist().inv_cdf(1.0 - alpha / 2.0)
         out: dict[str, tuple[float, float]] = {}
-        for k in PARAM_NAMES:
-            v, s = getattr(self.params, k), self.std[k]
+        vals = self.values
+        for k in self.names:
+            v, s = vals[k], self.std[k]
             lo, hi = v - z * s, v + z * s
-            if k != "K":
+            if PARAMETERS[k].rule != "any":
                 lo = max(lo, 0.0)
             out[k] = (lo, hi)
         return out
@@ -198,38 +250,50 @@ class FitResult:
     def to_dict(self) -> dict[str, Any]:
         """The CLI's ``--json`` object.
 
-        Keys: ``K, T1, T2, T3, tau, std, ci95, fit_percent, vaf, rmse, aic, bic, n_samples,
-        warnings`` (the contract), plus ``coefficients``, ``recordings`` (offsets, initial
-        state and metrics per recording), ``cov``, ``n_params``, ``cost``, ``noise``,
-        ``method``, ``spec`` and ``bootstrap``.
+        Keys: the structure's parameters (``K, T1, T2, T3, tau`` for ``paper``), ``std, ci95,
+        fit_percent, vaf, rmse, aic, bic, n_samples, warnings`` (the contract), ``structure``,
+        ``params`` (the named estimates), ``num``, ``den``, ``tau``, ``loglik``, plus
+        ``coefficients`` (``paper``), ``derived`` (``coeffs``: omega0, zeta), ``recordings``
+        (offsets, initial state and metrics per recording), ``cov``, ``n_params``, ``cost``,
+        ``noise``, ``method``, ``spec``, ``bootstrap`` and, with ``auto``, ``comparison``.
         """
-        out: dict[str, Any] = dict(self.params.to_dict())
-        out["std"] = {k: float(self.std[k]) for k in PARAM_NAMES}
+        sm = as_structure_model(self.params)
+        out: dict[str, Any] = dict(self.values)
+        out["std"] = {k: float(self.std[k]) for k in self.names}
         out["ci95"] = {k: [float(a), float(b)] for k, (a, b) in self.ci95.items()}
         out.update(fit_percent=self.fit_percent, vaf=self.vaf, rmse=self.rmse, aic=self.aic,
                    bic=self.bic, n_samples=self.n_samples, warnings=list(self.warnings))
-        out["coefficients"] = self.params.to_coeffs().to_dict()
+        out.update(structure=self.structure, params=dict(self.values), num=sm.num.tolist(),
+                   den=sm.den.tolist(), tau=sm.tau, loglik=self.loglik)
+        if self.structure == "paper":
+            out["coefficients"] = self.params.to_coeffs().to_dict()  # type: ignore[attr-defined]
+        derived = sm.derived()
+        if derived:
+            out["derived"] = derived
         out["recordings"] = [r.to_dict() for r in self.recordings]
-        out["cov"] = {"names": list(PARAM_NAMES), "matrix": self.cov.tolist()}
+        out["cov"] = {"names": list(self.names), "matrix": self.cov.tolist()}
         out.update(n_params=self.n_params, cost=self.cost, noise=dict(self.noise), method=self.method,
                    spec=self.spec.to_dict(),
                    bootstrap=None if self.bootstrap is None else dict(self.bootstrap))
+        if self.comparison:
+            out["comparison"] = [dict(r) for r in self.comparison]
         return out
 
     def _rows(self) -> list[tuple[str, str, str, str, str]]:
-        units = {"K": "", "T1": "s", "T2": "s", "T3": "s", "tau": "s"}
         rows = []
-        for k in PARAM_NAMES:
-            v, s = getattr(self.params, k), self.std[k]
+        vals = self.values
+        for k in self.names:
+            v, s = vals[k], self.std[k]
             lo, hi = self.ci95[k]
             fixed = k in self.spec.fixed
             rows.append((k, f"{v:.5g}", "fixed" if fixed else f"{s:.3g}",
-                         "" if fixed else f"[{lo:.5g}, {hi:.5g}]", units[k]))
+                         "" if fixed else f"[{lo:.5g}, {hi:.5g}]", PARAMETERS[k].unit))
         return rows
 
     def summary(self) -> str:
         """A text report: estimates, intervals, metrics, per-recording offsets, warnings."""
-        lines = ["Pilot model fit  F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)",
+        formula = get_structure(self.structure).formula
+        lines = [f"Pilot model fit ({self.structure})  F(s) = {formula}",
                  f"  recordings: {len(self.recordings)}   samples: {self.n_samples}   "
                  f"parameters: {self.n_params}   method: {self.method}",
                  f"  {'param':6s} {'estimate':>11s} {'std':>10s}   95% interval         unit"]
@@ -246,12 +310,20 @@ class FitResult:
             lines.append(f"  {r.file or 'recording'}: n={r.n_samples} fit {r.fit_percent:.1f} % "
                          f"offsets in {r.input_offset:.4g} out {r.output_offset:.4g}; initial "
                          f"output {r.initial_output:.4g} slope {r.initial_slope:.4g}")
+        if self.comparison:
+            lines.append("  structures compared (lowest BIC chosen):")
+            for row in self.comparison:
+                mark = "*" if row.get("chosen") else " "
+                lines.append(f"   {mark} {row['structure']:10s} loglik {row['loglik']:12.2f}  "
+                             f"AIC {row['aic']:12.2f}  BIC {row['bic']:12.2f}  VAF {row['vaf']:6.2f} %  "
+                             f"k={row['n_params']}")
         for w in self.warnings:
             lines.append(f"  warning: {w}")
         return "\n".join(lines)
 
     def __repr__(self) -> str:
-        est = [(k, f"{getattr(self.params, k):.5g} ± {self.std[k]:.2g}") for k in PARAM_NAMES]
+        vals = self.values
+        est = [(k, f"{vals[k]:.5g} ± {self.std[k]:.2g}") for k in self.names]
         return one_line("FitResult", [*est, ("fit %", self.fit_percent), ("n_samples", self.n_samples),
                                       ("", f"{len(self.recordings)} recording(s)"),
                                       ("", f"{len(self.warnings)} warning(s)")])
@@ -262,7 +334,7 @@ class FitResult:
                    ("AIC", self.aic, ""), ("BIC", self.bic, ""), ("samples", self.n_samples, ""),
                    ("recordings", len(self.recordings), ""), ("estimated parameters", self.n_params, "")]
         return html_block(
-            "Pilot model fit: F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)",
+            f"Pilot model fit ({self.structure}): F(s) = {get_structure(self.structure).formula}",
             html_table(self._rows(), header=("parameter", "estimate", "std", "95 % interval", "unit")),
             html_table(metrics, header=("metric", "value", "unit")),
             notes=tuple(f"warning: {w}" for w in self.warnings))

@@ -5,19 +5,54 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from types import MappingProxyType
 from typing import Any
 
 from .._validate import as_float
 from ..errors import ParameterError
+from ..model import PARAMETERS, STRUCTURE_NAMES, get_structure
 
-__all__ = ["DEFAULT_BOUNDS", "PARAM_NAMES", "FitSpec"]
+__all__ = ["DEFAULT_BOUNDS", "NOISE_MODELS", "PARAM_NAMES", "STRUCTURE_CHOICES", "FitSpec", "FrozenMap"]
+
+#: What ``structure`` may be: a structure name or "auto" (every structure, lowest BIC chosen).
+STRUCTURE_CHOICES = (*STRUCTURE_NAMES, "auto")
+#: The noise models of the fit.
+NOISE_MODELS = ("ar", "sandwich", "white")
+
+
+class FrozenMap(Mapping[str, Any]):
+    """A read-only mapping that pickles and deep-copies (a MappingProxyType does neither)."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self, data: Mapping[str, Any] | None = None) -> None:
+        self._d = dict(data or {})
+
+    def __getitem__(self, key: str) -> Any:
+        return self._d[key]
+
+    def __iter__(self) -> Any:
+        return iter(self._d)
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+    def __repr__(self) -> str:
+        return f"FrozenMap({self._d!r})"
+
+    def __eq__(self, other: object) -> bool:
+        return dict(self._d) == (dict(other) if isinstance(other, Mapping) else other)
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted((k, repr(v)) for k, v in self._d.items())))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (FrozenMap, (self._d,))
 
 PARAM_NAMES = ("K", "T1", "T2", "T3", "tau")
 
 #: Default search bounds: wide enough for tracking tasks and for the paper's pilot:
 #: tau from 0 to 1.5 s, time constants from 0.01 s to 10 s, K of either sign.
-DEFAULT_BOUNDS: Mapping[str, tuple[float, float]] = MappingProxyType({
+DEFAULT_BOUNDS: Mapping[str, tuple[float, float]] = FrozenMap({
     "K": (-math.inf, math.inf),
     "T1": (0.01, 10.0),
     "T2": (0.01, 10.0),
@@ -32,9 +67,15 @@ class FitSpec:
 
     Parameters
     ----------
+    structure : str
+        The model structure (``paper``, default; ``coeffs``, ``precision``, ``gain-nm``,
+        ``lead-nm``; see :data:`pilotmodel.model.STRUCTURES`), or ``auto``: every structure is
+        fitted and the one with the lowest BIC is chosen.
     bounds : mapping of str to (float, float), optional
-        Lower and upper bounds for any of ``K, T1, T2, T3, tau`` (s for times); missing keys
-        take :data:`DEFAULT_BOUNDS`.  Time constants need a lower bound > 0.
+        Lower and upper bounds for any of the structure's parameters (``K, T1, T2, T3, tau``
+        for ``paper``; units from :data:`pilotmodel.model.PARAMETERS`); missing keys take the
+        structure's default bounds.  Time constants, frequencies and dampings need a finite
+        lower bound > 0 and a finite upper bound.
     fixed : mapping of str to float, optional
         Parameters held at a value (e.g. ``{"tau": 0.2}``); they get a standard error of 0.
     offsets : bool
@@ -76,6 +117,7 @@ class FitSpec:
 
     bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     fixed: Mapping[str, float] = field(default_factory=dict)
+    structure: str = "paper"
     offsets: bool = True
     initial: str = "estimate"
     bootstrap: int = 0
@@ -86,43 +128,61 @@ class FitSpec:
     max_starts: int = 3
 
     def __post_init__(self) -> None:
-        merged: dict[str, tuple[float, float]] = dict(DEFAULT_BOUNDS)
+        if self.structure not in STRUCTURE_CHOICES:
+            raise ParameterError(f"structure must be one of {', '.join(STRUCTURE_CHOICES)}, "
+                                 f"got {self.structure!r}")
+        names = self.names
+        merged: dict[str, tuple[float, float]] = {n: PARAMETERS[n].bounds for n in names}
+        if self.structure == "paper":
+            merged = dict(DEFAULT_BOUNDS)
         for k, v in dict(self.bounds).items():
-            if k not in PARAM_NAMES:
-                raise ParameterError(f"bounds: unknown parameter {k!r} (expected one of {PARAM_NAMES})")
+            if k not in names:
+                raise ParameterError(f"bounds: unknown parameter {k!r} for structure "
+                                     f"{self.structure!r} (expected one of {names})")
             try:
                 lo, hi = (float(x) for x in v)
             except (TypeError, ValueError):
                 raise ParameterError(f"bounds[{k!r}] must be a (low, high) pair, got {v!r}") from None
             if math.isnan(lo) or math.isnan(hi) or not lo < hi:
                 raise ParameterError(f"bounds[{k!r}] must have low < high, got ({lo!r}, {hi!r})")
-            if k != "K" and lo < 0:
+            rule = PARAMETERS[k].rule
+            unit = PARAMETERS[k].unit
+            if rule != "any" and lo < 0:
                 raise ParameterError(f"bounds[{k!r}]: the lower bound must be >= 0, got {lo!r}")
-            if k in ("T1", "T2", "T3") and (lo <= 0 or math.isinf(hi)):
-                raise ParameterError(f"bounds[{k!r}] must be finite and > 0 (s), got ({lo!r}, {hi!r})")
-            if k == "tau" and math.isinf(hi):
-                raise ParameterError(f"bounds['tau'] must be finite (s), got ({lo!r}, {hi!r})")
+            if rule == "positive" and (lo <= 0 or math.isinf(hi)):
+                raise ParameterError(f"bounds[{k!r}] must be finite and > 0 ({unit or 'no unit'}), "
+                                     f"got ({lo!r}, {hi!r})")
+            if rule == "nonnegative" and math.isinf(hi):
+                raise ParameterError(f"bounds[{k!r}] must be finite ({unit}), got ({lo!r}, {hi!r})")
+            if rule == "positive" and hi / lo > 1e12:
+                raise ParameterError(f"bounds[{k!r}] = ({lo!r}, {hi!r}) spans more than 12 decades: "
+                                     "a search over it cannot be resolved; give a range of at most "
+                                     "12 decades")
             merged[k] = (lo, hi)
         fixed: dict[str, float] = {}
         for k, val in dict(self.fixed).items():
-            if k not in PARAM_NAMES:
-                raise ParameterError(f"fixed: unknown parameter {k!r} (expected one of {PARAM_NAMES})")
+            if k not in names:
+                raise ParameterError(f"fixed: unknown parameter {k!r} for structure "
+                                     f"{self.structure!r} (expected one of {names})")
             x = as_float(f"fixed {k}", val)
-            if k in ("T1", "T2", "T3") and x <= 0:
-                raise ParameterError(f"fixed {k} must be > 0 s, got {x!r}")
-            if k == "tau" and x < 0:
-                raise ParameterError(f"fixed tau must be >= 0 s, got {x!r}")
+            rule = PARAMETERS[k].rule
+            if rule == "positive" and x <= 0:
+                raise ParameterError(f"fixed {k} must be > 0 {PARAMETERS[k].unit}, got {x!r}".rstrip())
+            if rule == "nonnegative" and x < 0:
+                raise ParameterError(f"fixed {k} must be >= 0 {PARAMETERS[k].unit}, got {x!r}".rstrip())
             if k == "K" and x == 0:
                 raise ParameterError("fixed K must not be 0 (the model would be zero)")
             fixed[k] = x
         if self.initial not in ("estimate", "rest"):
             raise ParameterError(f"initial must be 'estimate' or 'rest', got {self.initial!r}")
-        if self.noise not in ("ar", "sandwich", "white"):
+        if self.noise not in NOISE_MODELS:
             raise ParameterError(f"noise must be 'ar', 'sandwich' or 'white', got {self.noise!r}")
         for name in ("bootstrap", "seed", "grid_per_decade", "max_starts"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int):
                 raise ParameterError(f"{name} must be an integer, got {val!r}")
+        if self.seed < 0:
+            raise ParameterError(f"seed must be >= 0 (a bootstrap seed), got {self.seed}")
         if self.bootstrap < 0:
             raise ParameterError(f"bootstrap must be >= 0, got {self.bootstrap}")
         if not 3 <= self.grid_per_decade <= 60:
@@ -131,16 +191,41 @@ class FitSpec:
             raise ParameterError(f"max_starts must be >= 1, got {self.max_starts}")
         if self.tau_step is not None and not as_float("tau_step", self.tau_step) > 0:
             raise ParameterError(f"tau_step must be > 0 s, got {self.tau_step!r}")
-        object.__setattr__(self, "bounds", MappingProxyType(merged))
-        object.__setattr__(self, "fixed", MappingProxyType(fixed))
+        object.__setattr__(self, "bounds", FrozenMap(merged))
+        object.__setattr__(self, "fixed", FrozenMap(fixed))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The structure's parameter names (for ``auto``: those of every structure)."""
+        if self.structure == "auto":
+            seen: dict[str, None] = {}
+            for n in STRUCTURE_NAMES:
+                seen.update(dict.fromkeys(get_structure(n).names))
+            return tuple(seen)
+        return get_structure(self.structure).names
 
     @property
     def free(self) -> tuple[str, ...]:
-        """The parameters estimated (not fixed), in the order K, T1, T2, T3, tau."""
-        return tuple(k for k in PARAM_NAMES if k not in self.fixed)
+        """The parameters estimated (not fixed), in the structure's order (K, T1, T2, T3, tau)."""
+        return tuple(k for k in self.names if k not in self.fixed)
+
+    def for_structure(self, name: str) -> FitSpec:
+        """The options restricted to one structure (bounds and fixed values it has)."""
+        names = get_structure(name).names
+        bounds = {k: v for k, v in self._explicit_bounds().items() if k in names}
+        fixed = {k: v for k, v in self.fixed.items() if k in names}
+        return replace(self, structure=name, bounds=bounds, fixed=fixed)
+
+    def _explicit_bounds(self) -> dict[str, tuple[float, float]]:
+        """The bounds that differ from the structure's defaults (those the user gave)."""
+        own = DEFAULT_BOUNDS if self.structure == "paper" else {n: PARAMETERS[n].bounds for n in self.names}
+        return {k: v for k, v in self.bounds.items() if v != own.get(k)}
 
     def replace(self, **changes: Any) -> FitSpec:
-        """Return a copy with some options changed."""
+        """Return a copy with some options changed (a new ``structure`` keeps only the bounds
+        that were given explicitly)."""
+        if "structure" in changes and "bounds" not in changes and changes["structure"] != self.structure:
+            changes["bounds"] = self._explicit_bounds()
         return replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -149,7 +234,8 @@ class FitSpec:
             return None if math.isinf(x) else x
         return {
             "bounds": {k: [num(lo), num(hi)] for k, (lo, hi) in self.bounds.items()},
-            "fixed": dict(self.fixed), "offsets": self.offsets, "initial": self.initial,
+            "fixed": dict(self.fixed), "structure": self.structure, "offsets": self.offsets,
+            "initial": self.initial,
             "bootstrap": self.bootstrap, "seed": self.seed, "noise": self.noise,
             "grid_per_decade": self.grid_per_decade, "tau_step": self.tau_step,
             "max_starts": self.max_starts,

@@ -1,0 +1,124 @@
+"""Assemble a :class:`FitResult` for a structure fitted by ``_general`` (units restored)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ..signals import Recording
+from ._general import GeneralFit, wald
+from ._prep import Prepared
+from .metrics import fit_metrics
+from .result import FitResult, RecordingFit, metrics
+from .spec import FitSpec
+
+__all__ = ["general_result", "snap_delay"]
+
+#: Parameters that scale with the gain (output unit per input unit).
+GAIN_PARAMS = ("K", "A3", "A4")
+
+
+def snap_delay(tau: float, bounds: tuple[float, float]) -> float:
+    """A delay within rounding (1e-9 s) of a bound is that bound (a fit at tau = 0 can end at
+    4.9e-40 s, which downstream code would take for a real, tiny delay)."""
+    lo, hi = bounds
+    if abs(tau - lo) <= 1e-9:
+        return float(lo)
+    if math.isfinite(hi) and abs(tau - hi) <= 1e-9:
+        return float(hi)
+    return float(tau)
+
+
+def _identifiability(st_name: str, values: Mapping[str, float], std: Mapping[str, float],
+                     ci95: Mapping[str, tuple[float, float]], free: Sequence[str],
+                     bounds: Mapping[str, tuple[float, float]]) -> list[str]:
+    out: list[str] = []
+    for k in free:
+        lo, hi = bounds[k]
+        v = values[k]
+        span = (hi - lo) if math.isfinite(hi - lo) else abs(v) + 1.0
+        tol = max(1e-4 * span, 1e-9)
+        for side, b in (("lower", lo), ("upper", hi)):
+            if math.isfinite(b) and abs(v - b) <= tol:
+                out.append(f"{k} = {v:.4g} is on its {side} bound ({b:.4g}): the best fit may lie "
+                           "outside; widen the bounds or fix it")
+        a, b2 = ci95[k]
+        if b2 - a > 2 * abs(v) and v != 0:
+            out.append(f"the 95 % interval of {k} [{a:.4g}, {b2:.4g}] is wider than the estimate "
+                       f"{v:.4g}: {k} is poorly determined by these data")
+    if "TL" in values and "TI" in values and abs(values["TL"] - values["TI"]) <= 0.05 * values["TI"]:
+        out.append(f"TL = {values['TL']:.4g} s is close to TI = {values['TI']:.4g} s: the lead cancels "
+                   "the lag; a simpler structure (gain-nm) may do")
+    return out
+
+
+def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: FitSpec,
+                   bounds: Mapping[str, tuple[float, float]], gf: GeneralFit,
+                   scale: tuple[float, float]) -> FitResult:
+    """The :class:`FitResult` of ``gf`` (fitted on data divided by ``scale`` = (su, sy))."""
+    su, sy = scale
+    g = sy / su
+    st = gf.structure
+    names = st.names
+    vals = dict(gf.values)
+    for k in GAIN_PARAMS:
+        if k in vals:
+            vals[k] *= g
+    vals["tau"] = snap_delay(vals["tau"], bounds["tau"])
+    gains = np.array([g if k in GAIN_PARAMS else 1.0 for k in gf.free])
+    cov_free = gf.cov * np.outer(gains, gains) if gf.free else np.zeros((0, 0))
+    cov = np.zeros((len(names), len(names)))
+    idx = [names.index(k) for k in gf.free]
+    cov[np.ix_(idx, idx)] = cov_free
+    std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(names)}
+    ci95 = wald(vals, std)
+    ubounds = {k: ((lo * g, hi * g) if k in GAIN_PARAMS else (lo, hi)) for k, (lo, hi) in bounds.items()}
+    per: list[RecordingFit] = []
+    for r, p, res, yhat, nu, fr in zip(recs, preps, gf.residuals, gf.y_model, gf.nuisance,
+                                       gf.free_response, strict=True):
+        y = p.y * sy
+        yh = yhat * sy
+        rr = res * sy
+        fp, vaf, rmse = metrics(y, yh)
+        y_off = float(nu[0]) * sy if p.offsets else 0.0
+        if p.estimate_initial:
+            f = fr * sy
+            init_out = float(f[0])
+            init_slope = float((-3 * f[0] + 4 * f[1] - f[2]) / (2 * p.dt)) if f.size > 2 else 0.0
+            u_off = p.u_ref * su
+        else:
+            init_out = init_slope = 0.0
+            u_off = (p.u_ref + float(nu[-1])) * su if p.offsets else 0.0
+        per.append(RecordingFit(file=r.provenance.file, n_samples=p.n, output_offset=y_off,
+                                input_offset=u_off,
+                                initial_output=init_out, initial_slope=init_slope, fit_percent=fp, vaf=vaf,
+                                rmse=rmse, y_model=yh, residuals=rr))
+    n_ar = sum(a.size for a in gf.whiten or ())
+    k_all = len(gf.free) + gf.n_nuisance + n_ar
+    fm = fit_metrics([rf.residuals + rf.y_model for rf in per], [rf.residuals for rf in per],
+                     cost=gf.cost * sy * sy, n_eff=gf.n_eff, n_params=k_all)
+    warnings: list[str] = []
+    if not gf.converged:
+        warnings.append(f"the refinement stopped before converging ({gf.message})")
+    if any(cov[i, i] <= 0 for i, k in enumerate(names) if k in gf.free):
+        warnings.append("the Jacobian is singular: some parameters are not identifiable from these data")
+    warnings += _identifiability(st.name, vals, std, ci95, gf.free, ubounds)
+    if fm.fit_percent < 0:
+        warnings.append(f"fit {fm.fit_percent:.1f} %: the model explains less than the output's mean does")
+    model = st.model(vals).to_pilot()
+    noise = {"model": "AR" if gf.whiten is not None else "white",
+             "ar_order": [a.size for a in gf.whiten] if gf.whiten is not None else [0] * len(preps),
+             "ar_coefficients": [a.tolist() for a in gf.whiten] if gf.whiten is not None else [],
+             "innovation_variance": [m.sigma2 * sy * sy for m in gf.leftover],
+             "leftover_ar_order": [m.order for m in gf.leftover],
+             "covariance": "white" if spec.noise == "white" or all(m.order == 0 for m in gf.leftover)
+             else "sandwich"}
+    how = "; AR noise model, prediction-error refinement" if gf.whiten is not None else ""
+    method = (f"global grid ({gf.n_grid} points, {gf.n_starts} start(s)) + variable-projection "
+              f"refinement ({gf.nfev} evaluations){how}")
+    return FitResult(params=model, std=std, ci95=ci95, fit_percent=fm.fit_percent, vaf=fm.vaf, rmse=fm.rmse,
+                     aic=fm.aic, bic=fm.bic, n_samples=sum(p.n for p in preps), warnings=tuple(warnings),
+                     recordings=tuple(per), cov=cov, spec=spec, cost=gf.cost * sy * sy, n_params=k_all,
+                     noise=noise, method=method, structure=st.name, loglik=fm.loglik)

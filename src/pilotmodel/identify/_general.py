@@ -1,0 +1,453 @@
+"""Fit any model structure: a global grid with the numerator eliminated, then variable projection.
+
+Step 1 (global, no start values): the denominator's parameters (omega_nm, zeta_nm, TI; for
+``coeffs`` omega0 and zeta, real and complex poles alike) run over a log grid and the delay
+over a one-sample grid.  For each denominator the numerator coefficients and the nuisance
+terms (output offset, the free modes of the state at t0) enter linearly; the least-squares
+cost of every (denominator, whole-sample delay) pair follows from inner products of the
+exact regressors (:mod:`._basis`) shifted by the delay: tail sums for the regressors
+themselves, FFT correlations with the output and the modes.  The delay makes the cost
+multimodal in tau; the grid sees every basin.  Step 2: the best grid points of the distinct
+delay and frequency basins seed a bounded refinement of the structure's parameters with the
+nuisance terms projected out at every evaluation (variable projection), the model simulated
+exactly with the fractional delay (:func:`pilotmodel.simulation.simulate_tf`).  Step 3:
+covariance from the projected Jacobian, sandwich form under an AR model of the residuals.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from ..errors import ConvergenceError
+from ..model import PARAMETERS, Structure, get_structure
+from ..simulation import simulate_tf
+from ._basis import basis_responses, free_modes, modes_with_recursion
+from ._noise import ARModel, fit_ar, sandwich
+from ._prep import Prepared
+
+__all__ = ["GeneralFit", "fit_structure"]
+
+#: Normal quantile (0.975).
+Z_95 = 1.959963984540054
+
+
+# -- how each structure is gridded --------------------------------------------------------
+
+def _geom(lo: float, hi: float, per_decade: float, *, floor: float = 0.0, ceil: float = math.inf
+          ) -> NDArray[np.float64]:
+    lo, hi = max(lo, floor), min(hi, ceil)
+    if not lo < hi:
+        return np.array([lo])
+    n = max(2, math.ceil(math.log10(hi / lo) * per_decade) + 1)
+    return np.geomspace(lo, hi, n)
+
+
+def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[str, float],
+          dens: int) -> list[tuple[str, NDArray[np.float64]]]:
+    """The grid axes of the denominator (``dens``: points per decade of a frequency)."""
+    def ax(k: str, per: float, floor: float = 0.0, ceil: float = math.inf
+           ) -> tuple[str, NDArray[np.float64]]:
+        if k in fixed:
+            return k, np.array([fixed[k]])
+        return k, _geom(*bounds[k], per, floor=floor, ceil=ceil)
+
+    if name in ("gain-nm", "lead-nm"):
+        return [ax("omega_nm", dens / 3), ax("zeta_nm", 4.0, floor=0.03)]
+    if name == "precision":
+        return [ax("TI", 2.0, floor=0.02, ceil=20.0), ax("omega_nm", dens / 4),
+                ax("zeta_nm", 3.0, floor=0.03)]
+    if name == "coeffs":
+        a2 = bounds["A2"]
+        w = _geom(math.sqrt(a2[0]), math.sqrt(a2[1]), dens / 3, floor=0.1, ceil=60.0)
+        return [("omega0", w), ("zeta", _geom(0.04, 6.0, 3.0))]
+    raise ValueError(f"no grid for structure {name!r}")  # pragma: no cover - paper has its own
+
+
+def _den(name: str, g: Mapping[str, float]) -> NDArray[np.float64]:
+    if name == "coeffs":
+        w, z = g["omega0"], g["zeta"]
+        return np.array([1.0, 2.0 * z * w, w * w])
+    w, z = g["omega_nm"], g["zeta_nm"]
+    nm = np.array([1.0, 2.0 * z * w, w * w])
+    if name == "precision":
+        return np.asarray(np.polymul([g["TI"], 1.0], nm), dtype=float)
+    return nm
+
+
+def _n_num(name: str) -> int:
+    return 1 if name == "gain-nm" else 2
+
+
+def _values(name: str, g: Mapping[str, float], c: NDArray[np.float64]) -> dict[str, float]:
+    """Named parameters from grid values and numerator coefficients (ascending powers of s)."""
+    if name == "coeffs":
+        w, z = g["omega0"], g["zeta"]
+        return {"A1": 2 * z * w, "A2": w * w, "A3": float(c[1]), "A4": float(c[0])}
+    w2 = g["omega_nm"] ** 2
+    K = float(c[0]) / w2
+    out = {"K": K, "omega_nm": g["omega_nm"], "zeta_nm": g["zeta_nm"]}
+    if name != "gain-nm":
+        out["TL"] = float(c[1] / c[0]) if c[0] != 0 else 1.0
+    if name == "precision":
+        out["TI"] = g["TI"]
+    return out
+
+
+# -- the grid -------------------------------------------------------------------------------
+
+def _tail(X: NDArray[np.float64], shifts: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``sum_{m < N - s} X[..., m]`` for s in ``shifts`` (last axis becomes the shifts)."""
+    n = X.shape[-1]
+    C = np.cumsum(X, axis=-1)
+    return np.asarray(C[..., n - 1 - shifts])
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _Rec:
+    """One recording's pieces of the grid that do not depend on the denominator."""
+
+    p: Prepared
+    shifts: NDArray[np.int64]
+    Wy: NDArray[np.float64] | None      # (S, N): y[m + s], or None for long records
+    yy: float
+    ysum_tail: NDArray[np.float64]      # not used by the cost; kept for symmetry
+
+
+def _rec(p: Prepared, shifts: NDArray[np.int64]) -> _Rec:
+    Wy = None
+    if p.n * shifts.size <= 8_000_000:
+        ypad = np.concatenate([p.y, np.zeros(int(shifts.max()) + 1)])
+        Wy = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(ypad, p.n)[shifts])
+    return _Rec(p=p, shifts=shifts, Wy=Wy, yy=float(p.y @ p.y), ysum_tail=np.zeros(0))
+
+
+def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(rss (S,), numerator coefficients (S, m)) of one denominator at every whole-sample delay.
+
+    The free modes obey the state recursion: with ``M[k] = e' Phi^k`` (one row per sample),
+    ``M[m + s] = M[m] Phi^s``, so ``sum_m Z_a[m] M[m + s] = (sum_{m < N - s} Z_a[m] M[m]) Phi^s``:
+    tail sums and powers of Phi, no correlation over the record.
+    """
+    shifts = recs[0].shifts
+    S = shifts.size
+    A = np.zeros((S, m, m))
+    g = np.zeros((S, m))
+    yy = np.zeros(S)
+    for rc in recs:
+        p = rc.p
+        Z = basis_responses(den, p.v, p.dt, m)                          # (m, N)
+        ZZ = np.moveaxis(_tail(Z[:, None, :] * Z[None, :, :], shifts), -1, 0)   # (S, m, m)
+        if rc.Wy is not None:
+            Zy = rc.Wy @ Z.T                                            # (S, m)
+        else:
+            Zy = np.stack([Z[:, : p.n - s] @ p.y[s:] for s in shifts.tolist()])
+        blocks_zf: list[NDArray[np.float64]] = []                       # (S, m, q_i)
+        nus: list[NDArray[np.float64]] = []
+        if p.offsets:
+            blocks_zf.append(np.moveaxis(_tail(Z, shifts), -1, 0)[:, :, None])
+            nus.append(np.ones(p.n))
+        if p.estimate_initial:
+            Phi, M = modes_with_recursion(den, p.n, p.dt)              # M: (n, N) rows e' Phi^k e_j
+            T = _tail(Z[:, None, :] * M[None, :, :], shifts)            # (m, n, S)
+            P = np.empty((S, Phi.shape[0], Phi.shape[0]))
+            smax = int(shifts.max())
+            pw = np.eye(Phi.shape[0])
+            want = {int(x): i for i, x in enumerate(shifts.tolist())}
+            for k in range(smax + 1):
+                if k in want:
+                    P[want[k]] = pw
+                pw = pw @ Phi
+            blocks_zf.append(np.einsum("ajs,sjc->sac", T, P))
+            nus += list(M)
+        Ai, gi, yyi = ZZ, Zy, np.full(S, rc.yy)
+        if nus:
+            F = np.vstack(nus)
+            ZF = np.concatenate(blocks_zf, axis=-1)                      # (S, m, q)
+            FF = F @ F.T
+            Fy = F @ p.y
+            fs = np.sqrt(np.maximum(np.diag(FF), 1e-300))
+            FFn = FF / np.outer(fs, fs) + 1e-12 * np.eye(FF.shape[0])
+            FFi = np.linalg.pinv(FFn, rcond=1e-12) / np.outer(fs, fs)
+            W = ZF @ FFi                                                   # (S, m, q)
+            Ai = ZZ - W @ np.swapaxes(ZF, 1, 2)
+            gi = Zy - W @ Fy
+            yyi = yyi - float(Fy @ FFi @ Fy)
+        A += Ai
+        g += gi
+        yy += yyi
+    d = np.sqrt(np.maximum(np.einsum("sii->si", A), 1e-300))
+    An = A / d[:, :, None] / d[:, None, :] + 1e-12 * np.eye(m)[None]
+    c = np.linalg.solve(An, (g / d)[..., None])[..., 0] / d
+    rss = yy - np.einsum("si,si->s", g, c)
+    return rss, c
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _Seed:
+    values: dict[str, float]
+    rss: float
+
+
+def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[float, float]],
+          fixed: Mapping[str, float], taus: NDArray[np.float64], per_decade: int, max_starts: int
+          ) -> tuple[list[_Seed], int]:
+    name = st.name
+    axes = _axes(name, bounds, fixed, per_decade)
+    m = _n_num(name)
+    dt = preps[0].dt
+    shifts = np.unique(np.clip(np.rint(taus / dt).astype(np.int64), 0, min(p.n for p in preps) - 2))
+    recs = [_rec(p, shifts) for p in preps]
+    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
+    pts = np.stack([x.ravel() for x in mesh], axis=-1)
+    names = [k for k, _ in axes]
+    rss = np.full((pts.shape[0], shifts.size), np.inf)
+    coef = np.zeros((pts.shape[0], shifts.size, m))
+    for i, row in enumerate(pts):
+        gv = dict(zip(names, map(float, row), strict=True))
+        r, c = _grid_cost(recs, _den(name, gv), m)
+        rss[i], coef[i] = r, c
+    rss = np.where(np.isfinite(rss), rss, np.inf)
+    # seeds: minima of the delay profile (best denominator per delay), then of the profile over
+    # the first axis (best delay and other axes per value): distinct basins of both kinds
+    picks: list[tuple[int, int]] = []
+    prof = rss.min(axis=0)
+    arg = rss.argmin(axis=0)
+    left, right = np.r_[np.inf, prof[:-1]], np.r_[prof[1:], np.inf]
+    mins = np.flatnonzero((prof <= left) & (prof <= right))
+    mins = mins[np.argsort(prof[mins])]
+    top = float(prof[mins[0]])
+    for k in mins[:max_starts]:
+        if prof[k] <= 2.0 * max(top, 1e-300) or not picks:
+            picks.append((int(arg[k]), int(k)))
+    first = mesh[0].shape[0]
+    by_first = rss.reshape(first, -1)
+    prof1 = by_first.min(axis=1)
+    left1, right1 = np.r_[np.inf, prof1[:-1]], np.r_[prof1[1:], np.inf]
+    mins1 = np.flatnonzero((prof1 <= left1) & (prof1 <= right1))
+    mins1 = mins1[np.argsort(prof1[mins1])][:2]
+    for i1 in mins1:
+        flat = int(np.argmin(by_first[i1]))
+        rest, k = divmod(flat, shifts.size)
+        idx = int(i1) * (pts.shape[0] // first) + rest
+        if (idx, k) not in picks and prof1[i1] <= 2.0 * max(top, 1e-300):
+            picks.append((idx, k))
+    seeds = []
+    for idx, k in picks:
+        gv = dict(zip(names, map(float, pts[idx]), strict=True))
+        vals = _values(name, gv, coef[idx, k])
+        vals["tau"] = float(shifts[k] * dt)
+        seeds.append(_Seed(values=vals, rss=float(rss[idx, k])))
+    return seeds, int(pts.shape[0] * shifts.size)
+
+
+# -- the refinement (variable projection) ---------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class GeneralFit:
+    """A refined estimate of one structure and what the covariance and result need."""
+
+    structure: Structure
+    values: dict[str, float]
+    free: tuple[str, ...]
+    cov: NDArray[np.float64]                       # (len(free), len(free))
+    residuals: tuple[NDArray[np.float64], ...]     # output error per recording
+    y_model: tuple[NDArray[np.float64], ...]
+    nuisance: tuple[NDArray[np.float64], ...]      # offset, mode coefficients / u_off per recording
+    free_response: tuple[NDArray[np.float64], ...]  # the fitted free response per recording
+    cost: float                                     # objective (prediction errors when whitened)
+    n_eff: int
+    n_nuisance: int
+    whiten: tuple[NDArray[np.float64], ...] | None
+    leftover: tuple[ARModel, ...]
+    converged: bool
+    nfev: int
+    message: str
+    n_grid: int
+    n_starts: int
+
+
+class _Problem:
+    """Residuals of the projected problem for a structure on prepared recordings."""
+
+    def __init__(self, preps: Sequence[Prepared], st: Structure, free: tuple[str, ...],
+                 fixed: Mapping[str, float], whiten: Sequence[NDArray[np.float64]] | None) -> None:
+        self.preps, self.st, self.free, self.fixed = list(preps), st, free, dict(fixed)
+        self.whiten = None if whiten is None else [np.asarray(a, float) for a in whiten]
+        self.ones = [np.ones(p.n) for p in preps]
+
+    def values(self, x: NDArray[np.float64]) -> dict[str, float]:
+        v = dict(self.fixed)
+        v.update(zip(self.free, map(float, x), strict=True))
+        return {k: v[k] for k in self.st.names}
+
+    def _filt(self, i: int, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self.whiten is None or self.whiten[i].size == 0:
+            return z
+        a = self.whiten[i]
+        return np.asarray(lfilter(np.concatenate([[1.0], -a]), [1.0], z, axis=-1)[..., a.size:])
+
+    def pieces(self, x: NDArray[np.float64]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """Per recording: (model output y0 without nuisance, nuisance regressors (q, N))."""
+        v = self.values(x)
+        num, den = self.st.tf(v)
+        tau = v["tau"]
+        out = []
+        for p in self.preps:
+            y0 = simulate_tf(num, den, p.t_rel, p.v, tau=tau).y
+            regs = []
+            if p.offsets:
+                regs.append(np.ones(p.n))
+            if p.estimate_initial:
+                regs += list(free_modes(den, p.n, p.dt))
+            elif p.offsets:
+                regs.append(-simulate_tf(num, den, p.t_rel, np.ones(p.n), tau=tau).y)
+            R = np.vstack(regs) if regs else np.zeros((0, p.n))
+            out.append((np.asarray(y0), R))
+        return out
+
+    def solve(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], list[tuple[Any, ...]]]:
+        """Objective residuals (whitened when asked) and per recording (residual, yhat, nu, R)."""
+        rows = []
+        parts: list[tuple[Any, ...]] = []
+        for i, (p, (y0, R)) in enumerate(zip(self.preps, self.pieces(x), strict=True)):
+            tgt = self._filt(i, p.y - y0)
+            if R.shape[0]:
+                Rw = self._filt(i, R)
+                sc = np.maximum(np.abs(Rw).max(axis=1), 1e-300)
+                nu = np.linalg.lstsq((Rw / sc[:, None]).T, tgt, rcond=None)[0] / sc
+            else:
+                nu = np.zeros(0)
+            yhat = y0 + nu @ R
+            rows.append(tgt - nu @ self._filt(i, R) if R.shape[0] else tgt)
+            parts.append((p.y - yhat, yhat, nu, R))
+        return np.asarray(np.concatenate(rows)), parts
+
+    def jac(self, x: NDArray[np.float64], r0: NDArray[np.float64], lo: NDArray[np.float64],
+            hi: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Central-difference Jacobian of the projected residuals (one-sided at a bound)."""
+        J = np.empty((r0.size, x.size))
+        for j in range(x.size):
+            h = 1e-6 * max(abs(x[j]), _scale(self.free[j]))
+            up, dn = x.copy(), x.copy()
+            up[j] = min(x[j] + h, hi[j])
+            dn[j] = max(x[j] - h, lo[j])
+            J[:, j] = (self.solve(up)[0] - self.solve(dn)[0]) / (up[j] - dn[j])
+        return J
+
+
+def _scale(name: str) -> float:
+    """A typical magnitude of a parameter (finite-difference steps near 0)."""
+    return {"tau": 0.01, "zeta_nm": 0.01, "zeta": 0.01}.get(name, 1e-3)
+
+
+def _clip_start(vals: dict[str, float], free: tuple[str, ...], lo: NDArray[np.float64],
+                hi: NDArray[np.float64]) -> NDArray[np.float64]:
+    x = np.array([vals[k] for k in free], dtype=float)
+    for j, k in enumerate(free):
+        a, b = lo[j], hi[j]
+        if not math.isfinite(x[j]):
+            x[j] = math.sqrt(a * b) if a > 0 and math.isfinite(b) else 1.0
+        span = (b - a) if math.isfinite(b - a) else abs(x[j]) + 1.0
+        x[j] = float(np.clip(x[j], a + 1e-9 * span, b - 1e-9 * span))
+        if k == "K" and x[j] == 0.0:
+            x[j] = 1e-6
+    return x
+
+
+def _refine(prob: _Problem, x0: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
+            max_nfev: int = 200) -> tuple[NDArray[np.float64], float, bool, int, str]:
+    sol = least_squares(lambda x: prob.solve(x)[0], x0, bounds=(lo, hi), method="trf",
+                        x_scale="jac", ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+    r = prob.solve(sol.x)[0]
+    return sol.x, float(r @ r), bool(sol.status > 0), int(sol.nfev), str(sol.message)
+
+
+def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
+                  bounds: Mapping[str, tuple[float, float]], fixed: Mapping[str, float],
+                  taus: NDArray[np.float64], noise: str, per_decade: int = 12, max_starts: int = 3
+                  ) -> GeneralFit:
+    """Global grid + refinement of ``structure`` on ``preps`` (see the module docstring).
+
+    ``noise``: "ar" refines again on the prediction errors of an AR model of the residuals (when
+    they are coloured); "sandwich"/"white" keep output error.
+    """
+    st = get_structure(structure)
+    free = tuple(k for k in st.names if k not in fixed)
+    lo = np.array([bounds[k][0] for k in free], dtype=float)
+    hi = np.array([bounds[k][1] for k in free], dtype=float)
+    seeds, n_grid = _grid(preps, st, bounds, fixed, taus, per_decade, max_starts)
+    prob = _Problem(preps, st, free, fixed, None)
+    best: tuple[NDArray[np.float64], float, bool, int, str] | None = None
+    tried: list[NDArray[np.float64]] = []
+    for s in seeds:
+        vals = dict(s.values)
+        vals.update(fixed)
+        x0 = _clip_start(vals, free, lo, hi)
+        try:
+            res = _refine(prob, x0, lo, hi)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        tried.append(res[0])
+        if best is None or res[1] < best[1]:
+            best = res
+    if best is None:
+        raise ConvergenceError(f"structure {st.name!r}: no refinement succeeded from {len(seeds)} start(s)")
+    whiten = None
+    if noise == "ar":
+        _, parts = prob.solve(best[0])
+        models = [fit_ar(r) for r, *_ in parts]
+        if any(m.order for m in models):
+            whiten = [m.a for m in models]
+            prob = _Problem(preps, st, free, fixed, whiten)
+            cand = [_refine(prob, x, lo, hi) for x in [best[0], *[t for t in tried if t is not best[0]]][:2]]
+            best = min(cand, key=lambda c: c[1])
+    xb = best[0]
+    r_obj, parts = prob.solve(xb)
+    J = prob.jac(xb, r_obj, lo, hi)
+    blocks, at = [], 0
+    sizes = [p.n - (0 if whiten is None else whiten[i].size) for i, p in enumerate(preps)]
+    for n in sizes:
+        blocks.append(J[at: at + n])
+        at += n
+    leftover, at = [], 0
+    for n in sizes:
+        leftover.append(ARModel(a=np.zeros(0), sigma2=float(r_obj[at: at + n] @ r_obj[at: at + n] / n))
+                        if noise == "white" else fit_ar(r_obj[at: at + n]))
+        at += n
+    n_nu = sum(part[2].size for part in parts)
+    n_ar = sum(a.size for a in whiten or ())
+    n_eff = sum(sizes)
+    cov = sandwich(blocks, leftover, n_eff / max(n_eff - len(free) - n_nu - n_ar, 1)) if free else \
+        np.zeros((0, 0))
+    free_resp = []
+    for (_res, _yhat, nu, R), p in zip(parts, preps, strict=True):
+        k0 = 1 if p.offsets else 0
+        free_resp.append(nu[k0:] @ R[k0:] if p.estimate_initial else np.zeros(p.n))
+    return GeneralFit(structure=st, values=prob.values(xb), free=free, cov=cov,
+                      residuals=tuple(pt[0] for pt in parts), y_model=tuple(pt[1] for pt in parts),
+                      nuisance=tuple(pt[2] for pt in parts), free_response=tuple(free_resp),
+                      cost=float(r_obj @ r_obj), n_eff=n_eff, n_nuisance=n_nu,
+                      whiten=None if whiten is None else tuple(whiten), leftover=tuple(leftover),
+                      converged=best[2], nfev=best[3], message=best[4], n_grid=n_grid,
+                      n_starts=len(seeds))
+
+
+def wald(values: Mapping[str, float], std: Mapping[str, float]) -> dict[str, tuple[float, float]]:
+    """95 % Wald intervals, clipped at 0 for parameters that cannot be negative."""
+    out = {}
+    for k, v in values.items():
+        s = std.get(k, 0.0)
+        lo, hi = v - Z_95 * s, v + Z_95 * s
+        if PARAMETERS[k].rule != "any":
+            lo = max(lo, 0.0)
+        out[k] = (lo, hi)
+    return out

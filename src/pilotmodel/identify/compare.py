@@ -1,0 +1,209 @@
+"""Model selection: every structure fitted to the same recordings, one table, the choice and its reason.
+
+For each structure: the estimates with their 95 % intervals, the log-likelihood, AIC and BIC on
+the identification data (:func:`~pilotmodel.identify.fit`), the output-error VAF on those data
+and on validation recordings not used in the fit (only the offsets and the initial state are
+estimated there, the model held), and, where the recordings carry multisine forcing, the median
+miss in dB against the measured frequency response (:mod:`pilotmodel.identify.frf`).  The
+structure with the lowest BIC is chosen.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConvergenceError, DataError, PilotModelError
+from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structure
+from ..signals import Recording
+from ._general import _Problem
+from ._prep import prepare
+from .fit import TIE_ORDER, fit
+from .frf import FRF, measure_frf, median_error_db
+from .result import FitResult
+from .spec import FitSpec
+
+__all__ = ["Comparison", "ComparisonRow", "compare", "validation_vaf"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ComparisonRow:
+    """One structure's line of the table."""
+
+    structure: str
+    result: FitResult = field(repr=False)
+    vaf_validation: float | None
+    median_db: float | None
+
+    @property
+    def loglik(self) -> float:
+        return self.result.loglik
+
+    @property
+    def aic(self) -> float:
+        return self.result.aic
+
+    @property
+    def bic(self) -> float:
+        return self.result.bic
+
+    @property
+    def vaf(self) -> float:
+        return self.result.vaf
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.result
+        return {"structure": self.structure, "params": r.values, "std": {k: float(r.std[k]) for k in r.names},
+                "ci95": {k: list(v) for k, v in r.ci95.items()}, "loglik": r.loglik, "aic": r.aic,
+                "bic": r.bic, "n_params": r.n_params, "vaf": r.vaf, "vaf_validation": self.vaf_validation,
+                "median_db": self.median_db, "num": r.num.tolist(), "den": r.den.tolist(), "tau": r.tau,
+                "warnings": list(r.warnings)}
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Comparison:
+    """The table of :func:`compare` and its choice."""
+
+    rows: tuple[ComparisonRow, ...]
+    chosen: str
+    reason: str
+    frf: FRF | None = None
+    n_identification: int = 0
+    n_validation: int = 0
+
+    @property
+    def best(self) -> FitResult:
+        """The chosen structure's fit."""
+        return next(r.result for r in self.rows if r.structure == self.chosen)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"chosen": self.chosen, "reason": self.reason, "rows": [r.to_dict() for r in self.rows],
+                "n_identification": self.n_identification, "n_validation": self.n_validation,
+                "frf": None if self.frf is None else self.frf.to_dict()}
+
+    def summary(self) -> str:
+        lines = [f"Model structures compared on {self.n_identification} recording(s)"
+                 + (f", validated on {self.n_validation}" if self.n_validation else ""),
+                 f"  {'structure':10s} {'loglik':>12s} {'AIC':>11s} {'BIC':>11s} {'VAF id':>7s} "
+                 f"{'VAF val':>7s} {'|dH| dB':>8s}"]
+        for r in self.rows:
+            mark = "*" if r.structure == self.chosen else " "
+            vv = "" if r.vaf_validation is None else f"{r.vaf_validation:7.2f}"
+            md = "" if r.median_db is None else f"{r.median_db:8.3f}"
+            lines.append(f" {mark}{r.structure:10s} {r.loglik:12.2f} {r.aic:11.2f} {r.bic:11.2f} "
+                         f"{r.vaf:7.2f} {vv:>7s} {md:>8s}")
+        for r in self.rows:
+            res = r.result
+            parts = []
+            for k in res.names:
+                lo, hi = res.ci95[k]
+                unit = PARAMETERS[k].unit
+                parts.append(f"{k} {res.values[k]:.4g} [{lo:.4g}, {hi:.4g}]{(' ' + unit) if unit else ''}")
+            lines.append(f"  {r.structure}: " + "; ".join(parts))
+        lines.append(f"  chosen: {self.chosen} ({self.reason})")
+        return "\n".join(lines)
+
+
+def validation_vaf(model: Any, recordings: Sequence[Recording], spec: FitSpec | None = None) -> float:
+    """Output-error VAF (%) of a fixed model on recordings it was not fitted to.
+
+    Only the nuisance terms (output offset, the initial state's free response) are estimated,
+    by linear least squares; the model's parameters are held.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pilotmodel as pm
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=10.0, zeta_nm=0.4, tau=0.1)
+    >>> t = np.arange(0, 20, 0.01); u = np.sin(1.3 * t) + np.sin(3.1 * t)
+    >>> y = pm.simulate_tf(m.num, m.den, t, u, tau=m.tau).y + 0.5
+    >>> round(validation_vaf(m, [pm.Recording(t=t, u=u, y=y)]), 6)
+    100.0
+    """
+    spec = spec or FitSpec()
+    sm = as_structure_model(model)
+    num_res, dev = 0.0, 0.0
+    for r in recordings:
+        p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial == "estimate")
+        prob = _Problem([p], sm.structure, (), dict(sm.values), None)
+        _, parts = prob.solve(np.zeros(0))
+        res = parts[0][0]
+        num_res += float(res.size * np.var(res))
+        dev += float(np.sum((p.y - p.y.mean()) ** 2))
+    return 100.0 * (1.0 - num_res / dev) if dev > 0 else math.nan
+
+
+def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[Recording] = (),
+            structures: Sequence[str] | None = None, spec: FitSpec | None = None,
+            forcing: str | None = None, progress: Any = None) -> Comparison:
+    """Fit every structure (or those named) and tabulate them; the lowest BIC is chosen.
+
+    Parameters
+    ----------
+    recordings : Recording or sequence of Recording
+        Identification data.
+    validate : sequence of Recording
+        Validation data (not used in the fit): output-error VAF of each fitted model.
+    structures : sequence of str, optional
+        Structure names (default: all of :data:`pilotmodel.model.STRUCTURE_NAMES`).
+    spec : FitSpec, optional
+        Fit options shared by the structures (bounds and fixed values apply where the
+        structure has the parameter).
+    forcing : str, optional
+        Forcing channel for the frequency response (default: the input's line spectrum); the
+        column of |dH| is left empty when no forcing line is found.
+    """
+    recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
+    names = list(structures) if structures else list(STRUCTURE_NAMES)
+    for n in names:
+        get_structure(n)
+    spec = spec or FitSpec()
+    frf: FRF | None = None
+    try:
+        frf = measure_frf(recs, forcing=forcing)
+    except DataError:
+        if forcing is not None:
+            raise
+        frf = None
+    rows = []
+    failed: list[str] = []
+    for i, n in enumerate(names):
+        try:
+            res = fit(recs, spec.for_structure(n))
+        except (ConvergenceError, np.linalg.LinAlgError) as exc:
+            failed.append(f"{n} ({exc})")
+            continue
+        vv = validation_vaf(res.params, validate, spec) if validate else None
+        md = median_error_db(frf, res.params) if frf is not None else None
+        rows.append(ComparisonRow(structure=n, result=res, vaf_validation=vv, median_db=md))
+        if progress is not None:
+            progress(i + 1, len(names), n)
+    if not rows:
+        raise PilotModelError("no structure could be fitted: " + "; ".join(failed))
+    pref = {n: i for i, n in enumerate(TIE_ORDER)}
+    top = min(r.bic for r in rows)
+    tied = [r for r in rows if r.bic - top <= 1e-6 * max(abs(top), 1.0)]
+    best = min(tied, key=lambda r: pref.get(r.structure, len(pref)))
+    others = sorted((r for r in rows if r is not best), key=lambda r: r.bic)
+    reason = "lowest BIC"
+    if others:
+        d = others[0].bic - best.bic
+        reason += (f", {d:.2f} below {others[0].structure!r}" if d > 1e-6 * max(abs(top), 1.0) else
+                   f", tied with {others[0].structure!r} (the same transfer functions; the more specific "
+                   "kept)")
+        if d < 2:
+            reason += "; a BIC difference under 2 is weak evidence"
+    if best.vaf_validation is not None:
+        top_v = max(r.vaf_validation for r in rows if r.vaf_validation is not None)
+        reason += f"; validation VAF {best.vaf_validation:.2f} % (best {top_v:.2f} %)"
+    if best.median_db is not None:
+        reason += f"; median miss of the measured frequency response {best.median_db:.2f} dB"
+    if failed:
+        reason += "; not fitted: " + ", ".join(failed)
+    return Comparison(rows=tuple(rows), chosen=best.structure, reason=reason, frf=frf,
+                      n_identification=len(recs), n_validation=len(validate))
