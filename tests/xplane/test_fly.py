@@ -67,9 +67,14 @@ def test_output_is_the_exact_model_response(flight: dict[str, Any]) -> None:
 def test_writes_reach_xplane(flight: dict[str, Any]) -> None:
     run, out = flight["run"], flight["out"]
     rows = read_csv(out / "recording.csv")
-    # each frame's DREF is applied in the next frame and reported by DATA set 8 there (float32)
-    sent, seen = rows.y[:-1], rows.channels["yoke"][1:]
-    np.testing.assert_array_equal(seen, [_f32(v) for v in sent])
+    # each DREF carries the output one step ahead; the fake applies it in the next frame and reports it
+    # by DATA set 8 there (float32): the yoke X-Plane holds at each row is the output recorded there
+    # (to 1e-4 of the range: the row times are X-Plane's float32 clock, off the grid by up to ~5e-5 of a
+    # step, and the recorded output is interpolated at the row time)
+    np.testing.assert_allclose(rows.channels["yoke"][1:], [_f32(v) for v in rows.y[1:]], rtol=0,
+                               atol=1e-4 * np.max(np.abs(rows.y)))
+    lag = np.abs(rows.channels["yoke"][2:] - rows.y[1:-1]).max()      # against a frame of lag: larger
+    assert lag > 100 * 1e-4 * np.max(np.abs(rows.y))
     assert run.drefs[YOKE_PITCH] >= rows.n_samples
     assert run.drefs[OVERRIDE_PITCH] >= 2                    # taken at the start, released at the end
     assert flight["fake"].override is False and flight["fake"].yoke_cmd == 0.0

@@ -59,6 +59,9 @@ def _common(p: argparse.ArgumentParser, *, fly: bool) -> None:
                        help="grid rate of the online pilot model (default: 50)")
         p.add_argument("--yoke-gain", type=float, default=1.0,
                        help="yoke ratio per unit of model output (default: 1; clipped to -1..+1)")
+        p.add_argument("--no-lead", action="store_true",
+                       help="write the model's output at each row's time instead of one grid step ahead "
+                            "(X-Plane applies a write at its next frame)")
 
 
 def register(sub: Any) -> None:
@@ -193,7 +196,7 @@ def run_fly(args: argparse.Namespace) -> int:
 
         model = read_transfer_model(a.pilot)
         return PilotController(model, rate_hz=a.rate, duration_s=(a.duration or 3600.0) + 5.0,
-                               yoke_gain=a.yoke_gain)
+                               yoke_gain=a.yoke_gain, lead=not a.no_lead)
     return _session(args, factory)
 
 

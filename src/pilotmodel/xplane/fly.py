@@ -6,9 +6,11 @@ For each row of the session (see :mod:`pilotmodel.xplane.session`) the pilot's i
 bend the grid), and the model is advanced on that grid by
 :class:`pilotmodel.flightsim.OnlinePilot` — the same exact online stepper the JSBSim
 experiment uses (exact first-order-hold discretization, exact fractional delay, at rest
-before the first sample).  The yoke written at row time ``t`` is the model output
+before the first sample).  The yoke recorded at row time ``t`` is the model output
 interpolated between ``t_k <= t`` and ``t_(k+1)`` (known ahead whenever ``tau > dt``),
-times ``yoke_gain``, clipped to X-Plane's -1..+1.
+times ``yoke_gain``, clipped to X-Plane's -1..+1; the yoke *written* is the output at
+``t_(k+1)``, because X-Plane applies a write at its next frame (``lead``; the output at
+``t`` when ``tau <= dt``), so the loop gets no frame of transport delay beyond ``tau``.
 
 Writes (datarefs from X-Plane 10.41 and 12.1 DataRefs.txt): ``sim/operation/override/
 override_joystick_pitch`` = 1 at the start and again every second (so a restarted
@@ -77,6 +79,8 @@ class PilotController:
         Longest flight, s (sizes the stepper's history).
     yoke_gain : float
         Yoke ratio per unit of model output.
+    lead : bool
+        Send the output one grid step ahead (see :meth:`step`).
 
     Examples
     --------
@@ -89,7 +93,7 @@ class PilotController:
     """
 
     def __init__(self, model: Any, *, rate_hz: float = 50.0, duration_s: float = 3600.0,
-                 yoke_gain: float = 1.0) -> None:
+                 yoke_gain: float = 1.0, lead: bool = True) -> None:
         online = _second_order(model)
         for name, v in (("rate_hz", rate_hz), ("duration_s", duration_s)):
             if not (math.isfinite(v) and v > 0):
@@ -100,6 +104,7 @@ class PilotController:
         self.n = math.ceil(duration_s * rate_hz) + 2
         self.pilot = OnlinePilot(online, dt=self.dt, n_samples=self.n)
         self.gain = float(yoke_gain)
+        self.lead = bool(lead)
         self.k = -1                       # last grid sample pushed
         self.y_k = 0.0
         self.prev: tuple[float, float] | None = None
@@ -117,7 +122,12 @@ class PilotController:
         return [encode_dref(YOKE_PITCH, 0.0), encode_dref(OVERRIDE_PITCH, 0.0)]
 
     def step(self, t: float, u: float, now: float) -> tuple[float, list[bytes]]:
-        """Advance the grid to ``t``; return the yoke ratio written there and the packets."""
+        """Advance the grid to ``t``; return the yoke ratio at ``t`` (recorded) and the packets.
+
+        With ``lead`` the DREF carries the output at the next grid time when it is already
+        determined (``tau > dt``): X-Plane applies a write at its next frame, so the yoke it
+        holds at each frame is then the model's output there, with no frame of latency added.
+        """
         if self.prev is None:
             self.prev = (t, u)
         t0, u0 = self.prev
@@ -136,13 +146,17 @@ class PilotController:
             frac = min(max((t - self.k * self.dt) / self.dt, 0.0), 1.0)
             y = self.y_k + (nxt - self.y_k) * frac
         self.model_output = y
-        ratio = self.gain * y
-        if abs(ratio) > 1.0:
+        ratio = self._clip(self.gain * y)
+        if abs(self.gain * y) > 1.0:
             self.clipped += 1
-            ratio = math.copysign(1.0, ratio)
+        send = self._clip(self.gain * nxt) if self.lead and nxt is not None else ratio
         packets = []
         if now - self.last_override >= OVERRIDE_EVERY_S:
             packets.append(encode_dref(OVERRIDE_PITCH, 1.0))
             self.last_override = now
-        packets.append(encode_dref(YOKE_PITCH, ratio))
+        packets.append(encode_dref(YOKE_PITCH, send))
         return ratio, packets
+
+    @staticmethod
+    def _clip(v: float) -> float:
+        return v if -1.0 <= v <= 1.0 else math.copysign(1.0, v)
