@@ -3,7 +3,7 @@
 1. **Recorder cost per packet.**  The session's packet handling (strict decode, column
    check, order/loss bookkeeping, CSV + Data.txt rows, whole-row writes) on DATA packets
    of a JSBSim fake, fed directly (no network), against a bare peer: the reference
-   parser of data-formats.md §2 (``struct`` per record) and ``csv.writer`` rows into one
+   parser of X-Plane's UDP DATA layout (``struct`` per 36-byte record) and ``csv.writer`` rows into one
    file.  Reported: microseconds per packet and the ratio; X-Plane sends at most one
    packet a frame (20 ms at 50 Hz), which is the budget.
 2. **Loop latency over loopback UDP.**  Time from a DATA packet sent to the yoke DREF

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+SELF = "tests/test_standalone.py"  # the one file that spells the patterns (left out of the scan)
 
 #: Paths that leave the repository, and the private notes of the team that wrote it.  Each
 #: pattern is assembled from pieces so that this file does not match itself.
@@ -47,9 +48,10 @@ def _tracked_files() -> list[Path]:
     except (OSError, subprocess.SubprocessError):
         names = []
     if names:
-        return [ROOT / n for n in names]
+        return [ROOT / n for n in names if n != SELF]
     skip = {".git", ".venv", "__pycache__", ".mypy_cache", ".ruff_cache", "_build", "build", "dist", "out"}
-    return [p for p in ROOT.rglob("*") if p.is_file() and not skip & set(p.relative_to(ROOT).parts)]
+    return [p for p in ROOT.rglob("*") if p.is_file() and not skip & set(p.relative_to(ROOT).parts)
+            and p.relative_to(ROOT).as_posix() != SELF]
 
 
 def _offending(pattern: re.Pattern[str], allow: re.Pattern[str] | None = None) -> list[str]:
@@ -69,7 +71,7 @@ def _offending(pattern: re.Pattern[str], allow: re.Pattern[str] | None = None) -
 
 def test_tree_is_listed() -> None:
     files = {p.relative_to(ROOT).as_posix() for p in _tracked_files()}
-    assert {"pyproject.toml", "Makefile", "src/pilotmodel/__init__.py"} <= files
+    assert {"pyproject.toml", "Makefile", "src/pilotmodel/__init__.py"} <= files and SELF not in files
 
 
 def test_no_path_leaves_the_repository() -> None:

@@ -49,7 +49,7 @@ def test_the_aircraft_returns_from_the_drop(flight: dict[str, Any]) -> None:
     assert t_drop == pytest.approx(5.0, abs=0.021)          # lockstep: the write lands in its frame
     after = t > t_drop + 0.5
     back = t[after & (np.abs(dev) <= 10.0)]
-    # data-formats.md §4.3: the paper's pilot with gain 0.2 and 0.01/deg damping is back in 5.9 s
+    # JSBSim c172p runs (jsbsim 1.3.3): the paper's pilot with gain 0.2 and 0.01/deg damping is back in 5.9 s
     assert back.size and back[0] - t_drop < 20.0
     assert dev[t > t_drop].min() == pytest.approx(-100.0, abs=15.0)
 

@@ -8,7 +8,7 @@ pilot of the closed-loop flight tests and the digital export — builds on these
 :func:`hold_blocks`
     ``Phi, G0, G1`` over a step h from the augmented matrix exponential
     ``expm([[A h, B h, 0], [0, 0, I], [0, 0, 0]])``: ``x(t0 + h) = Phi x0 + G0 u0 + G1 (u1 - u0)``
-    for an input rising linearly from ``u0`` to ``u1`` over the step (simulation.md §3.3).
+    for an input rising linearly from ``u0`` to ``u1`` over the step (Van Loan, IEEE TAC 23(3), 1978).
 :func:`step_matrices`
     the one-sample recursion ``x_{k+1} = Phi x_k + Ga u_k + Gb u_{k+1}`` for a
     first-order hold (``hold="linear"``) or a zero-order hold (``hold="zero"``, ``Gb = 0``).
