@@ -27,8 +27,8 @@ def independent_rows(sent: Sequence[bytes]) -> list[dict[int, tuple[float, ...]]
     """What a correct recorder writes, decided without pilotmodel's decoder.
 
     A datagram is usable when it is ``DATA`` + 1 byte + whole 36-byte records of distinct
-    indices 0..255, holds every (set, slot) the first usable packet had (slots not -999), all
-    finite; it is written when its time (set 1 slot 1) is later than every row before it.
+    indices 0..255, holds every (set, slot) the first usable packet had (slots not -999 and
+    finite there), all finite; it is written when its time (set 1 slot 1) is later than every row before it.
     """
     schema: list[tuple[int, int]] | None = None
     rows: list[dict[int, tuple[float, ...]]] = []
@@ -44,7 +44,8 @@ def independent_rows(sent: Sequence[bytes]) -> list[dict[int, tuple[float, ...]]
         if schema is None:
             if 20 not in groups or 8 not in groups:
                 continue
-            schema = [(i, j) for i in sorted(groups) for j in range(8) if groups[i][j] != -999.0]
+            schema = [(i, j) for i in sorted(groups) for j in range(8)
+                      if groups[i][j] != -999.0 and abs(groups[i][j]) < float("inf")]   # NaN fails too
         if any(i not in groups or groups[i][j] == -999.0 or groups[i][j] != groups[i][j]
                or abs(groups[i][j]) == float("inf") for i, j in schema):
             continue

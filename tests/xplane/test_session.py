@@ -6,10 +6,13 @@ import csv
 import itertools
 import math
 import struct
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from pilotmodel.errors import DataError, ParameterError
 from pilotmodel.io import read_csv, read_xplane
@@ -279,3 +282,46 @@ def test_xplane_9_numbering(tmp_path: Path) -> None:
 def test_fake_is_loopback_only() -> None:
     with pytest.raises(ParameterError, match="loopback addresses only"):
         FakeXPlane(send_to=("10.0.0.1", 49001))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_any_datagram_mix_writes_only_usable_rows(tmp_path_factory: pytest.TempPathFactory,
+                                                  fake_stream: list[bytes], data: st.DataObject) -> None:
+    """Random bytes, cut and bit-flipped packets mixed into a stream, fed straight to the session."""
+    import socket as _socket
+
+    from pilotmodel.xplane.session import _Session
+
+    base = fake_stream[:40]
+    mix: list[bytes] = []
+    for pkt in base:
+        kind = data.draw(st.sampled_from(["ok", "ok", "cut", "flip", "random", "dup"]))
+        if kind == "cut":
+            mix.append(pkt[:data.draw(st.integers(0, len(pkt) - 1))])
+        elif kind == "flip":
+            i = data.draw(st.integers(0, len(pkt) - 1))
+            mix.append(pkt[:i] + bytes([pkt[i] ^ data.draw(st.integers(1, 255))]) + pkt[i + 1:])
+        elif kind == "random":
+            mix.append(data.draw(st.binary(max_size=200)))
+        elif kind == "dup":
+            mix += [pkt, pkt]
+        else:
+            mix.append(pkt)
+    out = tmp_path_factory.mktemp("mix")
+    sock = _socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM)
+    try:
+        s = _Session(SessionSpec(out_dir=out), sock, None, None, time.monotonic)
+        for buf in mix:
+            s.on_datagram(buf, 0.0)
+        if s.writer is not None:
+            s.writer.close()
+    finally:
+        sock.close()
+    want = independent_rows(mix)
+    if not want:
+        return
+    rows = _csv_rows(out / "recording.csv")
+    # a bit flip may make a packet another valid packet: the oracle decides with the same rule
+    assert [r["altitude_ft"] for r in rows] == [g[20][2] for g in want]
+    assert [r["yoke"] for r in rows] == [g[8][0] for g in want]
