@@ -121,6 +121,7 @@ sphinx_gallery_conf = {
     "abort_on_example_error": False,
     "only_warn_on_example_error": False,
     "image_scrapers": ("matplotlib",),
+    "capture_repr": (),  # the examples print what they show; a cell's last value is not echoed
     "reset_modules": ("matplotlib",),
     "within_subsection_order": "FileNameSortKey",
     # The execution-time tables load jQuery and DataTables from a CDN: not written.
