@@ -9,14 +9,14 @@ column name contains "error": the standard deviations are ``*_std``.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import MappingProxyType
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +30,10 @@ __all__ = [
     "ID_COLUMNS",
     "INT_COLUMNS",
     "PARAMS",
+    "STR_COLUMNS",
     "ResultsTable",
+    "RowStatus",
+    "StudyRow",
     "empty_row",
     "format_csv_rows",
     "parse_csv_table",
@@ -40,54 +43,149 @@ __all__ = [
 #: The model parameters, in the paper's order.
 PARAMS: tuple[str, ...] = ("K", "T1", "T2", "T3", "tau")
 
+#: Status of a row: a fit, or a recording that could not be read or fitted ("" only in an empty row).
+RowStatus = Literal["ok", "error", ""]
+
+_NAN = math.nan
+
+
+@dataclass(frozen=True, kw_only=True, slots=True, eq=False)
+class StudyRow(Mapping[str, Any]):
+    """One row of the results table: who, the estimates, their uncertainty, the fit, the outcome.
+
+    The table's columns (:data:`COLUMNS`), their order and their types are this class's fields:
+    the CSV and Parquet writers and readers are generated from them.  A row is also a read-only
+    mapping from column name to value (``row["K"]``), as the table's rows always were.
+
+    Attributes
+    ----------
+    file, pilot, session, trial : str
+        The recording (``joint:<pilot>`` for a pilot's joint fit) and who/when.
+    K, T1, T2, T3, tau : float
+        The estimates (NaN when not available).
+    K_std ... tau_std : float
+        Their standard errors.
+    K_lo ... tau_hi : float
+        Their 95 % interval bounds.
+    fit_percent, vaf, rmse, aic, bic : float
+        The fit's metrics, as the fit reports them.
+    n_samples, n_recordings : int
+    rate_hz, duration_s : float
+    warnings : str
+        The fit's warnings and the readers' notes, joined by `` | ``.
+    wall_time_s : float
+    status : {"ok", "error"}
+    error : str
+        Why the row is an error row.
+
+    Examples
+    --------
+    >>> row = StudyRow(file="a.csv", pilot="p1", K=1.5, status="ok")
+    >>> row["K"], row.status, len(row) == len(COLUMNS)
+    (1.5, 'ok', True)
+    """
+
+    file: str = ""
+    pilot: str = ""
+    session: str = ""
+    trial: str = ""
+    K: float = _NAN
+    T1: float = _NAN
+    T2: float = _NAN
+    T3: float = _NAN
+    tau: float = _NAN
+    K_std: float = _NAN
+    T1_std: float = _NAN
+    T2_std: float = _NAN
+    T3_std: float = _NAN
+    tau_std: float = _NAN
+    K_lo: float = _NAN
+    T1_lo: float = _NAN
+    T2_lo: float = _NAN
+    T3_lo: float = _NAN
+    tau_lo: float = _NAN
+    K_hi: float = _NAN
+    T1_hi: float = _NAN
+    T2_hi: float = _NAN
+    T3_hi: float = _NAN
+    tau_hi: float = _NAN
+    fit_percent: float = _NAN
+    vaf: float = _NAN
+    rmse: float = _NAN
+    aic: float = _NAN
+    bic: float = _NAN
+    n_samples: int = 0
+    n_recordings: int = 0
+    rate_hz: float = _NAN
+    duration_s: float = _NAN
+    warnings: str = ""
+    wall_time_s: float = _NAN
+    status: RowStatus = ""
+    error: str = ""
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> StudyRow:
+        """A row from a mapping of column values (unknown keys ignored, missing ones 'not available')."""
+        return cls(**{k: v for k, v in values.items() if k in _KINDS})
+
+    @classmethod
+    def of_fit(cls, *, file: str, pilot: str, session: str, trial: str, estimates: Mapping[str, float],
+               std: Mapping[str, float], ci95: Mapping[str, tuple[float, float]], fit_percent: float,
+               vaf: float, rmse: float, aic: float, bic: float, n_samples: int, n_recordings: int,
+               rate_hz: float, duration_s: float, warnings: str, wall_time_s: float = _NAN) -> StudyRow:
+        """The ``ok`` row of a fit: the estimates of :data:`PARAMS` with their std and interval."""
+        cols: dict[str, Any] = {}
+        for p in PARAMS:
+            lo, hi = ci95.get(p, (_NAN, _NAN))
+            cols.update({p: float(estimates[p]), f"{p}_std": float(std.get(p, _NAN)), f"{p}_lo": float(lo),
+                         f"{p}_hi": float(hi)})
+        return cls.from_mapping({
+            "file": file, "pilot": pilot, "session": session, "trial": trial, **cols,
+            "fit_percent": fit_percent, "vaf": vaf, "rmse": rmse, "aic": aic, "bic": bic,
+            "n_samples": n_samples, "n_recordings": n_recordings, "rate_hz": rate_hz,
+            "duration_s": duration_s, "warnings": warnings, "wall_time_s": wall_time_s, "status": "ok"})
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain (mutable) dict of the columns, in order."""
+        return {c: getattr(self, c) for c in COLUMNS}
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in _KINDS:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(COLUMNS)
+
+    def __len__(self) -> int:
+        return len(COLUMNS)
+
+
+_TYPE_KIND = {"str": "str", "RowStatus": "str", "float": "float", "int": "int"}
+#: Column name -> "str", "float" or "int", from the fields of :class:`StudyRow`.
+_KINDS: dict[str, str] = {f.name: _TYPE_KIND[str(f.type)] for f in dataclasses.fields(StudyRow)}
+
+#: Every column of the results table, in order (the fields of :class:`StudyRow`).
+COLUMNS: tuple[str, ...] = tuple(_KINDS)
+
 #: Identifier columns.
 ID_COLUMNS: tuple[str, ...] = ("file", "pilot", "session", "trial")
 
-_METRICS = ("fit_percent", "vaf", "rmse", "aic", "bic")
-
 #: Columns holding floating-point numbers (empty cell / null = not available).
-FLOAT_COLUMNS: tuple[str, ...] = (
-    *PARAMS,
-    *(f"{p}_std" for p in PARAMS),
-    *(f"{p}_lo" for p in PARAMS),
-    *(f"{p}_hi" for p in PARAMS),
-    *_METRICS,
-    "rate_hz",
-    "duration_s",
-    "wall_time_s",
-)
+FLOAT_COLUMNS: tuple[str, ...] = tuple(c for c, k in _KINDS.items() if k == "float")
 
 #: Columns holding integers.
-INT_COLUMNS: tuple[str, ...] = ("n_samples", "n_recordings")
+INT_COLUMNS: tuple[str, ...] = tuple(c for c, k in _KINDS.items() if k == "int")
 
-#: Every column of the results table, in order.
-COLUMNS: tuple[str, ...] = (
-    *ID_COLUMNS,
-    *FLOAT_COLUMNS[: 4 * len(PARAMS) + len(_METRICS)],
-    "n_samples",
-    "n_recordings",
-    "rate_hz",
-    "duration_s",
-    "warnings",
-    "wall_time_s",
-    "status",
-    "error",
-)
+#: Columns holding text.
+STR_COLUMNS: tuple[str, ...] = tuple(c for c, k in _KINDS.items() if k == "str")
 
-_STR_COLUMNS = frozenset(("file", "pilot", "session", "trial", "warnings", "status", "error"))
+_STR_COLUMNS = frozenset(STR_COLUMNS)
 
 
 def empty_row() -> dict[str, Any]:
-    """A row with every column set to 'not available' (NaN, 0 or "")."""
-    row: dict[str, Any] = {}
-    for c in COLUMNS:
-        if c in _STR_COLUMNS:
-            row[c] = ""
-        elif c in INT_COLUMNS:
-            row[c] = 0
-        else:
-            row[c] = math.nan
-    return row
+    """A row with every column set to 'not available' (NaN, 0 or ""), as a mutable dict."""
+    return StudyRow().to_dict()
 
 
 def _cell(value: Any) -> str:
@@ -173,8 +271,9 @@ class ResultsTable:
     ----------
     path : str
         Where it was read from ("" when built in memory).
-    rows : tuple of mappings
-        One mapping per row, keyed by :data:`COLUMNS`.
+    rows : tuple of StudyRow
+        One row per recording (mappings given are made rows; each is also a mapping keyed by
+        :data:`COLUMNS`).
 
     Examples
     --------
@@ -184,16 +283,12 @@ class ResultsTable:
     (1, [1.5], 1)
     """
 
-    rows: tuple[Mapping[str, Any], ...]
+    rows: tuple[Mapping[str, Any], ...]  # made StudyRow objects in __post_init__
     path: str = ""
 
     def __post_init__(self) -> None:
-        fixed = []
-        for r in self.rows:
-            full = empty_row()
-            full.update({k: v for k, v in r.items() if k in full})
-            fixed.append(MappingProxyType(full))
-        object.__setattr__(self, "rows", tuple(fixed))
+        object.__setattr__(self, "rows", tuple(r if isinstance(r, StudyRow) else StudyRow.from_mapping(r)
+                                               for r in self.rows))
 
     @property
     def n_rows(self) -> int:

@@ -20,7 +20,7 @@ from ..identify import FitSpec, fit
 from ..io import NanPolicy, prepare_step_trial, read_recording
 from ..signals import Recording
 from .discovery import StudyItem
-from .table import PARAMS, empty_row
+from .table import PARAMS, StudyRow
 
 __all__ = ["BatchSpec", "BatchTask", "error_row", "joint_key", "run_task"]
 
@@ -102,17 +102,18 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _who(task: BatchTask) -> dict[str, str]:
+    first = task.items[0]
+    return {"file": joint_key(first.pilot) if task.joint else first.file, "pilot": first.pilot,
+            "session": "" if task.joint else first.session, "trial": "" if task.joint else first.trial}
+
+
 def error_row(task: BatchTask, reason: str, *, wall_s: float = math.nan) -> dict[str, Any]:
     """The error row of a task that could not be read or fitted."""
-    first = task.items[0]
-    row = empty_row()
-    row.update(
-        file=joint_key(first.pilot) if task.joint else first.file, pilot=first.pilot,
-        session="" if task.joint else first.session, trial="" if task.joint else first.trial,
-        n_recordings=len(task.items), wall_time_s=wall_s, status="error",
-        error=_one_line(reason) or "unknown error",
-    )
-    return row
+    who = _who(task)
+    return StudyRow(file=who["file"], pilot=who["pilot"], session=who["session"], trial=who["trial"],
+                    n_recordings=len(task.items), wall_time_s=wall_s, status="error",
+                    error=_one_line(reason) or "unknown error").to_dict()
 
 
 def _read(item: StudyItem, spec: BatchSpec) -> Recording:
@@ -132,21 +133,6 @@ def _fit_row(task: BatchTask, recs: Sequence[Recording]) -> dict[str, Any]:
     bad = [p for p, v in values.items() if not math.isfinite(v)]
     if bad:
         raise ValueError(f"the fit returned non-finite {', '.join(bad)}")
-    row = empty_row()
-    first = task.items[0]
-    row.update(file=joint_key(first.pilot) if task.joint else first.file, pilot=first.pilot,
-               session="" if task.joint else first.session, trial="" if task.joint else first.trial)
-    for p in PARAMS:
-        row[p] = values[p]
-        row[f"{p}_std"] = float(res.std.get(p, math.nan))
-        lo, hi = res.ci95.get(p, (math.nan, math.nan))
-        row[f"{p}_lo"], row[f"{p}_hi"] = float(lo), float(hi)
-    for m in ("fit_percent", "vaf", "rmse", "aic", "bic"):
-        row[m] = float(getattr(res, m))
-    row["n_samples"] = int(res.n_samples)
-    row["n_recordings"] = len(recs)
-    row["rate_hz"] = float(recs[0].rate_hz)
-    row["duration_s"] = float(sum(r.duration for r in recs))
     notes: list[str] = [_one_line(w) for w in res.warnings]
     notes += [_one_line(str(w.message)) for w in caught]
     for r in recs:
@@ -154,9 +140,14 @@ def _fit_row(task: BatchTask, recs: Sequence[Recording]) -> dict[str, Any]:
     for i in task.items:
         if i.note:
             notes.append(f"note: {i.note}")
-    row["warnings"] = " | ".join(dict.fromkeys(n for n in notes if n))
-    row["status"] = "ok"
-    return row
+    who = _who(task)
+    row = StudyRow.of_fit(file=who["file"], pilot=who["pilot"], session=who["session"], trial=who["trial"],
+                          estimates=values, std=res.std, ci95=res.ci95, fit_percent=float(res.fit_percent),
+                          vaf=float(res.vaf), rmse=float(res.rmse), aic=float(res.aic), bic=float(res.bic),
+                          n_samples=int(res.n_samples), n_recordings=len(recs),
+                          rate_hz=float(recs[0].rate_hz), duration_s=float(sum(r.duration for r in recs)),
+                          warnings=" | ".join(dict.fromkeys(n for n in notes if n)))
+    return row.to_dict()
 
 
 def run_task(task: BatchTask) -> list[dict[str, Any]]:
