@@ -27,7 +27,6 @@ import numpy as np
 from scipy import signal
 
 from pilotmodel._blas import limit_blas_threads
-from pilotmodel._blas import limit_blas_threads
 from pilotmodel.circuits import (
     MonteCarloSpec,
     NgspiceRunner,
@@ -140,7 +139,6 @@ def mc_section(runner: NgspiceRunner) -> None:
 
 
 def main() -> None:
-    limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     runner = NgspiceRunner(timeout=600)
     delay_section()

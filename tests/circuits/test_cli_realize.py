@@ -106,3 +106,66 @@ def test_input_without_output_column_and_complex_poles_in_ngspice(tmp_path: Path
     s = json.loads(r.out)
     assert any("bias current" in w for w in s["warnings"])
     assert s["spice"]["nrmse_vs_rational"] > 0.01
+
+
+PAPER_JSON = {"A1": 6.4286, "A2": 7.1429, "A3": 7.1587, "A4": 5.2381, "tau": 0.66667}
+
+
+def _write(path: Path, obj: dict[str, float]) -> Path:
+    path.write_text(json.dumps(obj))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("model", "extra", "needles"),
+    [
+        # a lag of 1e300 s: no resistor and capacitor reach it (and its step input would never settle)
+        ({"K": 1.0, "T1": 1e300, "T2": 0.2, "T3": 1.0, "tau": 0.1}, [], ["natural frequency", "rad/s"]),
+        ({"K": 1.0, "T1": 1e300, "T2": 0.2, "T3": 1.0, "tau": 0.1}, ["--input", "in.csv"],
+         ["natural frequency"]),
+        # a delay of 1e6 s (it ran past 60 s at 7 GB): beyond the delay approximations' bound
+        ({**PAPER_JSON, "tau": 1e6}, [], ["tau must be at most", "1e+06 s"]),
+        ({**PAPER_JSON, "tau": 1e6}, ["--input", "in.csv"], ["tau must be at most"]),
+        # 5000 s is within it, but its step input would be a transient of 2.5e6 points
+        ({**PAPER_JSON, "tau": 5000.0}, [], ["1,000,000 points", "tau = 5000 s"]),
+        (PAPER_JSON, ["--delay-order", "1000"], ["delay_order", "at most 20", "1000"]),
+        (PAPER_JSON, ["--monte-carlo", "3", "--seed", "-1"], ["--seed", "-1"]),
+        # an input of 1e308 printed 20-100 warning lines before its error
+        (PAPER_JSON, ["--input", "big.csv", "--spice"], ["max |u| = 1e+308", "supply"]),
+    ],
+    ids=["T1=1e300", "T1=1e300-input", "tau=1e6", "tau=1e6-input", "tau=5000", "delay-order-1000",
+         "seed-1", "input-1e308"],
+)
+def test_hostile_models_and_options_are_one_line_errors(
+    tmp_path: Path, model: dict[str, float], extra: list[str], needles: list[str]
+) -> None:
+    rows = [f"{i * 0.02:.2f},{1.0 if i >= 25 else 0.0}" for i in range(301)]
+    (tmp_path / "in.csv").write_text("time,input\n" + "\n".join(rows) + "\n")
+    big = [r.replace(",1.0", ",1e308") for r in rows]
+    (tmp_path / "big.csv").write_text("time,input\n" + "\n".join(big) + "\n")
+    _write(tmp_path / "m.json", model)
+    r = run_cli(["realize", "m.json", "--out", "o", *extra], cwd=tmp_path, timeout=120)
+    assert r.rc == 2, (r.rc, r.err[-500:])
+    lines = r.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.err, r.err[-2000:]
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_delay_within_rounding_of_zero_is_zero(tmp_path: Path) -> None:
+    """tau = 1e-30 crashed (the Padé poles at 2/tau overflowed) while tau = 0 worked: both now give
+    the same circuit, without a delay section or a delay line in the decks."""
+    outs = {}
+    for tau in (0.0, 1e-30):
+        out = tmp_path / f"o{tau:g}"
+        model = _write(tmp_path / f"m{tau:g}.json", {**PAPER_JSON, "tau": tau})
+        r = run_cli(["realize", model, "--out", out, "--json"])
+        assert r.rc == 0, r.err
+        outs[tau] = json.loads(r.out)
+        assert "Tdel" not in (out / "laplace.cir").read_text()
+    a, b = outs[0.0], outs[1e-30]
+    assert a["delay"]["approximation"]["order"] == b["delay"]["approximation"]["order"] == 0
+    assert [s["kind"] for s in a["stages"]] == [s["kind"] for s in b["stages"]]
+    assert a["realized"]["coefficients"] == b["realized"]["coefficients"]
+    assert b["target"]["coefficients"]["tau"] == 0.0

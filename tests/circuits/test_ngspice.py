@@ -8,6 +8,8 @@ margin for other ngspice builds while failing on any wiring or sign error (those
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
 
@@ -58,6 +60,32 @@ def test_runner_missing_output_file() -> None:
     )
     with pytest.raises(ExternalToolError, match=r"wrote no tran\.txt"):
         RUNNER.run(deck)
+
+
+def test_runner_ignores_the_users_spiceinit_and_spice_variables(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A ~/.spiceinit may hold shell commands, SPICE_SCRIPTS moves the init scripts: neither runs.
+
+    The control run (plain ``ngspice -b`` in the same environment) shows that both would
+    otherwise have run, so the test cannot pass for the wrong reason.
+    """
+    home, scripts = tmp_path / "home", tmp_path / "scripts"
+    home.mkdir()
+    scripts.mkdir()
+    marker_home, marker_scripts = tmp_path / "ran_spiceinit", tmp_path / "ran_spinit"
+    (home / ".spiceinit").write_text(f"shell touch {marker_home}\n")
+    (scripts / "spinit").write_text(f"shell touch {marker_scripts}\n")
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setenv("SPICE_SCRIPTS", str(scripts))
+    deck = Deck(text="* x\nV1 a 0 1\nR1 a 0 1k\n.control\nop\nprint v(a) > a.txt\nquit 0\n.endc\n.end\n",
+                outputs=("a.txt",))
+    run = RUNNER.run(deck)
+    assert "v(a) = 1" in run.outputs["a.txt"]
+    assert not marker_home.exists() and not marker_scripts.exists()
+    work = tmp_path / "control"
+    work.mkdir()
+    (work / "x.cir").write_text(deck.text)
+    subprocess.run(["ngspice", "-b", "x.cir"], cwd=work, capture_output=True, timeout=60, check=False)
+    assert marker_home.exists() and marker_scripts.exists()
 
 
 def test_runner_timeout() -> None:

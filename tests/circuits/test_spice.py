@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
-from collections.abc import Mapping
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
@@ -88,48 +88,55 @@ def test_error_lines_are_found() -> None:
     assert error_lines("doAnalyses: TRAN:  Timestep too small\n")
 
 
-def _fake(design_for_outputs: list) -> FakeSpiceRunner:  # type: ignore[type-arg]
-    """A fake ngspice that answers with the exact rational model (perfect circuit)."""
+def _perfect_circuit(deck: Deck) -> dict[str, str]:
+    """A fake ngspice that answers as a perfect circuit would: the exact rational model.
 
-    def respond(deck: Deck, files: Mapping[str, str]) -> dict[str, str]:
-        design = design_for_outputs[0]
-        out: dict[str, str] = {}
-        if "tran.txt" in deck.outputs:
-            rows = [
-                ln.split()
-                for ln in files["input.pwl"].splitlines()
-                if ln.startswith("+ ") and len(ln.split()) == 3
-            ]
-            ti = np.array([float(r[1]) for r in rows])
-            ui = np.array([float(r[2]) for r in rows])
-            h = 2e-3 if (ti[1] - ti[0]) <= 2e-3 else (ti[1] - ti[0]) / np.ceil((ti[1] - ti[0]) / 2e-3)
-            g = np.arange(round(ti[-1] / h) + 1) * h
-            ug = np.interp(g, ti, ui)
-            y = model_outputs(design, g, ug)["rational"]
-            out["tran.txt"] = "time v(in) v(out)\n" + "\n".join(
-                f"{a} {b} {c}" for a, b, c in zip(g, ug, y, strict=True)
-            )
-        if "ac.txt" in deck.outputs:
-            f = np.logspace(-3, 2, 201)
-            num, den = design.target_transfer()
-            hh = np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f)
-            out["ac.txt"] = "frequency hre him\n" + "\n".join(
-                f"{a} {b.real} {b.imag}" for a, b in zip(f, hh, strict=True)
-            )
-        if "laplace.txt" in deck.outputs:
-            raise ExternalToolError("fake: no laplace")
-        return out
+    Everything it needs comes from the deck's values (its design, input samples and analyses),
+    as a mock transport's handler reads a parsed request.
+    """
+    spec = deck.spec
+    assert spec is not None and spec.kind == "circuit"
+    out: dict[str, str] = {}
+    if spec.tran is not None:
+        g = spec.grid()
+        ug = np.interp(g, spec.t, spec.u)
+        y = model_outputs(spec.design, g, ug)["rational"]
+        rows = (f"{a} {b} {c}" for a, b, c in zip(g, ug, y, strict=True))
+        out["tran.txt"] = "time v(in) v(out)\n" + "\n".join(rows)
+    if spec.ac is not None:
+        f = np.logspace(np.log10(spec.ac[0]), np.log10(spec.ac[1]), 201)
+        num, den = spec.design.target_transfer()
+        hh = np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f)
+        out["ac.txt"] = "frequency hre him\n" + "\n".join(
+            f"{a} {b.real} {b.imag}" for a, b in zip(f, hh, strict=True)
+        )
+    return out
 
-    return FakeSpiceRunner(respond=respond)
+
+def test_decks_carry_what_they_simulate_as_values() -> None:
+    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+    t = np.linspace(2.0, 7.0, 251)  # any start: the deck's input starts at 0
+    u = np.where(t >= 3.0, 1.0, 0.0)
+    tran = TranSettings(tstep=1e-2, tstop=5.0)
+    deck = design_deck(d, opamp=OpAmpModel.named("LM358", kind="single-pole"), t=t, u=u, tran=tran, ac=None)
+    spec = deck.spec
+    assert spec is not None and spec.kind == "circuit" and spec.design is d and spec.ac is None
+    assert spec.opamp is not None and (spec.opamp.name, spec.opamp.kind) == ("LM358", "single-pole")
+    np.testing.assert_array_equal(spec.t, t - 2.0)
+    np.testing.assert_array_equal(spec.u, u)
+    assert spec.grid()[-1] == pytest.approx(5.0) and spec.grid().size == 501
+    # the same samples as the PWL file the deck reads
+    lines = deck.files["input.pwl"].splitlines()
+    rows = [ln.split() for ln in lines if ln.startswith("+ ") and len(ln.split()) == 3]
+    np.testing.assert_allclose([float(r[1]) for r in rows], spec.t, atol=1e-11)
+    np.testing.assert_allclose([float(r[2]) for r in rows], spec.u, atol=1e-11)
 
 
 def test_realize_with_a_fake_runner_and_the_writer(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    holder: list = []  # type: ignore[type-arg]
-    fake = _fake(holder)
+    fake = FakeSpiceRunner(respond=_perfect_circuit)
     spec = SynthesisSpec(delay_order=2)
-    holder.append(synthesize(PAPER, spec))
     r = realize(PAPER, spec, runner=fake, verification=VerificationSpec(laplace=False))
-    assert len(fake.calls) == 1
+    assert len(fake.calls) == 1 and fake.calls[0].spec is not None and fake.calls[0].spec.design is r.design
     s = r.summary()
     assert s["spice"]["nrmse_vs_rational"] < 1e-3  # the fake is the rational model itself
     assert 0.01 < s["spice"]["nrmse_vs_exact"] < 0.1
@@ -151,7 +158,7 @@ def test_realize_with_a_fake_runner_and_the_writer(tmp_path) -> None:  # type: i
 
 
 def test_fake_runner_reports_missing_outputs() -> None:
-    fake = FakeSpiceRunner(respond=lambda deck, files: {})
+    fake = FakeSpiceRunner(respond=lambda deck: {})
     with pytest.raises(ExternalToolError, match=r"tran\.txt"):
         fake.run(Deck(text="* x\n.end\n", outputs=("tran.txt",)))
 
@@ -159,10 +166,12 @@ def test_fake_runner_reports_missing_outputs() -> None:
 def test_schematic_is_svg_with_every_part_and_the_parallel_branches() -> None:
     d = synthesize(PAPER, SynthesisSpec(delay_order=2))
     svg = draw_schematic(d, opamp_name="TL072")
-    assert svg.lstrip().startswith("<svg") or "<svg" in svg[:200]
+    root = ElementTree.fromstring(svg)  # well-formed XML whose root is an <svg> element
+    assert root.tag.rsplit("}", 1)[-1] == "svg"
+    text = " ".join("".join(el.itertext()) for el in root.iter() if el.tag.rsplit("}", 1)[-1] == "text")
     for p in d.parts:
         if p.kind != "OPAMP":
-            assert f"{p.ref} ({p.role})" in svg
+            assert f"{p.ref} ({p.role})" in text
     cols = _columns(d)
     assert cols["lp"][0] == cols["bp"][0] and cols["lp"][1] != cols["bp"][1]  # LP2 and BP2 in parallel
 

@@ -71,7 +71,42 @@ def test_state_variable_shares_the_poles_and_costs_more_opamps() -> None:
     _fn, fd = pa.transfer(upto=pa.filter_node)
     assert len(np.roots(fd)) == 4  # two biquads, equal only up to the part values
     assert sv.n_opamps > pa.n_opamps
-    assert sensitivity(sv).spread > 0 and sensitivity(pa).spread > 0
+
+
+@pytest.mark.parametrize("topology", ["paper", "state-variable"])
+def test_sensitivities_match_nodal_analysis(topology: str) -> None:
+    """Each part's sensitivity (max |dH/d ln x| / max |H| of the filter part) against a finite
+    difference of the nodal-analysis oracle, and the predicted spread sqrt(sum (S tol)^2)."""
+    d = synthesize(PAPER, SynthesisSpec(topology=topology, delay_order=2))
+    step = 1e-2  # the oracle solves to ~1e-6 of |H| (op-amp gain 1e10): a 1 % step keeps that below 1e-4
+    sens = sensitivity(d, rel_step=step)
+    w = np.sqrt(PAPER.A2) * np.logspace(-2, 2, 161)
+    s = 1j * w
+    base = design_elements(d)
+    h0 = mna_response(base, s, {"in": 1.0}, d.filter_node)
+    peak = np.max(np.abs(h0))
+    expected_spread2 = 0.0
+    for i, p in enumerate(d.parts):
+        if p.kind == "OPAMP":
+            continue
+        els = list(base)
+        kind, nodes, value = els[i]
+        els[i] = (kind, nodes, value * (1 + step))
+        h1 = mna_response(els, s, {"in": 1.0}, d.filter_node)
+        s_mna = float(np.max(np.abs(h1 - h0)) / (step * peak))
+        # (abs 5e-4: the oracle's own error, ~2e-6 of |H|, over the 1 % step)
+        assert sens.per_part[p.ref] == pytest.approx(s_mna, rel=1e-3, abs=5e-4), p.ref
+        expected_spread2 += (sens.per_part[p.ref] * p.tolerance) ** 2
+    assert sens.spread == pytest.approx(np.sqrt(expected_spread2), rel=1e-12)
+    assert sens.max_value == max(sens.per_part.values()) and sens.per_part[sens.max_part] == sens.max_value
+    # filter-part sensitivities of a second-order section are of order one (MFB within +-1, SK small at
+    # unity gain); every part before the filter node sets a coefficient, the all-pass parts none
+    last = next(i for i, st in enumerate(d.stages) if d.filter_node in st.outputs.values())
+    delay_stages = {st.label for st in d.stages[last + 1 :]}
+    for p in d.parts:
+        if p.kind != "OPAMP":
+            assert (sens.per_part[p.ref] == 0.0) == (p.stage in delay_stages), p
+    assert 0.2 < sens.max_value < 5
 
 
 def test_lowpass_only_bandpass_only_and_no_delay() -> None:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..delay import DelayApproximation
+from ..allpass import DelayApproximation
 from ..errors import ParameterError
 from ..model import PilotCoeffs
 from .spec import SynthesisSpec, TopologyName

@@ -26,7 +26,7 @@ from .ngspice import SpiceRunner
 from .opamps import ModelKind, OpAmpModel, OpAmpSpec
 from .references import rational_output, transfer_output
 from .spec import MonteCarloSpec
-from .spice import Deck, design_deck
+from .spice import Deck, DeckSpec, design_deck
 from .verify import nrmse, parse_wrdata, tran_settings
 
 __all__ = ["MonteCarlo", "MonteCarloSpec", "draw_samples", "monte_carlo", "monte_carlo_deck"]
@@ -169,11 +169,14 @@ def monte_carlo_deck(
         outputs.append(f"mc_{i:04d}.txt")
     ctrl += ["quit 0", ".endc"]
     head = base.text.split(".control\n")[0]
+    assert base.spec is not None
+    spec = DeckSpec(kind="montecarlo", design=design, t=tt, u=uu, tran=tran, opamp=opamp, samples=samples)
     return Deck(
         text=head + "\n".join(ctrl) + "\n.end\n",
         files=base.files,
         outputs=tuple(outputs),
         name="montecarlo.cir",
+        spec=spec,
     )
 
 

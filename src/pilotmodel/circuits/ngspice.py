@@ -1,11 +1,17 @@
 """Running SPICE decks: the :class:`SpiceRunner` interface, the real ngspice runner and a fake.
 
 :class:`NgspiceRunner` writes the deck and its files into a fresh temporary
-folder, runs ``ngspice -b`` there with a timeout, and decides success by
+folder, runs ``ngspice -n -b`` there with a timeout, and decides success by
 parsing the output (error lines, aborted simulations, missing result files),
 not by the exit code (ngspice 39 returns 1 for a ``.control`` block that ends
 without ``quit``, and 0 for some failed decks).  The log is kept in the
 result.  :class:`FakeSpiceRunner` answers from a function, for unit tests.
+
+The run is insulated from the user's ngspice set-up: ``-n`` (``--no-spiceinit``) skips
+``.spiceinit`` (which may hold ``shell`` commands), ``HOME`` is an empty folder inside the
+run folder, and every ``SPICE_*`` / ``NGSPICE_*`` variable is removed from the environment
+(they move the init scripts, the code models and the raw-file format).  The system init
+file (``spinit``, which loads the XSPICE code models) still runs.
 """
 
 from __future__ import annotations
@@ -22,7 +28,14 @@ from typing import Protocol
 from ..errors import ExternalToolError
 from .spice import Deck, sanitize_file_name
 
-__all__ = ["FakeSpiceRunner", "NgspiceRunner", "SpiceRun", "SpiceRunner", "error_lines"]
+__all__ = [
+    "FakeSpiceRunner",
+    "NgspiceRunner",
+    "SpiceRun",
+    "SpiceRunner",
+    "error_lines",
+    "ngspice_environment",
+]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -82,9 +95,25 @@ def error_lines(log: str) -> list[str]:
     return out
 
 
+def ngspice_environment(home: str, environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment ngspice runs in: ``environ`` (default ``os.environ``) without any
+    ``SPICE_*`` or ``NGSPICE_*`` variable, and ``HOME`` set to ``home``.
+
+    Examples
+    --------
+    >>> env = ngspice_environment("/tmp/x", {"PATH": "/bin", "SPICE_SCRIPTS": "/evil", "HOME": "/root"})
+    >>> sorted(env.items())
+    [('HOME', '/tmp/x'), ('PATH', '/bin')]
+    """
+    src = os.environ if environ is None else environ
+    env = {k: v for k, v in src.items() if not k.upper().startswith(("SPICE_", "NGSPICE_"))}
+    env["HOME"] = home
+    return env
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class NgspiceRunner:
-    """Run decks with the ``ngspice`` program in batch mode.
+    r"""Run decks with the ``ngspice`` program in batch mode.
 
     Parameters
     ----------
@@ -94,6 +123,14 @@ class NgspiceRunner:
         Seconds before the run is killed (ExternalToolError).
     keep_dir : str, optional
         Copy the run folder here (deck, inputs, outputs, ``ngspice.log``) after the run.
+
+    Examples
+    --------
+    >>> runner = NgspiceRunner(timeout=60)
+    >>> run = runner.run(Deck(text="* divider\nV1 a 0 2\nR1 a b 1k\nR2 b 0 1k\n.control\nop\n"
+    ...                           "print v(b) > b.txt\nquit 0\n.endc\n.end\n", outputs=("b.txt",)))
+    >>> run.outputs["b.txt"].split("=")[-1].strip()
+    '1.000000e+00'
     """
 
     executable: str = "ngspice"
@@ -122,6 +159,8 @@ class NgspiceRunner:
         all_files = dict(deck.files)
         all_files.update(files or {})
         with tempfile.TemporaryDirectory(prefix="pilotmodel-ngspice-") as tmp:
+            home = os.path.join(tmp, ".home")  # the deck's files cannot start with a dot
+            os.mkdir(home)
             for name, text in all_files.items():
                 with open(os.path.join(tmp, sanitize_file_name(name)), "w", encoding="utf-8") as fh:
                     fh.write(text)
@@ -130,8 +169,9 @@ class NgspiceRunner:
             t0 = time.monotonic()
             try:
                 proc = subprocess.run(
-                    [exe, "-b", deck.name],
+                    [exe, "-n", "-b", deck.name],
                     cwd=tmp,
+                    env=ngspice_environment(home),
                     capture_output=True,
                     text=True,
                     timeout=self.timeout,
@@ -168,20 +208,32 @@ class NgspiceRunner:
 
 @dataclass(kw_only=True, slots=True)
 class FakeSpiceRunner:
-    """A runner for unit tests: ``respond(deck, files) -> {output name: text}``.
+    """A runner for unit tests: ``respond(deck) -> {output name: text}``.
 
-    Every call is recorded in ``calls`` (the deck and the files).
+    The responder gets the :class:`~pilotmodel.circuits.spice.Deck` itself, whose ``spec``
+    holds what the deck simulates as values (the design, the input samples, the transient
+    and AC settings, the op-amp model, the Monte Carlo draws), as httpx's ``MockTransport``
+    hands its handler a parsed request: a fake computes its answer from these, never from
+    the deck's text.  Every deck run is recorded in ``calls``.
+
+    Examples
+    --------
+    >>> fake = FakeSpiceRunner(respond=lambda deck: {"tran.txt": "time v(out)\\n0 0\\n1 1\\n"})
+    >>> run = fake.run(Deck(text="* x\\n.end\\n", outputs=("tran.txt",)))
+    >>> run.outputs["tran.txt"].splitlines()[-1], len(fake.calls)
+    ('1 1', 1)
     """
 
-    respond: Callable[[Deck, Mapping[str, str]], Mapping[str, str]]
-    calls: list[tuple[Deck, dict[str, str]]] = field(default_factory=list)
+    respond: Callable[[Deck], Mapping[str, str]]
+    calls: list[Deck] = field(default_factory=list)
 
     def run(self, deck: Deck, *, files: Mapping[str, str] | None = None) -> SpiceRun:
-        """Record the call and return the responder's outputs."""
-        all_files = dict(deck.files)
-        all_files.update(files or {})
-        self.calls.append((deck, all_files))
-        outputs = dict(self.respond(deck, all_files))
+        """Record the deck (with ``files`` added to its files) and return the responder's outputs."""
+        if files:
+            deck = Deck(text=deck.text, files={**deck.files, **files}, outputs=deck.outputs, name=deck.name,
+                        spec=deck.spec)
+        self.calls.append(deck)
+        outputs = dict(self.respond(deck))
         missing = [n for n in deck.outputs if n not in outputs]
         if missing:
             raise ExternalToolError(f"fake ngspice wrote no {missing[0]} for {deck.name}")

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._display import html_block, html_table, one_line
-from ..allpass import TAU_NEGLIGIBLE
+from ..allpass import TAU_NEGLIGIBLE, check_delay
 from ..delay import DelayChoice, DelayErrorRow, choose_delay, delay_error_table
 from ..errors import ParameterError, PilotModelWarning, RealizabilityError
 from ..model import PilotCoeffs, TransferModel
@@ -36,7 +36,7 @@ from .opamps import OpAmpModel
 from .references import exact_output, rational_output
 from .spec import MonteCarloSpec, SynthesisSpec, VerificationSpec
 from .spice import Deck, design_deck, laplace_deck, ltspice_netlist
-from .synthesis import as_coeffs, synthesize
+from .synthesis import as_coeffs, check_time_scale, synthesize
 from .verify import SPICE_MAX_STEP, SpiceVerification, nrmse, parse_wrdata, tran_settings, verify_spice
 
 __all__ = [
@@ -429,6 +429,8 @@ def realize(
     ops = opamp if isinstance(opamp, OpAmpModel) else OpAmpModel.named(opamp)
     report = as_progress(progress)
     c = without_negligible_delay(as_coeffs(model))
+    check_time_scale(c, spec)
+    check_delay(c.tau)  # every check before the first progress line, so an error is one line
     step = 0
 
     def stage(text: str) -> None:

@@ -2,7 +2,9 @@
 
 * ``exact``: the model with its true delay, :func:`pilotmodel.simulation.simulate`;
 * ``rational``: the model with the rational delay the circuit builds, F(s) times the
-  all-pass sections, simulated as a chain of low-order factors;
+  all-pass sections, simulated as a chain of low-order factors
+  (:func:`pilotmodel.simulation.series.simulate_factors`, the same exact first-order-hold
+  blocks of :mod:`pilotmodel.simulation.discretize`);
 * a drawn circuit's own rational transfer function (the Monte Carlo's analytic runs).
 
 Every output is the exact response to the piecewise-linear input through the samples, from
@@ -14,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..delay import model_factors, simulate_factors
+from ..delay import model_factors
 from ..simulation import simulate
+from ..simulation.series import simulate_factors
 from .design import Design
 from .stages import Rational
 

@@ -18,9 +18,10 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
 from .design import Design
@@ -29,6 +30,8 @@ from .opamps import OpAmpModel
 
 __all__ = [
     "Deck",
+    "DeckKind",
+    "DeckSpec",
     "TranSettings",
     "design_deck",
     "laplace_deck",
@@ -83,9 +86,61 @@ class TranSettings:
             raise ParameterError(f"transient needs 0 < tstep < tstop, got {self.tstep!r}, {self.tstop!r}")
 
 
+#: What a deck simulates: the circuit, the Laplace-source model, the LTspice netlist, the
+#: Monte Carlo runs.
+DeckKind = Literal["circuit", "laplace", "ltspice", "montecarlo"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DeckSpec:
+    """What a deck simulates, as values: a runner's fake (or a report) reads these, not the text.
+
+    Attributes
+    ----------
+    kind : {"circuit", "laplace", "ltspice", "montecarlo"}
+    design : Design
+    t, u : ndarray
+        The input samples (t from 0, s), read-only.
+    tran : TranSettings or None
+        Output grid step and stop time of the transient.
+    ac : (f_min_hz, f_max_hz) or None
+        AC sweep range (40 points per decade).
+    opamp : OpAmpModel or None
+        The op-amp model in the deck (None for the Laplace-source deck).
+    samples : Mapping[str, ndarray]
+        Monte Carlo draws, part reference -> one value per run (empty otherwise).
+    """
+
+    kind: DeckKind
+    design: Design
+    t: NDArray[np.float64]
+    u: NDArray[np.float64]
+    tran: TranSettings | None = None
+    ac: tuple[float, float] | None = None
+    opamp: OpAmpModel | None = None
+    samples: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        tt = np.array(self.t, dtype=np.float64)
+        tt -= tt[0]
+        uu = np.array(self.u, dtype=np.float64)
+        for a in (tt, uu):
+            a.setflags(write=False)
+        object.__setattr__(self, "t", tt)
+        object.__setattr__(self, "u", uu)
+        object.__setattr__(self, "samples", dict(self.samples))
+
+    def grid(self) -> NDArray[np.float64]:
+        """The uniform output grid of the transient, ``0, tstep, ..., tstop`` (s)."""
+        if self.tran is None:
+            raise ParameterError(f"the {self.kind} deck has no transient")
+        n = round(self.tran.tstop / self.tran.tstep) + 1
+        return np.asarray(np.arange(n) * self.tran.tstep, dtype=np.float64)
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Deck:
-    """A SPICE deck and the files it reads.
+    r"""A SPICE deck and the files it reads.
 
     Attributes
     ----------
@@ -97,12 +152,20 @@ class Deck:
         Files the deck writes (``tran.txt``, ``ac.txt``).
     name : str
         File name of the deck (``circuit.cir``).
+    spec : DeckSpec or None
+        What the deck simulates, as values (set by the deck builders of this module).
+
+    Examples
+    --------
+    >>> Deck(text="* x\n.end\n", outputs=("tran.txt",)).name
+    'circuit.cir'
     """
 
     text: str
     files: Mapping[str, str] = field(default_factory=dict)
     outputs: tuple[str, ...] = ()
     name: str = "circuit.cir"
+    spec: DeckSpec | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         sanitize_file_name(self.name)
@@ -274,7 +337,9 @@ def design_deck(
         + _control(tran, ac, ("in", "out"))
         + ".end\n"
     )
-    return Deck(text=text, files=files, outputs=outputs, name=name)
+    spec = DeckSpec(kind="circuit", design=design, t=np.asarray(t, float), u=np.asarray(u, float), tran=tran,
+                    ac=ac, opamp=opamp)
+    return Deck(text=text, files=files, outputs=outputs, name=name, spec=spec)
 
 
 def laplace_deck(
@@ -328,7 +393,9 @@ def laplace_deck(
         ".end",
     ]
     files = {"input_laplace.pwl": pwl_text(t, u, ac=False)}
-    return Deck(text="\n".join(lines + ctrl) + "\n", files=files, outputs=("laplace.txt",), name=name)
+    spec = DeckSpec(kind="laplace", design=design, t=np.asarray(t, float), u=np.asarray(u, float), tran=tran)
+    text = "\n".join(lines + ctrl) + "\n"
+    return Deck(text=text, files=files, outputs=("laplace.txt",), name=name, spec=spec)
 
 
 def ltspice_netlist(
@@ -357,4 +424,6 @@ def ltspice_netlist(
     data = (
         "\n".join(f"{a:.12g} {b:.12g}" for a, b in zip(tt - tt[0], np.asarray(u, float), strict=True)) + "\n"
     )
-    return Deck(text=text, files={"input_ltspice.txt": data}, outputs=(), name="circuit_ltspice.net")
+    spec = DeckSpec(kind="ltspice", design=design, t=tt, u=np.asarray(u, float), tran=tran, opamp=opamp)
+    files = {"input_ltspice.txt": data}
+    return Deck(text=text, files=files, outputs=(), name="circuit_ltspice.net", spec=spec)

@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-from ..delay import DelayApproximation, choose_delay
+from ..allpass import DelayApproximation
+from ..delay import choose_delay
 from ..errors import ParameterError, RealizabilityError
 from ..model import PilotCoeffs, TransferModel
 from .design import Design, Part, number_parts
@@ -29,7 +30,20 @@ from .spec import TOPOLOGIES, SynthesisSpec
 from .stages import Stage
 from .topologies import FILTER_NODE, get_topology
 
-__all__ = ["TOPOLOGIES", "Design", "Part", "SynthesisSpec", "as_coeffs", "synthesize"]
+__all__ = [
+    "TIME_SCALE_MARGIN",
+    "TOPOLOGIES",
+    "Design",
+    "Part",
+    "SynthesisSpec",
+    "as_coeffs",
+    "check_time_scale",
+    "synthesize",
+]
+
+#: How far beyond 1/(R C) of the allowed parts a filter's natural frequency may lie (either way):
+#: unequal capacitor ratios and series resistors reach about this far, no further.
+TIME_SCALE_MARGIN = 100.0
 
 
 def as_coeffs(model: TransferModel) -> PilotCoeffs:
@@ -77,6 +91,38 @@ def as_coeffs(model: TransferModel) -> PilotCoeffs:
     num, den = num / den[0], den / den[0]
     a3, a4 = (float(num[0]), float(num[1])) if num.size == 2 else (0.0, float(num[0]) if num.size else 0.0)
     return PilotCoeffs(A1=float(den[1]), A2=float(den[2]), A3=a3, A4=a4, tau=float(model.tau))
+
+
+def check_time_scale(c: PilotCoeffs, spec: SynthesisSpec) -> None:
+    """Refuse a filter whose natural frequency the allowed parts cannot reach.
+
+    The natural frequency sqrt(A2) must lie within :data:`TIME_SCALE_MARGIN` times the band
+    1/(r_max c_max) .. 1/(r_min c_min) that the resistor range and the capacitors searched span.
+
+    Raises
+    ------
+    RealizabilityError
+        Naming the frequency and the band.
+
+    Examples
+    --------
+    >>> check_time_scale(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381), SynthesisSpec())
+    >>> check_time_scale(PilotCoeffs(A1=1e-6, A2=1e-12, A3=0.0, A4=1e-12), SynthesisSpec())
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.RealizabilityError: the filter's natural frequency sqrt(A2) = 1e-06 rad/s is outside ...
+    """
+    caps = spec.capacitor_candidates()
+    lo = 1.0 / (spec.r_max * float(caps[-1])) / TIME_SCALE_MARGIN
+    hi = TIME_SCALE_MARGIN / (spec.r_min * float(caps[0]))
+    w0 = math.sqrt(c.A2)
+    if not lo <= w0 <= hi:
+        raise RealizabilityError(
+            f"the filter's natural frequency sqrt(A2) = {w0:.3g} rad/s is outside the {lo:.3g} .. {hi:.3g} "
+            f"rad/s that resistors of {spec.r_min:g} .. {spec.r_max:g} ohm and capacitors of "
+            f"{float(caps[0]):g} .. {float(caps[-1]):g} F reach "
+            f"({TIME_SCALE_MARGIN:g} x beyond 1/(R C) either way)"
+        )
 
 
 def _rename_output(stage: Stage, old: str, new: str) -> Stage:
@@ -136,6 +182,7 @@ def synthesize(
         raise RealizabilityError("A3 = A4 = 0: the model is identically zero, nothing to realize")
     if not all(math.isfinite(x) for x in (c.A1, c.A2, c.A3, c.A4, c.tau)):
         raise ParameterError("the model's coefficients and tau must be finite")
+    check_time_scale(c, spec)
     if delay is None:
         delay = choose_delay(
             c, order=spec.delay_order, target=spec.delay_error, kind=spec.delay_kind

@@ -15,7 +15,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from ...delay import DelayApproximation
+from ...allpass import DelayApproximation
 from ...errors import RealizabilityError
 from ..designers import design_allpass1, design_mfb_bp
 from ..spec import SynthesisSpec
