@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo test lint clean bench ngspice octave cc chromium docs docs-html
+.PHONY: setup demo test lint clean bench ngspice octave cc chromium docs docs-html fuzz
 
 setup: $(STAMP) ngspice octave cc
 
@@ -65,6 +65,15 @@ docs-html: setup
 
 bench: setup
 	$(PY) benchmarks/run_all.py
+
+# The long fuzzing run (`make test` runs a short, derandomized one): the hypothesis fuzzers with
+# 20 times the examples, random draws, then a survey that lists every distinct problem it meets
+# (out/fuzz-survey.md; exit status 1 when there is one).  About an hour on 2 cores.
+fuzz: setup
+	@mkdir -p out
+	$(PY) -m tests.fuzz.survey --examples 200 --out out/fuzz-survey.md; s1=$$?; \
+	PILOTMODEL_FUZZ_SCALE=20 CI= $(PY) -m pytest -q -p no:cacheprovider tests/fuzz tests/io/test_fuzz.py; \
+	s2=$$?; exit $$(( s1 | s2 ))
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache .mypy_cache

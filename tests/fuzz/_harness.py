@@ -4,7 +4,9 @@ A run passes when
 
 * nothing escapes ``pilotmodel.cli.main`` (an escaping exception is a traceback for a user);
 * it exits 0, or 2 with exactly one line on stderr that names the command (``pilotmodel X:``
-  or ``pilotmodel X: error:``); progress bars are not counted, warning lines are;
+  or ``pilotmodel X: error:``); progress bars are not counted, warning lines are; with exit 0,
+  stderr holds no Python warning, traceback or error line (the commands' own ``warning:``
+  advice lines are allowed);
 * with exit 0, nothing it printed or wrote holds a NaN or an infinity (``nan``, ``inf``,
   ``Infinity``), and ``--json`` output parses as strict JSON;
 * it ends within its time bound (a SIGALRM interrupts a run that does not).
@@ -32,6 +34,8 @@ from pilotmodel.cli import main
 
 #: Tokens that must not appear in what a successful run prints or writes.
 NONFINITE = re.compile(r"(?<![A-Za-z_/.-])(nan|-?inf(inity)?)(?![A-Za-z_]|\.[A-Za-z])", re.IGNORECASE)
+#: A Python warning as the warnings module prints it.
+PY_WARNING = re.compile(r"\b\w*Warning: ")
 #: A progress bar line (pilotmodel.cli._common.Progress), not an error line.
 PROGRESS = re.compile(r"\[[#-]{24}\] \d+/\d+")
 #: File kinds whose text is checked for non-finite numbers after a successful run.
@@ -124,7 +128,9 @@ def _judge(v: Verdict, outputs: Sequence[Path], finished: Sequence[int]) -> str:
         if not lines[0].startswith("pilotmodel"):
             return f"error line does not name the command: {lines[0][:120]!r}"
         return ""
-    bad = [ln for ln in lines if "Warning" in ln or "Traceback" in ln or "error" in ln.lower()]
+    # a Python warning (``file.py:12: RuntimeWarning: ...``), a traceback or an error line; the
+    # commands' own advice lines (``pilotmodel realize: warning: ...``) are output, not errors
+    bad = [ln for ln in lines if PY_WARNING.search(ln) or "Traceback" in ln or ": error:" in ln]
     if bad:
         return f"exit 0 but stderr holds {bad[0][:160]!r}"
     if v.argv[:1] != ["examples"] and NONFINITE.search(v.out):

@@ -194,8 +194,10 @@ def check_analysable(pilot: PilotModel, *, extra_delay: float = 0.0) -> None:
 def _loop(pilot: PilotModel, plant: LinearPlant, s: NDArray[np.complexfloating[Any, Any]],
           *, gain: float = 1.0, extra_delay: float = 0.0) -> NDArray[np.complex128]:
     c = pilot.to_coeffs()
-    f = (c.A3 * s + c.A4) / (s * s + c.A1 * s + c.A2) * np.exp(-s * (c.tau + extra_delay))
-    return -gain * f * plant.freqresp(s)
+    # extreme loop settings may overflow: the callers check for non-finite values and say so
+    with np.errstate(over="ignore", invalid="ignore", under="ignore", divide="ignore"):
+        f = (c.A3 * s + c.A4) / (s * s + c.A1 * s + c.A2) * np.exp(-s * (c.tau + extra_delay))
+        return np.asarray(-gain * f * plant.freqresp(s), dtype=np.complex128)
 
 
 def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: float = 1.0,
@@ -231,8 +233,11 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
         return 1.0 + _loop(pilot, plant, -SIGMA + 1j * om, gain=gain, extra_delay=extra_delay)
 
     vals = f(w)
+    if not np.all(np.isfinite(vals)):
+        raise ConvergenceError(_NOT_FINITE)
     for _ in range(40):
-        step = np.angle(vals[1:] / vals[:-1])
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            step = np.angle(vals[1:] / vals[:-1])
         bad = np.flatnonzero(np.abs(step) > 0.3)
         if bad.size == 0:
             break
@@ -241,10 +246,10 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
         vals = np.insert(vals, bad + 1, f(mid))
         if w.size > 2_000_000:
             break
-    step = np.angle(vals[1:] / vals[:-1])
     if not np.all(np.isfinite(vals)):
-        raise ConvergenceError("stability count: 1 + L(s) is not finite on the contour (the plant or "
-                               "the pilot overflows the float range there)")
+        raise ConvergenceError(_NOT_FINITE)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        step = np.angle(vals[1:] / vals[:-1])
     if np.any(np.abs(step) > 0.3) or np.any(vals == 0):
         raise ConvergenceError("stability count: 1 + L(s) passes through 0 on the contour "
                                "(a closed-loop root on the stability boundary)")
@@ -258,8 +263,14 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
     return int(zi)
 
 
+_NOT_FINITE = ("stability: the loop transfer 1 + L(s) is not finite on the frequency grid (a loop "
+               "setting or the plant overflows the float range)")
+
+
 def _roots(fun: object, grid: NDArray[np.float64]) -> list[float]:
     g = np.asarray(fun(grid))  # type: ignore[operator]
+    if np.any(np.isnan(g)) or np.any(np.isposinf(g)):
+        raise ConvergenceError(_NOT_FINITE)
     out: list[float] = []
     idx = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
     for i in idx:
