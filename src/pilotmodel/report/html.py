@@ -20,6 +20,7 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 from ..errors import ParameterError
 
@@ -29,6 +30,7 @@ __all__ = [
     "Inline",
     "Metrics",
     "Note",
+    "NoteKind",
     "Num",
     "Page",
     "Paragraph",
@@ -38,6 +40,9 @@ __all__ = [
     "parse_number",
     "render_page",
 ]
+
+#: Kinds of :class:`Note`.
+NoteKind = Literal["info", "warning", "ok"]
 
 #: The typographic minus sign used for negative numbers (U+2212).
 MINUS = "\u2212"
@@ -154,7 +159,7 @@ class Note:
     """A highlighted remark: ``kind`` is "info", "warning" or "ok"."""
 
     parts: tuple[Inline, ...]
-    kind: str = "info"
+    kind: NoteKind = "info"
 
     def __post_init__(self) -> None:
         if self.kind not in ("info", "warning", "ok"):

@@ -27,7 +27,7 @@ from .stats import (
     VarianceComponents,
 )
 from .table import PARAMS, ResultsTable
-from .trend_axis import STEP_NAME, pick_axis, trend_x
+from .trend_axis import STEP_NAME, AxisChoice, pick_axis, trend_x
 from .trend_tests import holm, ols_fit, robust_trend, robust_z, t_test
 
 __all__ = ["analyze"]
@@ -118,7 +118,7 @@ def _population(param: str, axis: str, series: Mapping[str, tuple[NDArray[np.flo
                            direction=_direction(ms, mp, alpha))
 
 
-def analyze(table: ResultsTable, *, alpha: float = 0.05, by: str = "auto", outlier_z: float = 3.5,
+def analyze(table: ResultsTable, *, alpha: float = 0.05, by: AxisChoice = "auto", outlier_z: float = 3.5,
             params: Sequence[str] = PARAMS) -> StudyStats:
     """Population statistics of a batch's results.
 

@@ -31,6 +31,7 @@ from .analysis import analyze
 from .plots import slopes_figure, spread_figure, trends_figure, variance_figure
 from .stats import StudyStats
 from .table import PARAMS, ResultsTable
+from .trend_axis import AxisChoice
 from .trend_tests import MAD_CONSISTENCY
 
 __all__ = ["StudyOutput", "build_page", "write_study"]
@@ -212,7 +213,7 @@ def _csv_text(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 
 def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: float = 0.05,
-                by: str = "auto", outlier_z: float = 3.5, title: str = "Pilot study",
+                by: AxisChoice = "auto", outlier_z: float = 3.5, title: str = "Pilot study",
                 plots: bool = True) -> StudyOutput:
     """Analyse ``table`` and write the study page and its data into ``out_dir``.
 

@@ -17,6 +17,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +29,10 @@ from ..model import PilotParams
 from ..signals import Provenance, Recording
 from ..simulation import simulate
 
-__all__ = ["SyntheticStudy", "SyntheticTrial", "altitude_input", "make_study", "simulate_trial"]
+__all__ = ["InputKind", "SyntheticStudy", "SyntheticTrial", "altitude_input", "make_study", "simulate_trial"]
+
+#: The altitude commands of a synthetic trial: one step, or a step and a second one.
+InputKind = Literal["step", "double"]
 
 #: Ranges of the pilots' base parameters (uniform), like the paper's pilot (K 0.73, T1 0.7 s,
 #: T2 0.2 s, T3 1.37 s, τ 0.67 s) and the public studies data.
@@ -46,7 +50,7 @@ class SyntheticTrial:
     session: str
     trial: str
     params: PilotParams
-    input_kind: str
+    input_kind: InputKind
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -66,7 +70,7 @@ class SyntheticStudy:
         raise KeyError(f"{file}: not a recording of this study")
 
 
-def altitude_input(t: NDArray[np.float64], *, kind: str = "step", rng: np.random.Generator,
+def altitude_input(t: NDArray[np.float64], *, kind: InputKind = "step", rng: np.random.Generator,
                    onset_s: float | None = None) -> NDArray[np.float64]:
     """An altitude-recovery input on ``t`` (s): 0 before the drop, -1 = 100 ft below.
 
@@ -180,7 +184,7 @@ def make_study(folder: str | os.PathLike[str], *, n_pilots: int = 5, n_trials: i
             if vals["T2"] > vals["T1"]:
                 vals["T1"], vals["T2"] = vals["T2"], vals["T1"]
             params = PilotParams(**vals)
-            kind = "double" if k % 3 == 0 else "step"
+            kind: InputKind = "double" if k % 3 == 0 else "step"
             u = altitude_input(t, kind=kind, rng=rng)
             y = simulate_trial(params, t, u, noise=noise, rng=rng)
             path = os.path.abspath(out / name.format(pilot=p, trial=k))

@@ -5,14 +5,19 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError
 
-__all__ = ["STEP_NAME", "pick_axis", "trend_x"]
+__all__ = ["STEP_NAME", "Axis", "AxisChoice", "pick_axis", "trend_x"]
+
+#: The abscissa of a trend.
+Axis = Literal["trial", "session", "order"]
+#: What the user may ask for: an axis, or "auto".
+AxisChoice = Literal["auto", "trial", "session", "order"]
 
 _NUM = re.compile(r"[-+]?\d+(?:\.\d+)?")
 #: What one step of each axis is called in the findings ("per trial", "per recording").
@@ -24,7 +29,7 @@ def _number(text: str) -> float | None:
     return float(m.group()) if m else None
 
 
-def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.float64], str]:
+def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.float64], Axis]:
     """The trend's abscissa for one pilot's rows, and what it is ("trial", "session" or "order").
 
     ``by`` "trial" or "session" takes the first number in each row's trial (session) name; when a
@@ -49,11 +54,16 @@ def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.floa
     return x, "order"
 
 
-def pick_axis(by: str, groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
+def pick_axis(by: str, groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> Axis:
+    """The axis to use: ``by`` itself, or for "auto" the trial number (order when pilots have sessions)."""
     if by not in ("auto", "trial", "session", "order"):
         raise ParameterError(f"--by must be auto, trial, session or order, got {by!r}")
-    if by != "auto":
-        return by
+    if by == "trial":
+        return "trial"
+    if by == "session":
+        return "session"
+    if by == "order":
+        return "order"
     multi_session = any(len({r["session"] for r in rows}) > 1 for rows in groups.values())
     if multi_session:
         return "order"
