@@ -43,9 +43,12 @@ def independent_rows(sent: Sequence[bytes]) -> list[dict[int, tuple[float, ...]]
         groups = {r[0]: tuple(r[1:]) for r in recs}
         if schema is None:
             if 20 not in groups or 8 not in groups:
+                continue    # the first usable packet holds the altitude (20/3) and the yoke (8/1)
+            cells = [(i, j) for i in sorted(groups) for j in range(8)
+                     if groups[i][j] != -999.0 and abs(groups[i][j]) < float("inf")]   # NaN fails too
+            if (20, 2) not in cells or (8, 0) not in cells:
                 continue
-            schema = [(i, j) for i in sorted(groups) for j in range(8)
-                      if groups[i][j] != -999.0 and abs(groups[i][j]) < float("inf")]   # NaN fails too
+            schema = cells
         if any(i not in groups or groups[i][j] == -999.0 or groups[i][j] != groups[i][j]
                or abs(groups[i][j]) == float("inf") for i, j in schema):
             continue
