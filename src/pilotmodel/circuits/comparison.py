@@ -31,6 +31,14 @@ class TopologyFigures:
         max |H_realized - H_target| / max |H_target| with the snapped values.
     shared_poles : bool
         True when LP and BP share one denominator by construction (state-variable).
+
+    Examples
+    --------
+    >>> f = TopologyFigures(topology="paper", n_opamps=6, n_passives=21, max_sensitivity=1.0,
+    ...                     max_sensitivity_part="R12", predicted_spread=0.04, response_deviation=0.001,
+    ...                     shared_poles=False)
+    >>> sorted(f.to_dict())[:3]
+    ['max_sensitivity', 'max_sensitivity_part', 'n_opamps']
     """
 
     topology: TopologyName
@@ -98,6 +106,7 @@ def compare_topologies(model: PilotCoeffs, spec: SynthesisSpec, design: Design) 
     Returns
     -------
     TopologyComparison
+        (example in :class:`TopologyComparison`)
     """
     rows = []
     for topo in TOPOLOGIES:

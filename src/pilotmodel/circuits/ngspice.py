@@ -51,6 +51,13 @@ class SpiceRun:
     returncode : int
     elapsed : float
         Wall time, s.
+    warnings : tuple of str
+        The log's lines that start with ``warning``.
+
+    Examples
+    --------
+    >>> SpiceRun(outputs={"tran.txt": "time v(out)\\n"}, log="", returncode=0).elapsed
+    0.0
     """
 
     outputs: Mapping[str, str]
@@ -86,6 +93,11 @@ def error_lines(log: str) -> list[str]:
     A line counts when it starts with ``error`` or contains ``error:`` (any
     case), or reports an aborted simulation, a too-small time step, a singular
     matrix, a missing vector, a fatal error or a file that cannot be opened.
+
+    Examples
+    --------
+    >>> error_lines("Circuit: x\\nError: unknown subckt: foo\\nwarning: slow\\n")
+    ['Error: unknown subckt: foo']
     """
     out = []
     for ln in log.splitlines():

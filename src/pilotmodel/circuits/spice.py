@@ -59,7 +59,17 @@ def sanitize_title(title: str, *, max_len: int = 80) -> str:
 
 
 def sanitize_name(name: str, *, what: str = "name") -> str:
-    """Check a node/element name (letters, digits, underscore only); raise otherwise."""
+    """Check a node/element name (letters, digits, underscore only); raise otherwise.
+
+    Examples
+    --------
+    >>> sanitize_name("lp_x")
+    'lp_x'
+    >>> sanitize_name("x\\n.tran")
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: name must hold only letters, digits and '_', got 'x\\n.tran'
+    """
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ParameterError(f"{what} must hold only letters, digits and '_', got {name!r}")
     return name
@@ -76,7 +86,17 @@ def sanitize_file_name(name: str) -> str:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class TranSettings:
-    """Transient settings: ``tstep`` (output grid and max step, s) and ``tstop`` (s)."""
+    """Transient settings: ``tstep`` (output grid and max step, s) and ``tstop`` (s).
+
+    Examples
+    --------
+    >>> TranSettings(tstep=2e-3, tstop=10.0).tstop
+    10.0
+    >>> TranSettings(tstep=1.0, tstop=0.5)
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: transient needs 0 < tstep < tstop, got 1.0, 0.5
+    """
 
     tstep: float
     tstop: float
@@ -353,7 +373,20 @@ def laplace_deck(
 ) -> Deck:
     """The paper's "realization using Laplace sources": XSPICE ``s_xfer`` for F(s), then an
     exact delay (lossless transmission line, matched) and, beside it, the rational delay
-    (``s_xfer`` of P(s)) for comparison.  Writes ``laplace.txt`` (in, exact, rational)."""
+    (``s_xfer`` of P(s)) for comparison.  Writes ``laplace.txt`` (in, exact, rational).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> t = np.linspace(0.0, 5.0, 501)
+    >>> deck = laplace_deck(d, t=t, u=np.ones_like(t), tran=TranSettings(tstep=1e-2, tstop=5.0))
+    >>> deck.outputs, "TD=0.66667" in deck.text, "s_xfer" in deck.text
+    (('laplace.txt',), True, True)
+    """
     c = design.target
     p = design.delay
 
@@ -411,6 +444,19 @@ def ltspice_netlist(
 
     LTspice has no ``.control`` block; the input file holds ``time value`` pairs.
     Named ``circuit_ltspice.net`` so that ngspice batch runs of ``*.cir`` skip it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import OpAmpModel, SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> t = np.linspace(0.0, 2.0, 11)
+    >>> net = ltspice_netlist(d, opamp=OpAmpModel.named("TL072"), t=t, u=np.ones_like(t),
+    ...                       tran=TranSettings(tstep=1e-2, tstop=2.0))
+    >>> net.name, sorted(net.files)
+    ('circuit_ltspice.net', ['input_ltspice.txt'])
     """
     text = (
         f"* {sanitize_title(title)} (LTspice)\n"

@@ -44,7 +44,13 @@ SPICE_MAX_STEP = 2e-3
 
 
 def nrmse(y: ArrayLike, ref: ArrayLike) -> float:
-    """RMS of ``y - ref`` divided by the range of ``ref`` (a fraction)."""
+    """RMS of ``y - ref`` divided by the range of ``ref`` (a fraction; inf for a flat ``ref``).
+
+    Examples
+    --------
+    >>> round(nrmse([0.0, 1.0, 2.1], [0.0, 1.0, 2.0]), 6)  # 0.1/sqrt(3) of a range of 2
+    0.028868
+    """
     a, b = np.asarray(y, float), np.asarray(ref, float)
     rng = float(np.ptp(b))
     return float(np.sqrt(np.mean((a - b) ** 2)) / rng) if rng > 0 else math.inf
@@ -204,6 +210,25 @@ def verify_spice(
     Returns
     -------
     SpiceVerification
+
+    Examples
+    --------
+    A fake runner answering as a perfect circuit (the model with the same rational delay):
+
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import FakeSpiceRunner, OpAmpModel, SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> def perfect(deck):
+    ...     g = deck.spec.grid()
+    ...     y = model_outputs(d, g, np.interp(g, deck.spec.t, deck.spec.u))["rational"]
+    ...     return {"tran.txt": "time in out\\n" + "\\n".join(f"{a} 0 {b}" for a, b in zip(g, y))}
+    >>> t = np.arange(0.0, 6.0, 0.01)
+    >>> v = verify_spice(d, t, (t >= 0.3).astype(float), runner=FakeSpiceRunner(respond=perfect),
+    ...                  opamp=OpAmpModel.named("TL072"), ac=False)
+    >>> v.nrmse_vs_rational < 1e-9, 0.01 < v.nrmse_vs_exact < 0.1
+    (True, True)
     """
     tt = frozen_array("t", t)
     uu = frozen_array("u", u)
@@ -279,7 +304,14 @@ def verify_spice(
 
 
 def model_outputs(design: Design, t: ArrayLike, u: ArrayLike) -> Mapping[str, NDArray[np.float64]]:
-    """Exact and rational-delay model outputs on ``u(t)`` (for fakes and reports)."""
+    """Exact and rational-delay model outputs on ``u(t)`` (for fakes and reports).
+
+    Returns
+    -------
+    dict
+        ``{"exact": ..., "rational": ...}``, from the steady state of ``u[0]``
+        (see :mod:`pilotmodel.circuits.references`).
+    """
     tt = np.asarray(t, float) - float(np.asarray(t, float)[0])
     uu = np.asarray(u, float)
     return {"exact": exact_output(design, tt, uu), "rational": rational_output(design, tt, uu)}

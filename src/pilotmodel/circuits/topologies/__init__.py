@@ -47,6 +47,11 @@ def get_topology(name: TopologyName) -> Topology:
     ------
     ParameterError
         An unknown name.
+
+    Examples
+    --------
+    >>> get_topology("paper")
+    PaperTopology()
     """
     try:
         return TOPOLOGY_CLASSES[name]
