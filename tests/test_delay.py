@@ -29,8 +29,7 @@ from pilotmodel.delay import (
 )
 from pilotmodel.errors import ParameterError
 from pilotmodel.model import PilotCoeffs, step_response
-
-PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+from tests.conftest import PAPER_COEFFS as PAPER
 
 
 def test_pade_is_unchanged() -> None:

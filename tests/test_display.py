@@ -11,8 +11,7 @@ import pytest
 import pilotmodel as pm
 from pilotmodel import _display
 from pilotmodel.circuits import SynthesisSpec
-
-PAPER = pm.PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 class _Cells(html.parser.HTMLParser):

@@ -10,8 +10,9 @@ import nbclient
 import nbformat
 import pytest
 
+from tests.conftest import PAPER_DICT as PAPER
+
 NOTEBOOK = Path(__file__).resolve().parents[1] / "examples" / "paper_model.ipynb"
-PAPER = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
 
 
 @pytest.fixture(scope="module")

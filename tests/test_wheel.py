@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import PAPER_DICT as PAPER
+
 ROOT = Path(__file__).resolve().parents[1]
-PAPER = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
 
 pytestmark = [pytest.mark.slow, pytest.mark.ngspice, pytest.mark.wheel]
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import PAPER_COEFFS_DICT as PAPER_JSON
+
 from ..conftest import DATA, run_cli
 
 pytestmark = pytest.mark.ngspice
@@ -108,7 +110,6 @@ def test_input_without_output_column_and_complex_poles_in_ngspice(tmp_path: Path
     assert s["spice"]["nrmse_vs_rational"] > 0.01
 
 
-PAPER_JSON = {"A1": 6.4286, "A2": 7.1429, "A3": 7.1587, "A4": 5.2381, "tau": 0.66667}
 
 
 def _write(path: Path, obj: dict[str, float]) -> Path:

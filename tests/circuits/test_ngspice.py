@@ -29,12 +29,11 @@ from pilotmodel.circuits import (
 )
 from pilotmodel.circuits.montecarlo import draw_samples
 from pilotmodel.errors import ExternalToolError
-from pilotmodel.model import PilotCoeffs
 from pilotmodel.signals import Recording
+from tests.conftest import PAPER_COEFFS as PAPER
 
 pytestmark = pytest.mark.ngspice
 
-PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
 RUNNER = NgspiceRunner(timeout=120)
 
 

@@ -30,9 +30,7 @@ from pilotmodel.circuits import (
 from pilotmodel.circuits.schematic import _columns, draw_schematic
 from pilotmodel.circuits.verify import model_outputs
 from pilotmodel.errors import ExternalToolError, ParameterError
-from pilotmodel.model import PilotCoeffs
-
-PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+from tests.conftest import PAPER_COEFFS as PAPER
 
 
 def test_titles_cannot_inject_lines_or_commands() -> None:

@@ -10,10 +10,10 @@ from pilotmodel.circuits.analysis import bias_check
 from pilotmodel.circuits.opamps import get_opamp
 from pilotmodel.errors import ParameterError, RealizabilityError
 from pilotmodel.model import PilotCoeffs, PilotParams
+from tests.conftest import PAPER_COEFFS as PAPER
 
 from .mna import design_elements, mna_response
 
-PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
 COMPLEX = PilotCoeffs(A1=2.0, A2=9.0, A3=3.0, A4=6.0, tau=0.3)  # Q = 1.5, complex poles
 
 

@@ -25,8 +25,7 @@ from pilotmodel.simulation.discretize import (
     tf2ss,
 )
 from pilotmodel.simulation.series import series_state_space, simulate_factors
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 @pytest.mark.parametrize("h", [1e-4, 0.05, 2.0])

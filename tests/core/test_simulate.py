@@ -13,8 +13,7 @@ from pilotmodel import PilotCoeffs, PilotParams, simulate, simulate_tf, step_res
 from pilotmodel.delay import pade
 from pilotmodel.errors import DataError, ParameterError
 from pilotmodel.simulation import rational_tf
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def _residues(model: PilotParams) -> tuple[np.ndarray, np.ndarray]:

@@ -18,8 +18,7 @@ from pilotmodel.simulation import (
     to_scipy,
     verify,
 )
-
-PAPER_C = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+from tests.conftest import PAPER_COEFFS as PAPER_C
 
 
 def recorded_like(t: np.ndarray) -> np.ndarray:

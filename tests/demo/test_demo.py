@@ -14,10 +14,10 @@ from matplotlib.image import imread
 
 from pilotmodel.report.browser import screenshot
 from pilotmodel.report.check import check_report, read_page
+from tests.conftest import PAPER_DICT as TRUTH
 
 pytestmark = [pytest.mark.jsbsim, pytest.mark.ngspice, pytest.mark.slow]
 
-TRUTH = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
 #: Identification tolerances of the project (relative for K..T3, seconds for tau).
 TOL = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T3": 0.15, "tau": 0.03}
 SECTIONS = ["summary", "recording", "fit", "parameters", "state-space", "bode", "circuit", "trials"]
@@ -79,6 +79,7 @@ def test_report_page_sections_figures_and_numbers(demo: tuple[Path, str, str]) -
         assert (out / "recordings" / name).stat().st_size > 0
 
 
+@pytest.mark.chromium
 def test_report_renders_in_headless_chromium_without_console_errors(demo: tuple[Path, str, str],
                                                                    tmp_path: Path) -> None:
     out, _, _ = demo

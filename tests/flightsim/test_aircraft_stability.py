@@ -19,11 +19,10 @@ from pilotmodel.flightsim import (
     stability_boundary,
     stability_for,
 )
-from pilotmodel.model import PilotParams
+from tests.conftest import PAPER_PARAMS as PAPER
 
 pytestmark = pytest.mark.jsbsim
 
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 
 
 @pytest.fixture(scope="module")

@@ -20,12 +20,11 @@ from pilotmodel.flightsim import (
     run_experiment,
     run_trial,
 )
-from pilotmodel.model import PilotParams
 from pilotmodel.simulation import simulate
+from tests.conftest import PAPER_PARAMS as PAPER
 
 pytestmark = pytest.mark.jsbsim
 
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 QUIET = ExperimentSpec(remnant=0.0, duration_s=30.0)
 
 

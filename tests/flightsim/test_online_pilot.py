@@ -19,8 +19,7 @@ from pilotmodel.errors import DataError, ParameterError
 from pilotmodel.flightsim import OnlinePilot, colored_noise
 from pilotmodel.model import PilotCoeffs, PilotParams
 from pilotmodel.simulation import simulate
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def _online(model: PilotParams | PilotCoeffs, dt: float, u: np.ndarray) -> np.ndarray:

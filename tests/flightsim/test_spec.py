@@ -9,9 +9,7 @@ import pytest
 
 from pilotmodel.errors import ParameterError
 from pilotmodel.flightsim import AltitudeEvent, ExperimentSpec, ParamDrift, pilot_population
-from pilotmodel.model import PilotParams
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def test_defaults_are_the_paper_protocol() -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-PAPER = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
+from tests.conftest import PAPER_DICT as PAPER
 
 #: Numbers as the command line receives them: ordinary, at the edges of the float range, non-finite.
 FLOATS = ("0", "-0", "1", "-1", "0.5", "2", "3", "0.01", "100", "1e6", "1e-300", "-1e-300", "5e-324",

@@ -7,12 +7,11 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from tests.conftest import PAPER_PARAMS as PAPER
 
 import pilotmodel as pm
 from pilotmodel.model import PilotParams
 from pilotmodel.signals import Provenance, Recording
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
 
 
 @pytest.fixture(autouse=True, scope="session")

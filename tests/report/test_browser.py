@@ -11,6 +11,7 @@ from pilotmodel.report.browser import screenshot
 from pilotmodel.report.html import Page, Paragraph, Section, render_page
 
 
+@pytest.mark.chromium
 def test_a_clean_page_renders_without_console_messages(tmp_path: Path) -> None:
     page = tmp_path / "p.html"
     page.write_text(render_page(Page(title="t", sections=(
@@ -20,6 +21,7 @@ def test_a_clean_page_renders_without_console_messages(tmp_path: Path) -> None:
     assert shot.console == ()
 
 
+@pytest.mark.chromium
 def test_console_errors_are_reported(tmp_path: Path) -> None:
     # the check must be able to fail: a page with a script error shows up in the console lines
     page = tmp_path / "bad.html"

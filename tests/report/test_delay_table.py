@@ -9,10 +9,8 @@ import numpy as np
 import pytest
 
 from pilotmodel.errors import ParameterError
-from pilotmodel.model import PilotParams
 from pilotmodel.report.facts import DelayTable
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def test_table_matches_python_control() -> None:

@@ -6,11 +6,9 @@ import numpy as np
 import pytest
 
 from pilotmodel.errors import DataError
-from pilotmodel.model import PilotParams
 from pilotmodel.report import plots
 from pilotmodel.signals import Recording
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def _rec() -> Recording:

@@ -11,11 +11,10 @@ import pytest
 from pilotmodel import simulate
 from pilotmodel.errors import ParameterError
 from pilotmodel.io import read_csv
-from pilotmodel.model import PilotParams, get_structure
+from pilotmodel.model import get_structure
 from pilotmodel.xplane import FakeXPlane, PilotController, SessionSpec, open_udp, parse_event, run_session
 from pilotmodel.xplane.channels import OVERRIDE_PITCH, YOKE_PITCH
-
-PAPER = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def _f32(x: float) -> float:
