@@ -4,7 +4,7 @@ The report pipeline turns each stage's result — :class:`~pilotmodel.identify.F
 :class:`~pilotmodel.simulation.Verification`, the delay error rows of
 :mod:`pilotmodel.delay`, the circuit :class:`~pilotmodel.circuits.realize.Realization` —
 into the frozen facts below.  ``results.json`` is their ``to_dict()``; the page
-(:mod:`pilotmodel.report.build`) shows their attributes, each number tied to its
+(:mod:`pilotmodel.report.page`) shows their attributes, each number tied to its
 ``results.json`` path so the checker (:mod:`pilotmodel.report.check`) can compare.
 
 Fit measures are read from the fit (:class:`~pilotmodel.identify.FitResult` and its

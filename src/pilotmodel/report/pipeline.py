@@ -30,7 +30,6 @@ from ..progress import Progress, as_progress
 from ..signals import Recording
 from ..simulation import simulate, verify
 from . import circuit_stage
-from .build import ReportContent, build_page
 from .facts import (
     RECOVERY_TOLERANCE,
     DelayTable,
@@ -43,6 +42,7 @@ from .facts import (
     params_of,
 )
 from .html import Page, render_page
+from .page import ReportContent, build_page
 
 __all__ = ["RECOVERY_TOLERANCE", "Report", "ReportFiles", "ReportSpec", "make_report", "write_report"]
 
