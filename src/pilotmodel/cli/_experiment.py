@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 from .._files import atomic_write_text
 from ..errors import ParameterError
 from ._common import Progress, print_json, to_jsonable
+from ._experiment_tracking import add_tracking_options, run_tracking_task
 
 if TYPE_CHECKING:
     from ..flightsim import AltitudeEvent, Experiment, ExperimentSpec
@@ -140,6 +141,7 @@ def register(sub: Any) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    add_tracking_options(p)
     p.set_defaults(func=run)
 
 
@@ -162,6 +164,8 @@ def spec_from_args(args: argparse.Namespace) -> ExperimentSpec:
 
 def run(args: argparse.Namespace) -> int:
     """Run the campaign, write the files, print a summary."""
+    if getattr(args, "task", "drop") == "tracking":
+        return run_tracking_task(args)
     from ..flightsim import run_experiment
     from ..io import read_model
     from ..model import PilotParams

@@ -41,7 +41,10 @@ __all__ = ["CHANNELS", "Experiment", "Trial", "pilot_population", "run_experimen
 
 #: The recorded channels, in file order (after time, input, output).
 CHANNELS = ("altitude_ft", "altitude_dev_ft", "yoke", "elevator_deg", "pitch_deg", "airspeed_kt",
-            "vertical_speed_fpm")
+            "vertical_speed_fpm", "event_ft")
+#: The channel holding the external signal: the instructor's altitude events applied so far, ft
+#: (0 before the first; the closed-loop fit uses it as the excitation the remnant cannot move).
+EXTERNAL_CHANNEL = "event_ft"
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -223,6 +226,14 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     return Experiment(spec=spec, pilot=pilot, trials=tuple(trials))
 
 
+def _event_signal(n: int, shifts: dict[int, float]) -> np.ndarray:
+    """The sum of the altitude events applied up to each sample, ft."""
+    ev = np.zeros(n)
+    for k, d in shifts.items():
+        ev[k] += d
+    return np.cumsum(ev)
+
+
 def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
               trial_index: int = 1) -> Trial:
     """Fly one trial (see the module notes for the loop).
@@ -323,6 +334,7 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
             "altitude_ft": h_arr, "altitude_dev_ft": h_arr - h_ref, "yoke": y_arr.copy(),
             "elevator_deg": el_arr, "pitch_deg": th_arr, "airspeed_kt": vc_arr,
             "vertical_speed_fpm": 60.0 * hd_arr,
+            "event_ft": _event_signal(n, shifts),
         },
         provenance=Provenance(
             pilot=f"p{pilot_id:02d}", session=f"seed {spec.seed}", trial=f"{trial_index:02d}", fmt="jsbsim",
