@@ -15,13 +15,15 @@ A program that calls the library and wants the same can use :func:`blas_limits` 
 Both helpers act on the BLAS libraries already loaded (through :mod:`threadpoolctl`) and set the
 ``OPENBLAS_NUM_THREADS`` / ``MKL_NUM_THREADS`` / ``OMP_NUM_THREADS`` defaults (where the user has
 not set them) for the ones loaded later: a command line imports numpy and scipy only inside the
-command, after these calls.
+command, after these calls, so there the variables do it all and threadpoolctl is not even
+imported (:func:`blas_limits` imports it only when numpy is already loaded).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import sys
 from collections.abc import Iterator
 
 from .errors import ParameterError
@@ -78,9 +80,12 @@ def blas_limits(n: int = 1) -> Iterator[None]:
     added = [name for name in ENV_VARS if name not in os.environ]
     for name in added:
         os.environ[name] = str(n)
-    from threadpoolctl import threadpool_limits  # here, not at the top: the CLI imports this module light
-
     try:
+        if "numpy" not in sys.modules:  # no BLAS loaded yet (a CLI command): the variables suffice
+            yield
+            return
+        from threadpoolctl import threadpool_limits  # here, not at the top: the CLI imports this module light
+
         with threadpool_limits(limits=n, user_api="blas"):
             yield
     finally:

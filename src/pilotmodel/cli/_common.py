@@ -4,13 +4,34 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from typing import Any, NoReturn
 
 from .._json import dumps, to_jsonable
+from ..errors import FileFormatError
 
-__all__ = ["OneLineParser", "Progress", "print_json", "to_jsonable"]
+__all__ = ["OneLineParser", "Progress", "check_files", "print_json", "to_jsonable"]
+
+
+def check_files(*paths: str | os.PathLike[str] | None) -> None:
+    """Refuse a missing input file at once, before the command imports its implementation.
+
+    The message is the readers' own (``PATH: no such file``); whatever else is wrong with a file
+    is left to its reader.  ``None`` (an option not given) is skipped.
+
+    Examples
+    --------
+    >>> check_files(None, __file__)
+    >>> check_files("no/such.csv")
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.FileFormatError: no/such.csv: no such file
+    """
+    for path in paths:
+        if path is not None and not os.path.lexists(path):
+            raise FileFormatError(f"{os.fspath(path)}: no such file")
 
 
 class OneLineParser(argparse.ArgumentParser):

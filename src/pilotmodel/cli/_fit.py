@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ._common import Progress, print_json, to_jsonable
+from ._common import Progress, check_files, print_json, to_jsonable
 
 if TYPE_CHECKING:
     from ..identify import FitResult, FitSpec
@@ -144,6 +144,7 @@ def _model_json(res: FitResult) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Read, fit, print (and write the model)."""
+    check_files(*args.recordings)
     recs = _read(args)  # the files first: a bad one is refused before the fit's heavy imports
     from ..identify import fit, fit_trials
     from ..identify.spec import STRUCTURE_CHOICES

@@ -6,7 +6,7 @@ import argparse
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
-from ._common import print_json
+from ._common import check_files, print_json
 
 if TYPE_CHECKING:
     from ..model import PilotModel
@@ -73,6 +73,7 @@ def describe(model: PilotModel) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Print the model's forms."""
+    check_files(args.model)
     info = describe(model_from_args(args))
     if args.json:
         print_json(info)

@@ -10,7 +10,7 @@ import warnings
 from typing import Any
 
 from ..errors import ParameterError, PilotModelWarning
-from ._common import print_json
+from ._common import check_files, print_json
 
 __all__ = ["register"]
 
@@ -159,6 +159,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
+    check_files(args.model, args.input)
     from ..io import read_csv, read_model, read_recording
 
     model = read_model(args.model)  # before the circuits' imports: a bad file is refused at once

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write, writable_target
 from ..errors import DataError, ParameterError
-from ._common import print_json
+from ._common import check_files, print_json
 
 if TYPE_CHECKING:
     from ..signals import Recording
@@ -57,6 +57,7 @@ def _read_input(args: argparse.Namespace) -> Recording:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate and write the CSV (atomically: no file is left on error)."""
+    check_files(args.model, args.input)
     import numpy as np
 
     from ..io import read_model
