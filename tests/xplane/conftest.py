@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 
 from pilotmodel.xplane import FakeXPlane, SessionSpec, open_udp, run_session
+from pilotmodel.xplane.channels import slot_names
 from pilotmodel.xplane.replay import replay
 
 
@@ -27,8 +28,9 @@ def independent_rows(sent: Sequence[bytes]) -> list[dict[int, tuple[float, ...]]
     """What a correct recorder writes, decided without pilotmodel's decoder.
 
     A datagram is usable when it is ``DATA`` + 1 byte + whole 36-byte records of distinct
-    indices 0..255, holds every (set, slot) the first usable packet had (slots not -999 and
-    finite there), all finite; it is written when its time (set 1 slot 1) is later than every row before it.
+    indices 0..255, holds every (set, slot) the first usable packet had (slots not -999, finite
+    there, and not one X-Plane leaves empty, e.g. set 4 slot 2), all finite; it is written when
+    its time (set 1 slot 1) is later than every row before it.
     """
     schema: list[tuple[int, int]] | None = None
     rows: list[dict[int, tuple[float, ...]]] = []
@@ -42,10 +44,11 @@ def independent_rows(sent: Sequence[bytes]) -> list[dict[int, tuple[float, ...]]
             continue
         groups = {r[0]: tuple(r[1:]) for r in recs}
         if schema is None:
-            if 20 not in groups or 8 not in groups:
-                continue    # the first usable packet holds the altitude (20/3) and the yoke (8/1)
+            if 20 not in groups or 8 not in groups or 1 not in groups:
+                continue    # the first usable packet holds times, the altitude (20/3) and the yoke (8/1)
             cells = [(i, j) for i in sorted(groups) for j in range(8)
-                     if groups[i][j] != -999.0 and abs(groups[i][j]) < float("inf")]   # NaN fails too
+                     if groups[i][j] != -999.0 and abs(groups[i][j]) < float("inf")    # NaN fails too
+                     and slot_names(i, 11)[j] is not None]       # a slot X-Plane leaves empty is ignored
             if (20, 2) not in cells or (8, 0) not in cells:
                 continue
             schema = cells

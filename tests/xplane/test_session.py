@@ -284,26 +284,33 @@ def test_fake_is_loopback_only() -> None:
         FakeXPlane(send_to=("10.0.0.1", 49001))
 
 
+_OP = st.tuples(st.sampled_from(["ok", "ok", "cut", "flip", "random", "dup"]), st.integers(0, 10**6),
+                st.integers(1, 255), st.binary(max_size=200))
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.data())
+@given(ops=st.lists(_OP, min_size=40, max_size=40))
 def test_any_datagram_mix_writes_only_usable_rows(tmp_path_factory: pytest.TempPathFactory,
-                                                  fake_stream: list[bytes], data: st.DataObject) -> None:
+                                                  fake_stream: list[bytes],
+                                                  ops: list[tuple[str, int, int, bytes]]) -> None:
     """Random bytes, cut and bit-flipped packets mixed into a stream, fed straight to the session."""
     import socket as _socket
 
     from pilotmodel.xplane.session import _Session
 
-    base = fake_stream[:40]
     mix: list[bytes] = []
-    for pkt in base:
-        kind = data.draw(st.sampled_from(["ok", "ok", "cut", "flip", "random", "dup"]))
+    for pkt, (kind, pos, bits, junk) in zip(fake_stream[:40], ops, strict=True):
+        i = pos % len(pkt)
         if kind == "cut":
-            mix.append(pkt[:data.draw(st.integers(0, len(pkt) - 1))])
+            mix.append(pkt[:i])
         elif kind == "flip":
-            i = data.draw(st.integers(0, len(pkt) - 1))
-            mix.append(pkt[:i] + bytes([pkt[i] ^ data.draw(st.integers(1, 255))]) + pkt[i + 1:])
+            # a value byte (UDP's checksum stops flips on the wire; a well-formed packet with other
+            # indices than the stream's is what the selection-change test covers)
+            rec, off = divmod(pos % (len(pkt) - 5), 36)
+            i = 5 + 36 * rec + 4 + off % 32
+            mix.append(pkt[:i] + bytes([pkt[i] ^ bits]) + pkt[i + 1:])
         elif kind == "random":
-            mix.append(data.draw(st.binary(max_size=200)))
+            mix.append(junk)
         elif kind == "dup":
             mix += [pkt, pkt]
         else:
@@ -319,9 +326,8 @@ def test_any_datagram_mix_writes_only_usable_rows(tmp_path_factory: pytest.TempP
     finally:
         sock.close()
     want = independent_rows(mix)
-    if not want:
-        return
-    rows = _csv_rows(out / "recording.csv")
+    rows = _csv_rows(out / "recording.csv") if want else []
+    assert s.writer is None or s.writer.rows == len(want)
     # a bit flip may make a packet another valid packet: the oracle decides with the same rule
     assert [r["altitude_ft"] for r in rows] == [g[20][2] for g in want]
     assert [r["yoke"] for r in rows] == [g[8][0] for g in want]
