@@ -331,3 +331,11 @@ def test_any_datagram_mix_writes_only_usable_rows(tmp_path_factory: pytest.TempP
     # a bit flip may make a packet another valid packet: the oracle decides with the same rule
     assert [r["altitude_ft"] for r in rows] == [g[20][2] for g in want]
     assert [r["yoke"] for r in rows] == [g[8][0] for g in want]
+
+
+def test_datagrams_from_other_hosts_are_not_recorded(tmp_path: Path, fake_stream: list[bytes]) -> None:
+    """With --xplane 127.0.0.2 the stream from 127.0.0.1 (another simulator) is counted, not written."""
+    with pytest.raises(DataError, match=r"401 from hosts other than --xplane 127\.0\.0\.2"):
+        record(tmp_path / "rec", fake_stream, xplane=("127.0.0.2", 49000))
+    s = record(tmp_path / "ok", fake_stream, xplane=("127.0.0.1", 49000))
+    assert s.rows == 401 and s.settings["xplane"] == "127.0.0.1:49000"

@@ -132,7 +132,7 @@ class _Session:
         self.display = _Display(display)
         self.counts: dict[str, int] = {k: 0 for k in (
             "data", "rref", "other", "malformed", "incomplete", "nonfinite", "duplicate", "conflicting",
-            "reordered", "lost", "gaps", "ignored", "sent")}
+            "reordered", "lost", "gaps", "ignored", "foreign", "sent")}
         self.packets = 0
         self.cells: list[str] | None = None     # the schema, in Data.txt order
         self.where: list[tuple[int, int]] = []  # DATA (set, slot) per cell
@@ -406,7 +406,7 @@ class _Session:
                     stopped = "duration"
                     break
                 try:
-                    buf = self.sock.recv(65535)
+                    buf, addr = self.sock.recvfrom(65535)
                 except TimeoutError:
                     if self.writer is not None:
                         self.writer.flush()
@@ -421,6 +421,10 @@ class _Session:
                 t_rx = self.clock()
                 if self.capture is not None:
                     self.capture.add(t_rx - self.t0_wall, buf)
+                if spec.xplane is not None and addr[0] != spec.xplane[0]:
+                    self.counts["foreign"] += 1      # another simulator or program on the network
+                    self.packets += 1
+                    continue
                 self.on_datagram(buf, t_rx)
         except KeyboardInterrupt:
             stopped = "interrupted"
@@ -459,7 +463,14 @@ class _Session:
             longest_gap_s=self.longest_gap, marked=tuple(self.marked), events=tuple(self.applied),
             reference_ft=self.h_ref, columns=tuple(self.csv_columns) if self.cells else (), files=files,
             time_source=("x-plane " + self.time_cell) if self.has_time else "receive clock",
-            stopped=stopped, notes=tuple(self.notes))
+            stopped=stopped, notes=tuple(self.notes),
+            settings={"listen": "{}:{}".format(*self.sock.getsockname()[:2]),
+                      "xplane": None if spec.xplane is None else "{}:{}".format(*spec.xplane),
+                      "xplane_version": spec.version, "source": spec.source, "duration_s": spec.duration_s,
+                      "wait_s": spec.wait_s, "max_gap_s": spec.max_gap_s,
+                      "input_scale_ft": spec.input_scale_ft,
+                      "select": spec.select, "capture": None if spec.capture is None else str(spec.capture),
+                      "events": [e.text for e in spec.events]})
         if rows:
             atomic_write_text(spec.out_dir / "summary.json", dumps(summ.to_dict()) + "\n")
         return summ
@@ -504,7 +515,9 @@ def run_session(spec: SessionSpec, sock: socket, *, controller: Controller | Non
                 else "DATA packets with the altitude (set 20) and the yoke (set 8)")
         raise DataError(
             f"no usable X-Plane packet on {host}:{port} ({summary.packets} received: {c['data']} DATA, "
-            f"{c['rref']} RREF, {c['malformed']} malformed, {c['incomplete']} incomplete) before it was "
-            f"idle for {spec.wait_s:g} s; expected {what}; nothing was written")
+            f"{c['rref']} RREF, {c['malformed']} malformed, {c['incomplete']} incomplete"
+            + (f", {c['foreign']} from hosts other than --xplane {spec.xplane[0]}"
+               if c["foreign"] and spec.xplane else "")
+            + f") before it was idle for {spec.wait_s:g} s; expected {what}; nothing was written")
     return summary
 

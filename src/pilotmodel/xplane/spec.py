@@ -25,7 +25,8 @@ class SessionSpec:
     out_dir : Path
         Output folder (``recording.csv``, ``Data.txt``, ``summary.json``).
     xplane : (host, port) or None
-        X-Plane's receive address, for RREF subscriptions and DREF writes.
+        X-Plane's receive address, for RREF subscriptions and DREF writes; when given, only
+        datagrams from that host are recorded (others are counted as ``foreign``).
     duration_s : float or None
         Stop when the recording spans this many seconds of its time (None: until idle
         or interrupted).
@@ -129,6 +130,7 @@ class Summary:
     time_source: str
     stopped: str
     notes: tuple[str, ...] = field(default_factory=tuple)
+    settings: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready values."""
@@ -137,4 +139,4 @@ class Summary:
                 "longest_gap_s": self.longest_gap_s, "marked": list(self.marked), "trial_ok": not self.marked,
                 "events": [dict(e) for e in self.events], "reference_ft": self.reference_ft,
                 "columns": list(self.columns), "files": list(self.files), "time_source": self.time_source,
-                "stopped": self.stopped, "notes": list(self.notes)}
+                "stopped": self.stopped, "notes": list(self.notes), "settings": dict(self.settings)}
