@@ -120,19 +120,19 @@ def test_killed_recorder_leaves_whole_rows(tmp_path: Path, fake_stream: list[byt
 
 
 def test_fly_end_to_end(tmp_path: Path) -> None:
-    """`pilotmodel xplane fly` against the fake: the drop is scripted, the pilot flies it back."""
+    """`pilotmodel xplane fly` against the fake: the drop is scripted and the pilot answers it."""
     pilot = tmp_path / "pilot.json"
     write_model(pilot, PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667))
     proc = subprocess.Popen([*PM, "xplane", "fly", "--pilot", str(pilot), "--listen", "127.0.0.1:0",
                              "--xplane", f"127.0.0.1:{_free_port()}", "--out", str(tmp_path / "fly"),
-                             "--duration", "12", "--event", "drop=100ft@2s", "--yoke-gain", "0.2", "--json",
+                             "--duration", "5", "--event", "drop=100ft@1s", "--yoke-gain", "0.2", "--json",
                              "--wait", "5"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     fake = None
     try:
         port = _wait_for_listening(proc)
         # the fake listens where --xplane points: find that port from the command line
         xport = int(proc.args[proc.args.index("--xplane") + 1].split(":")[1])  # type: ignore[union-attr]
-        fake = FakeXPlane(send_to=("127.0.0.1", port), listen=("127.0.0.1", xport), duration_s=13.0,
+        fake = FakeXPlane(send_to=("127.0.0.1", port), listen=("127.0.0.1", xport), duration_s=6.0,
                           time_scale=None, lockstep=True, lockstep_timeout_s=5.0, timeout_s=90.0).start()
         out, _ = proc.communicate(timeout=60)
     finally:
@@ -140,7 +140,7 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
             proc.kill()
     assert proc.returncode == 0
     summary = json.loads(out)
-    assert summary["rows"] >= 600 and summary["trial_ok"] and summary["yoke_clipped_rows"] == 0
+    assert summary["rows"] >= 250 and summary["trial_ok"] and summary["yoke_clipped_rows"] == 0
     assert summary["events"][0]["confirmed_at_s"] is not None
     run = fake.join(30) if fake is not None else None
     assert run is not None and len(run.displacements) == 1
@@ -148,8 +148,8 @@ def test_fly_end_to_end(tmp_path: Path) -> None:
     dev = rec.channels["altitude_dev_ft"]
     t = rec.t
     assert dev.min() == pytest.approx(-100.0, abs=15.0)
-    back = t[(t > 2.5) & (np.abs(dev) <= 10.0)]
-    assert back.size and back[0] - 2.0 < 10.0
+    assert t[np.argmin(dev)] == pytest.approx(1.02, abs=0.021)     # the write lands in the next frame
+    assert np.max(rec.y) > 0.05                                    # the pilot pulls (its return: test_fly)
 
 
 def test_sigterm_ends_the_recording_cleanly(tmp_path: Path, fake_stream: list[bytes]) -> None:

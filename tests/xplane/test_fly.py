@@ -23,13 +23,13 @@ def _f32(x: float) -> float:
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """30 s of the paper's test: drop 100 ft at 5 s, the paper's pilot on the yoke (gain 0.2), lockstep."""
+    """20 s of the paper's test: drop 100 ft at 5 s, the paper's pilot on the yoke (gain 0.2), lockstep."""
     out = tmp_path_factory.mktemp("fly") / "rec"
     sock = open_udp(("127.0.0.1", 0))
-    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=30.0, time_scale=None, lockstep=True,
+    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=20.0, time_scale=None, lockstep=True,
                       lockstep_timeout_s=5.0, timeout_s=90.0).start()
-    ctl = PilotController(PAPER, rate_hz=50.0, duration_s=35.0, yoke_gain=0.2)
-    spec = SessionSpec(out_dir=out, xplane=fake.address, duration_s=29.0, wait_s=3.0,
+    ctl = PilotController(PAPER, rate_hz=50.0, duration_s=25.0, yoke_gain=0.2)
+    spec = SessionSpec(out_dir=out, xplane=fake.address, duration_s=19.0, wait_s=3.0,
                        events=(parse_event("drop=100ft@5s"),))
     try:
         summary = run_session(spec, sock, controller=ctl)
@@ -56,7 +56,7 @@ def test_the_aircraft_returns_from_the_drop(flight: dict[str, Any]) -> None:
 def test_output_is_the_exact_model_response(flight: dict[str, Any]) -> None:
     """The yoke written is 0.2 x the exact response (pilotmodel.simulate) to the input recorded."""
     rec = read_csv(flight["out"] / "recording.csv")
-    assert rec.n_samples == 1451 and rec.dt == pytest.approx(0.02, rel=1e-6)
+    assert rec.n_samples == 951 and rec.dt == pytest.approx(0.02, rel=1e-6)
     y = simulate(PAPER, np.arange(rec.n_samples) * 0.02, rec.u).y
     assert np.max(np.abs(y)) > 0.5
     assert flight["ctl"].clipped == 0

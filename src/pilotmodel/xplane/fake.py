@@ -247,7 +247,7 @@ class FakeXPlane:
             except OSError:
                 return
             self._handle(buf, addr[:2], ac, t, local_y)
-            if self.lockstep and self._answered:
+            if self.lockstep and (self._answered or self._released):
                 return
 
     # -- the run ------------------------------------------------------------------------
