@@ -23,6 +23,7 @@ import json
 import os
 import re
 import signal
+import sys
 import time
 import traceback
 import warnings
@@ -98,6 +99,7 @@ def run(argv: Sequence[str], *, bound_s: float = 30.0, outputs: Sequence[Path] =
     cwd = os.getcwd()
     with warnings.catch_warnings():
         warnings.simplefilter("always")  # as a user sees them: printed, each counted
+        warnings.showwarning = _print_warning  # printed to the captured stderr (pytest records them)
         try:
             with _alarm(bound_s), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
                 try:
@@ -116,6 +118,11 @@ def run(argv: Sequence[str], *, bound_s: float = 30.0, outputs: Sequence[Path] =
     if not v.problem:
         v.problem = _judge(v, outputs, finished)
     return v
+
+
+def _print_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                   file: object = None, line: str | None = None) -> None:
+    sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 def _judge(v: Verdict, outputs: Sequence[Path], finished: Sequence[int]) -> str:

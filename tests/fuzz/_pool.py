@@ -20,6 +20,9 @@ from tests.conftest import PAPER_DICT as PAPER
 #: Numbers as the command line receives them: ordinary, at the edges of the float range, non-finite.
 FLOATS = ("0", "-0", "1", "-1", "0.5", "2", "3", "0.01", "100", "1e6", "1e-300", "-1e-300", "5e-324",
           "1e300", "-1e300", "1.7976931348623157e308", "1e-9", "nan", "inf", "-inf", "0.1", "0.66667")
+#: Values every numeric option must refuse, or take without running long.
+HOSTILE_FLOATS = ("nan", "inf", "-inf", "-1", "-1e300", "1e300", "1.7976931348623157e308")
+HOSTILE_INTS = ("-1", "-5", "2147483648", "99999999999999999999")
 INTS = ("0", "1", "2", "3", "-1", "-5", "5", "40", "1000", "1000000", "2147483648",
         "99999999999999999999")
 NAMES = ("time", "input", "output", "e", "u", "t", "yoke", "", "nosuch", "x" * 300, "TIME", "out put",

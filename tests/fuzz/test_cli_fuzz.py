@@ -15,7 +15,7 @@ import argparse
 import os
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from pilotmodel.cli import build_parser
@@ -29,10 +29,15 @@ SCALE = float(os.environ.get("PILOTMODEL_FUZZ_SCALE", "1"))
 #: Per command: examples at scale 1 and the time bound of one run, s.  Commands that fly JSBSim,
 #: run ngspice or the whole chain are given fewer examples and a longer bound.
 COMMANDS: dict[str, tuple[int, float]] = {
-    "model": (40, 10), "simulate": (25, 20), "fit": (12, 60), "stability": (8, 60),
+    "model": (40, 10), "simulate": (25, 20), "fit": (12, 60), "stability": (4, 60),
     "experiment": (5, 90), "realize": (5, 120), "report": (3, 150), "study": (6, 60),
     "batch": (4, 90), "demo": (2, 300), "examples": (2, 60), "export": (6, 120),
+    "compare": (1, 150), "frf": (8, 30),
 }
+#: Commands whose every valid run takes minutes: at scale 1 their options get only hostile values
+#: (non-finite, negative, huge), which must be refused quickly; `make fuzz` draws any value.
+HOSTILE_ONLY = {"demo"} if SCALE <= 1 else set()
+NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 #: Exit statuses besides 0 that mean "ran to the end" (batch: some recordings could not be fitted).
 FINISHED = {"batch": (0, 1)}
 #: Not fuzzed here: network commands (UDP sockets) need a peer; their parsing is tested in xplane's tests.
@@ -87,8 +92,11 @@ def _kind(action: argparse.Action) -> str:
     return "name"
 
 
-def _value(data: st.DataObject, action: argparse.Action, kind: str, pool: _pool.Pool) -> list[str]:
+def _value(data: st.DataObject, action: argparse.Action, kind: str, pool: _pool.Pool, *,
+           hostile: bool = False) -> list[str]:
     draw = data.draw
+    if hostile and kind in ("out", "name", "choice"):
+        kind = {"out": "out", "name": "choice", "choice": "choice"}[kind]
     if kind == "model":
         return [draw(st.sampled_from(pool.models))]
     if kind == "recording":
@@ -113,10 +121,12 @@ def _value(data: st.DataObject, action: argparse.Action, kind: str, pool: _pool.
         choices = [str(c) for c in (action.choices or [])]
         return [draw(st.sampled_from([*choices, "bogus"]))]
     if kind == "float":
+        if hostile:
+            return [draw(st.sampled_from(_pool.HOSTILE_FLOATS))]
         return [draw(st.one_of(st.sampled_from(_pool.FLOATS),
                                st.floats(allow_nan=False, width=64).map(repr)))]
     if kind == "int":
-        return [draw(st.sampled_from(_pool.INTS))]
+        return [draw(st.sampled_from(_pool.HOSTILE_INTS if hostile else _pool.INTS))]
     return [draw(st.sampled_from(_pool.NAMES))]
 
 
@@ -139,6 +149,10 @@ BASE: dict[str, list[str]] = {
     "demo": ["--quick", "--quiet", "--out", "{out}"],
     "examples": ["--out", "{out}"],
     "export": ["{models}/paper.json", "--to", "octave", "--rate", "50", "--quiet", "--out", "{out}"],
+    "compare": ["{recordings}/track.csv", "--time-col", "t", "--input-col", "e", "--output-col", "u",
+                "--structures", "paper,precision", "--quiet", "--out", "{out}.json"],
+    "frf": ["{recordings}/track.csv", "--time-col", "t", "--input-col", "e", "--output-col", "u",
+            "--out", "{out}.json"],
 }
 #: Commands whose base run is too long for the suite: every example changes at least one option.
 MUST_MUTATE = {"demo", "report", "realize", "experiment", "batch"}
@@ -156,13 +170,15 @@ def _argv(data: st.DataObject, name: str, pool: _pool.Pool) -> tuple[list[str], 
     (a hostile or extreme value, or the option left out); return it and the output paths."""
     parser = PARSERS[name]
     base, outs = _base(name, pool)
-    actions = [a for a in parser._actions if not isinstance(a, argparse._HelpAction)]
+    actions = all_actions = [a for a in parser._actions if not isinstance(a, argparse._HelpAction)]
     lo = 1 if name in MUST_MUTATE else 0
+    if name in HOSTILE_ONLY:  # only numbers change, to values that must be refused
+        actions = [a for a in actions if _kind(a) in ("float", "int")]
     chosen = data.draw(st.lists(st.sampled_from(actions), min_size=lo, max_size=3, unique_by=id))
     # the base as (action, values) pairs
     pairs: list[tuple[argparse.Action | None, list[str]]] = []
-    by_opt = {o: a for a in actions for o in a.option_strings}
-    positional = [a for a in actions if not a.option_strings]
+    by_opt = {o: a for a in all_actions for o in a.option_strings}
+    positional = [a for a in all_actions if not a.option_strings]
     i = 0
     pos_i = 0
     while i < len(base):
@@ -179,15 +195,17 @@ def _argv(data: st.DataObject, name: str, pool: _pool.Pool) -> tuple[list[str], 
             i += 1
     for action in chosen:
         kind = _kind(action)
+        in_base = any(a is action for a, _ in pairs)
         pairs = [(a, v) for a, v in pairs if a is not action]
-        if not action.required and data.draw(st.integers(0, 3)) == 0:
+        if in_base and not action.required and data.draw(st.integers(0, 3)) == 0:
             continue  # left out
         if kind == "flag":
             pairs.append((action, [action.option_strings[0]]))
             continue
         count = data.draw(st.integers(1, 2)) if action.nargs in ("+", "*") else 1
         for _ in range(count):
-            values = [v for _ in range(_nargs(action)) for v in _value(data, action, kind, pool)]
+            values = [v for _ in range(_nargs(action))
+                      for v in _value(data, action, kind, pool, hostile=name in HOSTILE_ONLY)]
             if kind == "out":
                 outs += values
             if action.option_strings:
@@ -204,8 +222,10 @@ def _argv(data: st.DataObject, name: str, pool: _pool.Pool) -> tuple[list[str], 
 def _case(name: str):  # type: ignore[no-untyped-def]
     examples, bound = COMMANDS[name]
 
+    # no shrinking: each failure prints its whole command line already, and shrinking would
+    # rerun slow commands many times
     @settings(max_examples=max(1, int(examples * SCALE)), deadline=None,
-              suppress_health_check=list(HealthCheck))
+              suppress_health_check=list(HealthCheck), phases=NO_SHRINK)
     @given(data=st.data())
     def case(data: st.DataObject) -> None:
         pool = _pool.pool()

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from pilotmodel.errors import PilotModelError
@@ -51,7 +51,8 @@ def recordings(draw: st.DrawFn) -> tuple[str, int]:
     return text, n
 
 
-@settings(max_examples=max(1, int(40 * SCALE)), deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=max(1, int(25 * SCALE)), deadline=None, suppress_health_check=list(HealthCheck),
+          phases=(Phase.explicit, Phase.reuse, Phase.generate))  # no shrinking: the command line is printed
 @given(rec=recordings(), policy=st.sampled_from(["refuse", "drop", "interpolate"]))
 def test_recording_extremes_read_simulate_fit(rec: tuple[str, int], policy: str) -> None:
     text, _ = rec

@@ -19,6 +19,7 @@ The recording has the columns ``time, e, u`` and, for reference, ``ft`` (the tar
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -62,8 +63,9 @@ def target(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return f / np.std(f)
 
 
+@functools.lru_cache(maxsize=4)
 def make_tracking(seed: int = 1) -> dict[str, np.ndarray]:
-    """Simulate one run; return the columns ``time, e, u, ft, yc``."""
+    """Simulate one run; return the columns ``time, e, u, ft, yc`` (cached: read-only arrays)."""
     rng = np.random.default_rng(seed)
     p = TRUTH
     h = 0.001
@@ -105,7 +107,10 @@ def make_tracking(seed: int = 1) -> dict[str, np.ndarray]:
         e_hist[start:stop] = ft[start:stop] - yc[start:stop]
     keep = slice(0, n * sub, sub)
     t = np.arange(n) / RATE_HZ
-    return {"time": t, "e": e_hist[keep], "u": u_out[keep], "ft": ft[keep], "yc": yc[keep]}
+    out = {"time": t, "e": e_hist[keep], "u": u_out[keep], "ft": ft[keep], "yc": yc[keep]}
+    for v in out.values():
+        v.setflags(write=False)
+    return out
 
 
 def write_tracking(path: str | Path, seed: int = 1) -> Path:

@@ -45,14 +45,13 @@ def register(sub: Any) -> None:
 
 
 def _read_input(args: argparse.Namespace) -> Recording:
-    from ..io import detect_format, read_csv, read_recording
+    from ..io import ReadSpec, detect_format, read_csv, read_recording
 
+    spec = ReadSpec(time_col=args.time_col, input_col=args.input_col, resample=args.resample)
     fmt = args.format or detect_format(args.input)
     if fmt == "csv":
-        return read_csv(args.input, time_col=args.time_col, input_col=args.input_col,
-                        require_output=False, resample=args.resample)
-    return read_recording(args.input, fmt=fmt, time_col=args.time_col, input_col=args.input_col,
-                          resample=args.resample)
+        return read_csv(args.input, spec, require_output=False)
+    return read_recording(args.input, spec, fmt=fmt)
 
 
 def run(args: argparse.Namespace) -> int:
