@@ -111,3 +111,18 @@ def test_interpolates_between_rows_off_the_grid() -> None:
         t = round(k / 50, 6)
         if t in yb:
             assert yb[t] == pytest.approx(ya[k], abs=1e-12)
+
+
+def test_the_flown_model_is_identified_back(flight: dict[str, Any]) -> None:
+    """Identification from the UDP recording gives back the pilot that flew (times its yoke gain).
+
+    The loop was noise-free and the yoke never clipped, so the exact fit recovers the parameters to
+    the float32 resolution of X-Plane's altitude (~2e-4 ft at 3000 ft).
+    """
+    from pilotmodel import fit
+
+    res = fit(read_csv(flight["out"] / "recording.csv"))
+    p = res.params
+    assert p.K == pytest.approx(0.2 * PAPER.K, rel=1e-3)
+    assert (p.T1, p.T2, p.T3) == pytest.approx((PAPER.T1, PAPER.T2, PAPER.T3), rel=1e-3)
+    assert p.tau == pytest.approx(PAPER.tau, abs=1e-3)
