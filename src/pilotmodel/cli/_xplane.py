@@ -77,7 +77,8 @@ def register(sub: Any) -> None:
                                   "recording killed at any moment is readable up to its last whole row). "
                                   "Malformed, duplicated and late packets are counted and dropped; lost "
                                   "packets and gaps are counted, and a gap longer than --max-gap marks the "
-                                  "trial.")
+                                  "trial. The rows carry X-Plane's own time stamps, which follow its frames: "
+                                  "fit a live recording with `pilotmodel fit --resample`.")
     _common(r, fly=False)
     r.set_defaults(func=run_record)
     f = xs.add_parser("fly", help="let a pilot model fly X-Plane: altitude in, yoke out over UDP",
