@@ -24,6 +24,8 @@ from pilotmodel.xplane.replay import replay
 
 from .conftest import independent_rows
 
+pytestmark = pytest.mark.jsbsim    # the fake X-Plane flies JSBSim
+
 PM = [sys.executable, "-m", "pilotmodel"]
 
 

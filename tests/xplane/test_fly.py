@@ -16,6 +16,8 @@ from pilotmodel.xplane import FakeXPlane, PilotController, SessionSpec, open_udp
 from pilotmodel.xplane.channels import OVERRIDE_PITCH, YOKE_PITCH
 from tests.conftest import PAPER_PARAMS as PAPER
 
+pytestmark = pytest.mark.jsbsim    # the fake X-Plane flies JSBSim
+
 
 def _f32(x: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", x))[0])

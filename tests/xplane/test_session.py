@@ -29,6 +29,8 @@ from pilotmodel.xplane.writer import LiveWriter, check_out_dir
 
 from .conftest import independent_rows, record, when_done
 
+pytestmark = pytest.mark.jsbsim    # the fake X-Plane flies JSBSim
+
 
 def _csv_rows(path: Path) -> list[dict[str, float]]:
     with path.open() as fh:
