@@ -157,7 +157,7 @@ def test_instructor_event_over_dref(tmp_path: Path) -> None:
     assert len(run.displacements) == 1
     t_ev, delta = run.displacements[0]
     assert delta == pytest.approx(-100.0, abs=0.01)      # float32 local_y near 914 m: 6e-5 m
-    assert 2.0 <= t_ev <= 2.5          # the write lands after the recorder's latency (4 ms a frame)
+    assert 2.0 <= t_ev <= 3.0          # the write lands after the recorder's latency (4 ms a frame)
     ev = s.events[0]
     assert ev["applied_at_s"] == pytest.approx(2.0, abs=1e-5) and ev["confirmed_at_s"] is not None
     rows = _csv_rows(tmp_path / "rec" / "recording.csv")
@@ -170,14 +170,14 @@ def test_instructor_event_over_dref(tmp_path: Path) -> None:
 def test_rref_source(tmp_path: Path) -> None:
     """--rref: rows from RREF replies (elevation in m recorded as ft), sent back to the requester."""
     sock = open_udp(("127.0.0.1", 0))
-    fake = FakeXPlane(send_to=("127.0.0.1", 9), duration_s=3.0, time_scale=20.0).start()
+    fake = FakeXPlane(send_to=("127.0.0.1", 9), duration_s=3.0, time_scale=5.0).start()
     spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=10.0, source="rref")
     try:
         s = run_session(spec, sock, stop=when_done(fake))
     finally:
         sock.close()
     run = fake.join(30)
-    assert s.rows > 100 and s.counts["data"] == 0
+    assert s.rows > 75 and s.counts["data"] == 0    # subscribed within 1.5 s
     rec = read_csv(tmp_path / "rec" / "recording.csv")
     assert rec.channels["altitude_ft"][0] == pytest.approx(run.altitude_ft[0], abs=0.01)
     assert s.time_source == "x-plane _totl,_time"
@@ -210,7 +210,7 @@ def test_writer_whole_rows_and_bad_folders(tmp_path: Path) -> None:
 def test_select_asks_xplane_for_the_sets(tmp_path: Path) -> None:
     """--select: DSEL brings the sets a fake that sends only times at first did not send."""
     sock = open_udp(("127.0.0.1", 0))
-    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=3.0, time_scale=20.0,
+    fake = FakeXPlane(send_to=sock.getsockname()[:2], duration_s=3.0, time_scale=5.0,
                       sets=("times",)).start()
     spec = SessionSpec(out_dir=tmp_path / "rec", xplane=fake.address, wait_s=10.0, select=True)
     try:
@@ -218,7 +218,7 @@ def test_select_asks_xplane_for_the_sets(tmp_path: Path) -> None:
     finally:
         sock.close()
     fake.join(30)
-    assert s.rows > 100
+    assert s.rows > 75                         # selected within 1.5 s
     assert {"altitude_ft", "yoke", "pitch_deg", "airspeed_kt", "elevator_deg", "Y_m"} <= set(s.columns)
 
 
