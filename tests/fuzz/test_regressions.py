@@ -165,3 +165,22 @@ def test_demo_setup_seconds_refused_before_writing(tmp_path: Path, value: str) -
     v = run(["demo", "--quick", "--quiet", "--out", str(out), f"--setup-seconds={value}"])
     _refused(v, "--setup-seconds")
     assert not out.exists()
+
+
+# -- experiment settings ------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("extra", "needle"), [
+    (["--pilot-spread=1e300", "--pilots=3"], "pilot_spread must be <= 3"),
+    (["--drift-tau=1e300", "--trials=2"], "drift tau_s must be within"),
+    (["--drift-K=1e300", "--trials=2"], "drift K_rel must be <= 1"),
+    (["--remnant=1e300"], "remnant must be <= 10 yoke limits"),
+    (["--sensor-noise=1e300"], "sensor_noise_ft must be <="),
+    (["--duration=1e6"], "duration_s must be <= 3600"),
+    (["--trials=100000"], "a campaign may record at most"),
+    (["--drift-tau=0.9", "--trials=40", "--duration=20"], "pilot 1 trial 23: the delay"),
+])
+def test_experiment_settings_out_of_range(tmp_path: Path, extra: list[str], needle: str) -> None:
+    out = tmp_path / "exp"
+    v = run(["experiment", "--duration=8", "--rate=20", "--quiet", "--out", str(out), "--trials=1", *extra])
+    _refused(v, needle)
+    assert v.seconds < 20 and not out.exists()  # refused before flying

@@ -216,13 +216,21 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
         raise ParameterError(f"pilot must be a PilotParams, got {type(pilot).__name__}")
     pilots = pilot_population(spec, pilot)
     total = spec.n_pilots * spec.n_trials
-    trials: list[Trial] = []
+    # every trial's pilot first: a drift that goes out of range is refused before any flying
+    plan: list[tuple[int, int, PilotParams]] = []
     for pid, base in enumerate(pilots, start=1):
         for ti in range(1, spec.n_trials + 1):
             params = spec.drift.apply(base, ti - 1)
-            trials.append(run_trial(spec, params, pilot_id=pid, trial_index=ti))
-            if progress is not None:
-                progress(len(trials), total)
+            if params.tau >= spec.duration_s:
+                raise ParameterError(
+                    f"pilot {pid} trial {ti}: the delay tau = {params.tau:.6g} s is not shorter than the "
+                    f"trial ({spec.duration_s:g} s): the pilot would never act")
+            plan.append((pid, ti, params))
+    trials: list[Trial] = []
+    for pid, ti, params in plan:
+        trials.append(run_trial(spec, params, pilot_id=pid, trial_index=ti))
+        if progress is not None:
+            progress(len(trials), total)
     return Experiment(spec=spec, pilot=pilot, trials=tuple(trials))
 
 

@@ -20,10 +20,17 @@ from .._validate import as_float, check_nonnegative, check_positive
 from ..errors import ParameterError
 from ..model import PilotParams
 
-__all__ = ["MAX_DURATION_S", "MAX_TOTAL_SAMPLES", "AltitudeEvent", "ExperimentSpec", "ParamDrift"]
+__all__ = ["MAX_DELAY_DRIFT_S", "MAX_DURATION_S", "MAX_PILOT_SPREAD", "MAX_RELATIVE_DRIFT",
+           "MAX_SENSOR_NOISE_FT", "MAX_TOTAL_SAMPLES", "AltitudeEvent", "ExperimentSpec", "ParamDrift"]
 
 #: The longest trial, s (an hour: the test's trials last about a minute).
 MAX_DURATION_S = 3600.0
+#: Bounds of the settings that shape the pilots (beyond them the numbers overflow or the pilot
+#: never acts): between-pilot log-normal spread, drift per trial, perceived-altitude noise.
+MAX_PILOT_SPREAD = 3.0
+MAX_RELATIVE_DRIFT = 1.0
+MAX_DELAY_DRIFT_S = 1.0
+MAX_SENSOR_NOISE_FT = 1e5
 #: The most samples one campaign records over all its pilots and trials (about 10 channels
 #: each: 5e6 samples hold some 400 MB and take JSBSim about ten minutes to fly).
 MAX_TOTAL_SAMPLES = 5_000_000
@@ -82,8 +89,15 @@ class ParamDrift:
             v = as_float(f"drift {name}", getattr(self, name))
             if v <= -1.0:
                 raise ParameterError(f"drift {name} must be > -1 (a relative change per trial), got {v!r}")
+            if v > MAX_RELATIVE_DRIFT:
+                raise ParameterError(f"drift {name} must be <= {MAX_RELATIVE_DRIFT:g} (a relative change per "
+                                     f"trial: 1 doubles the parameter every trial), got {v!r}")
             object.__setattr__(self, name, v)
-        object.__setattr__(self, "tau_s", as_float("drift tau_s", self.tau_s))
+        tau_s = as_float("drift tau_s", self.tau_s)
+        if abs(tau_s) > MAX_DELAY_DRIFT_S:
+            raise ParameterError(f"drift tau_s must be within +-{MAX_DELAY_DRIFT_S:g} s per trial, "
+                                 f"got {tau_s!r}")
+        object.__setattr__(self, "tau_s", tau_s)
 
     @property
     def is_zero(self) -> bool:
@@ -105,9 +119,15 @@ class ParamDrift:
                 f"drift tau_s={self.tau_s!r} s per trial takes tau below 0 at trial {i + 1} "
                 f"(tau {params.tau!r} s + {i} x {self.tau_s!r} s = {tau:.6g} s)"
             )
-        return PilotParams(K=params.K * (1.0 + self.K_rel) ** i, T1=params.T1 * (1.0 + self.T1_rel) ** i,
-                           T2=params.T2 * (1.0 + self.T2_rel) ** i, T3=params.T3 * (1.0 + self.T3_rel) ** i,
-                           tau=tau)
+        try:
+            return PilotParams(K=params.K * (1.0 + self.K_rel) ** i,
+                               T1=params.T1 * (1.0 + self.T1_rel) ** i,
+                               T2=params.T2 * (1.0 + self.T2_rel) ** i,
+                               T3=params.T3 * (1.0 + self.T3_rel) ** i, tau=tau)
+        except (ParameterError, OverflowError) as exc:
+            raise ParameterError(f"the drift takes the pilot out of range at trial {i + 1}: "
+                                 f"{exc if isinstance(exc, ParameterError) else 'a parameter overflows'}"
+                                 ) from None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -251,6 +271,9 @@ class ExperimentSpec:
             set_(self, "yoke_limit", check_positive("yoke_limit", self.yoke_limit))
         set_(self, "pitch_gain_per_deg", check_nonnegative("pitch_gain_per_deg", self.pitch_gain_per_deg))
         set_(self, "remnant", check_nonnegative("remnant", self.remnant))
+        if self.remnant > 10.0 * self.effective_yoke_limit:
+            raise ParameterError(f"remnant must be <= 10 yoke limits ({10.0 * self.effective_yoke_limit:g} "
+                                 f"yoke units; the yoke saturates long before), got {self.remnant!r}")
         if self.remnant_cutoff_hz is not None:
             fc = check_positive("remnant_cutoff_hz", self.remnant_cutoff_hz)
             if fc >= self.rate_hz / 2.0:
@@ -259,6 +282,9 @@ class ExperimentSpec:
                     f"got {fc!r}")
             set_(self, "remnant_cutoff_hz", fc)
         set_(self, "sensor_noise_ft", check_nonnegative("sensor_noise_ft", self.sensor_noise_ft))
+        if self.sensor_noise_ft > MAX_SENSOR_NOISE_FT:
+            raise ParameterError(f"sensor_noise_ft must be <= {MAX_SENSOR_NOISE_FT:g} ft, got "
+                                 f"{self.sensor_noise_ft!r}")
         for name in ("n_trials", "n_pilots"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or int(v) < 1:
@@ -271,6 +297,10 @@ class ExperimentSpec:
                 f"{self.rate_hz:g} Hz is {total:,} samples; a campaign may record at most "
                 f"{MAX_TOTAL_SAMPLES:,} (split it into several runs)")
         set_(self, "pilot_spread", check_nonnegative("pilot_spread", self.pilot_spread))
+        if self.pilot_spread > MAX_PILOT_SPREAD:
+            raise ParameterError(f"pilot_spread must be <= {MAX_PILOT_SPREAD:g} (a log-normal spread: "
+                                 f"{MAX_PILOT_SPREAD:g} is a factor e^{MAX_PILOT_SPREAD:g} per standard "
+                                 f"deviation), got {self.pilot_spread!r}")
         if not isinstance(self.drift, ParamDrift):
             raise ParameterError(f"drift must be a ParamDrift, got {self.drift!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or int(self.seed) < 0:
