@@ -2,7 +2,8 @@
 
 One socket, bound where X-Plane's Data Output is sent, receives ``DATA`` packets
 (one row per packet) or ``RREF`` replies (one row per reply, with ``--rref``), and
-sends the ``RREF`` subscriptions and ``DREF`` writes to X-Plane's own port.
+sends the ``RREF`` subscriptions and ``DREF`` writes to X-Plane's own port.  With X-Plane's
+address given, datagrams from other hosts are counted (``foreign``) and not recorded.
 
 **Rows.**  The first packet that holds the altitude (set 20 slot 3, ``__alt,ftmsl``) and
 the yoke (set 8 slot 1, ``_elev,yoke1``) fixes the columns: every slot of it that is not
@@ -20,7 +21,8 @@ its ``gap_s`` column).
 
 **Columns.**  CSV: ``time`` (s from the first row), ``input`` = (reference - altitude) /
 ``input_scale_ft`` (positive below the reference, 100 ft = 1, as ``pilotmodel
-experiment``), ``output`` (the yoke; in ``fly`` the yoke commanded), then ``altitude_ft,
+experiment``), ``output`` (the yoke; in ``fly`` the model's yoke at the row time, which the
+DREF written one step earlier set), then ``altitude_ft,
 altitude_dev_ft, yoke, elevator_deg, pitch_deg, airspeed_kt, vertical_speed_fpm`` (those
 received) and every other slot under the name ``pilotmodel.io.read_xplane`` gives its
 Data.txt cell, then ``event_ft`` (the instructor's displacement so far) and ``gap_s``.
