@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
@@ -14,7 +15,9 @@ from pilotmodel.errors import PilotModelError
 from pilotmodel.io import read_csv, read_mat, read_recording, read_xplane, write_csv, write_xplane
 from pilotmodel.signals import Recording
 
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: ``make fuzz`` scales the examples up (PILOTMODEL_FUZZ_SCALE); the suite runs 150 of each.
+SETTINGS = settings(max_examples=int(150 * float(os.environ.get("PILOTMODEL_FUZZ_SCALE", "1"))),
+                    deadline=None, suppress_health_check=[HealthCheck.too_slow])
 ALPHABET = st.sampled_from([*"0123456789.,;\t|-+eE naif\r\n_#\"x", "time", "input", "output", "nan"])
 
 
