@@ -182,6 +182,9 @@ def test_rref_source(tmp_path: Path) -> None:
     assert rec.channels["altitude_ft"][0] == pytest.approx(run.altitude_ft[0], abs=0.01)
     assert s.time_source == "x-plane _totl,_time"
     assert math.isclose(rec.dt, 0.02, rel_tol=1e-3)
+    txt = read_xplane(tmp_path / "rec" / "Data.txt")            # time from _totl,_time there
+    assert txt.n_samples == rec.n_samples
+    np.testing.assert_allclose(txt.channels["altitude_ft"], rec.channels["altitude_ft"], atol=5e-6)
 
 
 def test_writer_whole_rows_and_bad_folders(tmp_path: Path) -> None:
