@@ -71,8 +71,8 @@ class Recording:
 
     >>> import copy, pickle
     >>> back = pickle.loads(pickle.dumps(rec))
-    >>> bool(np.array_equal(back.y, rec.y)), back.y.flags.writeable, copy.deepcopy(rec).n_samples
-    (True, False, 5)
+    >>> back == rec, back.y.flags.writeable, copy.deepcopy(rec) == rec
+    (True, False, True)
     """
 
     t: NDArray[np.float64]
@@ -105,6 +105,20 @@ class Recording:
         object.__setattr__(self, "u", u)
         object.__setattr__(self, "y", y)
         object.__setattr__(self, "channels", MappingProxyType(chans))
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every array is equal element for element (NaN equals NaN in channels) and
+        the units, channel names and provenance are the same."""
+        if not isinstance(other, Recording):
+            return NotImplemented
+        return (self.input_unit == other.input_unit and self.output_unit == other.output_unit
+                and self.provenance == other.provenance and list(self.channels) == list(other.channels)
+                and all(np.array_equal(a, b) for a, b in ((self.t, other.t), (self.u, other.u),
+                                                          (self.y, other.y)))
+                and all(np.array_equal(self.channels[k], other.channels[k], equal_nan=True)
+                        for k in self.channels))
+
+    __hash__ = None  # type: ignore[assignment]  # holds arrays: not hashable
 
     def __getstate__(self) -> dict[str, Any]:
         """The fields for pickling (the read-only channel view travels as a plain dict)."""

@@ -210,8 +210,17 @@ def test_recording_pickles_and_deepcopies() -> None:
     rec = Recording(t=np.arange(5) * 0.1, u=np.zeros(5), y=np.arange(5.0), channels={"a": np.ones(5)},
                     provenance=Provenance(file="x.csv", notes=("n",)))
     for back in (pickle.loads(pickle.dumps(rec)), copy.deepcopy(rec), copy.copy(rec)):
-        assert np.array_equal(back.y, rec.y) and back.provenance == rec.provenance
+        assert back == rec and np.array_equal(back.y, rec.y) and back.provenance == rec.provenance
         assert dict(back.channels).keys() == {"a"} and np.array_equal(back.channels["a"], np.ones(5))
         assert not back.y.flags.writeable and not back.channels["a"].flags.writeable
         with pytest.raises(TypeError):
             back.channels["b"] = np.ones(5)  # type: ignore[index]
+
+
+def test_recording_equality_compares_values() -> None:
+    t = np.arange(4) * 0.5
+    a = Recording(t=t, u=np.zeros(4), y=np.ones(4), channels={"c": [np.nan, 1, 2, 3]})
+    assert a == Recording(t=t.copy(), u=np.zeros(4), y=np.ones(4), channels={"c": [np.nan, 1, 2, 3]})
+    assert a != a.replace(y=np.full(4, 2.0))
+    assert a != a.replace(channels={})
+    assert a != "not a recording"
