@@ -40,6 +40,7 @@ from .spice import (
 )
 from .stages import Element, Stage, chain_transfer, stage_transfer
 from .synthesis import as_coeffs, synthesize
+from .target import RationalModel
 from .topologies import Topology, get_topology
 from .verify import AcComparison, SpiceVerification, nrmse, verify_spice
 
@@ -68,6 +69,7 @@ __all__ = [
     "OpAmpModel",
     "OpAmpSpec",
     "Part",
+    "RationalModel",
     "Realization",
     "Realized",
     "Sensitivity",

@@ -12,15 +12,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model import PilotCoeffs
 from .design import Design
 from .opamps import OpAmpSpec
 from .stages import stage_transfer
+from .target import natural_frequency
 
 __all__ = ["BiasCheck", "Realized", "Sensitivity", "bias_check", "realized", "sensitivity"]
 
 
 def _omega_grid(design: Design) -> NDArray[np.float64]:
-    w0 = math.sqrt(design.target.A2)
+    w0 = natural_frequency(design.target.den)
     return w0 * np.logspace(-2, 2, 161)
 
 
@@ -115,10 +117,13 @@ def realized(design: Design) -> Realized:
     # the filter node may carry -F (an inverting all-pass section restores the sign)
     sign = 1.0 if np.real(np.vdot(hft, hf)) >= 0 else -1.0
     fn, hf = sign * fn, sign * hf
-    a1, a2, a3, a4 = _levy(hf, w)
-    coeffs = {"A1": a1, "A2": a2, "A3": a3, "A4": a4}
-    target = c.to_dict()
-    errs = {k: (v - target[k]) / target[k] if target[k] != 0 else v for k, v in coeffs.items()}
+    coeffs: dict[str, float] = {}
+    errs: dict[str, float] = {}
+    if isinstance(c, PilotCoeffs):  # (the cascade's target is any num/den: no A1..A4 to fit)
+        a1, a2, a3, a4 = _levy(hf, w)
+        coeffs = {"A1": a1, "A2": a2, "A3": a3, "A4": a4}
+        target = c.to_dict()
+        errs = {k: (v - target[k]) / target[k] if target[k] != 0 else v for k, v in coeffs.items()}
     num, den = design.transfer()
     tn, td = design.target_transfer()
     ht = _h(tn, td, w)

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 from ..model import PilotCoeffs
 from .analysis import realized, sensitivity
 from .design import Design
-from .spec import TOPOLOGIES, SynthesisSpec, TopologyName
+from .spec import SECOND_ORDER_TOPOLOGIES, SynthesisSpec, TopologyName
 from .synthesis import synthesize
+from .target import RationalModel
 
 __all__ = ["TopologyComparison", "TopologyFigures", "compare_topologies"]
 
@@ -92,12 +93,17 @@ class TopologyComparison:
         return {row.topology: row.to_dict() for row in self.rows}
 
 
-def compare_topologies(model: PilotCoeffs, spec: SynthesisSpec, design: Design) -> TopologyComparison:
-    """Synthesize ``model`` in every topology (reusing ``design`` for its own) with the same delay.
+def compare_topologies(
+    model: PilotCoeffs | RationalModel, spec: SynthesisSpec, design: Design
+) -> TopologyComparison:
+    """Synthesize ``model`` in every topology of its form (reusing ``design`` for its own), same delay.
+
+    A second-order model is compared in the paper and state-variable topologies; a model only
+    the cascade builds has the cascade alone.
 
     Parameters
     ----------
-    model : PilotCoeffs
+    model : PilotCoeffs or RationalModel
     spec : SynthesisSpec
         Its topology is replaced by each one in turn.
     design : Design
@@ -109,7 +115,7 @@ def compare_topologies(model: PilotCoeffs, spec: SynthesisSpec, design: Design) 
         (example in :class:`TopologyComparison`)
     """
     rows = []
-    for topo in TOPOLOGIES:
+    for topo in SECOND_ORDER_TOPOLOGIES if isinstance(model, PilotCoeffs) else ("cascade",):
         dd = design if topo == design.topology else synthesize(model, spec.with_options(topology=topo),
                                                                delay=design.delay)
         s = sensitivity(dd)

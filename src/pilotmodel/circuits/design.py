@@ -18,6 +18,7 @@ from ..errors import ParameterError
 from ..model import PilotCoeffs
 from .spec import SynthesisSpec, TopologyName
 from .stages import ElementKind, Rational, Stage, chain_transfer
+from .target import RationalModel
 
 __all__ = ["Design", "Part", "number_parts"]
 
@@ -72,9 +73,10 @@ class Design:
 
     Attributes
     ----------
-    topology : {"paper", "state-variable"}
-    target : PilotCoeffs
-        The model F(s) e^(-s tau) realized (the delay by ``delay``).
+    topology : {"paper", "state-variable", "cascade"}
+    target : PilotCoeffs or RationalModel
+        The model F(s) e^(-s tau) realized (the delay by ``delay``): PilotCoeffs for the
+        paper and state-variable topologies, any num/den for the cascade.
     delay : DelayApproximation
         The rational delay built as all-pass sections.
     stages : tuple of Stage
@@ -102,7 +104,7 @@ class Design:
     """
 
     topology: TopologyName
-    target: PilotCoeffs
+    target: PilotCoeffs | RationalModel
     delay: DelayApproximation
     stages: tuple[Stage, ...]
     parts: tuple[Part, ...]

@@ -36,7 +36,8 @@ from .opamps import OpAmpModel
 from .references import exact_output, rational_output
 from .spec import MonteCarloSpec, SynthesisSpec, VerificationSpec
 from .spice import Deck, design_deck, laplace_deck, ltspice_netlist
-from .synthesis import as_coeffs, check_time_scale, synthesize
+from .synthesis import check_time_scale, synthesize, target_of
+from .target import RationalModel, as_rational
 from .verify import SPICE_MAX_STEP, SpiceVerification, nrmse, parse_wrdata, tran_settings, verify_spice
 
 __all__ = [
@@ -55,7 +56,7 @@ __all__ = [
 MAX_TRANSIENT_POINTS = 1_000_000
 #: Largest input amplitude, as a multiple of the op-amp supply: a larger input only clips.
 MAX_INPUT_VOLTS = 100.0
-def without_negligible_delay(c: PilotCoeffs) -> PilotCoeffs:
+def without_negligible_delay(c: PilotCoeffs | RationalModel) -> PilotCoeffs | RationalModel:
     """``c`` with tau = 0 when the delay is below :data:`pilotmodel.allpass.TAU_NEGLIGIBLE`.
 
     Every rational approximation of such a delay is the identity, so the circuit has no
@@ -112,7 +113,7 @@ def default_input(model: TransferModel, *, dt: float = 0.01) -> Recording:
     >>> rec.duration, rec.dt, float(rec.u[49]), float(rec.u[50])
     (10.0, 0.01, 0.0, 1.0)
     """
-    c = as_coeffs(model)
+    c = as_rational(model)
     slow = float(np.min(np.abs(c.poles().real)))
     t_span = max(10.0, 0.5 + c.tau + 8.0 / slow) if slow > 0 else math.inf
     _check_points(t_span, dt, f"the default step input for tau = {c.tau:g} s and a slowest time constant of "
@@ -280,13 +281,20 @@ class Realization:
         """The summary.json content: target, design, realized figures and every error figure."""
         d = self.design
         c = d.target
-        try:
-            params: dict[str, float] | None = c.to_params().to_dict()
-        except ValueError:
-            params = None
+        target: dict[str, object]
+        if isinstance(c, PilotCoeffs):
+            try:
+                params: dict[str, float] | None = c.to_params().to_dict()
+            except ValueError:
+                params = None
+            target = {"coefficients": c.to_dict(), "params": params, "has_real_poles": c.has_real_poles}
+        else:
+            poles = c.poles()
+            target = {"coefficients": c.to_dict(), "params": None,
+                      "has_real_poles": bool(np.all(np.abs(poles.imag) <= 1e-9 * np.abs(poles)))}
         part = self.opamp.part
         out: dict[str, object] = {
-            "target": {"coefficients": c.to_dict(), "params": params, "has_real_poles": c.has_real_poles},
+            "target": target,
             "topology": d.topology,
             "n_opamps": d.n_opamps,
             "n_parts": {
@@ -428,7 +436,7 @@ def realize(
     check = verification or VerificationSpec()
     ops = opamp if isinstance(opamp, OpAmpModel) else OpAmpModel.named(opamp)
     report = as_progress(progress)
-    c = without_negligible_delay(as_coeffs(model))
+    c = without_negligible_delay(target_of(model, spec))
     check_time_scale(c, spec)
     check_delay(c.tau)  # every check before the first progress line, so an error is one line
     step = 0
@@ -471,7 +479,7 @@ def realize(
             )
             notes.append(msg)
             warnings.warn(msg, PilotModelWarning, stacklevel=2)
-    comparison = compare_topologies(c, spec, design)
+    comparison = compare_topologies(c, spec, design)  # the topologies that build this model
     tran = tran_settings(t)
     deck = design_deck(
         design,

@@ -19,6 +19,7 @@ from .opamps import MODEL_KINDS, ModelKind
 __all__ = [
     "DELAY_KINDS",
     "MAX_DELAY_ORDER",
+    "SECOND_ORDER_TOPOLOGIES",
     "TOPOLOGIES",
     "DelayKind",
     "MonteCarloSpec",
@@ -32,9 +33,11 @@ __all__ = [
 MAX_DELAY_ORDER = MAX_ORDER
 
 #: Names of the circuit topologies (one module each in :mod:`pilotmodel.circuits.topologies`).
-TopologyName = Literal["paper", "state-variable"]
+TopologyName = Literal["paper", "state-variable", "cascade"]
 
 TOPOLOGIES: tuple[TopologyName, ...] = get_args(TopologyName)
+#: The topologies of the second-order form (A3 s + A4)/(s^2 + A1 s + A2), compared side by side.
+SECOND_ORDER_TOPOLOGIES: tuple[TopologyName, ...] = ("paper", "state-variable")
 #: Kinds of rational delay built as all-pass sections (:data:`pilotmodel.allpass.KINDS`).
 DELAY_KINDS: tuple[DelayKind, ...] = tuple(KINDS)
 
@@ -45,7 +48,8 @@ class SynthesisSpec:
 
     Parameters
     ----------
-    topology : {"paper", "state-variable"}
+    topology : {"paper", "state-variable", "cascade"}
+        ``"cascade"`` builds any stable num/den as first- and second-order sections.
     series, cap_series : str
         E-series of the resistors (default E96) and capacitors (default E24).
     r_min, r_max : float

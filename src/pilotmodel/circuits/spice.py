@@ -398,7 +398,8 @@ def laplace_deck(
         ".include input_laplace.pwl",
         "Rdum in 0 1e6",
         "aF in f fmod",
-        f".model fmod s_xfer(num_coeff={vec(c.num)} den_coeff={vec(c.den)} int_ic=[0 0])",
+        f".model fmod s_xfer(num_coeff={vec(c.num)} den_coeff={vec(c.den)} "
+        f"int_ic=[{' '.join('0' for _ in range(len(c.den) - 1))}])",
     ]
     if c.tau > 0:
         lines += [f"Tdel f 0 fd 0 Z0=1k TD={_v(c.tau)}", "Rterm fd 0 1k"]

@@ -29,6 +29,8 @@ Conventions (one fixed set; sources name them differently):
   out = (Rp2/(Rp1+Rp2)) (1 + Rf/Rn) in0 - (Rf/Rn) in1.
 * ``summer``: inverting summer, in_i -> Ri -> n, Rf n->out; out = -sum Rf/Ri in_i.
 * ``inverter``: out = -(Rf/Ri) in0.  ``buffer``: out = in0.
+* ``leadlag``: R1 (and C1, if any) in->n, R2 and C2 n->out, + input grounded:
+  H = -(R2/R1) (1 + s R1 C1)/(1 + s R2 C2) (C1 = 0 without it).
 """
 
 from __future__ import annotations
@@ -61,7 +63,8 @@ GROUND = "0"
 ElementKind = Literal["R", "C", "OPAMP"]
 #: Kinds of stage (the module docstring gives each one's wiring and transfer function).
 StageKind = Literal[
-    "buffer", "sk_lp", "mfb_bp", "allpass2", "allpass1", "tow_thomas", "diff_amp", "summer", "inverter"
+    "buffer", "sk_lp", "mfb_bp", "allpass2", "allpass1", "tow_thomas", "diff_amp", "summer", "inverter",
+    "leadlag",
 ]
 
 
@@ -227,6 +230,12 @@ def _inverter(v: Mapping[str, float]) -> dict[str, list[Rational]]:
     return {"out": [(_poly(-v["Rf"] / v["Ri"]), _poly(1.0))]}
 
 
+def _leadlag(v: Mapping[str, float]) -> dict[str, list[Rational]]:
+    r1, r2, c2 = v["R1"], v["R2"], v["C2"]
+    c1 = v.get("C1", 0.0)
+    return {"out": [(_poly(-r2 * c1, -r2 / r1), _poly(r2 * c2, 1.0))]}
+
+
 def _buffer(v: Mapping[str, float]) -> dict[str, list[Rational]]:
     return {"out": [(_poly(1.0), _poly(1.0))]}
 
@@ -241,6 +250,7 @@ _FORMULAS = {
     "diff_amp": _diff_amp,
     "summer": _summer,
     "inverter": _inverter,
+    "leadlag": _leadlag,
 }
 
 

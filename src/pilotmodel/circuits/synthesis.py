@@ -28,6 +28,7 @@ from .sections import allpass_chain, times
 from .sections.summing import inverter
 from .spec import TOPOLOGIES, SynthesisSpec
 from .stages import Stage
+from .target import RationalModel, as_coeffs, as_rational, natural_frequency
 from .topologies import FILTER_NODE, get_topology
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "as_coeffs",
     "check_time_scale",
     "synthesize",
+    "target_of",
 ]
 
 #: How far beyond 1/(R C) of the allowed parts a filter's natural frequency may lie (either way):
@@ -46,58 +48,13 @@ __all__ = [
 TIME_SCALE_MARGIN = 100.0
 
 
-def as_coeffs(model: TransferModel) -> PilotCoeffs:
-    """``model`` as (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s), the form the topologies build.
-
-    Parameters
-    ----------
-    model : TransferModel
-        Anything with ``num``, ``den`` (descending powers of s, ``den`` not necessarily
-        monic) and ``tau``; PilotParams and PilotCoeffs convert directly.
-
-    Returns
-    -------
-    PilotCoeffs
-
-    Raises
-    ------
-    RealizabilityError
-        A numerator of degree > 1 or a denominator of degree other than 2, or
-        non-finite coefficients.
-    ParameterError
-        A1 or A2 not > 0 (an unstable or marginal filter).
-
-    Examples
-    --------
-    >>> from pilotmodel.model import PilotParams
-    >>> c = as_coeffs(PilotParams(K=1.0, T1=1.0, T2=0.5, T3=2.0, tau=0.1))
-    >>> c.A1, c.A2, c.A3, c.A4
-    (3.0, 2.0, 4.0, 2.0)
-    """
-    to_coeffs = getattr(model, "to_coeffs", None)
-    if callable(to_coeffs):
-        c = to_coeffs()
-        if isinstance(c, PilotCoeffs):
-            return c
-    num = np.trim_zeros(np.atleast_1d(np.asarray(model.num, dtype=np.float64)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(model.den, dtype=np.float64)), "f")
-    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))) or den.size == 0:
-        raise RealizabilityError("the model's num and den must be finite with a non-zero denominator")
-    if den.size != 3 or num.size > 2:
-        raise RealizabilityError(
-            "the circuit topologies build (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s): numerator degree <= 1 "
-            f"and denominator degree 2, got degrees {max(num.size - 1, 0)} and {den.size - 1}"
-        )
-    num, den = num / den[0], den / den[0]
-    a3, a4 = (float(num[0]), float(num[1])) if num.size == 2 else (0.0, float(num[0]) if num.size else 0.0)
-    return PilotCoeffs(A1=float(den[1]), A2=float(den[2]), A3=a3, A4=a4, tau=float(model.tau))
-
-
-def check_time_scale(c: PilotCoeffs, spec: SynthesisSpec) -> None:
+def check_time_scale(c: TransferModel, spec: SynthesisSpec) -> None:
     """Refuse a filter whose natural frequency the allowed parts cannot reach.
 
-    The natural frequency sqrt(A2) must lie within :data:`TIME_SCALE_MARGIN` times the band
-    1/(r_max c_max) .. 1/(r_min c_min) that the resistor range and the capacitors searched span.
+    The natural frequency (sqrt(A2); for any den the geometric mean of the pole magnitudes,
+    and every pole's magnitude for the cascade) must lie within :data:`TIME_SCALE_MARGIN` times
+    the band 1/(r_max c_max) .. 1/(r_min c_min) that the resistor range and the capacitors
+    searched span.
 
     Raises
     ------
@@ -115,14 +72,45 @@ def check_time_scale(c: PilotCoeffs, spec: SynthesisSpec) -> None:
     caps = spec.capacitor_candidates()
     lo = 1.0 / (spec.r_max * float(caps[-1])) / TIME_SCALE_MARGIN
     hi = TIME_SCALE_MARGIN / (spec.r_min * float(caps[0]))
-    w0 = math.sqrt(c.A2)
-    if not lo <= w0 <= hi:
+    den = np.asarray(c.den, dtype=np.float64)
+    ws = [natural_frequency(den)] + ([float(abs(p)) for p in np.roots(den)] if den.size > 3 else [])
+    outside = [w for w in ws if not lo <= w <= hi]
+    if outside:
+        w0 = outside[0]
+        what = "natural frequency sqrt(A2)" if den.size == 3 else "pole magnitude"
         raise RealizabilityError(
-            f"the filter's natural frequency sqrt(A2) = {w0:.3g} rad/s is outside the {lo:.3g} .. {hi:.3g} "
+            f"the filter's {what} = {w0:.3g} rad/s is outside the {lo:.3g} .. {hi:.3g} "
             f"rad/s that resistors of {spec.r_min:g} .. {spec.r_max:g} ohm and capacitors of "
             f"{float(caps[0]):g} .. {float(caps[-1]):g} F reach "
             f"({TIME_SCALE_MARGIN:g} x beyond 1/(R C) either way)"
         )
+
+
+def target_of(model: TransferModel, spec: SynthesisSpec) -> PilotCoeffs | RationalModel:
+    """The model as the topology of ``spec`` builds it: PilotCoeffs for the paper and
+    state-variable topologies, a :class:`~pilotmodel.circuits.target.RationalModel` for the cascade.
+
+    Raises
+    ------
+    RealizabilityError
+        A zero model, or one the topology cannot build.
+    """
+    if spec.topology == "cascade":
+        r = as_rational(model)
+        if not np.any(r.num):
+            raise RealizabilityError("num = 0: the model is identically zero, nothing to realize")
+        if r.num.size > r.den.size:
+            raise RealizabilityError(
+                f"the model must be proper (numerator degree <= denominator degree), got {r.num.size - 1} > "
+                f"{r.den.size - 1}"
+            )
+        return r
+    c = as_coeffs(model)
+    if c.A3 == 0.0 and c.A4 == 0.0:
+        raise RealizabilityError("A3 = A4 = 0: the model is identically zero, nothing to realize")
+    if not all(math.isfinite(x) for x in (c.A1, c.A2, c.A3, c.A4, c.tau)):
+        raise ParameterError("the model's coefficients and tau must be finite")
+    return c
 
 
 def _rename_output(stage: Stage, old: str, new: str) -> Stage:
@@ -143,9 +131,10 @@ def synthesize(
 
     Parameters
     ----------
-    model : PilotParams, PilotCoeffs or any TransferModel of that form
-        (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s), real or complex poles, A1, A2 > 0
-        (see :func:`as_coeffs`).
+    model : PilotParams, PilotCoeffs or any TransferModel
+        (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s), real or complex poles, A1, A2 > 0 for the
+        paper and state-variable topologies (see :func:`as_coeffs`); any stable num/den with
+        real zeros for the cascade.
     spec : SynthesisSpec, optional
         Topology, E-series, ranges, delay order/kind (default ``SynthesisSpec()``).
     delay : DelayApproximation, optional
@@ -177,11 +166,7 @@ def synthesize(
     (6, ['buf', 'lp', 'bp', 'sum', 'ap1'])
     """
     spec = spec or SynthesisSpec()
-    c = as_coeffs(model)
-    if c.A3 == 0.0 and c.A4 == 0.0:
-        raise RealizabilityError("A3 = A4 = 0: the model is identically zero, nothing to realize")
-    if not all(math.isfinite(x) for x in (c.A1, c.A2, c.A3, c.A4, c.tau)):
-        raise ParameterError("the model's coefficients and tau must be finite")
+    c = target_of(model, spec)
     check_time_scale(c, spec)
     if delay is None:
         delay = choose_delay(

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import frozen_array
 from ..errors import ExternalToolError, ParameterError
+from ..model import freqresp
 from .design import Design
 from .ngspice import SpiceRun, SpiceRunner
 from .opamps import OpAmpModel
@@ -262,7 +263,7 @@ def verify_spice(
         w = 2 * np.pi * f
         num, den = design.target_transfer()
         hr = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
-        he = design.target.freqresp(w)
+        he = freqresp(design.target.num, design.target.den, design.target.tau, w)
         dev = float(np.max(np.abs(hs - hr)) / np.max(np.abs(hr)))
         gain_db = float(np.max(np.abs(20 * np.log10(np.abs(hs) / np.abs(hr)))))
         ph = float(np.max(np.abs(np.degrees(np.angle(hs / hr)))))

@@ -18,7 +18,7 @@ __all__ = ["register"]
 # (tests/test_cli_startup.py checks that they equal pilotmodel.circuits' SERIES, OPAMPS, TOPOLOGIES).
 SERIES_CHOICES = ("E12", "E192", "E24", "E48", "E6", "E96")
 OPAMP_CHOICES = ("LM358", "OPA2277", "TL072")
-TOPOLOGY_CHOICES = ("paper", "state-variable")
+TOPOLOGY_CHOICES = ("paper", "state-variable", "cascade")
 
 
 def _positive(text: str) -> float:
@@ -61,7 +61,11 @@ def register(sub: Any) -> None:
         "bom.csv, schematic.svg and summary.json into --out; with --spice run it in ngspice "
         "on the input and compare with the exact and the rational-delay model.",
     )
-    p.add_argument("model", metavar="MODEL.json", help="model JSON (K,T1,T2,T3,tau or A1..A4,tau)")
+    p.add_argument(
+        "model",
+        metavar="MODEL.json",
+        help="model JSON (K,T1,T2,T3,tau or A1..A4,tau; any other structure with --topology cascade)",
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument(
         "--series",
@@ -107,7 +111,8 @@ def register(sub: Any) -> None:
         "--topology",
         default="paper",
         choices=TOPOLOGY_CHOICES,
-        help="paper: SK LP + MFB BP + summer; state-variable: Tow-Thomas (default paper)",
+        help="paper: SK LP + MFB BP + summer; state-variable: Tow-Thomas; cascade: any stable num/den as "
+        "biquads and a lead-lag in series (default paper)",
     )
     p.add_argument("--r-min", type=_positive, default=10e3, metavar="OHM", help="smallest resistor (10k)")
     p.add_argument("--r-max", type=_positive, default=1e6, metavar="OHM", help="largest resistor (1M)")
@@ -160,9 +165,9 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
     check_files(args.model, args.input)
-    from ..io import read_csv, read_model, read_recording
+    from ..io import read_csv, read_recording, read_transfer_model
 
-    model = read_model(args.model)  # before the circuits' imports: a bad file is refused at once
+    model = read_transfer_model(args.model)  # before the circuits' imports: a bad file is refused at once
     import numpy as np
 
     from ..circuits import (

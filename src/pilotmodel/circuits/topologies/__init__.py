@@ -4,6 +4,8 @@
 ``"paper"``                :class:`PaperTopology`: Sallen-Key LP2 and MFB BP2 in
                            parallel, a difference amplifier or summer (paper section V)
 ``"state-variable"``       :class:`StateVariableTopology`: one Tow-Thomas biquad, a summer
+``"cascade"``              :class:`CascadeTopology`: any stable num/den as biquads and a
+                           first-order lead-lag in series, a gain stage
 ========================== ===========================================================
 
 :func:`get_topology` maps a name to its topology; a new topology is a module with a class
@@ -20,12 +22,14 @@ from __future__ import annotations
 from ...errors import ParameterError
 from ..spec import TOPOLOGIES, TopologyName
 from .base import FILTER_NODE, FilterBuild, Topology
+from .cascade import CascadeTopology
 from .paper import PaperTopology
 from .state_variable import StateVariableTopology
 
 __all__ = [
     "FILTER_NODE",
     "TOPOLOGY_CLASSES",
+    "CascadeTopology",
     "FilterBuild",
     "PaperTopology",
     "StateVariableTopology",
@@ -37,6 +41,7 @@ __all__ = [
 TOPOLOGY_CLASSES: dict[TopologyName, Topology] = {
     "paper": PaperTopology(),
     "state-variable": StateVariableTopology(),
+    "cascade": CascadeTopology(),
 }
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
-from ...model import PilotCoeffs
+from ...model import TransferModel
 from ..sections.base import Sign
 from ..spec import SynthesisSpec, TopologyName
 from ..stages import Stage
@@ -36,7 +36,7 @@ class FilterBuild:
 
 
 class Topology(Protocol):
-    """One circuit topology for the filter part F(s) = (A3 s + A4)/(s^2 + A1 s + A2).
+    """One circuit topology for the filter part F(s) = num(s)/den(s) of a model.
 
     A topology derives its stages' signs and gains from the coefficients: it realizes
     ``want * F`` at node ``f`` where the structure allows that choice for free (the
@@ -49,8 +49,9 @@ class Topology(Protocol):
     #: The name users give (``SynthesisSpec.topology``).
     name: ClassVar[TopologyName]
 
-    def build(self, target: PilotCoeffs, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
-        """The stages realizing ``±F(s)`` of ``target`` from ``in`` to ``f``.
+    def build(self, target: TransferModel, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
+        """The stages realizing ``±F(s)`` of ``target`` (its num/den; tau is the delay chain's) from
+        ``in`` to ``f``.
 
         Raises
         ------

@@ -21,11 +21,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from ...model import PilotCoeffs
+from ...model import TransferModel
 from ..sections import MfbBandPass, SallenKeyLowPass, Sign, sign_of, times
 from ..sections.summing import buffer, diff_amp, summer
 from ..spec import SynthesisSpec, TopologyName
 from ..stages import Stage
+from ..target import as_coeffs
 from .base import FILTER_NODE, FilterBuild
 
 __all__ = ["PaperTopology"]
@@ -49,9 +50,9 @@ class PaperTopology:
 
     name: ClassVar[TopologyName] = "paper"
 
-    def build(self, target: PilotCoeffs, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
-        """See :class:`~pilotmodel.circuits.topologies.Topology`."""
-        c = target
+    def build(self, target: TransferModel, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
+        """See :class:`~pilotmodel.circuits.topologies.Topology` (``target`` of the second-order form)."""
+        c = as_coeffs(target)
         K = c.A4 / c.A2
         G = max(1.0, abs(K))
         den = np.array([1.0, c.A1, c.A2])
