@@ -51,7 +51,7 @@ def test_offsets_and_initial_state_are_estimated_and_reported() -> None:
     # assuming rest without offsets is badly wrong on such a record
     bad = fit(rec, FitSpec(offsets=False, initial="rest"))
     assert np.sum(bad.residuals[0] ** 2) > 3 * np.sum(res.residuals[0] ** 2)
-    assert any(bad.noise["ar_order"])  # the misfit looks like coloured noise to the AR model
+    assert any(bad.noise["leftover_ar_order"])  # the misfit looks like coloured noise to the AR model
 
 
 def test_rest_with_offsets_estimates_both_offsets() -> None:
@@ -106,18 +106,22 @@ def test_coloured_noise_intervals_are_wider_and_honest() -> None:
     95 % of the time, where white-noise intervals are too narrow.  12 short fits; the z-scores'
     RMS must lie in [0.6, 1.5] (60 correlated z-scores: an RMS of 1 has an sd of roughly 0.1-0.2)."""
     truth = PilotParams(K=0.9, T1=0.8, T2=0.15, T3=1.3, tau=0.45)
-    z_ar, z_white = [], []
+    z_ar, z_white, z_sw = [], [], []
     for seed in range(12):
         rec = make_recording(truth, kind="double", fs=30, duration=30, snr_db=20, seed=100 + seed,
                              colored_tc=0.5)
-        ar = fit(rec)
+        ar = fit(rec, FitSpec(noise="ar"))
         white = fit(rec, FitSpec(noise="white"))
+        sw = fit(rec)  # the default: output error, sandwich intervals
         z_ar.append([(getattr(ar.params, k) - getattr(truth, k)) / ar.std[k] for k in TOL])
         z_white.append([(getattr(white.params, k) - getattr(truth, k)) / white.std[k] for k in TOL])
-        assert ar.noise["ar_order"][0] >= 1
+        z_sw.append([(getattr(sw.params, k) - getattr(truth, k)) / sw.std[k] for k in TOL])
+        assert ar.noise["ar_order"][0] >= 1 and sw.noise["covariance"] == "sandwich"
+        assert sw.vaf >= ar.vaf - 0.01  # output error: its VAF is not below the AR fit's
     rms_ar = np.sqrt(np.mean(np.square(z_ar)))
     rms_white = np.sqrt(np.mean(np.square(z_white)))
-    assert 0.6 <= rms_ar <= 1.5
+    rms_sw = np.sqrt(np.mean(np.square(z_sw)))
+    assert 0.6 <= rms_ar <= 1.5 and 0.6 <= rms_sw <= 1.5
     assert rms_white > 1.5 * rms_ar
 
 

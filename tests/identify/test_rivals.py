@@ -66,7 +66,7 @@ def test_fit_intervals_hold_the_local_wald_interval(seed: int) -> None:
     truth = PilotParams(K=1.0, T1=1.7, T2=0.16, T3=2.0, tau=0.4)
     rec = make_recording(truth, kind="multisine", fs=30.0, duration=30.0, snr_db=10.0, seed=seed,
                          colored_tc=0.6)
-    res = fit(rec)
+    res = fit(rec, FitSpec(noise="ar"))  # the AR prediction-error fit (checked with it when written)
     wald = res.conf_int(0.05)
     for k in NAMES:
         assert res.ci95[k][0] <= wald[k][0] + 1e-12 and res.ci95[k][1] >= wald[k][1] - 1e-12, k

@@ -77,3 +77,99 @@ def test_not_a_mat_file(tmp_path: Path) -> None:
     p.write_bytes(b"")
     with pytest.raises(FileFormatError, match="empty file"):
         read_mat(p)
+
+
+# -- lab layouts: time under t, samples x runs, structs, forcing signals, hostile files --------------
+
+N, R = 400, 5
+TL = np.arange(N) * 0.01
+
+
+def _lab(path: Path) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(0)
+    e = rng.standard_normal((N, R))
+    u = 2.0 * e + 0.1 * rng.standard_normal((N, R))
+    ft = np.sin(np.outer(TL, np.arange(1, R + 1)))
+    scipy.io.savemat(path, {"identification": {"t": TL, "e": e, "u": u, "ft": ft, "fd": -ft},
+                            "info": "pilot 3"})
+    return {"e": e, "u": u, "ft": ft}
+
+
+def test_lab_struct_with_runs_time_found_and_forcing_channels(tmp_path: Path) -> None:
+    from pilotmodel.io.matlab import mat_runs, read_mat_runs
+    p = tmp_path / "lab.mat"
+    want = _lab(p)
+    rec = read_mat(p, input_col="identification.e", output_col="identification.u", run=2)
+    assert np.array_equal(rec.u, want["e"][:, 2]) and np.array_equal(rec.y, want["u"][:, 2])
+    assert rec.dt == pytest.approx(0.01) and "run 2" in rec.provenance.notes
+    assert np.array_equal(rec.channels["ft"], want["ft"][:, 2]) and "fd" in rec.channels
+    runs = read_mat_runs(p, input_col="identification.e", output_col="identification.u")
+    assert len(runs) == R == mat_runs(p, input_col="identification.e")
+    assert all(np.array_equal(r.u, want["e"][:, k]) for k, r in enumerate(runs))
+    with pytest.raises(FileFormatError, match=r"'identification\.e' has shape \(400, 5\): 5 runs .* --run K"):
+        read_mat(p, input_col="identification.e", output_col="identification.u")
+    with pytest.raises(FileFormatError, match=r"--run 7 out of range"):
+        read_mat(p, input_col="identification.e", output_col="identification.u", run=7)
+    with pytest.raises(FileFormatError, match=r"'identification' is a struct"):
+        read_mat(p, time_col="identification.t", input_col="identification",
+                 output_col="identification.u", run=0)
+
+
+def test_time_under_t_at_the_top_without_time_col(tmp_path: Path) -> None:
+    p = tmp_path / "t.mat"
+    scipy.io.savemat(p, {"t": T, "e": U, "u": Y})
+    rec = read_mat(p, input_col="e", output_col="u")
+    assert rec.n_samples == 100 and rec.dt == pytest.approx(0.02)
+    q = tmp_path / "none.mat"
+    scipy.io.savemat(q, {"clock": T, "e": U, "u": Y})
+    with pytest.raises(FileFormatError, match=r"no time vector .*--time-col"):
+        read_mat(q, input_col="e", output_col="u")
+
+
+def test_fit_cli_reads_every_run_jointly_or_one(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from pilotmodel.cli import main
+    p = tmp_path / "lab.mat"
+    _lab(p)
+    args = ["fit", str(p), "--input-col", "identification.e", "--output-col", "identification.u",
+            "--structure", "gain-nm", "--bound", "tau=0:0.2", "--json"]
+    assert main(args) == 0
+    assert len(json.loads(capsys.readouterr().out)["recordings"]) == R
+    assert main([*args, "--run", "1"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["recordings"]) == 1
+
+
+def test_complex_variable_is_one_line_without_warnings(tmp_path: Path,
+                                                       recwarn: pytest.WarningsRecorder) -> None:
+    p = tmp_path / "c.mat"
+    scipy.io.savemat(p, {"time": T, "input": U + 1j * U, "output": Y, "z": Y * 1j})
+    with pytest.raises(FileFormatError, match="'input' is complex"):
+        read_mat(p)
+    assert not [w for w in recwarn if "Complex" in type(w.message).__name__]
+    scipy.io.savemat(p, {"time": T, "input": U, "output": Y, "z": Y * 1j})
+    assert "z" not in read_mat(p).channels
+
+
+def test_compressed_file_with_a_flipped_byte(tmp_path: Path) -> None:
+    p = tmp_path / "z.mat"
+    scipy.io.savemat(p, {"time": T, "input": U, "output": Y}, do_compression=True)
+    raw = bytearray(p.read_bytes())
+    raw[200] ^= 0xFF
+    p.write_bytes(bytes(raw))
+    with pytest.raises(FileFormatError, match=r"z\.mat: not a readable MATLAB \.mat file"):
+        read_mat(p)
+
+
+@pytest.mark.parametrize("kind", ["soft", "external"])
+def test_v73_links_are_refused(tmp_path: Path, kind: str) -> None:
+    p = tmp_path / "l.mat"
+    _save_v73(p, {"time": T, "input": U, "output": Y})
+    with h5py.File(p, "r+") as fh:
+        g = fh.create_group("loop")
+        if kind == "soft":
+            g["again"] = h5py.SoftLink("/loop")
+        else:
+            fh["ext"] = h5py.ExternalLink("other.h5", "/x")
+    with pytest.raises(FileFormatError, match=f"{'soft' if kind == 'soft' else 'external'} link"):
+        read_mat(p)

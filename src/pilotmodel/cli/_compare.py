@@ -8,6 +8,7 @@ from typing import Any
 from .._files import atomic_write_text
 from ..errors import ParameterError
 from ._common import print_json
+from ._fit import add_run_option, read_recordings
 
 __all__ = ["register"]
 
@@ -39,6 +40,7 @@ def register(sub: Any) -> None:
                    help="forcing signal column for the frequency response (default: the input's lines)")
     p.add_argument("--noise", choices=("ar", "sandwich", "white"), default="ar",
                    help="noise model of the fits (as in 'fit')")
+    add_run_option(p)
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="COMPARE.json", help="write the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -50,7 +52,6 @@ def run(args: argparse.Namespace) -> int:
     from .._json import dumps
     from ..identify import FitSpec
     from ..identify.compare import compare
-    from ..io import read_recording
     from ..progress import TerminalProgress
 
     names = None
@@ -62,12 +63,8 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--structures {args.structures!r}: unknown {what} "
                                  f"(expected names from {', '.join(STRUCTURES)})")
 
-    def read(paths: list[str]) -> list[Any]:
-        return [read_recording(p, fmt=args.format, time_col=args.time_col, input_col=args.input_col,
-                               output_col=args.output_col) for p in paths]
-
-    recs = read(args.recordings)
-    val = read(args.validate)
+    recs = read_recordings(args, args.recordings)
+    val = read_recordings(args, args.validate)
     show = TerminalProgress("compare", quiet=args.quiet)
     res = compare(recs, validate=val, structures=names, spec=FitSpec(noise=args.noise),
                   forcing=args.forcing_col, progress=show)

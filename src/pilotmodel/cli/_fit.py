@@ -44,6 +44,7 @@ def register(sub: Any) -> None:
                    help="cut each recording around its altitude step (onset, window, pre-step offsets "
                         "removed); a recording without a step is refused")
     p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
+    add_run_option(p)
     add_fit_options(p)
     p.add_argument("--structure", default="paper", metavar="NAME",
                    help="model structure: paper (default), coeffs, precision, gain-nm, lead-nm, or auto "
@@ -78,7 +79,7 @@ def _pairs(items: list[str], flag: str) -> dict[str, str]:
 
 
 def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
-                    noise_choices: tuple[str, ...] = ("ar", "sandwich", "white")) -> None:
+                    noise_choices: tuple[str, ...] = ("sandwich", "ar", "white")) -> None:
     """Add the fit options that :func:`spec_from_args` reads (fit, batch and report share them)."""
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="hold a parameter, e.g. --fix tau=0.2 (repeatable; K, T1, T2, T3, tau)")
@@ -90,11 +91,11 @@ def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="N moving-block bootstrap refits for the standard errors and intervals")
     p.add_argument(seed_flag, dest="seed", type=int, default=0, help="bootstrap seed")
-    p.add_argument("--noise", choices=noise_choices, default="ar",
-                   help="noise model: ar (default; AR noise model, prediction-error refinement when the "
-                        "residuals are coloured)"
-                        + (", sandwich (output error, AR sandwich intervals)" if "sandwich" in noise_choices
-                           else "") + ", white")
+    default = "sandwich" if "sandwich" in noise_choices else noise_choices[0]
+    p.add_argument("--noise", choices=noise_choices, default=default,
+                   help="noise model: sandwich (default when offered; output error, intervals from the "
+                        "AR sandwich covariance, honest under coloured remnant), ar (AR noise model, "
+                        "prediction-error refinement when the residuals are coloured), white")
 
 
 def spec_from_args(args: argparse.Namespace) -> FitSpec:
@@ -123,16 +124,40 @@ def spec_from_args(args: argparse.Namespace) -> FitSpec:
                    structure=getattr(args, "structure", "paper"))
 
 
-def _read(args: argparse.Namespace) -> list[Recording]:
-    from ..io import prepare_step_trial, read_recording
+def add_run_option(p: argparse.ArgumentParser) -> None:
+    """``--run K``: one run of .mat files that keep runs as samples x runs matrices."""
+    p.add_argument("--run", type=int, default=None, metavar="K",
+                   help=".mat files with samples x runs variables: read run K only (0-based; default: "
+                        "every run, as separate recordings)")
 
-    recs = []
-    for path in args.recordings:
-        rec = read_recording(path, fmt=args.format, time_col=args.time_col, input_col=args.input_col,
-                             output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample)
-        if args.step_trial:
-            rec = prepare_step_trial(rec, pre=args.pre)
-        recs.append(rec)
+
+def read_recordings(args: argparse.Namespace, paths: list[str]) -> list[Recording]:
+    """Read the recordings named on the command line; a .mat file of samples x runs matrices
+    gives one recording per run (or the one ``--run`` names)."""
+    from ..io import detect_format, read_recording
+    from ..io.matlab import read_mat, read_mat_runs
+
+    run = getattr(args, "run", None)
+    if run is not None and run < 0:
+        raise ParameterError(f"--run must be >= 0, got {run}")
+    opts = {"time_col": args.time_col, "input_col": args.input_col, "output_col": args.output_col,
+            "nan_policy": getattr(args, "nan_policy", "refuse"), "resample": getattr(args, "resample", False)}
+    recs: list[Recording] = []
+    for path in paths:
+        fmt = args.format or detect_format(path)
+        if fmt == "mat":
+            recs += [read_mat(path, run=run, **opts)] if run is not None else read_mat_runs(path, **opts)
+        else:
+            recs.append(read_recording(path, fmt=args.format, **opts))
+    return recs
+
+
+def _read(args: argparse.Namespace) -> list[Recording]:
+    from ..io import prepare_step_trial
+
+    recs = read_recordings(args, args.recordings)
+    if args.step_trial:
+        recs = [prepare_step_trial(rec, pre=args.pre) for rec in recs]
     return recs
 
 

@@ -7,6 +7,7 @@ from typing import Any
 
 from .._files import atomic_write_text
 from ._common import print_json
+from ._fit import add_run_option, read_recordings
 
 __all__ = ["register"]
 
@@ -31,6 +32,7 @@ def register(sub: Any) -> None:
     p.add_argument("--forcing-col", default=None,
                    help="a forcing signal's column (ft or fd) whose lines give the frequencies "
                         "(default: the input's line spectrum)")
+    add_run_option(p)
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="FRF.json", help="write the result as JSON")
     p.set_defaults(func=run)
@@ -40,11 +42,7 @@ def run(args: argparse.Namespace) -> int:
     """Read, measure, print."""
     from .._json import dumps
     from ..identify.frf import measure_frf
-    from ..io import read_recording
-
-    recs = [read_recording(path, fmt=args.format, time_col=args.time_col, input_col=args.input_col,
-                           output_col=args.output_col)
-            for path in args.recordings]
+    recs = read_recordings(args, args.recordings)
     frf = measure_frf(recs, forcing=args.forcing_col, input_name=args.input_col or "input",
                       output_name=args.output_col or "output")
     if args.out:

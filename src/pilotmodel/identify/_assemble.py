@@ -78,10 +78,10 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
     per: list[RecordingFit] = []
     for r, p, res, yhat, nu, fr in zip(recs, preps, gf.residuals, gf.y_model, gf.nuisance,
                                        gf.free_response, strict=True):
-        y = p.y * sy
         yh = yhat * sy
         rr = res * sy
-        fp, vaf, rmse = metrics(y, yh)
+        fp, vaf, rmse = metrics(p.y, yhat)   # on the normalized output: no overflow
+        rmse *= sy
         y_off = float(nu[0]) * sy if p.offsets else 0.0
         if p.estimate_initial:
             f = fr * sy
@@ -97,8 +97,8 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
                                 rmse=rmse, y_model=yh, residuals=rr))
     n_ar = sum(a.size for a in gf.whiten or ())
     k_all = len(gf.free) + gf.n_nuisance + n_ar
-    fm = fit_metrics([rf.residuals + rf.y_model for rf in per], [rf.residuals for rf in per],
-                     cost=gf.cost * sy * sy, n_eff=gf.n_eff, n_params=k_all)
+    fm = fit_metrics([p.y for p in preps], list(gf.residuals), cost=gf.cost, n_eff=gf.n_eff,
+                     n_params=k_all, y_scale=sy)
     warnings: list[str] = []
     if not gf.converged:
         warnings.append(f"the refinement stopped before converging ({gf.message})")

@@ -51,23 +51,26 @@ def _geom(lo: float, hi: float, per_decade: float, *, floor: float = 0.0, ceil: 
 
 
 def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[str, float],
-          dens: int) -> list[tuple[str, NDArray[np.float64]]]:
-    """The grid axes of the denominator (``dens``: points per decade of a frequency)."""
+          dens: int, fine: float = 1.0) -> list[tuple[str, NDArray[np.float64]]]:
+    """The grid axes of the denominator (``dens``: grid density; ``fine`` multiplies every axis's
+    points per decade)."""
     def ax(k: str, per: float, floor: float = 0.0, ceil: float = math.inf
            ) -> tuple[str, NDArray[np.float64]]:
         if k in fixed:
             return k, np.array([fixed[k]])
-        return k, _geom(*bounds[k], per, floor=floor, ceil=ceil)
+        return k, _geom(*bounds[k], per * fine, floor=floor, ceil=ceil)
 
+    # the grid only seeds the refinement (which spans the full bounds): it covers the usual
+    # ranges (omega_nm 2-40 rad/s, zeta_nm 0.05-1.5, TI 0.05-10 s) unless the bounds are narrower
     if name in ("gain-nm", "lead-nm"):
-        return [ax("omega_nm", dens / 3), ax("zeta_nm", 4.0, floor=0.03)]
+        return [ax("omega_nm", dens / 3, floor=2.0, ceil=40.0), ax("zeta_nm", 4.0, floor=0.05, ceil=1.5)]
     if name == "precision":
-        return [ax("TI", 2.0, floor=0.02, ceil=20.0), ax("omega_nm", dens / 4),
-                ax("zeta_nm", 3.0, floor=0.03)]
+        return [ax("TI", 2.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 4, floor=2.0, ceil=40.0),
+                ax("zeta_nm", 3.0, floor=0.05, ceil=1.5)]
     if name == "coeffs":
         a2 = bounds["A2"]
-        w = _geom(math.sqrt(a2[0]), math.sqrt(a2[1]), dens / 3, floor=0.1, ceil=60.0)
-        return [("omega0", w), ("zeta", _geom(0.04, 6.0, 3.0))]
+        w = _geom(math.sqrt(a2[0]), math.sqrt(a2[1]), dens / 3 * fine, floor=0.1, ceil=60.0)
+        return [("omega0", w), ("zeta", _geom(0.04, 6.0, 3.0 * fine))]
     raise ValueError(f"no grid for structure {name!r}")  # pragma: no cover - paper has its own
 
 

@@ -5,11 +5,12 @@ The pilot model splits into two first-order lags: with ``z_T = 1/(T s + 1) [v]``
     K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) [v] = K ((T1 - T3) z_T1 + (T3 - T2) z_T2) / (T1 - T2),
 
 so the output is linear in two lag responses, each one ``lfilter`` call.  Each lag is
-simulated exactly for a piecewise-linear input (first-order hold): over a step h with
-``phi = exp(-h/T)``, ``x[k+1] = phi x[k] + (1 - phi) u[k] + (u[k+1] - u[k]) (1 - T (1 - phi)/h)``
-(the scalar case of Van Loan's augmented-exponential blocks, IEEE TAC 23(3), 1978), from
+simulated exactly for a piecewise-linear input (first-order hold): over a step h,
+``x[k+1] = Phi x[k] + G0 u[k] + G1 (u[k+1] - u[k])`` with ``Phi = exp(-h/T)``, ``G0 = 1 - Phi``,
+``G1 = 1 - T (1 - Phi)/h``: Van Loan's augmented-exponential blocks (IEEE TAC 23(3), 1978) from
+:func:`pilotmodel.simulation.discretize.hold_blocks`, the project's one discretization, from
 rest at ``t[0]``.  The delay is exact too: an integer shift plus a partial step ``theta``
-from the same formula with h = theta (the delay commutes with the LTI model).
+from the same blocks with h = theta (the delay commutes with the LTI model).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import lfilter
 
+from ..simulation.discretize import hold_blocks
+
 __all__ = ["delayed_lag", "free_basis", "lag_response", "lag_responses", "split_delay"]
 
 #: Below this relative separation the two lags are evaluated at Tm (1 ± SEP) (a central
@@ -27,14 +30,16 @@ __all__ = ["delayed_lag", "free_basis", "lag_response", "lag_responses", "split_
 SEP = 1e-4
 
 
+def _blocks(T: float, h: float) -> tuple[float, float, float]:
+    """(Phi, G0, G1) of the lag 1/(T s + 1) over a step h (augmented matrix exponential)."""
+    b = hold_blocks([[-1.0 / T]], [[1.0 / T]], h)
+    return float(b.Phi[0, 0]), float(b.G0[0, 0]), float(b.G1[0, 0])
+
+
 def _coeffs(T: float, h: float) -> tuple[float, float, float]:
     """(phi, g_prev, g_next) of the FOH step x' = phi x + g_prev u[k] + g_next u[k+1]."""
-    a = h / T
-    phi = math.exp(-a)
-    one_m = -math.expm1(-a)
-    # g_next = 1 - T (1 - phi)/h, written without cancellation for small a
-    g_next = 1.0 - one_m / a if a > 1e-4 else a / 2.0 - a * a / 6.0 + a ** 3 / 24.0
-    return phi, one_m - g_next, g_next
+    phi, g0, g1 = _blocks(T, h)
+    return phi, g0 - g1, g1
 
 
 def lag_response(T: float, v: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
@@ -83,12 +88,10 @@ def delayed_lag(x: NDArray[np.float64], v: NDArray[np.float64], T: float, dt: fl
     if theta == 0.0:
         out[s:] = x[: n - s]
         return out
-    a = theta / T
-    phi = math.exp(-a)
-    one_m = -math.expm1(-a)
+    phi, one_m, g1 = _blocks(T, theta)
     r = theta / dt
-    # slope term: (u[j+1] - u[j]) (theta - T (1 - phi)) / dt, written as r (1 - (1 - phi)/a)
-    w = r * (1.0 - one_m / a) if a > 1e-4 else r * (a / 2.0 - a * a / 6.0 + a ** 3 / 24.0)
+    # over the partial step the input rises by r (u[j+1] - u[j]): its ramp response is r G1
+    w = r * g1
     j = np.arange(n - s)
     out[s:] = phi * x[j] + one_m * v[j] + w * (v[j + 1] - v[j])
     return out

@@ -22,7 +22,7 @@ from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structu
 from ..signals import Recording
 from ._general import _Problem
 from ._prep import prepare
-from .fit import TIE_ORDER, fit
+from .fit import WEAK_BIC, choose, fit
 from .frf import FRF, measure_frf, median_error_db
 from .result import FitResult
 from .spec import FitSpec
@@ -54,6 +54,10 @@ class ComparisonRow:
     @property
     def vaf(self) -> float:
         return self.result.vaf
+
+    @property
+    def n_params(self) -> int:
+        return self.result.n_params
 
     def to_dict(self) -> dict[str, Any]:
         r = self.result
@@ -185,19 +189,18 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
             progress(i + 1, len(names), n)
     if not rows:
         raise PilotModelError("no structure could be fitted: " + "; ".join(failed))
-    pref = {n: i for i, n in enumerate(TIE_ORDER)}
+    best = choose(rows)
     top = min(r.bic for r in rows)
-    tied = [r for r in rows if r.bic - top <= 1e-6 * max(abs(top), 1.0)]
-    best = min(tied, key=lambda r: pref.get(r.structure, len(pref)))
     others = sorted((r for r in rows if r is not best), key=lambda r: r.bic)
-    reason = "lowest BIC"
-    if others:
-        d = others[0].bic - best.bic
-        reason += (f", {d:.2f} below {others[0].structure!r}" if d > 1e-6 * max(abs(top), 1.0) else
-                   f", tied with {others[0].structure!r} (the same transfer functions; the more specific "
-                   "kept)")
-        if d < 2:
-            reason += "; a BIC difference under 2 is weak evidence"
+    if best.bic == top:
+        reason = "lowest BIC"
+        if others:
+            reason += f", {others[0].bic - best.bic:.2f} below {others[0].structure!r}"
+    else:
+        low = min(rows, key=lambda r: r.bic)
+        reason = (f"BIC within {WEAK_BIC:g} of the lowest ({low.structure!r}, {best.bic - top:.2f} lower): "
+                  f"weak evidence, so the structure with fewer parameters ({best.result.n_params} against "
+                  f"{low.result.n_params}) or the more specific one is kept")
     if best.vaf_validation is not None:
         top_v = max(r.vaf_validation for r in rows if r.vaf_validation is not None)
         reason += f"; validation VAF {best.vaf_validation:.2f} % (best {top_v:.2f} %)"

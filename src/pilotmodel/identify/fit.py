@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -364,12 +365,7 @@ def _fit_auto(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
             progress(i + 1, len(STRUCTURE_NAMES))
     if not results:
         raise ConvergenceError("no structure could be fitted: " + "; ".join(failed))
-    # structures that describe the same transfer functions (lead-nm and coeffs; gain-nm inside
-    # both) tie in BIC on the same optimum: the more specific one is kept then
-    pref = {n: i for i, n in enumerate(TIE_ORDER)}
-    top = min(r.bic for r in results)
-    tied = [r for r in results if r.bic - top <= 1e-6 * max(abs(top), 1.0)]
-    best = min(tied, key=lambda r: pref.get(r.structure, len(pref)))
+    best = choose(results)
     rows = []
     for r in results:
         row = _row(r)
@@ -386,6 +382,24 @@ def _fit_auto(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
 
 #: Preference among structures whose BIC ties (the same fit): the more specific first.
 TIE_ORDER = ("gain-nm", "lead-nm", "precision", "paper", "coeffs")
+
+#: BIC differences below this are weak evidence (Kass and Raftery's scale): within it the
+#: simpler structure is kept.
+WEAK_BIC = 2.0
+
+
+def choose(results: Sequence[Any]) -> Any:
+    """The structure chosen among fits (anything with ``bic``, ``n_params``, ``structure``).
+
+    The lowest BIC, except that structures within :data:`WEAK_BIC` of it count as tied and the
+    one with the fewest parameters (then the more specific by :data:`TIE_ORDER`) is kept: the
+    structures are nested (gain-nm in lead-nm; lead-nm and paper in coeffs, with as many
+    parameters), so the wider one always fits at least as well and wins only by clear evidence.
+    """
+    pref = {n: i for i, n in enumerate(TIE_ORDER)}
+    top = min(r.bic for r in results)
+    tied = [r for r in results if r.bic - top < WEAK_BIC]
+    return min(tied, key=lambda r: (r.n_params, pref.get(r.structure, len(pref))))
 
 
 def _suggest(recs: list[Recording], spec: FitSpec, res: FitResult, scale: tuple[float, float]) -> FitResult:
@@ -590,11 +604,12 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
     at = 0
     for i, (r, p) in enumerate(zip(recs, preps, strict=True)):
         nu = lay.nuisance(x, i)
-        res = best.residuals[at: at + p.n] * sy
+        res_n = best.residuals[at: at + p.n]
         at += p.n
-        y = p.y * sy
-        yhat = y - res
-        fp, vaf, rmse = metrics(y, yhat)
+        fp, vaf, rmse = metrics(p.y, p.y - res_n)   # on the normalized output: no overflow
+        rmse *= sy
+        res = res_n * sy
+        yhat = p.y * sy - res
         y_off = float(nu[0]) * sy if p.offsets else 0.0
         if p.estimate_initial:
             c1, c2 = float(nu[-2]), float(nu[-1])
@@ -635,8 +650,8 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
                 for k_, (lo, hi) in ci_b.items()}
         std = std_b
     k_all = k + n_ar  # AR coefficients of the noise model count as parameters too
-    fm = fit_metrics([rf.residuals + rf.y_model for rf in per], [rf.residuals for rf in per],
-                     cost=best.cost * sy * sy, n_eff=N_eff, n_params=k_all)
+    fm = fit_metrics([p.y for p in preps], [rf.residuals / sy for rf in per], cost=best.cost,
+                     n_eff=N_eff, n_params=k_all, y_scale=sy)
     ubounds = dict(bounds)
     ubounds["K"] = (bounds["K"][0] * g, bounds["K"][1] * g)
     warnings += _identifiability(params, std, cov, ci95, lay, ubounds, spec)

@@ -229,11 +229,9 @@ def measure_frf(recordings: Recording | Sequence[Recording], *, forcing: str | N
                     nb.append(j)
             step += 1
         level = float(np.mean(SNN[nb])) if nb else float("nan")
-        var[i] = level * len(recs) * float(Sff[k]) / float(np.abs(Sef[k]) ** 2) if forcing is not None \
-            else level * len(recs) / float(np.sum([np.abs(E[k]) ** 2 for E in Es]))
-    if forcing is None:
-        # with F = E the estimate is sum U E* / sum |E|^2: variance S_NN / sum |E|^2 (per run: M runs)
-        var = var / len(recs)
+        # H_hat - H = sum_r N_r F_r* / sum_r E_r F_r*: variance S_NN sum_r |F_r|^2 / |sum_r E_r F_r*|^2
+        # (with F = E when no forcing column is given: S_NN / sum_r |E_r|^2)
+        var[i] = level * float(Sff[k]) / float(np.abs(Sef[k]) ** 2)
     omega = np.asarray(2.0 * np.pi * bins / (n * dt), dtype=np.float64)
     return FRF(omega=omega, H=np.asarray(H, dtype=np.complex128), var=np.asarray(var), n_runs=len(recs),
                bins=bins, source=src, input_name=input_name or "input", output_name=output_name or "output")
@@ -353,7 +351,7 @@ def _fit_one(frf: FRF, name: str, spec: FitSpec) -> FrequencyFit:
         T = np.geomspace(bounds["T1"][0], bounds["T1"][1], 25)
         dens = [(np.polymul([a, 1.0], [b, 1.0]), {"T1": a, "T2": b}) for i, a in enumerate(T) for b in T[:i]]
     else:
-        axes = _axes(name, bounds, fixed, 12)
+        axes = _axes(name, bounds, fixed, 12, fine=2.0 if name == "precision" else 3.0)  # cheap here
         mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
         pts = np.stack([x.ravel() for x in mesh], axis=-1)
         dens = []
@@ -439,6 +437,23 @@ def _fit_one(frf: FRF, name: str, spec: FitSpec) -> FrequencyFit:
                         median_db=median_error_db(frf, model), n_points=K, warnings=tuple(warnings), frf=frf)
 
 
+@dataclass(frozen=True, slots=True)
+class _Ranked:
+    fit: FrequencyFit
+
+    @property
+    def bic(self) -> float:
+        return self.fit.bic
+
+    @property
+    def structure(self) -> str:
+        return self.fit.structure
+
+    @property
+    def n_params(self) -> int:
+        return sum(1 for v in self.fit.std.values() if v > 0) or len(self.fit.std)
+
+
 def fit_frf(frf: FRF, spec: FitSpec | None = None, *, structure: str | None = None) -> FrequencyFit:
     """Fit a structure (or every structure, ``auto``) to a measured frequency response.
 
@@ -471,7 +486,8 @@ def fit_frf(frf: FRF, spec: FitSpec | None = None, *, structure: str | None = No
         if 2 * frf.omega.size <= k:
             continue
         fits.append(_fit_one(frf, n, spec.for_structure(n)))
-    best = min(fits, key=lambda f: f.bic)
+    from .fit import choose
+    best = choose([_Ranked(f) for f in fits]).fit
     rows = tuple({"structure": f.structure, "params": f.values, "bic": f.bic, "aic": f.aic, "chi2": f.chi2,
                   "median_db": f.median_db, "chosen": f is best} for f in fits)
     from dataclasses import replace

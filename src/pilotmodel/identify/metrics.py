@@ -58,8 +58,11 @@ def gaussian_loglik(cost: float, n_eff: int) -> float:
 
 
 def fit_metrics(ys: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[np.float64]], *,
-                cost: float, n_eff: int, n_params: int) -> FitMetrics:
+                cost: float, n_eff: int, n_params: int, y_scale: float = 1.0) -> FitMetrics:
     """All metrics of a fit: outputs ``ys`` and output-error ``residuals`` per recording.
+
+    ``ys``, ``residuals`` and ``cost`` may be of the output divided by ``y_scale`` (the fit's
+    normalized data, where squares cannot overflow); the metrics are those of the output itself.
 
     Examples
     --------
@@ -75,8 +78,8 @@ def fit_metrics(ys: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[n
     fitp = 100.0 * (1.0 - math.sqrt(rss / dev)) if dev > 0 else math.nan
     var_r = float(sum(r.size * np.var(r) for r in residuals))
     vaf = 100.0 * (1.0 - var_r / dev) if dev > 0 else math.nan
-    rmse = math.sqrt(rss / n) if n else math.nan
-    ll = gaussian_loglik(cost, n_eff)
+    rmse = y_scale * math.sqrt(rss / n) if n else math.nan
+    ll = gaussian_loglik(cost, n_eff) - n_eff * math.log(y_scale)
     bic = -2.0 * ll + n_params * math.log(max(n_eff, 1))
     return FitMetrics(loglik=ll, aic=-2.0 * ll + 2 * n_params, bic=bic, fit_percent=fitp, vaf=vaf,
                       rmse=rmse, n_params=n_params, n_eff=n_eff)

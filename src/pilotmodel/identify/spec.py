@@ -93,14 +93,16 @@ class FitSpec:
         figures stay in ``FitResult.bootstrap``.
     seed : int
         Seed of the bootstrap's random generator.
-    noise : {"ar", "sandwich", "white"}
-        Noise model.  "ar" (default): an autoregressive model of the output-error residuals
-        (order by BIC); when they are coloured the fit is refined on its prediction errors
-        (the Gaussian likelihood with that noise model, as a prediction-error method does), so
-        it stays efficient under coloured remnant, and the intervals use the sandwich
-        covariance of what is left.  "sandwich": plain output error, intervals from the
-        sandwich covariance under an AR model of the residuals.  "white": plain output error,
-        intervals for independent residuals.
+    noise : {"sandwich", "ar", "white"}
+        Noise model.  "sandwich" (default): output error (the estimate minimizes the simulated
+        output's squared error, so its output-error VAF is that of a plain least-squares fit of
+        the structure), intervals from the sandwich (HAC) covariance under an AR model of the
+        residuals, honest under coloured remnant.  "ar": an autoregressive model of the
+        output-error residuals (order by BIC); when they are coloured the fit is refined on its
+        prediction errors (the Gaussian likelihood with that noise model, as a prediction-error
+        method does): more efficient under coloured remnant when the structure is right, but it
+        weights the fit differently, and with a structural mismatch its output-error VAF can be
+        lower.  "white": output error, intervals for independent residuals.
     grid_per_decade : int
         Density of the global search grid of the lags (points per decade, default 12).
     tau_step : float, optional
@@ -122,7 +124,7 @@ class FitSpec:
     initial: str = "estimate"
     bootstrap: int = 0
     seed: int = 0
-    noise: str = "ar"
+    noise: str = "sandwich"
     grid_per_decade: int = 12
     tau_step: float | None = None
     max_starts: int = 3
