@@ -116,6 +116,14 @@ class Num:
         Significant digits shown.
     unit : str
         Unit printed after the number (outside the number's span).
+
+    Examples
+    --------
+    >>> n = Num(value=-0.73333, key="fit.params.K.value", digits=3, unit="s")
+    >>> n.render()
+    '<span class="num" data-key="fit.params.K.value" data-digits="3">−0.733</span>\\u2009s'
+    >>> parse_number("−0.733")
+    -0.733
     """
 
     value: float | int | None
@@ -146,7 +154,14 @@ def _inline(parts: Inline | Sequence[Inline]) -> str:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Paragraph:
-    """A paragraph of text and numbers."""
+    """A paragraph of text and numbers.
+
+    Examples
+    --------
+    >>> p = Paragraph(parts=("fit ", Num(value=99.01, key="fit.fit_percent"), " % of the output"))
+    >>> p.render()
+    '<p>fit <span class="num" data-key="fit.fit_percent" data-digits="4">99.01</span> % of the output</p>'
+    """
 
     parts: tuple[Inline, ...]
 
@@ -156,7 +171,17 @@ class Paragraph:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Note:
-    """A highlighted remark: ``kind`` is "info", "warning" or "ok"."""
+    """A highlighted remark: ``kind`` is "info", "warning" or "ok".
+
+    Examples
+    --------
+    >>> Note(parts=("T1 and T2 <close>",), kind="warning").render()
+    '<div class="note warning">T1 and T2 &lt;close&gt;</div>'
+    >>> Note(parts=("x",), kind="error")
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: Note kind must be 'info', 'warning' or 'ok', got 'error'
+    """
 
     parts: tuple[Inline, ...]
     kind: NoteKind = "info"
@@ -171,7 +196,15 @@ class Note:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Metrics:
-    """A row of headline figures (label over a big number), e.g. fit percent and VAF."""
+    """A row of headline figures (label over a big number), e.g. fit percent and VAF.
+
+    Examples
+    --------
+    >>> m = Metrics(items=(("fit", Num(value=99.0, key="fit.fit_percent", unit="%")),
+    ...                    ("VAF", Num(value=99.9, key="fit.vaf", unit="%"))))
+    >>> m.render().count('<div class="metric">')
+    2
+    """
 
     items: tuple[tuple[str, Num], ...]
 
@@ -198,6 +231,17 @@ class Table:
         Shown above the table.
     row_headers : bool
         The first cell of each row is a label (``<th scope="row">``), not data.
+
+    Examples
+    --------
+    >>> t = Table(columns=("parameter", "estimate"), rows=(("K", Num(value=0.7333, key="fit.K")),),
+    ...           row_headers=True)
+    >>> '<th scope="row">K</th><td class="n"><span class="num" data-key="fit.K"' in t.render()
+    True
+    >>> Table(columns=("a", "b"), rows=(("only one",),))
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: table row 0 has 1 cells but the table has 2 columns
     """
 
     columns: tuple[str, ...]
@@ -251,6 +295,15 @@ class Figure:
         Alternative text.
     wide : bool
         Let the figure use the page's full width.
+
+    Examples
+    --------
+    >>> svg = b'<svg width="10" height="10"/>'
+    >>> fig = Figure(name="step", data=svg, mime="image/svg+xml", alt="step response")
+    >>> fig.data_uri()[:26]
+    'data:image/svg+xml;base64,'
+    >>> fig.render(1).startswith('<figure class="figure wide" id="fig-step"><img src="data:image/svg+xml')
+    True
     """
 
     name: str
@@ -283,7 +336,14 @@ class Figure:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Section:
-    """A titled section; ``anchor`` is its id (used by the table of contents)."""
+    """A titled section; ``anchor`` is its id (used by the table of contents).
+
+    Examples
+    --------
+    >>> s = Section(title="Fit", anchor="fit", blocks=(Paragraph(parts=("text",)),))
+    >>> s.render()
+    '<section id="fit"><h2>Fit</h2><p>text</p></section>'
+    """
 
     title: str
     anchor: str
@@ -333,6 +393,15 @@ class Page:
         Small key/value facts shown in the header (tool version, date, inputs).
     footer : str
         Text at the bottom of the page.
+
+    Examples
+    --------
+    >>> fig = Figure(name="fit", data=b"(png bytes)")
+    >>> page = Page(title="Pilot A", sections=(Section(title="Fit", anchor="fit", blocks=(fig,)),))
+    >>> [f.name for f in page.figures()]
+    ['fit']
+    >>> "<title>Pilot A</title>" in render_page(page)
+    True
     """
 
     title: str

@@ -35,6 +35,16 @@ class BatchProgress:
 
     ``kind`` is "start" (``total`` tasks to run, ``skipped`` already done), "row" (one more task
     done; ``file`` and ``status`` of its row) or "stage" (``text`` says what starts now).
+
+    Examples
+    --------
+    >>> events = []
+    >>> def progress(event):
+    ...     if event.kind == "row":
+    ...         events.append((event.done, event.total, event.status))
+    >>> progress(BatchProgress(kind="row", done=1, total=3, file="a.csv", status="ok"))
+    >>> events
+    [(1, 3, 'ok')]
     """
 
     kind: str
@@ -79,6 +89,18 @@ class BatchResult:
         "inline", "process-pool" or "dask".
     workers : int
         Worker processes (Dask: worker threads).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies import make_study
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> st = make_study(d / "rec", n_pilots=1, n_trials=2, duration_s=10.0, rate_hz=20.0)
+    >>> res = run_batch(st.folder, out=d / "results.csv", workers=1, handle_signals=False)
+    >>> res.n_files, res.n_ok, res.n_error, res.backend
+    (2, 2, 0, 'inline')
+    >>> run_batch(st.folder, out=d / "results.csv", workers=1, handle_signals=False).n_skipped
+    2
     """
 
     path: str
@@ -109,7 +131,13 @@ class BatchResult:
 
 
 def joint_path(path: str | os.PathLike[str]) -> Path:
-    """Where the joint-fit table of the results table at ``path`` goes (``<stem>_joint<ext>``)."""
+    """Where the joint-fit table of the results table at ``path`` goes (``<stem>_joint<ext>``).
+
+    Examples
+    --------
+    >>> joint_path("out/results.csv").as_posix()
+    'out/results_joint.csv'
+    """
     p = Path(path)
     return p.with_name(f"{p.stem}_joint{p.suffix}")
 

@@ -58,6 +58,15 @@ class StudyItem:
         pattern given; the batch turns it into an error row.
     note : str
         How the identifiers were found (e.g. "no pattern matched: pilot taken from the file name").
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "p01_trial03.csv").write_text("time,input,output\\n0,0,0\\n")
+    >>> item = discover(d, pattern="p{pilot}_trial{trial}")[0]
+    >>> item.pilot, item.trial, item.problem
+    ('01', '03', '')
     """
 
     file: str
@@ -152,6 +161,16 @@ def find_files(source: str | os.PathLike[str], *, extensions: Sequence[str] = RE
     ------
     FileFormatError
         When ``source`` names nothing or no recording is found.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> for name in ("a.csv", "sub/b.csv", ".hidden.csv", "notes.json"):
+    ...     (d / name).parent.mkdir(exist_ok=True)
+    ...     _ = (d / name).write_text("time,input,output\\n")
+    >>> [p.relative_to(d).as_posix() for p in find_files(d)]
+    ['a.csv', 'sub/b.csv']
     """
     src = str(source)
     skip = {os.path.abspath(p) for p in exclude}

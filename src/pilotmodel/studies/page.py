@@ -41,7 +41,22 @@ _SYM = {"K": "K", "T1": "T1", "T2": "T2", "T3": "T3", "tau": "τ"}
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class StudyOutput:
-    """The files a study wrote and the statistics behind them."""
+    """The files a study wrote and the statistics behind them.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": 0.3 + 0.01 * i * (p == "b"),
+    ...                        "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 4)]
+    >>> out = write_study(ResultsTable(rows=tuple(rows)), tempfile.mkdtemp(), plots=False)
+    >>> [pathlib.Path(f).name for f in (out.html, out.json, out.pilots_csv, out.trends_csv)]
+    ['study.html', 'study.json', 'pilots.csv', 'trends.csv']
+    >>> len(out.stats.pilots)
+    2
+    """
 
     html: str
     json: str
@@ -233,6 +248,17 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
     Returns
     -------
     StudyOutput
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies import make_study, read_results, run_batch
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> st = make_study(d / "rec", n_pilots=2, n_trials=3, duration_s=10.0, rate_hz=20.0)
+    >>> res = run_batch(st.folder, out=d / "r.csv", workers=1, handle_signals=False)
+    >>> out = write_study(read_results(res.path), d / "study", plots=False)
+    >>> pathlib.Path(out.html).name, out.stats.n_ok
+    ('study.html', 6)
     """
     stats = analyze(table, alpha=alpha, by=by, outlier_z=outlier_z)
     out = Path(out_dir)

@@ -48,7 +48,17 @@ Worker = Callable[[T], list[Row]]
 
 
 class StopFlag:
-    """A flag set by a signal handler (or by the caller) to ask the runner to stop."""
+    """A flag set by a signal handler (or by the caller) to ask the runner to stop.
+
+    Examples
+    --------
+    >>> flag = StopFlag()
+    >>> flag.requested
+    False
+    >>> flag.set("interrupted (Ctrl-C)")
+    >>> flag.requested, flag.reason
+    (True, 'interrupted (Ctrl-C)')
+    """
 
     def __init__(self) -> None:
         self._event = threading.Event()

@@ -181,7 +181,22 @@ class Finding:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class StudyStats:
-    """Everything :func:`analyze` found.  ``to_dict()`` gives the ``study.json`` content."""
+    """Everything :func:`analyze` found.  ``to_dict()`` gives the ``study.json`` content.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": 0.5 - 0.05 * i + 0.001 * i * i,
+    ...                        "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> stats.n_ok, [p.pilot for p in stats.pilots]
+    (10, ['a', 'b'])
+    >>> round(stats.trend("a", "tau").slope, 3)
+    -0.044
+    """
 
     alpha: float
     outlier_z: float

@@ -176,7 +176,18 @@ ResultsStore = CsvStore | ParquetStore
 
 
 def open_store(path: str | os.PathLike[str], *, fmt: str | None = None) -> ResultsStore:
-    """Open (or create) the results table at ``path`` for appending; ``fmt`` "csv" or "parquet"."""
+    """Open (or create) the results table at ``path`` for appending; ``fmt`` "csv" or "parquet".
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies.table import empty_row
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "results.csv"
+    >>> with open_store(path) as store:
+    ...     store.append([empty_row() | {"file": "a.csv", "K": 0.5, "status": "ok"}])
+    >>> read_results(path).files()
+    ('a.csv',)
+    """
     kind = output_format(path, fmt)
     if Path(path).is_dir():
         raise ParameterError(f"--out {os.fspath(path)!r} is a folder; give a .csv or .parquet file")

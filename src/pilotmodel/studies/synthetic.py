@@ -55,7 +55,17 @@ class SyntheticTrial:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class SyntheticStudy:
-    """A folder of simulated recordings; ``trials`` holds the true parameters of each."""
+    """A folder of simulated recordings; ``trials`` holds the true parameters of each.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> st = make_study(tempfile.mkdtemp(), n_pilots=2, n_trials=2, duration_s=10.0, rate_hz=20.0)
+    >>> len(st.trials), st.trials[0].pilot
+    (4, 'p01')
+    >>> st.truth(st.trials[0].file) == st.trials[0].params
+    True
+    """
 
     folder: str
     trials: tuple[SyntheticTrial, ...]

@@ -46,6 +46,16 @@ class BatchSpec:
         With ``step_trial``: seconds kept before the step's onset.
     fit_spec : FitSpec or None
         Options of the fit (bounds, fixed parameters, offsets); None for the defaults.
+
+    Examples
+    --------
+    >>> from pilotmodel.identify import FitSpec
+    >>> spec = BatchSpec(nan_policy="drop", fit_spec=FitSpec(fixed={"tau": 0.3}))
+    >>> spec.nan_policy, dict(spec.fit_spec.fixed)
+    ('drop', {'tau': 0.3})
+    >>> import pickle
+    >>> pickle.loads(pickle.dumps(spec)).fit_spec.fixed["tau"]    # travels to worker processes
+    0.3
     """
 
     input_format: str | None = None
