@@ -242,10 +242,12 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"delay: {d.delay.kind} order {d.delay.order} ({r.delay.reason})")
     rz = r.realized
+    coefficients = ", ".join(
+        f"{k} = {v:.5g} ({rz.coefficient_errors[k]:+.2%})" for k, v in rz.coefficients.items()
+    )
     print(
-        "realized coefficients: "
-        + ", ".join(f"{k} = {v:.5g} ({rz.coefficient_errors[k]:+.2%})" for k, v in rz.coefficients.items())
-        + f"; delay {rz.delay:.5g} s; response deviation {rz.response_deviation:.2%}"
+        (f"realized coefficients: {coefficients}; " if coefficients else "realized: ")
+        + f"delay {rz.delay:.5g} s; response deviation {rz.response_deviation:.2%}"
     )
     if r.spice is not None:
         s = r.spice
