@@ -16,6 +16,10 @@ tau = 0.66667 s), E96 resistors, E24 capacitors:
 3. Monte Carlo, 200 runs (R 1 %, C 5 %): ngspice runs (single-pole op-amps, one process,
    ``alter``) vs the analytic (exact rational) evaluation of the same draws: time per run and
    agreement of the error figures.
+4. The cascade topology on models of other structures (precision, gain-nm, lead-nm, a third
+   order with a right-half-plane zero) and on the paper's model: op-amps, response deviation of
+   the snapped values, ngspice NRMSE (TL072 macromodel) against the same rational delay and the
+   exact delay.
 """
 
 from __future__ import annotations
@@ -39,8 +43,9 @@ from pilotmodel.circuits import (
     synthesize,
     verify_spice,
 )
+from pilotmodel.circuits.target import RationalModel
 from pilotmodel.delay import model_factors, pade, pade_approximation, simulate_factors, step_window
-from pilotmodel.model import PilotCoeffs
+from pilotmodel.model import PilotCoeffs, get_structure
 from pilotmodel.simulation import simulate_tf
 
 PAPER = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
@@ -138,12 +143,41 @@ def mc_section(runner: NgspiceRunner) -> None:
     print()
 
 
+def cascade_section(runner: NgspiceRunner) -> None:
+    print("## 4. Cascade topology (any num/den), default step input, TL072 macromodel\n")
+    print("| model | order | op-amps | delay order | response deviation | NRMSE vs rational | NRMSE vs exact "
+          "| ngspice s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    models = {
+        "precision K=3 TL=0.5 TI=1 wn=12 z=0.3 tau=0.2": get_structure("precision").model(
+            K=3.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2),
+        "gain-nm K=2 wn=10 z=0.2 tau=0.15": get_structure("gain-nm").model(K=2.0, omega_nm=10.0, zeta_nm=0.2,
+                                                                             tau=0.15),
+        "lead-nm K=1.5 TL=0.3 wn=8 z=0.5 tau=0.25": get_structure("lead-nm").model(
+            K=1.5, TL=0.3, omega_nm=8.0, zeta_nm=0.5, tau=0.25),
+        "(6 - 2s)/((s+1)(s+2)(s+3)) tau=0.3": RationalModel(
+            num=[-2.0, 6.0], den=np.polymul([1, 1], np.polymul([1, 2], [1, 3])), tau=0.3),
+        "paper's model": PAPER,
+    }
+    for name, m in models.items():
+        d = synthesize(m, SynthesisSpec(topology="cascade"))
+        rec = default_input(m)
+        v = verify_spice(d, rec.t, rec.u, runner=runner, opamp=OpAmpModel.named("TL072"), ac=False)
+        print(
+            f"| {name} | {len(d.target.den) - 1} | {d.n_opamps} | {d.delay.order} | "
+            f"{realized(d).response_deviation:.2e} | {v.nrmse_vs_rational:.2e} | {v.nrmse_vs_exact:.3f} | "
+            f"{v.elapsed:.2f} |"
+        )
+    print()
+
+
 def main() -> None:
     limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     runner = NgspiceRunner(timeout=600)
     delay_section()
     spice_section(runner)
     mc_section(runner)
+    cascade_section(runner)
 
 
 if __name__ == "__main__":
