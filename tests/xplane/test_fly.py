@@ -14,6 +14,7 @@ from pilotmodel.io import read_csv
 from pilotmodel.model import get_structure
 from pilotmodel.xplane import FakeXPlane, PilotController, SessionSpec, open_udp, parse_event, run_session
 from pilotmodel.xplane.channels import OVERRIDE_PITCH, YOKE_PITCH
+from pilotmodel.xplane.fly import OnlineTransfer
 from tests.conftest import PAPER_PARAMS as PAPER
 
 pytestmark = pytest.mark.jsbsim    # the fake X-Plane flies JSBSim
@@ -82,23 +83,50 @@ def test_writes_reach_xplane(flight: dict[str, Any]) -> None:
     assert not flight["summary"].marked
 
 
-def test_any_second_order_structure_flies() -> None:
-    coeffs = PAPER.to_coeffs()
-    m = get_structure("coeffs").model(A1=coeffs.A1, A2=coeffs.A2, A3=coeffs.A3, A4=coeffs.A4, tau=coeffs.tau)
+@pytest.mark.parametrize("tau", [0.2, 0.23456, 0.0, 0.004])
+def test_any_structure_is_stepped_exactly(tau: float) -> None:
+    """OnlineTransfer (any num/den/tau) against the batch exact simulation, fractional and whole delays."""
+    m = get_structure("precision").model(K=1.5, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=tau)
+    t = np.arange(1500) * 0.01
+    u = np.cumsum(np.random.default_rng(3).standard_normal(t.size)) * 0.05
+    u[0] = 0.0
+    s = OnlineTransfer(m.num, m.den, m.tau, dt=0.01, n_samples=t.size)
+    ahead = []
+    y = []
+    for k in range(t.size):
+        y.append(s.push(u[k]))
+        ahead.append(s.next_output())
+    ref = simulate(m, t, u).y
+    np.testing.assert_allclose(y, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+    # the output one step ahead, when the delay already fixes it, is the next output
+    known = [(k, a) for k, a in enumerate(ahead[:-1]) if a is not None]
+    assert (len(known) > 0) == (tau > 0.01)
+    for k, a in known:
+        assert a == pytest.approx(y[k + 1], abs=1e-12)
 
-    class Plain:     # any object with num/den/tau (not monic)
+
+def test_any_structure_flies() -> None:
+    coeffs = PAPER.to_coeffs()
+
+    class Plain:     # any object with num/den/tau (den not monic)
         num = (3.0 * coeffs.A3, 3.0 * coeffs.A4)
         den, tau = (3.0, 3.0 * coeffs.A1, 3.0 * coeffs.A2), coeffs.tau
 
     outs = []
-    for model in (PAPER, m, Plain()):
+    for model in (PAPER, Plain()):
         c = PilotController(model, rate_hz=50.0, duration_s=5.0)
         outs.append([c.step(k / 50, 0.0 if k == 0 else 1.0, 0.0)[0] for k in range(200)])
-    np.testing.assert_allclose(outs[1], outs[0], rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(outs[2], outs[0], rtol=1e-12, atol=1e-15)
+    # OnlinePilot (the paper's structure) and OnlineTransfer agree
+    np.testing.assert_allclose(outs[1], outs[0], rtol=1e-10, atol=1e-13)
     hi = get_structure("precision").model(K=1.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
-    with pytest.raises(ParameterError, match="degree 3 cannot be stepped online"):
-        PilotController(hi)
+    c = PilotController(hi, rate_hz=50.0, duration_s=5.0)
+    y = [c.step(k / 50, 0.0 if k == 0 else 1.0, 0.0)[0] for k in range(250)]
+    t = np.arange(250) / 50
+    ref = simulate(hi, t, np.where(t > 0, 1.0, 0.0)).y
+    assert y[10] == 0.0 and y[11] > 0.0
+    np.testing.assert_allclose(y, ref, rtol=0, atol=1e-9)
+    with pytest.raises(ParameterError, match="has no num, den and tau"):
+        PilotController(object())
 
 
 def test_interpolates_between_rows_off_the_grid() -> None:
