@@ -1,0 +1,378 @@
+"""Closed-loop identification with the recorded external signal: direct PEM or two stages.
+
+When the pilot closes the loop, the remnant moves the aircraft, so the pilot's input is
+correlated with the noise on its output and a direct output-error fit (a fixed, white noise
+model) is biased (Forssell & Ljung, "Closed-loop identification revisited", Automatica 35(7),
+1999).  A signal from outside the loop (the instructor's altitude events; a tracking task's
+target and disturbance) is not moved by the remnant.  Three ways to use it are implemented:
+
+* ``"pem"`` — the direct prediction-error method: the output error filtered by an AR model of
+  the remnant, refined on the prediction errors (``FitSpec(noise="ar")``).  Consistent in closed
+  loop when the noise model holds the remnant's spectrum and the external signal makes the data
+  informative (Forssell & Ljung 1999); the external signal is checked to excite the loop.  Here
+  it is also the maximum-likelihood estimate: the pilot's input depends only on past outputs, so
+  the likelihood of the outputs given the input is that of the whole record.
+* ``"projection"`` — two stages for multisine forcing on whole periods of the record: the
+  input's DFT kept at the forcing bins (the part the external signals explain, free of remnant;
+  Forssell & Ljung, IEEE TAC 45(11), 2000), then the pilot fitted from it (Van den Hof &
+  Schrama, Automatica 29(6), 1993).  No noise model is needed.
+* ``"loop"`` — two stages for events (``u = c r + w``): ``c`` read at the input's jump with
+  the event, ``w``, the aircraft's response to the pilot's output (driven by the remnant but with
+  no noise of its own), fitted by an output-error model (Steiglitz-McBride iterations), and the
+  input ``u_hat = c r + P[G u_hat]`` the loop would have had without remnant, iterated with the
+  pilot estimate G; then the pilot fitted from ``u_hat``.
+
+Chosen by measurement (BENCHMARKS.md, Closed loop), on JSBSim trials of the paper's protocol:
+the two-stage fit of one altitude drop throws away the excitation that the remnant itself puts
+into the loop; even with the exact noise-free input (computed with the true pilot) its median
+errors at remnant 0.05 were T1 -25 %, T2 +37 %, T3 -14 % over 8 trials, worse than the direct
+fits.  The direct PEM uses all of the input's power and was the most accurate, so ``"auto"``
+uses it for events and for multisines alike; the two-stage fits stay available (they need no
+model of the remnant, which matters when its spectrum is not AR).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import replace as dc_replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
+from scipy.signal import lfilter
+
+from ..errors import DataError, ParameterError
+from ..signals import Recording
+from .fit import fit
+from .result import FitResult
+from .spec import FitSpec
+
+__all__ = ["DEFAULT_EXTERNAL", "LoopModel", "external_columns", "fit_closed_loop", "fit_recordings",
+           "loop_input", "loop_model", "projected_input"]
+
+Method = Literal["auto", "pem", "projection", "loop"]
+
+#: External-signal columns looked for when none is named: the drop protocol's events, then a
+#: tracking task's forcing functions.
+DEFAULT_EXTERNAL: tuple[tuple[str, ...], ...] = (("event_ft",), ("target", "disturbance"), ("ft", "fd"),
+                                                 ("ft",))
+
+
+def external_columns(rec: Recording, external_col: str | Sequence[str] | None = None) -> tuple[str, ...]:
+    """The external-signal columns of ``rec``: the named ones (comma-separated or a sequence), or
+    the first of :data:`DEFAULT_EXTERNAL` present; () when there is none.
+
+    Examples
+    --------
+    >>> r = Recording(t=np.arange(4.0), u=np.zeros(4), y=np.zeros(4), channels={"event_ft": np.zeros(4)})
+    >>> external_columns(r)
+    ('event_ft',)
+    """
+    where = rec.provenance.file or "recording"
+    if external_col is not None:
+        names = tuple(s.strip() for s in (external_col.split(",") if isinstance(external_col, str)
+                                          else external_col) if s.strip())
+        if not names:
+            raise ParameterError("external_col names no column")
+        missing = [n for n in names if n not in rec.channels]
+        if missing:
+            raise DataError(f"{where}: no external-signal column {missing[0]!r} (channels: "
+                            f"{', '.join(sorted(rec.channels)) or 'none'})")
+        return names
+    for group in DEFAULT_EXTERNAL:
+        if all(n in rec.channels for n in group):
+            return group
+    return ()
+
+
+def _line_bins(x: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """The DFT bins of a line spectrum (whole periods of the record), or None if ``x`` is not one."""
+    X = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
+    X[0] = 0.0
+    top = float(X.max())
+    if top <= 0.0:
+        return None
+    keep = X > 1e-10 * top
+    if keep.sum() > max(64, X.size // 20) or X[~keep].sum() > 1e-8 * X.sum():
+        return None
+    return np.flatnonzero(keep).astype(np.int64)
+
+
+def projected_input(rec: Recording, columns: Sequence[str]) -> NDArray[np.float64]:
+    """Stage 1 for multisine forcing: the input kept at the external signals' DFT bins.
+
+    Raises
+    ------
+    DataError
+        When an external signal is not a line spectrum on whole periods of the record.
+
+    Examples
+    --------
+    >>> t = np.arange(1000) * 0.01
+    >>> f = np.sin(2 * np.pi * 3 * t / 10.0)
+    >>> u = 0.5 * f + 0.1 * np.sin(2 * np.pi * 7 * t / 10.0)      # a line the forcing does not have
+    >>> r = Recording(t=t, u=u, y=u, channels={"ft": f})
+    >>> bool(np.allclose(projected_input(r, ["ft"]), 0.5 * f))
+    True
+    """
+    where = rec.provenance.file or "recording"
+    bins: set[int] = set()
+    for c in columns:
+        b = _line_bins(np.asarray(rec.channels[c], dtype=float))
+        if b is None:
+            raise DataError(f"{where}: external signal {c!r} is not a multisine on whole periods of the "
+                            "record; the projection needs one (use method='loop' for events)")
+        bins.update(int(k) for k in b)
+    U = np.fft.rfft(rec.u)
+    mask = np.zeros(U.size, dtype=bool)
+    mask[sorted(bins)] = True
+    mask[0] = True                   # keep the mean (the fit estimates offsets)
+    return np.asarray(np.fft.irfft(np.where(mask, U, 0.0), rec.n_samples), dtype=np.float64)
+
+
+class LoopModel:
+    """What the loop does to the pilot's input: ``u = c r + P[y]`` (P discrete, strictly proper).
+
+    Attributes
+    ----------
+    c : float
+        The input's jump per unit of the external signal.
+    b, a : ndarray
+        P's numerator and denominator in ``z^-1`` (``b[0] = 0``).
+    order : int
+    rel_error : float
+        RMS simulation error of ``P[y]`` against ``w = u - c r``, relative to ``w``'s rms.
+    """
+
+    __slots__ = ("a", "b", "c", "order", "rel_error")
+
+    def __init__(self, c: float, b: NDArray[np.float64], a: NDArray[np.float64], order: int,
+                 rel_error: float) -> None:
+        self.c, self.b, self.a, self.order, self.rel_error = c, b, a, order, rel_error
+
+
+def _arx(y: NDArray[np.float64], w: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64],
+                                                                          NDArray[np.float64]]:
+    N = w.size
+    Phi = np.column_stack([-w[n - i:N - i] for i in range(1, n + 1)]
+                          + [y[n - j:N - j] for j in range(1, n + 1)])
+    th, *_ = np.linalg.lstsq(Phi, w[n:], rcond=None)
+    return np.r_[0.0, th[n:]], np.r_[1.0, th[:n]]
+
+
+def _stable(a: NDArray[np.float64]) -> bool:
+    return bool(np.all(np.abs(np.roots(a)) < 1.0 + 1e-6))
+
+
+def loop_model(rec: Recording, column: str, *, orders: Sequence[int] = (2, 3, 4, 5, 6),
+               iterations: int = 25) -> LoopModel:
+    """Stage 1 for events: ``c`` from the jumps, ``P`` by Steiglitz-McBride (output error).
+
+    Raises
+    ------
+    DataError
+        No event in the column, or the input does not jump with it.
+    """
+    where = rec.provenance.file or "recording"
+    r = np.asarray(rec.channels[column], dtype=float)
+    u, y = np.asarray(rec.u, dtype=float), np.asarray(rec.y, dtype=float)
+    dr = np.diff(r)
+    k = np.flatnonzero(dr != 0.0) + 1
+    if k.size == 0:
+        raise DataError(f"{where}: the external signal {column!r} never changes: nothing to identify from")
+    big = k[np.argmax(np.abs(dr[k - 1]))]
+    jump = u[big] - u[big - 1]
+    if big >= 2 and r[big - 1] == r[big - 2]:
+        jump -= u[big - 1] - u[big - 2]          # less the smooth part's own step (w is continuous)
+    c = float(jump / (r[big] - r[big - 1]))
+    if not math.isfinite(c) or c == 0.0:
+        raise DataError(f"{where}: the input does not jump with the external signal {column!r}")
+    w = u - c * r                    # the aircraft's part, from rest at the trim (y = 0 there)
+    sw = float(np.std(w)) or 1.0
+    best: LoopModel | None = None
+    for n in orders:
+        b, a = _arx(y, w, n)
+        for _ in range(iterations):
+            if not _stable(a):
+                break
+            yf, wf = lfilter([1.0], a, y), lfilter([1.0], a, w)
+            b2, a2 = _arx(yf, wf, n)
+            if not _stable(a2):
+                break
+            b, a = b2, a2
+        if not _stable(a):
+            continue
+        err = float(np.sqrt(np.mean((lfilter(b, a, y) - w) ** 2))) / sw
+        if best is None or err < 0.7 * best.rel_error:
+            best = LoopModel(c, b, a, n, err)
+    if best is None:
+        raise DataError(f"{where}: no stable model of the loop from the output to the input was found")
+    return best
+
+
+def _impulse(model: object, n: int, dt: float) -> NDArray[np.float64]:
+    """Response to one sample of 1 read linearly between samples (a full hat: put at the second
+    sample, since the first would be a jump from the zero before the record)."""
+    from ..simulation import simulate
+    t = np.arange(n + 1) * dt
+    d = np.zeros(n + 1)
+    d[1] = 1.0
+    return np.asarray(simulate(model, t, d).y[1:], dtype=np.float64)  # type: ignore[arg-type]
+
+
+def loop_input(rec: Recording, column: str, lm: LoopModel, pilot: object) -> NDArray[np.float64]:
+    """The noise-free closed-loop input ``u_hat = c r + P[G u_hat]`` for the pilot ``pilot``."""
+    n = rec.n_samples
+    r = np.asarray(rec.channels[column], dtype=float)
+    g = _impulse(pilot, n, rec.dt)
+    ell = lfilter(lm.b, lm.a, g)              # impulse response of the loop P G (ell[0] = 0)
+    col = -ell
+    col[0] = 1.0
+    # (I - L) u_hat = c r, L lower-triangular Toeplitz
+    idx = np.arange(n)
+    T = np.where(idx[:, None] >= idx[None, :], col[np.abs(idx[:, None] - idx[None, :])], 0.0)
+    return np.asarray(solve_triangular(T, lm.c * r, lower=True, unit_diagonal=True), dtype=np.float64)
+
+
+def _with_input(rec: Recording, u: NDArray[np.float64]) -> Recording:
+    return Recording(t=rec.t, u=u, y=rec.y, input_unit=rec.input_unit, output_unit=rec.output_unit,
+                     provenance=rec.provenance)
+
+
+def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
+                    external_col: str | Sequence[str] | None = None, method: Method = "auto",
+                    structure: str | None = None, iterations: int = 4,
+                    progress: Callable[[int, int], None] | None = None) -> FitResult:
+    """Fit the pilot from closed-loop recordings with their external signal (two stages).
+
+    Parameters
+    ----------
+    recordings : Recording or sequence of Recording
+        ``u`` the pilot's input, ``y`` its output, and the external signal as channel(s).
+    spec : FitSpec, optional
+        Options of the stage-2 fit (structure, bounds, noise model...).
+    external_col : str or sequence of str, optional
+        The external signal's column(s) (comma-separated); default: ``event_ft``, else
+        ``target`` and ``disturbance`` (see :data:`DEFAULT_EXTERNAL`).
+    method : {"auto", "pem", "projection", "loop"}
+        "pem": the direct prediction-error fit (``noise="ar"``: the output error filtered by an AR
+        model of the remnant, refined on the prediction errors), the external signal checked to
+        excite the loop; "projection" and "loop": the two-stage fits of the module notes.
+        "auto" (default): "pem" (the most accurate in the benchmark, for events and multisines).
+    structure : str, optional
+        Overrides ``spec.structure``.
+    iterations : int
+        Most stage-1/stage-2 rounds of the loop method (it stops when the estimate settles).
+    progress : callable, optional
+        ``progress(done, total)`` after each round.
+
+    Returns
+    -------
+    FitResult
+        The stage-2 fit; ``method`` and ``warnings`` say how stage 1 was done.  Its model output
+        and residuals are those of ``u_hat``.
+
+    Raises
+    ------
+    DataError
+        A recording without an external signal, or one stage 1 cannot use.
+
+    Examples
+    --------
+    A pilot ``y = 2 e^(-0.1 s) u`` on a multisine, with loop noise that also moves its input:
+
+    >>> t = np.arange(2000) * 0.01
+    >>> f = sum(np.sin(2 * np.pi * k * t / 20.0 + k) for k in (3, 7, 13, 29, 61, 127, 251))
+    >>> n = np.convolve(np.random.default_rng(0).standard_normal(2000), np.ones(25) / 25, "same")
+    >>> u = f - 0.5 * n                                   # the noise fed back into the input
+    >>> from pilotmodel.simulation import simulate
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=30.0, zeta_nm=0.7, tau=0.1)
+    >>> y = simulate(m, t, u).y + n
+    >>> res = fit_closed_loop(Recording(t=t, u=u, y=y, channels={"ft": f}), structure="gain-nm",
+    ...                       method="projection")
+    >>> round(res.values["K"], 1), round(res.values["tau"], 2)
+    (2.0, 0.1)
+    """
+    spec = spec or FitSpec()
+    if structure is not None:
+        spec = spec.replace(structure=str(structure))
+    recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
+    if not recs:
+        raise ParameterError("fit_closed_loop needs at least one recording, got none")
+    if method not in ("auto", "pem", "projection", "loop"):
+        raise ParameterError(f"method must be 'auto', 'pem', 'projection' or 'loop', got {method!r}")
+    cols = []
+    for r in recs:
+        c = external_columns(r, external_col)
+        if not c:
+            raise DataError(f"{r.provenance.file or 'recording'}: no external-signal column (looked for "
+                            f"{', '.join('+'.join(g) for g in DEFAULT_EXTERNAL)}); name one with "
+                            "external_col")
+        cols.append(c)
+    for r, c in zip(recs, cols, strict=True):
+        if all(np.ptp(np.asarray(r.channels[x], dtype=float)) == 0.0 for x in c):
+            raise DataError(f"{r.provenance.file or 'recording'}: the external signal ({', '.join(c)}) never "
+                            "changes: nothing from outside excites the loop, closed-loop data are not "
+                            "informative about the pilot")
+    if method in ("auto", "pem"):
+        res = fit(recs, spec.replace(noise="ar"))
+        note = (f"closed loop: direct prediction-error fit (AR model of the remnant) on the loop excited by "
+                f"the external signal {', '.join(cols[0])}")
+        return dc_replace(res, method=f"closed-loop PEM; {res.method}", warnings=(*res.warnings, note))
+    kinds = []
+    for r, c in zip(recs, cols, strict=True):
+        kind = method
+        if kind == "loop" and len(c) != 1:
+            raise DataError(f"{r.provenance.file or 'recording'}: the loop method takes one external "
+                            f"column (events), got {', '.join(c)}")
+        kinds.append(kind)
+    if all(k == "projection" for k in kinds):
+        stage = [_with_input(r, projected_input(r, c)) for r, c in zip(recs, cols, strict=True)]
+        res = fit(stage, spec)
+        note = (f"closed loop, two stages: input projected on the forcing bins of {', '.join(cols[0])} "
+                "(stage 1), then the pilot fitted from it")
+        return dc_replace(res, method=f"two-stage (projection); {res.method}", warnings=(*res.warnings, note))
+    loops = {i: loop_model(r, c[0]) for i, (r, c, k) in enumerate(zip(recs, cols, kinds, strict=True))
+             if k == "loop"}
+    fixed_u = {i: projected_input(r, c) for i, (r, c, k) in enumerate(zip(recs, cols, kinds, strict=True))
+               if k == "projection"}
+    res = fit(recs, spec)
+    done = 0
+    for it in range(max(1, int(iterations))):
+        stage = []
+        for i, r in enumerate(recs):
+            u_hat = fixed_u[i] if i in fixed_u else loop_input(r, cols[i][0], loops[i], res.params)
+            stage.append(_with_input(r, u_hat))
+        new = fit(stage, spec)
+        change = max(abs(new.values[k] - res.values[k]) / max(abs(res.values[k]), 1e-3) for k in new.names)
+        res = new
+        done = it + 1
+        if progress is not None:
+            progress(done, iterations)
+        if change < 1e-3:
+            break
+    worst = max(lm.rel_error for lm in loops.values())
+    note = (f"closed loop, two stages: noise-free input from the external signal {cols[0][0]!r} through a "
+            f"model of the loop (order {max(lm.order for lm in loops.values())}, simulation error "
+            f"{100 * worst:.2g} %), {done} round(s); then the pilot fitted from it")
+    return dc_replace(res, method=f"two-stage (loop model); {res.method}", warnings=(*res.warnings, note))
+
+
+def fit_recordings(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
+                   external_col: str | Sequence[str] | None = None, closed_loop: bool | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> FitResult:
+    """The fit ``pilotmodel fit`` runs: closed loop when the recordings carry an external signal.
+
+    ``closed_loop=None`` (default): :func:`fit_closed_loop` when every recording has the named
+    external column(s) (or one of :data:`DEFAULT_EXTERNAL`), else the direct
+    :func:`~pilotmodel.identify.fit`; True requires the external signal, False always fits directly.
+    A named ``external_col`` that a recording lacks is refused (DataError).
+    """
+    recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
+    have = bool(recs) and all(external_columns(r, external_col) for r in recs)
+    if closed_loop is False or (closed_loop is None and not have and external_col is None):
+        return fit(recs, spec, progress=progress)
+    return fit_closed_loop(recs, spec, external_col=external_col, progress=progress)
