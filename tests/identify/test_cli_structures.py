@@ -99,3 +99,16 @@ def test_compare_unknown_structure_is_refused(track_csv: Path, capsys: pytest.Ca
 def test_cli_structure_list_matches_the_model() -> None:
     from pilotmodel.cli._compare import STRUCTURES
     assert STRUCTURES == STRUCTURE_NAMES
+
+
+def test_model_command_any_structure(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["model", "--structure", "gain-nm", "--set", "K=2,omega_nm=10", "--set", "zeta_nm=0.3",
+                 "--set", "tau=0.2", "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["structure"] == "gain-nm" and obj["den"] == [1.0, 6.0, 100.0] and obj["dc_gain"] == 2.0
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps(obj))
+    assert main(["model", "--model", str(p)]) == 0
+    assert "omega_nm" in capsys.readouterr().out
+    assert main(["model", "--structure", "gain-nm", "--set", "K=2"]) == 2
+    assert "missing omega_nm" in capsys.readouterr().err

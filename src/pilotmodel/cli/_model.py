@@ -26,7 +26,13 @@ def register(sub: Any) -> None:
                      help="coefficient form, paper eq. (2)")
     src.add_argument("--params", nargs=5, type=float, metavar=("K", "T1", "T2", "T3", "TAU"),
                      help="time-constant form, paper eq. (1)")
-    src.add_argument("--model", metavar="FILE.json", help="a model JSON file (either form)")
+    src.add_argument("--model", metavar="FILE.json", help="a model JSON file (any structure)")
+    src.add_argument("--structure", metavar="NAME",
+                     help="a model of another structure (precision, gain-nm, lead-nm, paper, coeffs) "
+                          "with its parameters given by --set")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="with --structure: a parameter value, e.g. --set omega_nm=12 (repeatable, or "
+                        "comma-separated)")
     p.add_argument("--tau", type=float, default=None, help="transport delay in s (with --coeffs)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
@@ -71,10 +77,63 @@ def describe(model: PilotModel) -> dict[str, Any]:
     return out
 
 
+def _structure_model(args: argparse.Namespace) -> Any:
+    from ..model import get_structure
+
+    st = get_structure(args.structure)
+    vals: dict[str, float] = {}
+    for item in args.set:
+        for part in item.split(","):
+            name, sep, val = part.partition("=")
+            try:
+                vals[name.strip()] = float(val)
+            except ValueError:
+                raise ParameterError(f"--set {part!r}: expected NAME=VALUE with a number") from None
+            if not sep:
+                raise ParameterError(f"--set {part!r}: expected NAME=VALUE")
+    return st.model(vals)
+
+
+def _describe_any(model: Any) -> dict[str, Any]:
+    from ..io import model_to_dict
+    from ..model import as_structure_model
+
+    sm = as_structure_model(model)
+    out = model_to_dict(model)
+    out["poles"] = [{"re": float(p.real), "im": float(p.imag)} for p in sm.poles()]
+    out["dc_gain"] = sm.dc_gain
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the model's forms."""
     check_files(args.model)
-    info = describe(model_from_args(args))
+    if args.set and args.structure is None:
+        raise ParameterError("--set goes with --structure")
+    model: Any
+    if args.structure is not None:
+        model = _structure_model(args)
+    elif args.model is not None:
+        from ..io import read_transfer_model
+        model = read_transfer_model(args.model)
+    else:
+        model = model_from_args(args)
+    from ..model import StructureModel
+    if isinstance(model, StructureModel):
+        info = _describe_any(model)
+        if args.json:
+            print_json(info)
+            return 0
+        st = model.structure
+        print(f"Pilot model ({st.name})  F(s) = {st.formula}")
+        for p in st.parameters:
+            print(f"  {p.name:8s} = {model[p.name]:.6g} {p.unit:6s} ({p.description})")
+        print(f"  num = {info['num']}   den = {info['den']}   (descending powers of s)")
+        poles = ", ".join(f"{p['re']:.6g}{p['im']:+.6g}j" if p["im"] else f"{p['re']:.6g}"
+                          for p in info["poles"])
+        print(f"Poles: {poles} rad/s   DC gain: {info['dc_gain']:.6g}")
+        return 0
+    info = describe(model)
     if args.json:
         print_json(info)
         return 0
