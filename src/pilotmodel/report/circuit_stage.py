@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._json import to_jsonable
+from ..allpass import DelayKind
 from ..circuits.files import write_realization
 from ..circuits.realize import Realization, realize
 from ..circuits.schematic import draw_schematic
@@ -94,7 +95,7 @@ class CircuitFacts:
     n_capacitors: int
     opamp: str
     opamp_model: str
-    delay_kind: str
+    delay_kind: DelayKind
     delay_order: int
     series: str
     cap_series: str
