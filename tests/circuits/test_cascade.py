@@ -120,3 +120,27 @@ def test_cli_realizes_a_structure_model_with_the_cascade(tmp_path: Path) -> None
     s = json.loads(r.out)
     assert s["topology"] == "cascade" and s["spice"]["nrmse_vs_rational"] <= 0.01
     assert s["target"]["coefficients"]["den"] == pytest.approx([1.0, 8.2, 151.2, 144.0])
+
+
+@pytest.mark.parametrize("q", [0.4, 1.0, 5.0])
+def test_lowpass_and_bandpass_sections_reach_q_5(q: float) -> None:
+    """The sections a cascade will use for complex poles: Sallen-Key LP and MFB BP up to Q = 5,
+    each against nodal analysis of its own elements (ideal op-amps)."""
+    from pilotmodel.circuits.sections import MfbBandPass, SallenKeyLowPass
+
+    from .mna import stage_elements
+
+    w0 = 3.0
+    den = np.array([1.0, w0 / q, w0 * w0])
+    s = 1j * w0 * np.logspace(-1, 1, 41)
+    for section, num, sign in ((SallenKeyLowPass(), np.array([0.8 * w0 * w0]), 1),
+                               (MfbBandPass(), np.array([1.5 * w0 / q, 0.0]), -1)):
+        built = section.build(SynthesisSpec(), num, den, label="x", src="a", dst="b")
+        assert built.sign == sign and built.in_range
+        h = mna_response(stage_elements(built.stage), s, {"a": 1.0}, "b")
+        target = sign * _h(num, den, s)
+        # E96 x E24 values keep each coefficient within a few 0.01 % (series pairs): 0.08-0.15 % of the
+        # peak response measured; the MFB band-pass at Q = 5 is the exception (3.7 % measured: near its
+        # peak a coefficient error is amplified about 2 Q times)
+        tol = 0.06 if (q > 1 and sign < 0) else 0.005
+        assert np.max(np.abs(h - target)) < tol * np.max(np.abs(target)), (section, q)
