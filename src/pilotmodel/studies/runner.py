@@ -159,13 +159,14 @@ def _exit_with_parent(parent: int) -> None:
             os._exit(3)
 
 
-def _worker_init(parent: int | None = None) -> None:
+def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     limit_blas_threads(1)
-    if parent is not None:
-        threading.Thread(target=_exit_with_parent, args=(parent,), name="pilotmodel-orphan-check",
-                         daemon=True).start()
+    # the parent is the batch (fork) or the batch's fork server (forkserver), which exits with the
+    # batch; either way the worker is re-parented when the batch is gone
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), name="pilotmodel-orphan-check",
+                     daemon=True).start()
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -197,7 +198,7 @@ class _Pool(Generic[T]):
 
     def _start(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                   initializer=_worker_init, initargs=(os.getpid(),))
+                                   initializer=_worker_init)
 
     def restart(self) -> None:
         _terminate(self.executor)
