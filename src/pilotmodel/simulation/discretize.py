@@ -380,8 +380,9 @@ def tf2ss(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[
     return A, B, C, D
 
 
-#: Samples per block in :func:`step_states`.
-_BLOCK = 64
+#: Samples per block in :func:`step_states` (F x Padé [8/8], one BLAS thread: 16 and 32 are
+#: fastest, 4-6x faster than the per-sample loop it replaced at 4e3 and 1e5 samples).
+_BLOCK = 16
 
 
 def step_states(Phi: NDArray[np.float64], drive: NDArray[np.float64], x0: NDArray[np.float64]
