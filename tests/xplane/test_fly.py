@@ -14,7 +14,7 @@ from pilotmodel.io import read_csv
 from pilotmodel.model import get_structure
 from pilotmodel.xplane import FakeXPlane, PilotController, SessionSpec, open_udp, parse_event, run_session
 from pilotmodel.xplane.channels import OVERRIDE_PITCH, YOKE_PITCH
-from pilotmodel.xplane.fly import OnlineTransfer
+from pilotmodel.xplane.fly import _stepper
 from tests.conftest import PAPER_PARAMS as PAPER
 
 pytestmark = pytest.mark.jsbsim    # the fake X-Plane flies JSBSim
@@ -85,12 +85,13 @@ def test_writes_reach_xplane(flight: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize("tau", [0.2, 0.23456, 0.0, 0.004])
 def test_any_structure_is_stepped_exactly(tau: float) -> None:
-    """OnlineTransfer (any num/den/tau) against the batch exact simulation, fractional and whole delays."""
+    """The stepper fly uses for any num/den/tau against the batch exact simulation, fractional and whole
+    delays."""
     m = get_structure("precision").model(K=1.5, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=tau)
     t = np.arange(1500) * 0.01
     u = np.cumsum(np.random.default_rng(3).standard_normal(t.size)) * 0.05
     u[0] = 0.0
-    s = OnlineTransfer(m.num, m.den, m.tau, dt=0.01, n_samples=t.size)
+    s = _stepper(m, dt=0.01, n_samples=t.size)
     ahead = []
     y = []
     for k in range(t.size):
@@ -116,7 +117,7 @@ def test_any_structure_flies() -> None:
     for model in (PAPER, Plain()):
         c = PilotController(model, rate_hz=50.0, duration_s=5.0)
         outs.append([c.step(k / 50, 0.0 if k == 0 else 1.0, 0.0)[0] for k in range(200)])
-    # OnlinePilot (the paper's structure) and OnlineTransfer agree
+    # OnlinePilot (the paper's structure) and LinearPilot agree
     np.testing.assert_allclose(outs[1], outs[0], rtol=1e-10, atol=1e-13)
     hi = get_structure("precision").model(K=1.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
     c = PilotController(hi, rate_hz=50.0, duration_s=5.0)

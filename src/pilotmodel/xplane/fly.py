@@ -6,8 +6,8 @@ interpolation between rows, so X-Plane's frame jitter and a lost packet do not b
 and the model is advanced on that grid by :class:`pilotmodel.flightsim.OnlinePilot` — the same
 exact online stepper the JSBSim experiment uses (exact first-order-hold discretization, exact
 fractional delay, at rest before the first sample); a model of another structure by
-:class:`OnlineTransfer`, the same scheme for any order, built on
-:mod:`pilotmodel.simulation.discretize`. The yoke recorded at row time ``t`` is the model
+:class:`pilotmodel.flightsim.tracking.LinearPilot`, the same scheme for any order, which the
+JSBSim tracking task steps its pilot with. The yoke recorded at row time ``t`` is the model
 output interpolated between ``t_k <= t`` and ``t_(k+1)`` (known ahead whenever ``tau > dt``),
 times ``yoke_gain``, clipped to X-Plane's -1..+1; the yoke *written* is the output at
 ``t_(k+1)``, because X-Plane applies a write at its next frame (``lead``; the output at ``t``
@@ -24,15 +24,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 from ..errors import ParameterError
 from ..flightsim import OnlinePilot
-from ..simulation.discretize import delayed_readout, split_delay, step_matrices, tf2ss
+from ..flightsim.tracking import LinearPilot
 from .channels import OVERRIDE_PITCH, YOKE_PITCH
 from .protocol import encode_dref
 
-__all__ = ["OnlineTransfer", "PilotController"]
+__all__ = ["PilotController"]
 
 #: The override is written again this often (wall clock), s.
 OVERRIDE_EVERY_S = 1.0
@@ -41,89 +39,14 @@ OVERRIDE_EVERY_S = 1.0
 _SNAP = 1e-3
 
 
-class OnlineTransfer:
-    """Any ``num/den e^(-tau s)`` advanced one sample at a time, exactly (the OnlinePilot scheme).
-
-    Composed of the toolkit's one discretization (:mod:`pilotmodel.simulation.discretize`):
-    the controllable realization (:func:`~pilotmodel.simulation.discretize.tf2ss`), the
-    first-order-hold recursion ``x_(k+1) = Phi x_k + Ga u_k + Gb u_(k+1)``
-    (:func:`~pilotmodel.simulation.discretize.step_matrices`) and the exact fractional delay
-    (:func:`~pilotmodel.simulation.discretize.split_delay`,
-    :func:`~pilotmodel.simulation.discretize.delayed_readout`): ``y_k = y0(t_k - tau)`` read from
-    the state ``shift`` samples back.  At rest with zero input before the first sample, as
-    :class:`pilotmodel.flightsim.OnlinePilot`, which it generalizes to any order (that one
-    takes the paper's second-order structure only).
-
-    Examples
-    --------
-    >>> from pilotmodel.model import get_structure
-    >>> m = get_structure("precision").model(K=1.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
-    >>> s = OnlineTransfer(m.num, m.den, m.tau, dt=0.01, n_samples=2000)
-    >>> y = [s.push(0.0 if k == 0 else 1.0) for k in range(2000)]
-    >>> y[20], y[21] > 0.0, round(y[-1], 6)          # nothing before tau = 20 samples; then K
-    (0.0, True, 1.0)
-    """
-
-    def __init__(self, num: Any, den: Any, tau: float, *, dt: float, n_samples: int) -> None:
-        A, B, C, D = tf2ss(num, den)
-        if not (math.isfinite(tau) and tau >= 0.0):
-            raise ParameterError(f"tau must be a finite number >= 0, got {tau!r}")
-        self.dt = float(dt)
-        sm = step_matrices(A, B, self.dt, hold="linear")
-        self._phi, self._ga, self._gb = sm.Phi, sm.Ga[:, 0], sm.Gb[:, 0]
-        split = split_delay(tau, self.dt)
-        self._shift = split.shift
-        if split.fractional:
-            ro = delayed_readout(A, B, C, float(D[0, 0]), self.dt, split.theta, hold="linear")
-            self._c, self._g0, self._g1 = ro.C[0], ro.g0, ro.g1
-        else:
-            self._c, self._g0, self._g1 = np.asarray(C, float)[0], float(D[0, 0]), 0.0
-        self._n = int(n_samples)
-        self._x = np.zeros((self._n, A.shape[0]))
-        self._u = np.zeros(self._n)
-        self._k = -1
-
-    def push(self, u: float) -> float:
-        """Take the input at the next sample; return the exact output there."""
-        k = self._k + 1
-        if k >= self._n:
-            raise ParameterError(f"the online model holds {self._n} samples; sample {k} is one too many")
-        uk = float(u)
-        if not math.isfinite(uk):
-            raise ParameterError(f"model input must be finite, got {uk!r} at sample {k}")
-        self._u[k] = uk
-        if k > 0:
-            self._x[k] = self._phi @ self._x[k - 1] + self._ga * self._u[k - 1] + self._gb * uk
-        self._k = k
-        return self._output(k)
-
-    def next_output(self) -> float | None:
-        """The output one sample ahead when the delay has already determined it, else None."""
-        j = self._k + 1 - self._shift
-        if j < 0:
-            return 0.0
-        if j + (1 if self._g1 else 0) > self._k:
-            return None
-        return self._output(self._k + 1)
-
-    def _output(self, k: int) -> float:
-        j = k - self._shift
-        if j < 0:
-            return 0.0          # t_k - tau before the first sample: at rest, zero input
-        y = float(self._c @ self._x[j]) + self._g0 * float(self._u[j])
-        return y + self._g1 * float(self._u[j + 1]) if self._g1 else y
-
-
-def _stepper(model: Any, *, dt: float, n_samples: int) -> OnlinePilot | OnlineTransfer:
-    """OnlinePilot for the paper's structure (the stepper of the JSBSim experiment), else OnlineTransfer."""
+def _stepper(model: Any, *, dt: float, n_samples: int) -> OnlinePilot | LinearPilot:
+    """OnlinePilot for the paper's structure (the stepper of the JSBSim experiment), else LinearPilot
+    (the tracking task's stepper for any num/den/tau)."""
     if hasattr(model, "to_coeffs"):
         return OnlinePilot(model, dt=dt, n_samples=n_samples)
-    try:
-        num, den, tau = model.num, model.den, float(model.tau)
-    except (AttributeError, TypeError, ValueError):
-        raise ParameterError(f"xplane fly: the pilot model ({type(model).__name__}) has no num, den and tau"
-                             ) from None
-    return OnlineTransfer(num, den, tau, dt=dt, n_samples=n_samples)
+    if not all(hasattr(model, name) for name in ("num", "den", "tau")):
+        raise ParameterError(f"xplane fly: the pilot model ({type(model).__name__}) has no num, den and tau")
+    return LinearPilot(model, dt=dt, n_samples=n_samples)
 
 
 class PilotController:
@@ -133,7 +56,8 @@ class PilotController:
     ----------
     model : PilotParams, PilotCoeffs or any model with ``num``, ``den``, ``tau``
         The pilot: the paper's structure is stepped by :class:`~pilotmodel.flightsim.OnlinePilot`
-        (as in the JSBSim experiment), any other proper ``num/den`` by :class:`OnlineTransfer`.
+        (as in the JSBSim experiment), any other proper ``num/den`` by
+        :class:`~pilotmodel.flightsim.tracking.LinearPilot` (as in the tracking task).
     rate_hz : float
         Grid rate of the online stepper.
     duration_s : float
