@@ -124,3 +124,23 @@ def test_refusals_and_the_cli_dispatch():
         fit_recordings(r, external_col="nope")
     plain = fit_recordings(Recording(t=t, u=u, y=0.5 * u + 0.01 * np.sin(3 * t)))
     assert "closed-loop" not in plain.method
+
+
+def test_cli_fit_uses_the_external_signal_of_experiment_recordings(tmp_path):
+    import json
+    import subprocess
+    import sys
+    pytest.importorskip("jsbsim")
+    out = tmp_path / "exp"
+    run = [sys.executable, "-m", "pilotmodel"]
+    done = subprocess.run([*run, "experiment", "--trials", "1", "--duration", "30", "--out", str(out),
+                           "--quiet"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    csv = str(out / "p01_trial01.csv")
+    auto = json.loads(subprocess.run([*run, "fit", csv, "--json"], capture_output=True, text=True,
+                                     timeout=300).stdout)
+    assert auto["method"].startswith("closed-loop PEM")
+    assert abs(auto["K"] - 0.7333) < 0.05 * 0.7333 and abs(auto["tau"] - 0.66667) < 0.03
+    direct = json.loads(subprocess.run([*run, "fit", csv, "--json", "--direct"], capture_output=True,
+                                       text=True, timeout=300).stdout)
+    assert "closed-loop" not in direct["method"]

@@ -56,6 +56,13 @@ def register(sub: Any) -> None:
                    help="with --domain frequency: the forcing signal's column (default: the input's "
                         "line spectrum)")
     p.add_argument("--per-trial", action="store_true", help="fit each recording on its own")
+    p.add_argument("--external-col", default=None, metavar="NAME[,NAME]",
+                   help="closed loop: the external signal's column(s) (events, target, disturbance); "
+                        "default: used automatically when the recording has event_ft or target and "
+                        "disturbance (pilotmodel experiment writes them): a prediction-error fit with "
+                        "an AR remnant model, consistent in closed loop")
+    p.add_argument("--direct", action="store_true",
+                   help="fit directly (output error) even when the recording carries an external signal")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="MODEL.json",
                    help="write the fitted model JSON (with std, ci95, metrics); with --per-trial a folder")
@@ -171,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
     """Read, fit, print (and write the model)."""
     check_files(*args.recordings)
     recs = _read(args)  # the files first: a bad one is refused before the fit's heavy imports
-    from ..identify import fit, fit_trials
+    from ..identify.closed_loop import fit_recordings
     from ..identify.spec import STRUCTURE_CHOICES
 
     if args.structure not in STRUCTURE_CHOICES:
@@ -187,7 +194,8 @@ def run(args: argparse.Namespace) -> int:
         prog = Progress(len(recs), "fit", quiet=quiet or len(recs) < 2)
         results = []
         for rec in recs:
-            results.append(fit_trials([rec], spec)[0])
+            results.append(fit_recordings([rec], spec, external_col=args.external_col,
+                                          closed_loop=False if args.direct else None))
             prog.advance(note=Path(rec.provenance.file).name)
         if args.out:
             folder = Path(args.out)
@@ -200,7 +208,9 @@ def run(args: argparse.Namespace) -> int:
             print("\n\n".join(r.summary() for r in results))
         return 0
     prog = Progress(spec.bootstrap, "bootstrap", quiet=quiet or spec.bootstrap == 0)
-    res = fit(recs, spec, progress=lambda done, total: prog.advance())
+    res = fit_recordings(recs, spec, external_col=args.external_col,
+                         closed_loop=False if args.direct else None,
+                         progress=lambda done, total: prog.advance())
     if args.out:
         atomic_write_text(args.out, _model_json(res))
     if args.json:
