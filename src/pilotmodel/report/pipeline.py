@@ -74,6 +74,12 @@ class ReportSpec:
         seconds of the first recording (the Monte Carlo cost grows with the length); None: all of it.
     title : str
         Page title.
+
+    Examples
+    --------
+    >>> spec = ReportSpec(realize=True, spice=False, title="Pilot A")
+    >>> spec.realize, spec.monte_carlo, spec.title
+    (True, 0, 'Pilot A')
     """
 
     fit_spec: FitSpec | None = None
@@ -118,6 +124,20 @@ class Report:
         The circuit stage's result, written beside the report by :func:`write_report`.
     content : ReportContent, optional
         The typed facts the page and the results were made from.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> from pilotmodel.signals import Recording
+    >>> from pilotmodel.simulation import simulate
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 20.0, 0.05)
+    >>> u = np.where(t >= 1.0, 1.0, 0.0)
+    >>> rec = Recording(t=t, u=u, y=simulate(p, t, u).y)
+    >>> rep = make_report([rec], model=p, spec=ReportSpec(title="Pilot A"))
+    >>> rep.fit is None, rep.model == p, "<title>Pilot A</title>" in rep.html
+    (True, True, True)
     """
 
     results: dict[str, Any]
@@ -131,7 +151,15 @@ class Report:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class ReportFiles:
-    """Paths written by :func:`write_report`."""
+    """Paths written by :func:`write_report`.
+
+    Examples
+    --------
+    >>> files = ReportFiles(html=Path("out/report.html"), results=Path("out/results.json"),
+    ...                     figures=(Path("out/figures/fit.png"),))
+    >>> files.html.name, [f.name for f in files.figures], files.circuit
+    ('report.html', ['fit.png'], ())
+    """
 
     html: Path
     results: Path
@@ -328,6 +356,22 @@ def write_report(report: Report, out_dir: str | os.PathLike[str]) -> ReportFiles
 
     Every file is written atomically; the page is written last, so a folder with a
     ``report.html`` holds everything the page refers to.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> from pilotmodel.signals import Recording
+    >>> from pilotmodel.simulation import simulate
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 20.0, 0.05)
+    >>> u = np.where(t >= 1.0, 1.0, 0.0)
+    >>> rec = Recording(t=t, u=u, y=simulate(p, t, u).y)
+    >>> import json, tempfile
+    >>> files = write_report(make_report([rec], model=p), tempfile.mkdtemp())
+    >>> results = json.loads(files.results.read_text())
+    >>> results["source"], sorted(f.name for f in files.figures)[:2]
+    ('given', ['bode.png', 'fit.png'])
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

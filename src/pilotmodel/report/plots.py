@@ -72,7 +72,14 @@ _DASHES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1)))
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Canvas:
-    """A new figure and its axes (row-major), from :func:`new_figure`."""
+    """A new figure and its axes (row-major), from :func:`new_figure`.
+
+    Examples
+    --------
+    >>> c = new_figure(nrows=2, sharex=True)
+    >>> len(c.axes), c.figure.get_size_inches().tolist()
+    (2, [9.0, 6.4])
+    """
 
     figure: Figure
     axes: tuple[Axes, ...]
@@ -101,6 +108,12 @@ def new_figure(*, nrows: int = 1, ncols: int = 1, width: float = 9.0, height: fl
         Share the time (or frequency) axis between rows.
     height_ratios : sequence of float, optional
         Relative row heights.
+
+    Examples
+    --------
+    >>> canvas = new_figure(nrows=1, ncols=2, width=8.0, height=3.0)
+    >>> len(canvas.axes), canvas.figure.get_size_inches().tolist()
+    (2, [8.0, 3.0])
     """
     mpl_figure, canvas_cls = _matplotlib()
     if height is None:
@@ -116,7 +129,15 @@ def new_figure(*, nrows: int = 1, ncols: int = 1, width: float = 9.0, height: fl
 
 
 def figure_png(fig: Figure, *, dpi: int = 110) -> bytes:
-    """Render a figure to PNG bytes (Agg), white background."""
+    """Render a figure to PNG bytes (Agg), white background.
+
+    Examples
+    --------
+    >>> canvas = new_figure()
+    >>> _ = canvas.axes[0].plot([0, 1], [0, 1])
+    >>> figure_png(canvas.figure, dpi=50)[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
     return buf.getvalue()
@@ -165,6 +186,20 @@ def plot_recording(recording: Recording, *, ax: Axes, input_label: str | None = 
     -------
     Axes
         ``ax``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> from pilotmodel.signals import Recording
+    >>> from pilotmodel.simulation import simulate
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 20.0, 0.05)
+    >>> u = np.where(t >= 1.0, 1.0, 0.0)
+    >>> rec = Recording(t=t, u=u, y=simulate(p, t, u).y)
+    >>> ax = plot_recording(rec, ax=new_figure().axes[0])
+    >>> ax.get_xlabel()
+    'time (s)'
     """
     t = recording.t
     if "altitude_dev_ft" in recording.channels:
@@ -213,7 +248,16 @@ def _align_zero(left: Axes, right: Axes) -> None:
 def plot_fit(t: ArrayLike, measured: ArrayLike, model: ArrayLike, *, ax: Axes,
              measured_label: str = "measured yoke", model_label: str = "fitted model",
              ylabel: str = "yoke") -> Axes:
-    """The measured output against the fitted model's response on the same input."""
+    """The measured output against the fitted model's response on the same input.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 10.0, 101)
+    >>> ax = plot_fit(t, np.sin(t), 0.98 * np.sin(t), ax=new_figure().axes[0])
+    >>> len(ax.lines)
+    2
+    """
     tt = np.asarray(t, dtype=float)
     ax.plot(tt, _same_length(tt, "measured", measured), color=COLORS["measured"], linewidth=0.9,
             label=measured_label)
@@ -225,7 +269,16 @@ def plot_fit(t: ArrayLike, measured: ArrayLike, model: ArrayLike, *, ax: Axes,
 
 
 def plot_residuals(t: ArrayLike, residuals: ArrayLike, *, ax: Axes, label: str = "residual") -> Axes:
-    """Residuals (measured − model) against time, with a ±2σ band."""
+    """Residuals (measured − model) against time, with a ±2σ band.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 10.0, 101)
+    >>> ax = plot_residuals(t, 0.01 * np.cos(t), ax=new_figure().axes[0])
+    >>> ax.lines[0].get_ydata().size
+    101
+    """
     tt = np.asarray(t, dtype=float)
     r = _same_length(tt, "residuals", residuals)
     s = float(np.std(r))
@@ -260,6 +313,15 @@ def plot_residual_correlation(residuals: ArrayLike, u: ArrayLike, dt: float, *, 
 
     A good model leaves residuals uncorrelated with past inputs (cross-correlation inside the band
     for positive lags); autocorrelation outside the band shows coloured noise (remnant).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> ax = plot_residual_correlation(rng.standard_normal(500), rng.standard_normal(500), 0.02,
+    ...                                ax=new_figure().axes[0], max_lag_s=1.0)
+    >>> ax.get_xlabel()
+    'lag (s)'
     """
     r = np.asarray(residuals, dtype=float).ravel()
     x = np.asarray(u, dtype=float).ravel()
@@ -292,6 +354,14 @@ def plot_overlay(t: ArrayLike, series: Mapping[str, ArrayLike], *, ax: Axes, yla
 
     Curves get the report's colours and different dash patterns with
     decreasing widths, so that two identical responses both stay visible.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 5.0, 51)
+    >>> ax = plot_overlay(t, {"exact": np.exp(-t), "circuit": np.exp(-1.01 * t)}, ax=new_figure().axes[0])
+    >>> [line.get_label() for line in ax.lines]
+    ['exact', 'circuit']
     """
     tt = np.asarray(t, dtype=float)
     n = len(series)
@@ -308,7 +378,16 @@ def plot_overlay(t: ArrayLike, series: Mapping[str, ArrayLike], *, ax: Axes, yla
 
 def plot_difference(t: ArrayLike, difference: ArrayLike, *, ax: Axes, label: str = "difference",
                     ylabel: str = "difference") -> Axes:
-    """A difference signal against time (e.g. state space − ideal)."""
+    """A difference signal against time (e.g. state space − ideal).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 5.0, 51)
+    >>> ax = plot_difference(t, 1e-3 * np.sin(t), ax=new_figure().axes[0], label="circuit − model")
+    >>> ax.lines[0].get_label()
+    'circuit − model'
+    """
     tt = np.asarray(t, dtype=float)
     d = _same_length(tt, label, difference)
     ax.plot(tt, d, color=COLORS["second"], linewidth=1.0, label=label)
@@ -322,7 +401,16 @@ def plot_difference(t: ArrayLike, difference: ArrayLike, *, ax: Axes, label: str
 
 
 def bode_omega(model: PilotModel, n: int = 500) -> NDArray[np.float64]:
-    """A frequency grid (rad/s) two decades around the model's poles and zero."""
+    """A frequency grid (rad/s) two decades around the model's poles and zero.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> w = bode_omega(p, n=200)
+    >>> w.size, bool(w[0] < 1 / p.T1 < 1 / p.T2 < w[-1])
+    (200, True)
+    """
     c = model.to_coeffs()
     marks = [abs(p) for p in c.poles() if abs(p) > 0]
     if c.A3 != 0:
@@ -335,7 +423,16 @@ def bode_omega(model: PilotModel, n: int = 500) -> NDArray[np.float64]:
 
 
 def plot_bode_magnitude(model: PilotModel, *, ax: Axes, omega: ArrayLike | None = None) -> Axes:
-    """|F(jω)| in dB; a Padé all-pass has magnitude 1, so one curve stands for all."""
+    """|F(jω)| in dB; a Padé all-pass has magnitude 1, so one curve stands for all.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> ax = plot_bode_magnitude(p, ax=new_figure().axes[0])
+    >>> ax.get_ylabel(), ax.get_xscale()
+    ('magnitude (dB)', 'log')
+    """
     w = bode_omega(model) if omega is None else np.asarray(omega, dtype=float)
     mag = 20.0 * np.log10(np.abs(model.freqresp(w, delay=False)))
     ax.semilogx(w, mag, color=COLORS["model"], linewidth=2.0, label="|F(jω)| (delay and Padé: |·| = 1)")
@@ -350,6 +447,14 @@ def plot_bode_phase(model: PilotModel, *, ax: Axes, orders: Sequence[int] = (1, 
     """Phase of F(jω) with the exact delay, without it, and with Padé approximants of the delay.
 
     The axis stops at ``floor_deg`` (the exact delay's phase falls without bound).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> ax = plot_bode_phase(p, ax=new_figure().axes[0], orders=(2, 4))
+    >>> len(ax.lines)            # no delay, exact delay, and one line per Padé order
+    4
     """
     w = bode_omega(model) if omega is None else np.asarray(omega, dtype=float)
     rational = model.freqresp(w, delay=False)
@@ -375,7 +480,16 @@ def plot_bode_phase(model: PilotModel, *, ax: Axes, orders: Sequence[int] = (1, 
 
 def plot_histogram(values: ArrayLike, *, ax: Axes, xlabel: str, limit: float | None = None,
                    bins: int = 30, label: str = "runs") -> Axes:
-    """A histogram of values (e.g. the Monte Carlo error), with an optional limit line."""
+    """A histogram of values (e.g. the Monte Carlo error), with an optional limit line.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> errors = np.random.default_rng(0).uniform(0.0, 0.03, 200)
+    >>> ax = plot_histogram(errors, ax=new_figure().axes[0], xlabel="NRMSE", limit=0.02)
+    >>> ax.get_xlabel(), ax.get_ylabel()
+    ('NRMSE', 'count')
+    """
     v = np.asarray(values, dtype=float).ravel()
     v = v[np.isfinite(v)]
     if v.size == 0:
@@ -408,6 +522,13 @@ def plot_parameter_trials(values: ArrayLike, *, ax: Axes, name: str, low: ArrayL
         The joint estimate over all trials, drawn as a dashed line.
     labels : sequence of str, optional
         Tick labels (trial names).
+
+    Examples
+    --------
+    >>> ax = plot_parameter_trials([0.62, 0.58, 0.55], ax=new_figure().axes[0], name="tau",
+    ...                            low=[0.6, 0.56, 0.53], high=[0.64, 0.6, 0.57], truth=0.6, unit="s")
+    >>> "truth" in [line.get_label() for line in ax.lines]
+    True
     """
     v = np.asarray(values, dtype=float)
     x = np.arange(1, v.size + 1)
