@@ -85,6 +85,7 @@ if TYPE_CHECKING:  # what the type checkers (and IDEs) see: the same names, impo
     from .circuits import NgspiceRunner, Realization, SynthesisSpec, write_realization
     from .circuits import realize as realize_circuit
     from .delay import allpass_cascade, choose_delay, pade_approximation
+    from .demo import DemoSpec, run_demo
     from .flightsim import Experiment, ExperimentSpec, run_experiment, stability
     from .identify import FitResult, FitSpec, fit, fit_trials
     from .io import prepare_step_trial, read_model, read_recording, write_csv, write_model, write_xplane
@@ -98,7 +99,6 @@ if TYPE_CHECKING:  # what the type checkers (and IDEs) see: the same names, impo
         step_response,
     )
     from .report.check import check_report
-    from .demo import DemoSpec, run_demo
     from .report.pipeline import Report, ReportSpec, make_report, write_report
     from .signals import Provenance, Recording, TimeResponse
     from .simulation import realize as realize_state_space
