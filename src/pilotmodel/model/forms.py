@@ -288,11 +288,22 @@ class PilotCoeffs:
         With ``delay=True`` (default) the exact factor e^(-j omega tau) is included.
         """
         w = np.asarray(omega, dtype=np.float64)
-        s = 1j * w
-        h = (self.A3 * s + self.A4) / (s * s + self.A1 * s + self.A2)
+        s = 1j * np.atleast_1d(w)
+        with np.errstate(over="ignore", invalid="ignore"):
+            den = s * s + self.A1 * s + self.A2
+            num = self.A3 * s + self.A4
+            h = num / den
+        far = ~(np.isfinite(den) & np.isfinite(num))
+        if np.any(far):
+            # coefficients near the float range: divide by the pole factors one at a time, so no
+            # intermediate product overflows (s - p_fast is the large one)
+            p_slow, p_fast = self.poles()
+            sf = s[far]
+            with np.errstate(over="ignore", invalid="ignore"):
+                h[far] = (self.A3 * (sf / (sf - p_fast)) + self.A4 / (sf - p_fast)) / (sf - p_slow)
         if delay:
             h = h * np.exp(-s * self.tau)
-        return np.asarray(h, dtype=np.complex128)
+        return np.asarray(h.reshape(w.shape), dtype=np.complex128)
 
     def decomposition(self) -> Decomposition:
         """The BP2 + LP2 split of paper eq. (7)-(8)."""
