@@ -52,7 +52,23 @@ __all__ = [
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class ParamSummary:
-    """One parameter over one pilot's trials: n, mean, sd, median, min, max, mean standard error."""
+    """One parameter over one pilot's trials: n, mean, sd, median, min, max, mean standard error.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> s = stats.pilots[0].params["tau"]
+    >>> s.n, round(s.mean, 4), round(s.min, 4), round(s.max, 4)
+    (5, 0.3496, 0.248, 0.448)
+    """
 
     n: int
     mean: float
@@ -65,7 +81,22 @@ class ParamSummary:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class PilotSummary:
-    """A pilot's trials: how many, their mean fit percent, and each parameter's summary."""
+    """A pilot's trials: how many, their mean fit percent, and each parameter's summary.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> [(p.pilot, p.n_trials, p.mean_fit_percent) for p in stats.pilots]
+    [('a', 5, 90.0), ('b', 5, 90.0)]
+    """
 
     pilot: str
     n_trials: int
@@ -75,7 +106,23 @@ class PilotSummary:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class VarianceComponents:
-    """Between- and within-pilot spread of one parameter (one-way random-effects ANOVA)."""
+    """Between- and within-pilot spread of one parameter (one-way random-effects ANOVA).
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> v = next(v for v in stats.variance if v.param == "tau")
+    >>> v.n_pilots, v.n_trials, v.df_between, v.df_within
+    (2, 10, 1, 8)
+    """
 
     param: str
     n_pilots: int
@@ -103,6 +150,21 @@ class Trend:
     at ``alpha``).  ``theil_sen_slope`` (median of the pairwise slopes) and ``kendall_p`` (Kendall's
     τ test of a monotonic trend) are outlier-resistant checks of the same trend: a least-squares
     trend that one odd trial makes shows as a Theil-Sen slope near zero and a large Kendall p.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> tr = stats.trend("a", "tau")
+    >>> round(tr.slope, 3), tr.direction, tr.p_adjusted < 0.05
+    (-0.05, 'falling', True)
     """
 
     pilot: str
@@ -125,7 +187,23 @@ class Trend:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class PopulationTrend:
-    """The trend of one parameter over all pilots: common within-pilot slope and mean pilot slope."""
+    """The trend of one parameter over all pilots: common within-pilot slope and mean pilot slope.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> pop = next(t for t in stats.population if t.param == "tau")
+    >>> pop.n_pilots, pop.n_trials, round(pop.common_slope, 3)
+    (2, 10, -0.025)
+    """
 
     param: str
     x: str
@@ -148,7 +226,22 @@ class PopulationTrend:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Outlier:
-    """A flagged trial: which file, which quantity, its value and robust z-score, and why."""
+    """A flagged trial: which file, which quantity, its value and robust z-score, and why.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> [(o.pilot, o.trial, o.quantity) for o in stats.outliers if o.quantity == "K"]
+    [('b', '5', 'K')]
+    """
 
     file: str
     pilot: str
@@ -166,6 +259,20 @@ class Finding:
     ``slope`` is per step of ``x``; ``p_value`` is Holm-adjusted for a pilot, the random-effects
     test's for the population; ``n`` counts trials (a pilot) or pilots (the population); ``what``
     says it in words ("transport delay τ falls") and ``text`` is the whole sentence.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> def row(p, i, tau, K=1.0):
+    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
+    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+    ...          for i in range(1, 6)]
+    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> [(f.pilot, f.kind, f.param) for f in stats.findings if f.pilot]
+    [('a', 'learning', 'tau')]
     """
 
     pilot: str

@@ -42,7 +42,13 @@ def _signals_blocked() -> Iterator[None]:
 
 
 def output_format(path: str | os.PathLike[str], fmt: str | None = None) -> str:
-    """Return "csv" or "parquet": ``fmt`` when given, else from the extension of ``path``."""
+    """Return "csv" or "parquet": ``fmt`` when given, else from the extension of ``path``.
+
+    Examples
+    --------
+    >>> output_format("results.csv"), output_format("results.parquet"), output_format("r.txt", "csv")
+    ('csv', 'parquet', 'csv')
+    """
     if fmt is not None:
         if fmt not in ("csv", "parquet"):
             raise ParameterError(f"--format must be csv or parquet, got {fmt!r}")

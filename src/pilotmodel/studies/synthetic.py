@@ -43,7 +43,16 @@ BASE_RANGES: Mapping[str, tuple[float, float]] = {
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class SyntheticTrial:
-    """One simulated recording and the truth behind it."""
+    """One simulated recording and the truth behind it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> study = make_study(tempfile.mkdtemp(), n_pilots=1, n_trials=1, duration_s=10.0, rate_hz=20.0)
+    >>> trial = study.trials[0]
+    >>> trial.pilot, trial.trial, type(trial.params).__name__
+    ('p01', '01', 'PilotParams')
+    """
 
     file: str
     pilot: str
@@ -131,7 +140,19 @@ def altitude_input(t: NDArray[np.float64], *, kind: InputKind = "step", rng: np.
 
 def simulate_trial(params: PilotParams, t: NDArray[np.float64], u: NDArray[np.float64], *,
                    noise: float, rng: np.random.Generator) -> NDArray[np.float64]:
-    """The pilot's output to ``u``: exact response plus white noise of ``noise`` × its SD."""
+    """The pilot's output to ``u``: exact response plus white noise of ``noise`` × its SD.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> t = np.arange(0.0, 20.0, 0.05)
+    >>> u = np.where(t >= 1.0, -1.0, 0.0)
+    >>> y = simulate_trial(p, t, u, noise=0.0, rng=np.random.default_rng(0))
+    >>> round(float(y[-1]), 3)                         # K times the step
+    -0.733
+    """
     y = simulate(params, t, u).y
     return np.asarray(y + noise * float(np.std(y)) * rng.standard_normal(y.size), dtype=np.float64)
 

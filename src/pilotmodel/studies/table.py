@@ -184,7 +184,14 @@ _STR_COLUMNS = frozenset(STR_COLUMNS)
 
 
 def empty_row() -> dict[str, Any]:
-    """A row with every column set to 'not available' (NaN, 0 or ""), as a mutable dict."""
+    """A row with every column set to 'not available' (NaN, 0 or ""), as a mutable dict.
+
+    Examples
+    --------
+    >>> row = empty_row()
+    >>> row["file"], row["status"], row["K"] != row["K"]     # NaN: not available
+    ('', '', True)
+    """
     return StudyRow().to_dict()
 
 
@@ -200,7 +207,16 @@ def _cell(value: Any) -> str:
 
 
 def format_csv_rows(rows: Sequence[Mapping[str, Any]], *, header: bool = False) -> str:
-    """Return ``rows`` as CSV text (``\\n`` line ends), each row complete, floats at full precision."""
+    """Return ``rows`` as CSV text (``\\n`` line ends), each row complete, floats at full precision.
+
+    Examples
+    --------
+    >>> text = format_csv_rows([empty_row() | {"file": "a.csv", "K": 0.1 + 0.2}], header=True)
+    >>> text.splitlines()[0].split(",")[:5]
+    ['file', 'pilot', 'session', 'trial', 'K']
+    >>> text.splitlines()[1].split(",")[:5]
+    ['a.csv', '', '', '', '0.30000000000000004']
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     if header:
@@ -234,6 +250,13 @@ def parse_csv_table(text: str, *, source: str) -> tuple[list[dict[str, Any]], in
     ------
     FileFormatError
         When the header is not the results header or a complete row has the wrong number of cells.
+
+    Examples
+    --------
+    >>> text = format_csv_rows([empty_row() | {"file": "a.csv", "K": 0.5}], header=True)
+    >>> rows, length = parse_csv_table(text + "b.csv,cut sh", source="r.csv")
+    >>> [r["file"] for r in rows], rows[0]["K"], length == len(text)
+    (['a.csv'], 0.5, True)
     """
     if not text:
         return [], 0
@@ -337,6 +360,14 @@ def read_csv_results(path: str | os.PathLike[str]) -> ResultsTable:
     ------
     FileFormatError
         When the file is missing, empty or not a results table.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "r.csv"
+    >>> _ = path.write_text(format_csv_rows([empty_row() | {"file": "a.csv", "status": "ok"}], header=True))
+    >>> read_csv_results(path).files()
+    ('a.csv',)
     """
     p = Path(path)
     try:

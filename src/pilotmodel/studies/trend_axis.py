@@ -34,6 +34,15 @@ def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.floa
 
     ``by`` "trial" or "session" takes the first number in each row's trial (session) name; when a
     name holds no number, or ``by`` is "order", the rows are ranked by session, then trial (1, 2…).
+
+    Examples
+    --------
+    >>> rows = [{"file": "a.csv", "session": "", "trial": "run 3"},
+    ...         {"file": "b.csv", "session": "", "trial": "run 1"}]
+    >>> trend_x(rows, "trial")
+    (array([3., 1.]), 'trial')
+    >>> trend_x(rows, "order")
+    (array([2., 1.]), 'order')
     """
     trial = [_number(r["trial"]) for r in rows]
     sess = [_number(r["session"]) for r in rows]
@@ -55,7 +64,14 @@ def trend_x(rows: Sequence[Mapping[str, Any]], by: str) -> tuple[NDArray[np.floa
 
 
 def pick_axis(by: str, groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> Axis:
-    """The axis to use: ``by`` itself, or for "auto" the trial number (order when pilots have sessions)."""
+    """The axis to use: ``by`` itself, or for "auto" the trial number (order when pilots have sessions).
+
+    Examples
+    --------
+    >>> groups = {"p1": [{"session": "s1", "trial": "1"}, {"session": "s2", "trial": "1"}]}
+    >>> pick_axis("auto", groups), pick_axis("trial", groups)
+    ('order', 'trial')
+    """
     if by not in ("auto", "trial", "session", "order"):
         raise ParameterError(f"--by must be auto, trial, session or order, got {by!r}")
     if by == "trial":

@@ -43,7 +43,15 @@ def holm(p_values: Sequence[float]) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class OlsFit:
-    """Least-squares line ``y = intercept + slope x`` with the slope's standard error and t-test."""
+    """Least-squares line ``y = intercept + slope x`` with the slope's standard error and t-test.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = ols_fit(np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.50, 0.46, 0.41, 0.38]))
+    >>> isinstance(f, OlsFit), round(f.slope, 3), round(f.intercept, 3), f.df
+    (True, -0.041, 0.54, 2)
+    """
 
     slope: float
     intercept: float
@@ -55,7 +63,18 @@ class OlsFit:
 
 
 def ols_fit(x: NDArray[np.float64], y: NDArray[np.float64]) -> OlsFit:
-    """The least-squares line of ``y`` on ``x`` (NaN figures when it is not determined)."""
+    """The least-squares line of ``y`` on ``x`` (NaN figures when it is not determined).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.arange(1.0, 6.0)
+    >>> f = ols_fit(x, 2.0 + 0.5 * x)                  # an exact line: no residual
+    >>> f.slope, f.intercept, f.ssr, f.p
+    (0.5, 2.0, 0.0, 0.0)
+    >>> bool(np.isnan(ols_fit(np.ones(3), x[:3]).slope))   # x does not vary: not determined
+    True
+    """
     n = x.size
     xm, ym = float(x.mean()), float(y.mean())
     sxx = float(np.sum((x - xm) ** 2))
@@ -74,7 +93,14 @@ def ols_fit(x: NDArray[np.float64], y: NDArray[np.float64]) -> OlsFit:
 
 
 def t_test(est: float, se: float, df: int) -> tuple[float, float]:
-    """(t, two-sided p) of ``est / se`` on ``df`` degrees of freedom."""
+    """(t, two-sided p) of ``est / se`` on ``df`` degrees of freedom.
+
+    Examples
+    --------
+    >>> t, p = t_test(-0.041, 0.0022, 2)
+    >>> round(t, 2), round(p, 4)
+    (-18.64, 0.0029)
+    """
     if not (math.isfinite(est) and math.isfinite(se)) or df < 1:
         return math.nan, math.nan
     if se == 0.0:
@@ -99,7 +125,18 @@ def ols_trend(x: Sequence[float], y: Sequence[float], *, alpha: float = 0.05) ->
 
 
 def robust_trend(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[float, float]:
-    """Theil-Sen slope and Kendall's τ p-value (NaN with fewer than 3 distinct x)."""
+    """Theil-Sen slope and Kendall's τ p-value (NaN with fewer than 3 distinct x).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.arange(1.0, 8.0)
+    >>> y = 0.5 - 0.02 * x
+    >>> y[-1] = 2.0                                    # one wild trial, the last
+    >>> slope, p = robust_trend(x, y)
+    >>> round(slope, 3), round(ols_fit(x, y).slope, 3)   # Theil-Sen keeps the trend; OLS does not
+    (-0.02, 0.156)
+    """
     if x.size < 3 or np.unique(x).size < 3:
         return math.nan, math.nan
     ts = float(sps.theilslopes(y, x).slope)
