@@ -154,7 +154,7 @@ def _recordings(d: Path) -> list[str]:
     out.append(_csv(d / "t_offset.csv", {"time": t + 1e17, "input": step, "output": y}))
     nan_y = y.copy()
     nan_y[50:60] = np.nan
-    out.append(_csv(d / "nan.csv", {"time": t, "input": step, "output": nan_y}))
+    out.append(_csv(d / "nan_cells.csv", {"time": t, "input": step, "output": nan_y}))
     out.append(_csv(d / "dup_output.csv", {"time": t, "input": step, "output": y, "output2": y * 2},
                     header="time,input,output,output"))
     (d / "underscore.csv").write_text("time,input,output\n0,1_0,0\n0.05,1,0\n0.1,1,0.1\n")

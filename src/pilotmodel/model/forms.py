@@ -413,7 +413,11 @@ def _check_coefficient_range(p: PilotParams) -> None:
     bad = [k for k, v in coeffs.items()
            if not np.isfinite(v) or (k in ("A1", "A2") and v <= 0.0) or (p.K != 0.0 and v == 0.0)]
     if bad:
-        shown = ", ".join(f"{k} = {float(coeffs[k]):.3g}" for k in bad)
+        def show(k: str) -> str:
+            v = float(coeffs[k])
+            return f"{k} overflows" if not math.isfinite(v) else f"{k} = {v:.3g}"
+
+        shown = ", ".join(show(k) for k in bad)
         raise ParameterError(
             f"K={p.K!r}, T1={p.T1!r}, T2={p.T2!r}, T3={p.T3!r} give coefficients outside the float "
             f"range ({shown}; A1 = (T1+T2)/(T1 T2), A2 = 1/(T1 T2), A3 = K T3/(T1 T2), "
