@@ -99,7 +99,18 @@ def _short_name(path: str) -> str:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class RecordingFacts:
-    """What a report says about one recording: file, grid, units, ranges."""
+    """What a report says about one recording: file, grid, units, ranges.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.signals import Provenance, Recording
+    >>> rec = Recording(t=np.arange(0.0, 10.0, 0.02), u=-np.ones(500), y=np.zeros(500), input_unit="100 ft",
+    ...                 provenance=Provenance(file="/data/p01_trial01.csv", pilot="p01"))
+    >>> f = RecordingFacts.of(rec)
+    >>> f.name, f.n_samples, round(f.rate_hz, 6), f.input_min, f.input_unit
+    ('p01_trial01.csv', 500, 50.0, -1.0, '100 ft')
+    """
 
     name: str
     file: str
@@ -156,7 +167,16 @@ class RecordingFacts:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Goodness:
-    """NRMSE fit (%), VAF (%) and RMSE of a model output on one recording (or all together)."""
+    """NRMSE fit (%), VAF (%) and RMSE of a model output on one recording (or all together).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = np.array([0.0, 1.0, 0.0, -1.0])
+    >>> g = Goodness.of(y, 0.9 * y, name="trial 1")
+    >>> round(g.fit_percent, 6), round(g.vaf, 6), g.to_dict()["name"]
+    (90.0, 99.0, 'trial 1')
+    """
 
     fit_percent: float
     vaf: float
@@ -189,7 +209,14 @@ class Goodness:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class ParamEstimate:
-    """One parameter's estimate with its standard error and 95 % interval."""
+    """One parameter's estimate with its standard error and 95 % interval.
+
+    Examples
+    --------
+    >>> est = ParamEstimate(name="tau", value=0.667, std=0.002, ci95=(0.663, 0.671))
+    >>> est.unit, est.to_dict()
+    ('s', {'value': 0.667, 'std': 0.002, 'ci95': [0.663, 0.671], 'unit': 's'})
+    """
 
     name: str
     value: float
@@ -233,6 +260,20 @@ class FitFacts:
     For a fit every number is the fit's own (:class:`~pilotmodel.identify.FitResult`); for
     a given model the fit measures come from the identification's formulas, and there are
     no estimates, intervals or information criteria.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> import numpy as np
+    >>> from pilotmodel.signals import Recording
+    >>> from pilotmodel.simulation import simulate
+    >>> t = np.arange(0.0, 10.0, 0.05)
+    >>> u = np.where(t >= 1.0, 1.0, 0.0)
+    >>> rec = Recording(t=t, u=u, y=simulate(p, t, u).y)
+    >>> facts = FitFacts.of_model([rec], [simulate(p, t, u).y], ["trial 1"])
+    >>> facts.overall.fit_percent, facts.params is None, facts.aic is None    # a given model
+    (100.0, True, True)
     """
 
     overall: Goodness
@@ -293,7 +334,16 @@ class FitFacts:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class ModelForms:
-    """The model's other forms: coefficients, BP2 + LP2 decomposition, poles, zero, DC gain."""
+    """The model's other forms: coefficients, BP2 + LP2 decomposition, poles, zero, DC gain.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> forms = ModelForms.of(p)
+    >>> round(forms.coeffs.A1, 4), round(forms.Q, 4), round(forms.dc_gain, 4), round(forms.zero, 4)
+    (6.4286, 0.4157, 0.7333, -0.7317)
+    """
 
     coeffs: PilotCoeffs
     omega0: float
@@ -330,7 +380,16 @@ class ModelForms:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Recovery:
-    """Recovered parameters against a known truth (simulated pilots)."""
+    """Recovered parameters against a known truth (simulated pilots).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> rec = Recovery.of(p, p.with_(K=0.75, tau=0.67))
+    >>> round(rec.errors_percent["K"], 2), round(rec.errors["tau"], 5), rec.within_tolerance
+    (2.28, 0.00333, True)
+    """
 
     truth: PilotParams
     errors: Mapping[str, float]
@@ -363,7 +422,15 @@ class Recovery:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class TrialRow:
-    """One trial's own fit."""
+    """One trial's own fit.
+
+    Examples
+    --------
+    >>> row = TrialRow(name="trial 2", params=(ParamEstimate(name="tau", value=0.61),),
+    ...                fit_percent=93.5, vaf=99.5)
+    >>> row.estimate("tau").value, row.to_dict()["tau"]
+    (0.61, {'value': 0.61, 'unit': 's'})
+    """
 
     name: str
     params: tuple[ParamEstimate, ...]
@@ -383,7 +450,15 @@ class TrialRow:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Trials:
-    """The fits trial by trial and, with three or more, the least-squares trend of tau, T1 and K."""
+    """The fits trial by trial and, with three or more, the least-squares trend of tau, T1 and K.
+
+    Examples
+    --------
+    >>> rows = tuple(TrialRow(name=f"trial {i}", params=(ParamEstimate(name="tau", value=0.7 - 0.05 * i),),
+    ...                       fit_percent=90.0, vaf=99.0) for i in range(3))
+    >>> round(Trials(rows=rows).slope("tau"), 6), Trials(rows=rows[:2]).slope("tau")
+    (-0.05, None)
+    """
 
     rows: tuple[TrialRow, ...]
 
@@ -414,7 +489,19 @@ class Trials:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class StateSpaceCheck:
-    """The state-space realization against the ideal transfer function (paper Fig. 8)."""
+    """The state-space realization against the ideal transfer function (paper Fig. 8).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> import numpy as np
+    >>> from pilotmodel.simulation import verify
+    >>> t = np.arange(0.0, 10.0, 0.01)
+    >>> check = StateSpaceCheck(verification=verify(p, t, np.where(t >= 1.0, 1.0, 0.0)), recording="step")
+    >>> round(check.peak_output, 4), check.to_dict()["max_abs_diff"] < 1e-9   # the lead overshoots K
+    (1.0716, True)
+    """
 
     verification: Verification
     recording: str
@@ -443,6 +530,14 @@ class DelayTable:
 
     Rows come from :func:`pilotmodel.delay.delay_error_table` at ``omega0`` and ``2 omega0``
     (the model's pole frequency); the suggested order from :func:`pilotmodel.delay.choose_delay`.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> tab = DelayTable.of(p, orders=(2, 3))
+    >>> round(tab.omega0, 4), [r.order for r in tab.rows], tab.target_percent
+    (2.6726, [2, 3], 5.0)
     """
 
     rows: tuple[DelayErrorRow, ...]
