@@ -2,8 +2,10 @@
 into a fresh virtual environment (no system site-packages) with pip, and real commands run from
 there in a folder outside the source tree: the packaged example recording is fitted and its circuit
 realized in ngspice.  This proves the package carries its data files and does not lean on the
-checkout.  pip resolves numpy, scipy and threadpoolctl from the package index (reachable in CI at
-install time) through its cache.
+checkout.  Nothing is downloaded: the wheel is installed without its dependencies, and the fresh
+environment reaches numpy, scipy and threadpoolctl through a path file naming the test
+environment's site-packages folder (a plain path entry: the ``.pth`` files there, among them the
+editable install of the checkout, are not run).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tarfile
 import zipfile
 from pathlib import Path
@@ -84,8 +87,13 @@ def venv(dist: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> Pat
     """A fresh virtual environment (no system site-packages) with only the wheel and its dependencies."""
     env_dir = tmp_path_factory.mktemp("venv") / "env"
     _run([sys.executable, "-m", "venv", str(env_dir)], cwd=env_dir.parent)
-    _run([str(env_dir / "bin" / "python"), "-m", "pip", "install", "-q", str(dist["wheel"])],
+    py = str(env_dir / "bin" / "python")
+    _run([py, "-m", "pip", "install", "-q", "--no-index", "--no-deps", str(dist["wheel"])],
          cwd=env_dir.parent, timeout=900)
+    fresh = _run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                 cwd=env_dir.parent).stdout.strip()
+    deps = sysconfig.get_paths()["purelib"]  # this environment's numpy, scipy, threadpoolctl
+    Path(fresh, "pilotmodel_test_deps.pth").write_text(deps + "\n")
     return env_dir / "bin"
 
 
