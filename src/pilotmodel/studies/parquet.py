@@ -34,14 +34,28 @@ def _pyarrow() -> Any:
 
 
 def journal_path(path: str | os.PathLike[str]) -> Path:
-    """The append journal that goes with the Parquet table at ``path``."""
+    """The append journal that goes with the Parquet table at ``path``.
+
+    Examples
+    --------
+    >>> journal_path("out/results.parquet").as_posix()
+    'out/.results.parquet.journal.csv'
+    """
     p = Path(path)
     return p.with_name(f".{p.name}.journal.csv")
 
 
 def merge_rows(base: Sequence[Mapping[str, Any]],
                later: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Rows of ``base`` then ``later``, one per ``file``: a later row replaces an earlier one."""
+    """Rows of ``base`` then ``later``, one per ``file``: a later row replaces an earlier one.
+
+    Examples
+    --------
+    >>> merged = merge_rows([{"file": "a.csv", "status": "error"}, {"file": "b.csv", "status": "ok"}],
+    ...                     [{"file": "a.csv", "status": "ok"}])
+    >>> [(r["file"], r["status"]) for r in merged]
+    [('b.csv', 'ok'), ('a.csv', 'ok')]
+    """
     out: dict[str, dict[str, Any]] = {}
     for r in (*base, *later):
         out.pop(str(r["file"]), None)
@@ -62,7 +76,17 @@ def _schema(pa: Any) -> Any:
 
 
 def write_parquet_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> None:
-    """Write ``rows`` as the Parquet table at ``path``, atomically (temporary file, then rename)."""
+    """Write ``rows`` as the Parquet table at ``path``, atomically (temporary file, then rename).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies.table import empty_row
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "results.parquet"
+    >>> write_parquet_rows(path, [empty_row() | {"file": "a.csv", "K": 0.5, "status": "ok"}])
+    >>> read_parquet_results(path).column("K").tolist()
+    [0.5]
+    """
     pa, pq = _pyarrow()
     schema = _schema(pa)
     data = {c: [r.get(c, empty_row()[c]) for r in rows] for c in COLUMNS}
@@ -112,6 +136,15 @@ def read_parquet_results(path: str | os.PathLike[str]) -> ResultsTable:
     ------
     FileFormatError
         When neither the table nor its journal exists, or the file is not a results table.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies.table import empty_row
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "results.parquet"
+    >>> write_parquet_rows(path, [empty_row() | {"file": "a.csv", "status": "ok"}])
+    >>> read_parquet_results(path).files()
+    ('a.csv',)
     """
     p = Path(path)
     if not p.exists() and not journal_path(p).exists():

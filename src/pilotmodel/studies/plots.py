@@ -58,7 +58,23 @@ def _label(param: str) -> str:
 def plot_parameter_trend(table: ResultsTable, stats: StudyStats, param: str, *, ax: Axes,
                          pilots: Sequence[str] | None = None, legend: bool = True) -> Axes:
     """One parameter against the trend axis for each pilot: estimates with their 95 % intervals and
-    the pilot's least-squares line (solid when significant, dotted when not)."""
+    the pilot's least-squares line (solid when significant, dotted when not).
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> ax = plot_parameter_trend(table, stats, "tau", ax=new_figure().axes[0])
+    >>> ax.get_xlabel()
+    'trial'
+    """
     groups = _groups(table)
     names = list(pilots) if pilots is not None else list(groups)[:_MAX_PILOTS_DRAWN]
     for i, name in enumerate(names):
@@ -93,7 +109,23 @@ def plot_parameter_trend(table: ResultsTable, stats: StudyStats, param: str, *, 
 
 
 def plot_parameter_by_pilot(table: ResultsTable, param: str, *, ax: Axes) -> Axes:
-    """Every trial's estimate of one parameter, one column per pilot, with the pilot's mean ± SD."""
+    """Every trial's estimate of one parameter, one column per pilot, with the pilot's mean ± SD.
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> ax = plot_parameter_by_pilot(table, "tau", ax=new_figure().axes[0])
+    >>> [t.get_text() for t in ax.get_xticklabels()]
+    ['a', 'b']
+    """
     groups = _groups(table)
     names = list(groups)[:_MAX_PILOTS_DRAWN]
     rng = np.random.default_rng(0)  # fixed jitter: the same page for the same table
@@ -114,7 +146,23 @@ def plot_parameter_by_pilot(table: ResultsTable, param: str, *, ax: Axes) -> Axe
 
 
 def plot_slopes(stats: StudyStats, param: str, *, ax: Axes) -> Axes:
-    """Forest plot: each pilot's slope of ``param`` with its 95 % interval, and the population mean."""
+    """Forest plot: each pilot's slope of ``param`` with its 95 % interval, and the population mean.
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> ax = plot_slopes(stats, "tau", ax=new_figure().axes[0])
+    >>> len(ax.get_yticklabels()) >= 2
+    True
+    """
     trends = [t for t in stats.trends if t.param == param and math.isfinite(t.slope)]
     trends = sorted(trends, key=lambda t: (t.p_adjusted if math.isfinite(t.p_adjusted) else 2.0))
     trends = sorted(trends[:_MAX_PILOTS_DRAWN], key=lambda t: t.pilot, reverse=True)
@@ -141,7 +189,22 @@ def plot_slopes(stats: StudyStats, param: str, *, ax: Axes) -> Axes:
 
 
 def trends_figure(table: ResultsTable, stats: StudyStats) -> bytes:
-    """PNG: every parameter (and the fit percent) against the trend axis, per pilot."""
+    """PNG: every parameter (and the fit percent) against the trend axis, per pilot.
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> trends_figure(table, stats)[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
     canvas = new_figure(nrows=3, ncols=2, width=11.0, height=10.5)
     for ax, p in zip(canvas.axes, PARAMS, strict=False):
         plot_parameter_trend(table, stats, p, ax=ax, legend=(p == "tau"))
@@ -159,7 +222,22 @@ def trends_figure(table: ResultsTable, stats: StudyStats) -> bytes:
 
 
 def spread_figure(table: ResultsTable) -> bytes:
-    """PNG: each parameter's trials by pilot (between- and within-pilot spread at a glance)."""
+    """PNG: each parameter's trials by pilot (between- and within-pilot spread at a glance).
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> spread_figure(table)[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
     canvas = new_figure(nrows=3, ncols=2, width=11.0, height=10.0)
     for ax, p in zip(canvas.axes, PARAMS, strict=False):
         plot_parameter_by_pilot(table, p, ax=ax)
@@ -169,7 +247,22 @@ def spread_figure(table: ResultsTable) -> bytes:
 
 def variance_figure(stats: StudyStats) -> bytes:
     """PNG: between-pilot SD, within-pilot SD and fit standard error of each parameter, relative to
-    its mean (coefficients of variation, %)."""
+    its mean (coefficients of variation, %).
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> variance_figure(stats)[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
     canvas = new_figure(nrows=1, ncols=1, width=9.0, height=3.8)
     ax = canvas.axes[0]
     vc = list(stats.variance)
@@ -191,7 +284,22 @@ def variance_figure(stats: StudyStats) -> bytes:
 
 
 def slopes_figure(stats: StudyStats, params: Sequence[str] = ("tau", "T1")) -> bytes:
-    """PNG: forest plots of the per-pilot slopes of ``params`` (learning and fatigue)."""
+    """PNG: forest plots of the per-pilot slopes of ``params`` (learning and fatigue).
+
+    Examples
+    --------
+    >>> from pilotmodel.report.plots import new_figure
+    >>> from pilotmodel.studies import ResultsTable, analyze
+    >>> from pilotmodel.studies.table import empty_row
+    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
+    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
+    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
+    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
+    >>> table = ResultsTable(rows=tuple(rows))
+    >>> stats = analyze(table)
+    >>> slopes_figure(stats, params=("tau",))[:8]
+    b'\\x89PNG\\r\\n\\x1a\\n'
+    """
     n = max(1, len({t.pilot for t in stats.trends}))
     canvas = new_figure(nrows=1, ncols=len(params), width=11.0,
                         height=min(2.0 + 0.28 * min(n, _MAX_PILOTS_DRAWN), 12.0))
