@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from pilotmodel.cli import main as cli_main
 from tests.conftest import PAPER_COEFFS_DICT as PAPER_JSON
 
 from ..conftest import DATA, run_cli
@@ -138,32 +139,40 @@ def _write(path: Path, obj: dict[str, float]) -> Path:
          "seed-1", "input-1e308"],
 )
 def test_hostile_models_and_options_are_one_line_errors(
-    tmp_path: Path, model: dict[str, float], extra: list[str], needles: list[str]
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+    model: dict[str, float], extra: list[str], needles: list[str]
 ) -> None:
+    """In-process through the CLI's main() (what the entry point runs), for speed."""
     rows = [f"{i * 0.02:.2f},{1.0 if i >= 25 else 0.0}" for i in range(301)]
     (tmp_path / "in.csv").write_text("time,input\n" + "\n".join(rows) + "\n")
     big = [r.replace(",1.0", ",1e308") for r in rows]
     (tmp_path / "big.csv").write_text("time,input\n" + "\n".join(big) + "\n")
     _write(tmp_path / "m.json", model)
-    r = run_cli(["realize", "m.json", "--out", "o", *extra], cwd=tmp_path, timeout=120)
-    assert r.rc == 2, (r.rc, r.err[-500:])
-    lines = r.err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in r.err, r.err[-2000:]
+    monkeypatch.chdir(tmp_path)
+    try:
+        rc = cli_main(["realize", "m.json", "--out", "o", *extra])
+    except SystemExit as exc:  # argparse refuses an option value by exiting
+        rc = int(exc.code or 0)
+    err = capsys.readouterr().err
+    assert rc == 2, (rc, err[-500:])
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err[-2000:]
     for needle in needles:
         assert needle in lines[0], lines[0]
     assert not (tmp_path / "o").exists()
 
 
-def test_a_delay_within_rounding_of_zero_is_zero(tmp_path: Path) -> None:
+def test_a_delay_within_rounding_of_zero_is_zero(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """tau = 1e-30 crashed (the Padé poles at 2/tau overflowed) while tau = 0 worked: both now give
     the same circuit, without a delay section or a delay line in the decks."""
     outs = {}
     for tau in (0.0, 1e-30):
         out = tmp_path / f"o{tau:g}"
         model = _write(tmp_path / f"m{tau:g}.json", {**PAPER_JSON, "tau": tau})
-        r = run_cli(["realize", model, "--out", out, "--json"])
-        assert r.rc == 0, r.err
-        outs[tau] = json.loads(r.out)
+        rc = cli_main(["realize", str(model), "--out", str(out), "--json"])
+        captured = capsys.readouterr()
+        assert rc == 0, captured.err
+        outs[tau] = json.loads(captured.out)
         assert "Tdel" not in (out / "laplace.cir").read_text()
     a, b = outs[0.0], outs[1e-30]
     assert a["delay"]["approximation"]["order"] == b["delay"]["approximation"]["order"] == 0
