@@ -62,7 +62,18 @@ class Realized:
     per biquad, equal only up to the part values); ``delay`` the all-pass
     chain's DC group delay (s); ``response_deviation`` is
     max |H_realized - H_target| / max |H_target| over 0.01..100 omega0 with the
-    rational delay included.
+    rational delay included.  A cascade's target is any num/den: its ``coefficients`` and
+    ``coefficient_errors`` are empty.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> r = realized(d)
+    >>> sorted(r.coefficients), r.response_deviation < 0.005, round(r.delay, 2)
+    (['A1', 'A2', 'A3', 'A4'], True, 0.67)
     """
 
     coefficients: dict[str, float]
@@ -108,7 +119,13 @@ def _biquad(num: NDArray[np.float64], den: NDArray[np.float64], kind: str) -> di
 
 
 def realized(design: Design) -> Realized:
-    """Realized transfer function of ``design`` and its deviation from the target."""
+    """Realized transfer function of ``design`` (snapped values, ideal op-amps) and its deviation.
+
+    Returns
+    -------
+    Realized
+        (example there)
+    """
     c = design.target
     w = _omega_grid(design)
     fn, fd = design.transfer(upto=design.filter_node)
@@ -163,6 +180,16 @@ class Sensitivity:
     the part moves the response by about that many percent of its peak).
     ``spread`` = sqrt(sum (S tol)^2): the predicted relative response spread (1 sigma
     if tolerances are 3 sigma: divide by 3).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> s = sensitivity(d)
+    >>> s.max_part in s.per_part, 0.2 < s.max_value < 5, 0 < s.spread < 0.2
+    (True, True, True)
     """
 
     per_part: dict[str, float]
@@ -181,7 +208,19 @@ class Sensitivity:
 
 
 def sensitivity(design: Design, *, rel_step: float = 1e-4) -> Sensitivity:
-    """Normalized sensitivities of the filter part (LP + BP, before the delay)."""
+    """Normalized sensitivities of the filter part (before the delay) to every passive part.
+
+    Parameters
+    ----------
+    design : Design
+    rel_step : float
+        Relative change of each part for the finite difference.
+
+    Returns
+    -------
+    Sensitivity
+        (example there)
+    """
     w = _omega_grid(design)
     fn, fd = design.transfer(upto=design.filter_node)
     h0 = _h(fn, fd, w)
@@ -201,7 +240,19 @@ def sensitivity(design: Design, *, rel_step: float = 1e-4) -> Sensitivity:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class BiasCheck:
-    """Input-bias DC error estimate of one op-amp: Ib times the larger DC source resistance."""
+    """Input-bias DC error estimate of one op-amp: Ib times the larger DC source resistance.
+
+    Attributes
+    ----------
+    opamp, stage : str
+        Its reference and stage.
+    r_plus, r_minus : float
+        DC source resistance at the + and - inputs, Ω.
+    error_v : float
+        Ib x max(r_plus, r_minus), V.
+    warn : bool
+        ``error_v`` above the threshold.
+    """
 
     opamp: str
     stage: str
@@ -228,6 +279,18 @@ def bias_check(design: Design, spec: OpAmpSpec | None, *, threshold: float = 1e-
     The DC resistance at each op-amp input is the Thevenin resistance with the
     capacitors open and the circuit input, ground and every op-amp output as
     zero-impedance nodes.  ``warn`` when Ib x max(R+, R-) exceeds ``threshold`` (V).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import get_opamp
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> d = synthesize(PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667),
+    ...                SynthesisSpec(delay_order=2))
+    >>> any(b.warn for b in bias_check(d, get_opamp("TL072")))  # 65 pA: microvolts
+    False
+    >>> any(b.warn for b in bias_check(d, get_opamp("LM358")))  # 20 nA on hundreds of kOhm
+    True
     """
     if spec is None:
         return ()
