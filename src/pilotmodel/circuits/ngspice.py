@@ -68,7 +68,16 @@ class SpiceRun:
 
 
 class SpiceRunner(Protocol):
-    """Anything that runs a :class:`~pilotmodel.circuits.spice.Deck` and returns a :class:`SpiceRun`."""
+    r"""Anything that runs a :class:`~pilotmodel.circuits.spice.Deck` and returns a :class:`SpiceRun`.
+
+    :class:`NgspiceRunner` runs ngspice; :class:`FakeSpiceRunner` answers from a function.
+
+    Examples
+    --------
+    >>> runner: SpiceRunner = FakeSpiceRunner(respond=lambda deck: {})
+    >>> runner.run(Deck(text="* x\n.end\n")).returncode
+    0
+    """
 
     def run(self, deck: Deck, *, files: Mapping[str, str] | None = None) -> SpiceRun:
         """Run ``deck`` (with ``deck.files`` plus ``files`` beside it); raise on failure."""

@@ -88,6 +88,7 @@ class AcComparison:
     ``dc_group_delay_*`` (s) from the phase slope at the lowest frequencies of the sweep, for
     the circuit, the rational-delay model and the exact model (F's own group delay plus tau);
     ``phase_vs_exact_deg`` is the circuit's phase minus the exact model's at 1, 2, 5 rad/s.
+    Made by :func:`verify_spice` (with ``ac=True``), whose example shows the transient.
     """
 
     f_hz: NDArray[np.float64]
@@ -137,6 +138,9 @@ class SpiceVerification:
     log : str
     elapsed : float
         ngspice wall time, s.
+
+    Made by :func:`verify_spice` (example there); :meth:`to_dict` is the ``spice`` block of
+    summary.json.
     """
 
     t: NDArray[np.float64]

@@ -44,6 +44,16 @@ class Topology(Protocol):
     in :attr:`FilterBuild.sign` which sign it realized; the dispatcher
     (:func:`pilotmodel.circuits.synthesize`) adds an inverter only when the product of the
     filter's and the delay chain's signs is negative.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.topologies import get_topology
+    >>> from pilotmodel.model import PilotCoeffs
+    >>> topology: Topology = get_topology("state-variable")
+    >>> built = topology.build(PilotCoeffs(A1=2.0, A2=9.0, A3=-3.0, A4=6.0), SynthesisSpec(), want=1)
+    >>> built.sign  # -(bp + lp) gives sign(A3) F: the dispatcher adds the inverter
+    -1
     """
 
     #: The name users give (``SynthesisSpec.topology``).
