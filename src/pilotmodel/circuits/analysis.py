@@ -125,6 +125,16 @@ def realized(design: Design) -> Realized:
     -------
     Realized
         (example there)
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> r = realized(design)
+    >>> round(r.coefficients["A1"], 2), round(r.delay, 4), r.response_deviation < 0.01
+    (6.43, 0.6663, True)
     """
     c = design.target
     w = _omega_grid(design)
@@ -220,6 +230,16 @@ def sensitivity(design: Design, *, rel_step: float = 1e-4) -> Sensitivity:
     -------
     Sensitivity
         (example there)
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> s = sensitivity(design)
+    >>> s.max_part, round(s.max_value, 2)
+    ('R6', 1.05)
     """
     w = _omega_grid(design)
     fn, fd = design.transfer(upto=design.filter_node)
@@ -252,6 +272,17 @@ class BiasCheck:
         Ib x max(r_plus, r_minus), V.
     warn : bool
         ``error_v`` above the threshold.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> from pilotmodel.circuits import get_opamp
+    >>> checks = bias_check(design, get_opamp("TL072"))
+    >>> isinstance(checks[0], BiasCheck), any(c.warn for c in checks)    # JFET inputs: pA of bias
+    (True, False)
     """
 
     opamp: str

@@ -113,6 +113,16 @@ def compare_topologies(
     -------
     TopologyComparison
         (example in :class:`TopologyComparison`)
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> cmp = compare_topologies(p.to_coeffs(), SynthesisSpec(delay_order=2), design)
+    >>> [(row.topology, row.n_opamps) for row in cmp.rows][:2]
+    [('paper', 6), ('state-variable', 8)]
     """
     rows = []
     for topo in SECOND_ORDER_TOPOLOGIES if isinstance(model, PilotCoeffs) else ("cascade",):

@@ -266,6 +266,8 @@ def _check_series(series: str) -> tuple[int, ...]:
 def series_values(series: str, lo: float, hi: float) -> list[float]:
     """All values of ``series`` in the closed range [lo, hi] (any decades), ascending.
 
+    Examples
+    --------
     >>> series_values("E6", 1e-7, 1e-6)
     [1e-07, 1.5e-07, 2.2e-07, 3.3e-07, 4.7e-07, 6.8e-07, 1e-06]
     """
@@ -311,6 +313,11 @@ def snap(value: float, series: str) -> float:
     -------
     float
         The standard value.
+
+    Examples
+    --------
+    >>> snap(1.3969e6, "E96"), snap(5000.0, "E12"), snap(3.3e-7, "E6")
+    (1400000.0, 4700.0, 3.3e-07)
     """
     table = _check_series(series)
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -365,7 +372,13 @@ def snap_info(value: float, series: str) -> Snapped:
 
 
 def in_series(value: float, series: str, *, rel: float = 1e-9) -> bool:
-    """True when ``value`` is a member of ``series`` (within ``rel``)."""
+    """True when ``value`` is a member of ``series`` (within ``rel``).
+
+    Examples
+    --------
+    >>> in_series(4.7e3, "E12"), in_series(4.8e3, "E12"), in_series(1.02e3, "E96")
+    (True, False, True)
+    """
     return abs(snap(value, series) - value) <= rel * abs(value)
 
 
@@ -397,7 +410,13 @@ def _engineering(value: float, mega: str) -> str:
 
 
 def format_value(value: float) -> str:
-    """Engineering notation for a bill of materials: ``1.02k``, ``470n``, ``1.5M``."""
+    """Engineering notation for a bill of materials: ``1.02k``, ``470n``, ``1.5M``.
+
+    Examples
+    --------
+    >>> format_value(1020.0), format_value(4.7e-7), format_value(1.5e6), format_value(100e3)
+    ('1.02k', '470n', '1.5M', '100k')
+    """
     return _engineering(value, "M")
 
 

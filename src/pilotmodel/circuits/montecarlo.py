@@ -90,6 +90,23 @@ class MonteCarlo:
     model_kind : str
         Op-amp model used in the SPICE runs.
     r_tolerance, c_tolerance : float
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import MonteCarloSpec, get_opamp, monte_carlo
+    >>> t = np.arange(0.0, 10.0, 0.01)
+    >>> u = (t >= 0.5).astype(float)
+    >>> mc = monte_carlo(design, t, u, runner=None, opamp=get_opamp("TL072"),
+    ...                  spec=MonteCarloSpec(runs=40, seed=1))
+    >>> isinstance(mc, MonteCarlo), mc.n_runs, mc.errors_analytic.shape
+    (True, 40, (40,))
+    >>> 0.0 <= mc.yield_analytic <= 1.0
+    True
     """
 
     n_runs: int

@@ -136,6 +136,16 @@ class LaplaceCheck:
     nrmse_rational_delay : float
         s_xfer F and s_xfer P against the model with the same rational delay.
     deck : Deck
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, realize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> rz = realize(p, SynthesisSpec(delay_order=2))               # runs ngspice
+    >>> lap = rz.laplace
+    >>> isinstance(lap, LaplaceCheck), lap.nrmse_exact_delay < 0.01   # s_xfer + a lossless line
+    (True, True)
     """
 
     nrmse_exact_delay: float

@@ -51,6 +51,8 @@ def sanitize_title(title: str, *, max_len: int = 80) -> str:
     Newlines, control characters and anything outside letters, digits and
     ``space _ - . , : ( ) + = /`` are replaced by ``_``.
 
+    Examples
+    --------
     >>> sanitize_title("pilot\\n.control\\nshell rm -rf /")
     'pilot_.control_shell rm -rf /'
     """

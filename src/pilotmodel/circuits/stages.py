@@ -86,6 +86,19 @@ class Element:
         The chosen (snapped) value; 0 for op-amps.
     ideal : float
         The exact value the design equations asked for.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> lp = next(s for s in design.stages if s.label == "lp")
+    >>> [(e.role, e.kind) for e in lp.elements][:3]
+    [('R1a', 'R'), ('R1b', 'R'), ('R2', 'R')]
+    >>> e = lp.elements[0]
+    >>> abs(e.value - e.ideal) / e.ideal < 0.01          # the snapped value against the design's
+    True
     """
 
     role: str
@@ -113,6 +126,18 @@ class Stage:
     elements : tuple of Element
     purpose : str
         One line for the schematic and the report.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> [(s.label, s.kind) for s in design.stages]
+    [('buf', 'buffer'), ('lp', 'sk_lp'), ('bp', 'mfb_bp'), ('sum', 'diff_amp'), ('ap1', 'allpass2')]
+    >>> lp = design.stages[1]
+    >>> lp.inputs, dict(lp.outputs)
+    (('buf',), {'out': 'lp'})
     """
 
     label: str
@@ -269,6 +294,17 @@ def stage_transfer(stage: Stage, values: Mapping[str, float] | None = None) -> d
     dict
         Port -> list of (num, den), one per input, so that
         ``out = sum_i num_i/den_i * in_i``.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> lp = design.stages[1]
+    >>> (num, den), = stage_transfer(lp)["out"]
+    >>> round(float(num[-1] / den[-1]), 4)               # the low-pass's DC gain, K = A4/A2
+    0.7332
     """
     v = stage.values()
     if values:
@@ -284,6 +320,16 @@ def chain_transfer(
     """Transfer function from node ``source`` to node ``sink`` through ``stages`` (in order).
 
     ``values`` maps a stage label to role -> value overrides.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> num, den = chain_transfer(design.stages, design.input_node, design.filter_node)
+    >>> round(float(num[-1] / den[-1]), 3)    # DC gain at node f: K, with the sign realized there
+    -0.733
     """
     node: dict[str, Rational] = {source: (_poly(1.0), _poly(1.0))}
     for st in stages:

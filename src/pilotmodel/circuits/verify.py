@@ -89,6 +89,16 @@ class AcComparison:
     the circuit, the rational-delay model and the exact model (F's own group delay plus tau);
     ``phase_vs_exact_deg`` is the circuit's phase minus the exact model's at 1, 2, 5 rad/s.
     Made by :func:`verify_spice` (with ``ac=True``), whose example shows the transient.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, realize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> rz = realize(p, SynthesisSpec(delay_order=2))               # runs ngspice
+    >>> ac = rz.spice.ac
+    >>> isinstance(ac, AcComparison), ac.max_gain_error_db < 0.5
+    (True, True)
     """
 
     f_hz: NDArray[np.float64]
@@ -141,6 +151,18 @@ class SpiceVerification:
 
     Made by :func:`verify_spice` (example there); :meth:`to_dict` is the ``spice`` block of
     summary.json.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, realize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> rz = realize(p, SynthesisSpec(delay_order=2))               # runs ngspice
+    >>> v = rz.spice
+    >>> isinstance(v, SpiceVerification), v.y_spice.shape == v.y_exact.shape == v.t.shape
+    (True, True)
+    >>> v.nrmse_vs_rational < 0.005, v.nrmse_vs_exact < 0.1      # the Padé delay costs the most
+    (True, True)
     """
 
     t: NDArray[np.float64]
