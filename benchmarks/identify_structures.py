@@ -141,6 +141,28 @@ def frequency_peer(frf, name: str, rng: np.random.Generator) -> tuple[dict[str, 
     return dict(zip(names, map(float, best[1]), strict=True)), best[0]
 
 
+def frequency_selection(args: argparse.Namespace, rng: np.random.Generator) -> int:
+    """``auto`` in the frequency domain: the structure chosen from the measured FRF (forcing bins:
+    no closed-loop bias), per structure and remnant level."""
+    from pilotmodel.identify.frf import fit_frf
+    print("structure  remnant  cases  FD auto picks the true structure  median |dH| dB  median s")
+    for name in RANGES:
+        for level in args.levels:
+            ok, dbs, secs = 0, [], []
+            for _ in range(args.cases):
+                truth = draw(name, rng)
+                rec, _ = tracking_recording(truth, remnant=level, seed=int(rng.integers(1 << 30)))
+                frf = measure_frf(rec, forcing="ft")
+                t0 = time.perf_counter()
+                ff = fit_frf(frf, structure="auto")
+                secs.append(time.perf_counter() - t0)
+                ok += ff.structure in SAME.get(name, {name})
+                dbs.append(ff.median_db)
+            print(f"{name:9s}  {level:6.1f}  {args.cases:5d}  {ok:3d}/{args.cases:<3d}  "
+                  f"{np.median(dbs):14.2f}  {np.median(secs):8.2f}", flush=True)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=3, help="cases per structure and remnant level")
@@ -148,9 +170,13 @@ def main() -> int:
     ap.add_argument("--peer-cases", type=int, default=1, help="cases per cell that also run the peers")
     ap.add_argument("--json", default=None)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--frequency-only", action="store_true",
+                    help="only the frequency-domain selection: fit_frf(structure='auto') on the measured FRF")
     args = ap.parse_args()
     limit_blas_threads(1)
     rng = np.random.default_rng(args.seed)
+    if args.frequency_only:
+        return frequency_selection(args, rng)
     spec = FitSpec()
     rows = []
     t_start = time.perf_counter()

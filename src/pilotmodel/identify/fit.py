@@ -406,7 +406,6 @@ def _suggest(recs: list[Recording], spec: FitSpec, res: FitResult, scale: tuple[
     """When ``paper`` ends on T1 = T2 or tau on a bound, name the structure the data prefer (BIC)."""
     from dataclasses import replace as dc_replace
 
-    from ..model import STRUCTURE_NAMES
     p = res.params
     lo, hi = spec.bounds["tau"]
     hi = min(hi, 0.9 * min(r.duration for r in recs))
@@ -415,26 +414,29 @@ def _suggest(recs: list[Recording], spec: FitSpec, res: FitResult, scale: tuple[
     tau_edge = "tau" not in spec.fixed and (abs(p.tau - lo) <= tol or abs(p.tau - hi) <= tol)
     if not (fold or tau_edge):
         return res
-    best, best_name = res.bic, "paper"
     dt = min(r.dt for r in recs)
-    quick = spec.replace(grid_per_decade=6, max_starts=2, bootstrap=0,
-                         tau_step=max(spec.tau_step or 0.0, 2 * dt, 0.02))
-    for name in STRUCTURE_NAMES[1:]:
-        if name == "coeffs":
-            continue  # the same transfer functions as lead-nm (and paper's with real poles)
+    # a quick look (coarse grid, one start): enough to tell which structure the data prefer
+    quick = spec.replace(grid_per_decade=4, max_starts=1, bootstrap=0,
+                         tau_step=max(spec.tau_step or 0.0, 4 * dt, 0.04))
+    others = []
+    for name in ("gain-nm", "lead-nm", "precision"):
         try:
-            other = _fit_one(recs, quick.for_structure(name), None, scale)
+            others.append(_fit_one(recs, quick.for_structure(name), None, scale))
         except (ConvergenceError, np.linalg.LinAlgError, ParameterError, DataError):
             continue
-        if other.bic < best:
-            best, best_name = other.bic, name
+    pick = choose([res, *others])
     why = "T1 = T2" if fold else f"tau on its bound ({p.tau:.4g} s)"
-    if best_name == "paper":
-        msg = f"the 'paper' fit ends on {why}; no other structure fits these data better by BIC"
+    if pick is res:
+        msg = (f"the 'paper' fit ends on {why}; no other structure fits these data clearly better "
+               "(BIC, a coarse search)")
     else:
-        msg = (f"the 'paper' fit ends on {why}: the data prefer the {best_name!r} structure (BIC lower "
-               f"by {res.bic - best:.2f}); ask for it with --structure {best_name} (structure="
-               f"{best_name!r} in the API), or --structure auto")
+        d = res.bic - pick.bic
+        how = (f"the data prefer the {pick.structure!r} structure (BIC lower by {d:.2f}, a coarse search)"
+               if d >= WEAK_BIC else
+               f"the {pick.structure!r} structure fits as well (BIC difference {d:+.2f}, weak evidence) "
+               "without this boundary")
+        msg = (f"the 'paper' fit ends on {why}: {how}; ask for it with --structure {pick.structure} "
+               f"(structure={pick.structure!r} in the API), or --structure auto")
     return dc_replace(res, warnings=(*res.warnings, msg))
 
 
