@@ -141,6 +141,17 @@ def test_a_complex_pole_model_is_reported_by_its_coefficients(tmp_path: Path, cl
     assert check_report((tmp_path / "out" / "report.html").read_text(), written) == []
 
 
+def test_a_delay_at_its_bound_zero_gives_a_report() -> None:
+    # a real tracking recording's fit returned tau = 4.9e-40 s (its bound 0 in all but name): the delay
+    # table's Padé of it overflowed; now the table is the identity's, as for tau = 0
+    model = PilotParams(K=1.15, T1=0.9, T2=0.12, T3=2.1, tau=4.9e-40)
+    rep = make_report([_trials(1)[0]], model=model)
+    rows = rep.results["delay_approximation"]["rows"]
+    assert [r["order"] for r in rows] == [0] * 6 and rep.results["delay_approximation"]["chosen_order"] == 0
+    assert all(r["step_rms_error_percent"] < 1e-6 for r in rows)
+    assert check_report(rep.html, rep.results) == []
+
+
 def test_cli_report_writes_the_report_and_refuses_bad_input(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
     paths = []
     for i, rec in enumerate(_trials(2)):
