@@ -287,7 +287,14 @@ def series_values(series: str, lo: float, hi: float) -> list[float]:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Snapped:
-    """A value snapped to a series: ``value`` (Ω or F), the ``ideal`` one, the series."""
+    """A value snapped to a series: ``value`` (Ω or F), the ``ideal`` one, the series.
+
+    Examples
+    --------
+    >>> s = snap_info(4990.0, "E12")
+    >>> isinstance(s, Snapped), s.value, s.ideal, s.series
+    (True, 4700.0, 4990.0, 'E12')
+    """
 
     ideal: float
     value: float
@@ -340,6 +347,12 @@ def snap_array(values: np.ndarray, series: str) -> np.ndarray:
 
     The result is the correctly rounded double of the decimal value (integer mantissa
     times an exact power of ten), the same number :func:`snap` returns.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> snap_array(np.array([1.3969e6, 5000.0, -1.0]), "E12").tolist()
+    [1500000.0, 4700.0, nan]
     """
     table = _check_series(series)
     v = np.asarray(values, dtype=np.float64)
@@ -367,7 +380,14 @@ def snap_array(values: np.ndarray, series: str) -> np.ndarray:
 
 
 def snap_info(value: float, series: str) -> Snapped:
-    """Like :func:`snap` but return the ideal value beside the snapped one."""
+    """Like :func:`snap` but return the ideal value beside the snapped one.
+
+    Examples
+    --------
+    >>> s = snap_info(1.3969e6, "e96")
+    >>> s.value, s.series, round(s.value / s.ideal - 1, 4)
+    (1400000.0, 'E96', 0.0022)
+    """
     return Snapped(ideal=float(value), value=snap(value, series), series=str(series).upper())
 
 
@@ -421,7 +441,13 @@ def format_value(value: float) -> str:
 
 
 def format_spice(value: float) -> str:
-    """SPICE notation (``Meg`` for 1e6, since SPICE reads ``M`` as milli); full precision."""
+    """SPICE notation (``Meg`` for 1e6, since SPICE reads ``M`` as milli); full precision.
+
+    Examples
+    --------
+    >>> format_spice(1.5e6), format_spice(4.7e-7), format_spice(1020.0)
+    ('1500000', '4.7e-07', '1020')
+    """
     if value == 0 or not math.isfinite(value):
         raise ParameterError(f"cannot format component value {value!r}")
     return f"{value:.9g}"

@@ -187,12 +187,29 @@ def _f(x: object) -> NDArray[np.float64]:
 
 
 def rat_mul(a: Rational, b: Rational) -> Rational:
-    """Product of two rational functions (descending coefficients)."""
+    """Product of two rational functions (descending coefficients).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> num, den = rat_mul((np.array([1.0]), np.array([1.0, 1.0])), (np.array([2.0]), np.array([1.0, 2.0])))
+    >>> num.tolist(), den.tolist()                     # 2 / ((s + 1)(s + 2))
+    ([2.0], [1.0, 3.0, 2.0])
+    """
     return _f(np.polymul(a[0], b[0])), _f(np.polymul(a[1], b[1]))
 
 
 def rat_add(a: Rational, b: Rational) -> Rational:
-    """Sum of two rational functions; equal denominators are kept as they are."""
+    """Sum of two rational functions; equal denominators are kept as they are.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> den = np.array([1.0, 3.0, 2.0])
+    >>> num, d = rat_add((np.array([1.0, 0.0]), den), (np.array([2.0]), den))   # same denominator: kept
+    >>> num.tolist(), d.tolist()
+    ([1.0, 2.0], [1.0, 3.0, 2.0])
+    """
     if a[1].shape == b[1].shape and np.array_equal(a[1], b[1]):
         return _f(np.polyadd(a[0], b[0])), a[1]
     return _f(np.polyadd(np.polymul(a[0], b[1]), np.polymul(b[0], a[1]))), _f(np.polymul(a[1], b[1]))

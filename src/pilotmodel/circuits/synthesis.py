@@ -94,6 +94,14 @@ def target_of(model: TransferModel, spec: SynthesisSpec) -> PilotCoeffs | Ration
     ------
     RealizabilityError
         A zero model, or one the topology cannot build.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> [type(target_of(p, SynthesisSpec(topology=t))).__name__ for t in ("paper", "cascade")]
+    ['PilotCoeffs', 'RationalModel']
     """
     if spec.topology == "cascade":
         r = as_rational(model)

@@ -63,7 +63,15 @@ class RationalModel:
 
 
 def as_rational(model: TransferModel) -> RationalModel:
-    """Any TransferModel as a :class:`RationalModel` (den monic)."""
+    """Any TransferModel as a :class:`RationalModel` (den monic).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import PilotParams
+    >>> r = as_rational(PilotParams(K=1.0, T1=0.5, T2=0.25, T3=1.0, tau=0.1))
+    >>> r.num.tolist(), r.den.tolist(), r.tau
+    ([8.0, 8.0], [1.0, 6.0, 8.0], 0.1)
+    """
     num, den = np.asarray(model.num, float), np.asarray(model.den, float)
     return RationalModel(num=num, den=den, tau=float(model.tau))
 

@@ -58,7 +58,13 @@ def nrmse(y: ArrayLike, ref: ArrayLike) -> float:
 
 
 def parse_wrdata(text: str, *, what: str) -> NDArray[np.float64]:
-    """The numeric table of a ``wrdata`` file (header line of vector names skipped)."""
+    """The numeric table of a ``wrdata`` file (header line of vector names skipped).
+
+    Examples
+    --------
+    >>> parse_wrdata("time v(out)\\n0 0\\n0.5 0.25\\n1 1\\n", what="tran.txt").tolist()
+    [[0.0, 0.0], [0.5, 0.25], [1.0, 1.0]]
+    """
     try:
         arr = np.loadtxt(io.StringIO(text), skiprows=1, ndmin=2)
     except ValueError as exc:
@@ -72,6 +78,12 @@ def spice_grid(t: ArrayLike, *, max_step: float = SPICE_MAX_STEP) -> tuple[float
     """Output step for ngspice and the number of sub-steps per input sample.
 
     The step divides the input's sampling step, so every PWL corner is a grid point.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> spice_grid(np.arange(0.0, 1.0, 0.01), max_step=0.004)   # 3 steps per input sample
+    (0.0033333333333333335, 3)
     """
     tt = np.asarray(t, float)
     dt = float(tt[1] - tt[0])
@@ -199,7 +211,15 @@ class SpiceVerification:
 
 
 def tran_settings(t: NDArray[np.float64], *, max_step: float = SPICE_MAX_STEP) -> TranSettings:
-    """Transient settings covering ``t`` on a grid that contains every input sample."""
+    """Transient settings covering ``t`` on a grid that contains every input sample.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> tr = tran_settings(np.arange(0.0, 2.0 + 1e-9, 0.01), max_step=0.01)
+    >>> tr.tstep, tr.tstop
+    (0.01, 2.0)
+    """
     h, _ = spice_grid(t, max_step=max_step)
     return TranSettings(tstep=h, tstop=float(t[-1] - t[0]))
 
