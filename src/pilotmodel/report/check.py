@@ -69,7 +69,17 @@ def lookup(results: Mapping[str, Any], key: str) -> Any:
 
 @dataclass(kw_only=True, slots=True)
 class PageFacts:
-    """What :func:`read_page` found on a page."""
+    """What :func:`read_page` found on a page.
+
+    Examples
+    --------
+    >>> from pilotmodel.report.html import Num, Page, Paragraph, Section, render_page
+    >>> page = render_page(Page(title="T", sections=(Section(title="Fit", anchor="fit",
+    ...     blocks=(Paragraph(parts=("K = ", Num(value=0.7333, key="fit.K"))),)),)))
+    >>> facts = read_page(page)
+    >>> isinstance(facts, PageFacts), facts.section_ids, facts.external
+    (True, ['fit'], [])
+    """
 
     numbers: list[tuple[str, int, str]] = field(default_factory=list)
     loose_texts: list[str] = field(default_factory=list)
@@ -165,7 +175,16 @@ class _Reader(HTMLParser):
 
 
 def read_page(html_text: str) -> PageFacts:
-    """The numbers, loose cell texts, images and sections of a report page."""
+    """The numbers, loose cell texts, images and sections of a report page.
+
+    Examples
+    --------
+    >>> from pilotmodel.report.html import Num, Page, Paragraph, Section, render_page
+    >>> page = render_page(Page(title="T", sections=(Section(title="Fit", anchor="fit",
+    ...     blocks=(Paragraph(parts=("K = ", Num(value=0.7333, key="fit.K"))),)),)))
+    >>> read_page(page).numbers
+    [('fit.K', 4, '0.7333')]
+    """
     reader = _Reader()
     reader.feed(html_text)
     reader.close()

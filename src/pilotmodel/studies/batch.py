@@ -304,6 +304,13 @@ def lock_path(path: str | os.PathLike[str]) -> Path:
 
     It is keyed by the file the path resolves to, so two batches that name one table through
     different paths (a symbolic link, ``..``) share one lock.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> lock_path(d / "results.csv") == d.resolve() / ".results.csv.lock"
+    True
     """
     p = Path(os.path.realpath(path))
     return p.with_name(f".{p.name}.lock")

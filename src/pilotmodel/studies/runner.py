@@ -302,7 +302,13 @@ def run_local(tasks: Sequence[T], worker: Callable[[T], list[Row]], *, workers: 
 
 
 def default_workers() -> int:
-    """The number of CPU cores this process may use (at least 1)."""
+    """The number of CPU cores this process may use (at least 1).
+
+    Examples
+    --------
+    >>> default_workers() >= 1
+    True
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - non-Linux

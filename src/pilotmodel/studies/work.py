@@ -104,7 +104,13 @@ class BatchTask:
 
 
 def joint_key(pilot: str) -> str:
-    """The ``file`` value of a pilot's joint-fit row."""
+    """The ``file`` value of a pilot's joint-fit row.
+
+    Examples
+    --------
+    >>> joint_key("p01")
+    'joint:p01'
+    """
     return f"joint:{pilot}"
 
 
