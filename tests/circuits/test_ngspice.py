@@ -164,3 +164,26 @@ def test_monte_carlo_in_ngspice_agrees_with_the_analytic_runs() -> None:
         np.testing.assert_array_equal(again[k], first[k])
         p = next(p for p in d.parts if p.ref == k)
         assert np.all(np.abs(again[k] / p.value - 1) <= p.tolerance + 1e-12)
+
+
+@pytest.mark.parametrize("tau", [0.66667, 4.9e-40])
+def test_realize_on_a_tracking_like_input(tau: float) -> None:
+    """A compensatory-tracking-like input (a sum of sines, 100 Hz, as a forcing function is built)
+    rather than a step; with tau = 4.9e-40 s, the delay a fit returned at its bound on real data,
+    the circuit has no delay section and still matches."""
+    import dataclasses
+
+    t = np.round(np.arange(0.0, 20.48, 0.01), 12)
+    freqs = 2 * np.pi * np.array([3, 7, 13, 23, 37, 53]) / 20.48
+    phases = np.random.default_rng(4).uniform(0, 2 * np.pi, freqs.size)
+    u = 0.3 * np.sum(np.sin(np.outer(t, freqs) + phases) / np.arange(1, freqs.size + 1), axis=1)
+    model = dataclasses.replace(PAPER, tau=tau)
+    r = realize(model, SynthesisSpec(), opamp=OpAmpModel.named("TL072"),
+                recording=Recording(t=t, u=u, y=np.zeros_like(t)), runner=RUNNER,
+                verification=VerificationSpec(ac=False, laplace=False))
+    assert r.spice is not None and r.spice.nrmse_vs_rational < 2e-3, r.spice.nrmse_vs_rational
+    if tau < 1e-9:
+        assert r.design.delay.order == 0 and r.design.target.tau == 0.0
+        assert r.spice.nrmse_vs_exact == pytest.approx(r.spice.nrmse_vs_rational)
+    else:
+        assert r.spice.nrmse_vs_exact > r.spice.nrmse_vs_rational
