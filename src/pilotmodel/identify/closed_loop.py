@@ -26,9 +26,13 @@ Chosen by measurement (BENCHMARKS.md, Closed loop), on JSBSim trials of the pape
 the two-stage fit of one altitude drop throws away the excitation that the remnant itself puts
 into the loop; even with the exact noise-free input (computed with the true pilot) its median
 errors at remnant 0.05 were T1 -25 %, T2 +37 %, T3 -14 % over 8 trials, worse than the direct
-fits.  The direct PEM uses all of the input's power and was the most accurate, so ``"auto"``
-uses it for events and for multisines alike; the two-stage fits stay available (they need no
-model of the remnant, which matters when its spectrum is not AR).
+fits.  The direct PEM uses all of the input's power; on 40 independent trials per level it
+halved the delay's median absolute error against the output-error fit (4.7 against 8.5 ms at
+remnant 0.05, 6.9 against 14.1 ms at 0.1), with medians of K, T1, T2, T3 as close to the truth,
+so ``"auto"`` uses it for events and for multisines alike.  Neither fit holds every median
+within 10 % at remnant 0.2, nor the 92-98 % coverage band everywhere (see the benchmark).  The
+two-stage fits stay available (they need no model of the remnant, which matters when its
+spectrum is not AR).
 """
 
 from __future__ import annotations
