@@ -80,6 +80,15 @@ def stop_on_signals(flag: StopFlag) -> Iterator[StopFlag]:
     """Within the block, SIGINT and SIGTERM set ``flag`` instead of raising (main thread only).
 
     A second SIGINT raises KeyboardInterrupt.  The previous handlers come back on exit.
+
+    Examples
+    --------
+    >>> import signal
+    >>> before = signal.getsignal(signal.SIGTERM)
+    >>> with stop_on_signals(StopFlag()) as flag:
+    ...     installed = signal.getsignal(signal.SIGTERM) is not before   # SIGTERM now sets the flag
+    >>> installed, signal.getsignal(signal.SIGTERM) is before, flag.requested
+    (True, True, False)
     """
     if threading.current_thread() is not threading.main_thread():
         yield flag
@@ -119,6 +128,13 @@ class RunOutcome:
         Worker processes (or Dask worker threads) used; 1 for an inline run.
     backend : str
         "inline", "process-pool" or "dask".
+
+    Examples
+    --------
+    >>> rows = []
+    >>> out = run_inline([[3, 1], [2]], sorted, on_rows=rows.append, stop=StopFlag())
+    >>> isinstance(out, RunOutcome), out.completed, out.interrupted, rows
+    (True, 2, False, [[1, 3], [2]])
     """
 
     completed: int
@@ -132,7 +148,19 @@ class RunOutcome:
 
 def run_inline(tasks: Sequence[T], worker: Callable[[T], list[Row]], *,
                on_rows: Callable[[list[Row]], None], stop: StopFlag) -> RunOutcome:
-    """Run the tasks one after the other in this process (``--workers 1``)."""
+    """Run the tasks one after the other in this process (``--workers 1``).
+
+    Examples
+    --------
+    >>> rows, stop = [], StopFlag()
+    >>> def worker(task):
+    ...     if task == 2:
+    ...         stop.set("enough")                     # e.g. Ctrl-C during the second task
+    ...     return [{"task": task}]
+    >>> out = run_inline([1, 2, 3], worker, on_rows=rows.extend, stop=stop)
+    >>> [r["task"] for r in rows], out.completed, out.interrupted, out.reason
+    ([1, 2], 2, True, 'enough')
+    """
     t0 = time.perf_counter()
     done = 0
     with blas_limits(1):  # the batch owns its fits: one BLAS thread, restored after

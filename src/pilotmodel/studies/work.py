@@ -96,7 +96,15 @@ def _rebuild_spec(input_format: str | None, time_col: str | None, input_col: str
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class BatchTask:
-    """One unit of work: one recording (a per-trial fit) or a pilot's recordings (a joint fit)."""
+    """One unit of work: one recording (a per-trial fit) or a pilot's recordings (a joint fit).
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import StudyItem
+    >>> task = BatchTask(items=(StudyItem(file="/data/p01_1.csv", pilot="p01", trial="1"),), spec=BatchSpec())
+    >>> task.joint, task.items[0].pilot
+    (False, 'p01')
+    """
 
     items: tuple[StudyItem, ...]
     spec: BatchSpec
@@ -125,7 +133,16 @@ def _who(task: BatchTask) -> dict[str, str]:
 
 
 def error_row(task: BatchTask, reason: str, *, wall_s: float = math.nan) -> dict[str, Any]:
-    """The error row of a task that could not be read or fitted."""
+    """The error row of a task that could not be read or fitted.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import StudyItem
+    >>> task = BatchTask(items=(StudyItem(file="/data/p01_1.csv", pilot="p01", trial="1"),), spec=BatchSpec())
+    >>> row = error_row(task, "line 3: column 'output' is not a number")
+    >>> row["status"], row["pilot"], row["error"]
+    ('error', 'p01', "line 3: column 'output' is not a number")
+    """
     who = _who(task)
     return StudyRow(file=who["file"], pilot=who["pilot"], session=who["session"], trial=who["trial"],
                     n_recordings=len(task.items), wall_time_s=wall_s, status="error",
@@ -171,6 +188,19 @@ def run_task(task: BatchTask) -> list[dict[str, Any]]:
 
     For a per-trial task, the one recording is fitted alone; for a joint task, all the pilot's
     recordings are fitted together with shared parameters.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from pilotmodel.studies import StudyItem, make_study
+    >>> st = make_study(tempfile.mkdtemp(), n_pilots=1, n_trials=1, duration_s=10.0, rate_hz=20.0)
+    >>> item = StudyItem(file=st.trials[0].file, pilot="p01", trial="1")
+    >>> (row,) = run_task(BatchTask(items=(item,), spec=BatchSpec()))
+    >>> row["status"], row["pilot"], row["n_samples"]
+    ('ok', 'p01', 201)
+    >>> (bad,) = run_task(BatchTask(items=(StudyItem(file="/no/such.csv"),), spec=BatchSpec()))
+    >>> bad["status"]
+    'error'
     """
     t0 = time.perf_counter()
     problems = [i.problem for i in task.items if i.problem]
