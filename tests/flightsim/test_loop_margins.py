@@ -10,6 +10,8 @@ the critical value), so the oracle's own small error cannot decide them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -124,3 +126,39 @@ def test_plant_validation() -> None:
         LinearPlant(A=np.zeros((2, 3)), b=[1, 0], c=[0, 1])
     with pytest.raises(DataError, match="entries"):
         LinearPlant(A=np.zeros((2, 2)), b=[1, 0, 0], c=[0, 1])
+
+
+@pytest.mark.parametrize(("change", "needle"), [
+    ({"tau": 1e6}, r"tau = 1e\+06 s: the loop analysis handles delays up to 10 s"),
+    ({"K": 0.0}, "K = 0: the pilot closes no loop"),
+    ({"K": 1e-12}, r"K = 1e-12: the loop analysis handles pilot gains"),
+    ({"T1": 1e300}, r"pole at 1e-300 rad/s \(time constant 1e\+300 s\)"),
+    ({"T3": 1e-8}, r"zero at 1e\+08 rad/s"),
+])
+def test_analysis_refuses_pilots_outside_its_range(change: dict[str, float], needle: str) -> None:
+    from pilotmodel.errors import ParameterError
+    from pilotmodel.model import PilotParams
+
+    base = {"K": 1.0, "T1": 0.5, "T2": 0.1, "T3": 0.2, "tau": 0.3}
+    pilot = PilotParams(**{**base, **change})
+    plant = _plant(*INTEGRATOR)
+    with pytest.raises(ParameterError, match=needle):
+        analyze_loop(pilot, plant)
+    with pytest.raises(ParameterError, match=needle):
+        closed_loop_unstable_count(pilot, plant)
+
+
+def test_analysis_at_its_delay_bound_is_answered() -> None:
+    from pilotmodel.flightsim.loop_margins import MAX_DELAY_S
+    from pilotmodel.model import PilotParams
+
+    # a slow pilot on the integrator at the longest delay analysed: the gain crossover sits near
+    # w_c = K = 0.05 rad/s (F ~ K there), so the phase margin is about 90 deg - w_c tau (0.5 rad)
+    # and the loop is stable, with a delay margin near PM / w_c
+    a = analyze_loop(PilotParams(K=0.05, T1=0.5, T2=0.1, T3=0.2, tau=MAX_DELAY_S), _plant(*INTEGRATOR))
+    assert a.stable and a.gain_crossover_rad_s is not None and a.delay_margin_s is not None
+    assert a.gain_crossover_rad_s == pytest.approx(0.05, rel=0.01)
+    pm = a.phase_margin_deg
+    assert pm is not None
+    assert pm == pytest.approx(90.0 - math.degrees(0.05 * MAX_DELAY_S), abs=2.0)
+    assert a.delay_margin_s == pytest.approx(math.radians(pm) / a.gain_crossover_rad_s, rel=1e-6)

@@ -86,7 +86,7 @@ def test_tiny_time_constants_everywhere(tmp_path: Path) -> None:
 # -- stability ---------------------------------------------------------------------------------
 
 @pytest.mark.parametrize(("change", "needle"), [({"K": 0.0}, "K = 0"), ({"T1": 1e300}, "time constant"),
-                                                ({"tau": 1e6}, "delays up to 100 s")])
+                                                ({"tau": 1e6}, "delays up to 10 s")])
 def test_stability_refuses_what_it_cannot_analyse(tmp_path: Path, change: dict[str, float],
                                                   needle: str) -> None:
     v = run(["stability", str(_model(tmp_path, "m", **change))], bound_s=60)

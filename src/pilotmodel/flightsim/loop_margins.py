@@ -48,11 +48,12 @@ __all__ = ["MAX_DELAY_S", "LinearPlant", "LoopAnalysis", "analyze_loop", "check_
 SIGMA = 1e-6
 _W_MIN, _W_MAX = 1e-8, 1e4
 
-#: The pilots the analysis is built for, and answers in bounded time: a total delay (the pilot's
-#: and any extra) up to MAX_DELAY_S (the winding count must follow the delay's phase, tau omega,
-#: at 0.3 rad a step: 1e6 s would need 1e7 points a decade), pilot poles and zero between
+#: The pilots the analysis is built for, and answers in bounded time: a pilot delay up to
+#: MAX_DELAY_S (the winding count must follow the delay's phase, tau omega, at 0.3 rad a step:
+#: 1e6 s would need 1e7 points a decade; 10 s takes about 5 s with JSBSim's c172p, and a human
+#: pilot's delay is under a second), pilot poles and zero between
 #: 1/MAX_TIME_CONSTANT_S and 1/MIN_TIME_CONSTANT_S rad/s, and a gain |K| in [MIN_GAIN, MAX_GAIN].
-MAX_DELAY_S = 100.0
+MAX_DELAY_S = 10.0
 MIN_TIME_CONSTANT_S, MAX_TIME_CONSTANT_S = 1e-6, 1e6
 MIN_GAIN, MAX_GAIN = 1e-9, 1e9
 
@@ -166,7 +167,7 @@ def check_analysable(pilot: PilotModel, *, extra_delay: float = 0.0) -> None:
     >>> check_analysable(PilotParams(K=1.0, T1=1.0, T2=0.2, T3=0.5, tau=1e6))
     Traceback (most recent call last):
     ...
-    pilotmodel.errors.ParameterError: tau = 1e+06 s: the loop analysis handles delays up to 100 s
+    pilotmodel.errors.ParameterError: tau = 1e+06 s: the loop analysis handles delays up to 10 s
     """
     c = pilot.to_coeffs()
     tau = c.tau + extra_delay
