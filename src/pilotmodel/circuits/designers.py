@@ -147,7 +147,15 @@ def _grid(spec: SynthesisSpec) -> tuple[NDArray[np.float64], NDArray[np.float64]
 
 
 def design_sk_lp(spec: SynthesisSpec, *, w2: float, bw: float, k: float) -> _Choice:
-    """Sallen-Key unity-gain LP, den s^2 + bw s + w2, DC gain 0 < k <= 1 via R1a/R1b."""
+    """Sallen-Key unity-gain LP, den s^2 + bw s + w2, DC gain 0 < k <= 1 via R1a/R1b.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> choice = design_sk_lp(SynthesisSpec(), w2=7.1429, bw=6.4286, k=0.7333)   # the paper's LP2
+    >>> sorted(choice.values), choice.in_range
+    (['C1', 'C2', 'R1a', 'R1b', 'R2'], True)
+    """
     c1, c2 = _grid(spec)  # c1 feedback, c2 ground
     P = 1.0 / (w2 * c1 * c2)  # R1p R2
     S = bw / (w2 * c2)  # R1p + R2
@@ -198,7 +206,16 @@ def design_mfb_bp(spec: SynthesisSpec, *, w2: float, bw: float, b: float, what: 
 
 
 def design_allpass1(spec: SynthesisSpec, *, p: float) -> _Choice:
-    """First-order all-pass (p - s)/(p + s): R C = 1/p."""
+    """First-order all-pass (p - s)/(p + s): R C = 1/p.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> choice = design_allpass1(SynthesisSpec(), p=3.0)
+    >>> r = choice.values["R"] + choice.values.get("R_2", 0.0)       # a series pair where needed
+    >>> round(1.0 / (r * choice.values["C"]), 2)                      # p = 1/(R C), rad/s
+    3.0
+    """
     c = spec.capacitor_candidates()
     r = 1.0 / (p * c)
 

@@ -43,11 +43,34 @@ def exact_output(design: Design, t: ArrayLike, u: ArrayLike) -> NDArray[np.float
 
 
 def rational_output(design: Design, t: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
-    """Output of the target with the rational delay the design builds, F(s) P(s), on ``u(t)``."""
+    """Output of the target with the rational delay the design builds, F(s) P(s), on ``u(t)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> t = np.arange(0.0, 15.0, 0.01)
+    >>> u = (t >= 0.5).astype(float)
+    >>> y = rational_output(design, t, u)
+    >>> round(float(y[-1]), 3)                         # settles at K (the all-pass keeps DC)
+    0.733
+    """
     factors = model_factors(design.target, design.delay)
     return np.asarray(simulate_factors(factors, t, u, initial="steady"), dtype=np.float64)
 
 
 def transfer_output(transfer: Rational, t: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
-    """Output of one rational transfer function ``(num, den)`` on ``u(t)``, from steady state."""
+    """Output of one rational transfer function ``(num, den)`` on ``u(t)``, from steady state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 5.0, 0.01)
+    >>> y = transfer_output((np.array([1.0]), np.array([1.0, 1.0])), t, np.ones_like(t))  # 1/(s+1)
+    >>> float(y[0]), bool(abs(y[-1] - 1.0) < 1e-12)    # from the steady state of u[0] = 1
+    (1.0, True)
+    """
     return np.asarray(simulate_factors([transfer], t, u, initial="steady"), dtype=np.float64)

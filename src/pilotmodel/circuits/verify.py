@@ -358,6 +358,19 @@ def model_outputs(design: Design, t: ArrayLike, u: ArrayLike) -> Mapping[str, ND
     dict
         ``{"exact": ..., "rational": ...}``, from the steady state of ``u[0]``
         (see :mod:`pilotmodel.circuits.references`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> design = synthesize(p, SynthesisSpec(delay_order=2))
+    >>> t = np.arange(0.0, 15.0, 0.01)
+    >>> u = (t >= 0.5).astype(float)
+    >>> out = model_outputs(design, t, u)
+    >>> sorted(out), round(float(out["exact"][-1]), 3)
+    (['exact', 'rational'], 0.733)
     """
     tt = np.asarray(t, float) - float(np.asarray(t, float)[0])
     uu = np.asarray(u, float)

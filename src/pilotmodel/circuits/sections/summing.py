@@ -58,7 +58,15 @@ def gain_pair(spec: SynthesisSpec, gain: float) -> tuple[float, tuple[float, ...
 
 
 def buffer(label: str, src: str, dst: str, *, purpose: str = "unity-gain input buffer") -> Stage:
-    """A voltage follower ``label`` from ``src`` to ``dst``."""
+    """A voltage follower ``label`` from ``src`` to ``dst``.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits.stages import stage_transfer
+    >>> st = buffer("buf", "in", "b")
+    >>> st.kind, [(n.tolist(), d.tolist()) for n, d in stage_transfer(st)["out"]]
+    ('buffer', [([1.0], [1.0])])
+    """
     return Stage(
         label=label,
         kind="buffer",
@@ -72,7 +80,18 @@ def buffer(label: str, src: str, dst: str, *, purpose: str = "unity-gain input b
 def summer(
     spec: SynthesisSpec, label: str, inputs: tuple[str, ...], gain: float, dst: str, purpose: str
 ) -> Stage:
-    """Inverting summer: ``dst = -gain * sum(inputs)``."""
+    """Inverting summer: ``dst = -gain * sum(inputs)``.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.stages import stage_transfer
+    >>> st = summer(SynthesisSpec(), "sum", ("lp", "bp"), 2.0, "f", "LP2 and BP2 summed")
+    >>> [(n.tolist(), d.tolist()) for n, d in stage_transfer(st)["out"]]    # -2 lp - 2 bp
+    [([-2.0], [1.0]), ([-2.0], [1.0])]
+    >>> [(e.role, e.value) for e in st.elements if e.kind == "R"]
+    [('Ri0', 59000.0), ('Ri1', 59000.0), ('Rf', 118000.0)]
+    """
     r_in, r_f = gain_pair(spec, gain)
     els: list[Element] = [
         Element(role=f"Ri{i}", kind="R", nodes=(f"in{i}", "n"), value=r_in, ideal=r_in)
@@ -85,7 +104,16 @@ def summer(
 
 
 def diff_amp(spec: SynthesisSpec, plus: str, minus: str, gain: float, dst: str) -> Stage:
-    """Difference amplifier ``sum``: ``dst = gain * (plus - minus)``."""
+    """Difference amplifier ``sum``: ``dst = gain * (plus - minus)``.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.stages import stage_transfer
+    >>> st = diff_amp(SynthesisSpec(), "lp", "bp", 1.0, "f")
+    >>> [(n.tolist(), d.tolist()) for n, d in stage_transfer(st)["out"]]    # lp - bp
+    [([1.0], [1.0]), ([-1.0], [1.0])]
+    """
     r_in, r_f = gain_pair(spec, gain)
     els = (
         Element(role="Rp1", kind="R", nodes=("in0", "p"), value=r_in, ideal=r_in),
@@ -105,7 +133,16 @@ def diff_amp(spec: SynthesisSpec, plus: str, minus: str, gain: float, dst: str) 
 
 
 def inverter(spec: SynthesisSpec, src: str, dst: str) -> Stage:
-    """Unity inverter ``inv``: ``dst = -src``."""
+    """Unity inverter ``inv``: ``dst = -src``.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.stages import stage_transfer
+    >>> st = inverter(SynthesisSpec(), "a", "out")
+    >>> st.label, [(n.tolist(), d.tolist()) for n, d in stage_transfer(st)["out"]]
+    ('inv', [([-1.0], [1.0])])
+    """
     unit = spec.unit_resistor
     return Stage(
         label="inv",
