@@ -17,7 +17,12 @@ from scipy import signal
 
 from ..simulation.discretize import discretize, step_states, tf2ss
 
-__all__ = ["basis_responses", "free_modes", "modes_with_recursion"]
+__all__ = ["basis_responses", "discrete_system", "free_modes", "modes_with_recursion"]
+
+
+def discrete_system(den: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], ...]:
+    """(Phi, G, Gb) of 1/D(s) over a step dt (first-order hold), for reuse across calls."""
+    return _system(np.asarray(den, dtype=np.float64), dt)
 
 
 def _system(den: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], ...]:
@@ -40,8 +45,8 @@ def _run(Phi: NDArray[np.float64], G: NDArray[np.float64], C: NDArray[np.float64
     return np.asarray(signal.lfilter(b, a, x))
 
 
-def basis_responses(den: NDArray[np.float64], v: NDArray[np.float64], dt: float, m: int
-                    ) -> NDArray[np.float64]:
+def basis_responses(den: NDArray[np.float64], v: NDArray[np.float64], dt: float, m: int,
+                    system: tuple[NDArray[np.float64], ...] | None = None) -> NDArray[np.float64]:
     """Rows ``Z_i = s^i/D(s) [v]``, i = 0..m-1 (m <= deg D), from rest, FOH, no delay.
 
     Examples
@@ -53,7 +58,7 @@ def basis_responses(den: NDArray[np.float64], v: NDArray[np.float64], dt: float,
     True
     """
     den = np.asarray(den, dtype=np.float64)
-    Phi, G, Gb = _system(den, dt)
+    Phi, G, Gb = system if system is not None else _system(den, dt)
     n = Phi.shape[0]
     out = np.empty((m, v.size))
     free = None
@@ -90,11 +95,12 @@ def free_modes(den: NDArray[np.float64], n_samples: int, dt: float) -> NDArray[n
     return np.asarray(R / peak[:, None])
 
 
-def modes_with_recursion(den: NDArray[np.float64], n_samples: int, dt: float
+def modes_with_recursion(den: NDArray[np.float64], n_samples: int, dt: float,
+                         system: tuple[NDArray[np.float64], ...] | None = None
                          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(Phi, M): the exact one-step matrix and the rows ``M[j, k] = e' Phi^k e_j`` (unscaled),
     so that ``M[:, k + s] = (M[:, k]' Phi^s)'``."""
-    Phi, _, _ = _system(np.asarray(den, dtype=np.float64), dt)
+    Phi = (system if system is not None else _system(np.asarray(den, dtype=np.float64), dt))[0]
     n = Phi.shape[0]
     c = np.zeros(n)
     c[n - 1] = 1.0

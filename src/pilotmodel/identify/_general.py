@@ -29,7 +29,7 @@ from scipy.signal import lfilter
 from ..errors import ConvergenceError
 from ..model import PARAMETERS, Structure, get_structure
 from ..simulation import simulate_tf
-from ._basis import basis_responses, free_modes, modes_with_recursion
+from ._basis import basis_responses, discrete_system, free_modes, modes_with_recursion
 from ._noise import ARModel, fit_ar, sandwich
 from ._prep import Prepared
 
@@ -145,9 +145,13 @@ def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
     A = np.zeros((S, m, m))
     g = np.zeros((S, m))
     yy = np.zeros(S)
+    systems: dict[float, tuple[NDArray[np.float64], ...]] = {}
     for rc in recs:
         p = rc.p
-        Z = basis_responses(den, p.v, p.dt, m)                          # (m, N)
+        if p.dt not in systems:
+            systems[p.dt] = discrete_system(den, p.dt)              # one exponential per step length
+        sysd = systems[p.dt]
+        Z = basis_responses(den, p.v, p.dt, m, sysd)                    # (m, N)
         ZZ = np.moveaxis(_tail(Z[:, None, :] * Z[None, :, :], shifts), -1, 0)   # (S, m, m)
         if rc.Wy is not None:
             Zy = rc.Wy @ Z.T                                            # (S, m)
@@ -159,7 +163,7 @@ def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
             blocks_zf.append(np.moveaxis(_tail(Z, shifts), -1, 0)[:, :, None])
             nus.append(np.ones(p.n))
         if p.estimate_initial:
-            Phi, M = modes_with_recursion(den, p.n, p.dt)              # M: (n, N) rows e' Phi^k e_j
+            Phi, M = modes_with_recursion(den, p.n, p.dt, sysd)        # M: (n, N) rows e' Phi^k e_j
             T = _tail(Z[:, None, :] * M[None, :, :], shifts)            # (m, n, S)
             P = np.empty((S, Phi.shape[0], Phi.shape[0]))
             smax = int(shifts.max())
