@@ -46,7 +46,7 @@ def add_tracking_options(p: argparse.ArgumentParser) -> None:
                    help="tracking: target rms, deg (pitch; default 1) or 100 ft (altitude; default 0.2)")
     g.add_argument("--disturbance-rms", type=float, default=None, metavar="X",
                    help="tracking: disturbance rms on the yoke, yoke units (default 0.1 pitch, "
-                        "0.05 altitude)")
+                        "0.3 altitude)")
 
 
 def tracking_spec_from_args(args: argparse.Namespace) -> TrackingSpec:

@@ -195,7 +195,9 @@ class TrackingSpec:
     target_rms : float
         RMS of the target (deg for pitch, ``input_scale_ft`` units for altitude).
     disturbance_rms : float
-        RMS of the disturbance (equal amplitudes on its bins), yoke units.
+        RMS of the disturbance (equal amplitudes on its bins), yoke units (default 0.1 for pitch,
+        0.3 for altitude: the altitude responds little to the yoke above a few rad/s, and at 0.05
+        the remnant swamped the error at the disturbance's bins).
     remnant_fraction : float
         Share of the control variance carried by the remnant, in [0, 0.9].
     remnant_cutoff_hz : float
@@ -267,7 +269,7 @@ class TrackingSpec:
         if self.target_rms is None:
             set_(self, "target_rms", 1.0 if self.track == "pitch" else 0.2)
         if self.disturbance_rms is None:
-            set_(self, "disturbance_rms", 0.1 if self.track == "pitch" else 0.05)
+            set_(self, "disturbance_rms", 0.1 if self.track == "pitch" else 0.3)
         set_(self, "target_rms", check_positive("target_rms", self.target_rms))
         set_(self, "disturbance_rms", check_nonnegative("disturbance_rms", self.disturbance_rms))
         if self.pitch_gain_per_deg is None:
