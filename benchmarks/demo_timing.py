@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from pilotmodel._blas import limit_blas_threads
-from pilotmodel._blas import limit_blas_threads
 from pilotmodel.demo import DemoSpec, run_demo
 from pilotmodel.model import PilotParams
 from pilotmodel.report.pipeline import ReportSpec, make_report, write_report
@@ -44,7 +43,6 @@ def _recordings() -> list[Recording]:
 
 
 def main() -> None:
-    limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     print(f"# pilotmodel demo / report timing ({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f})\n")
     with tempfile.TemporaryDirectory() as tmp:
