@@ -35,14 +35,15 @@ def recordings(draw: st.DrawFn) -> tuple[str, int]:
     n = draw(st.sampled_from([2, 3, 10, 200, 600]))
     dt, t0 = draw(STEPS), draw(OFFSETS)
     k = np.arange(n)
-    t = t0 + k * dt
+    with np.errstate(all="ignore"):
+        t = t0 + k * dt
     shape = draw(st.sampled_from(["step", "noise", "const", "zeros", "ramp"]))
     rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
     base = {"step": (k >= n // 5).astype(float), "noise": rng.standard_normal(n), "const": np.ones(n),
             "zeros": np.zeros(n), "ramp": k / max(n - 1, 1)}[shape]
-    u = base * draw(SCALES)
-    y = np.convolve(base, np.full(5, 0.2))[:n] * draw(SCALES)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"):  # a scale of 1.7e308 may overflow: an inf cell is a case too
+        u = base * draw(SCALES)
+        y = np.convolve(base, np.full(5, 0.2))[:n] * draw(SCALES)
         rows = [[float(a), float(b), float(c)] for a, b, c in zip(t, u, y, strict=True)]
     for _ in range(draw(st.integers(0, 2))):
         rows[draw(st.integers(0, n - 1))][draw(st.integers(0, 2))] = draw(

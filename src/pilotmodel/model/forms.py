@@ -293,6 +293,9 @@ class PilotCoeffs:
             den = s * s + self.A1 * s + self.A2
             num = self.A3 * s + self.A4
             h = num / den
+        odd = ~np.isfinite(h) | (np.maximum(np.abs(den.real), np.abs(den.imag)) < 1e-290)
+        if np.any(odd):  # a subnormal denominator: numpy's division overflows in its reciprocal
+            h[odd] = _complex_div(num[odd], den[odd])
         far = ~(np.isfinite(den) & np.isfinite(num))
         if np.any(far):
             # coefficients near the float range: divide by the pole factors one at a time, so no
@@ -300,7 +303,8 @@ class PilotCoeffs:
             p_slow, p_fast = self.poles()
             sf = s[far]
             with np.errstate(over="ignore", invalid="ignore"):
-                h[far] = (self.A3 * (sf / (sf - p_fast)) + self.A4 / (sf - p_fast)) / (sf - p_slow)
+                h[far] = _complex_div(self.A3 * _complex_div(sf, sf - p_fast)
+                                      + _complex_div(np.full_like(sf, self.A4), sf - p_fast), sf - p_slow)
         if delay:
             h = h * np.exp(-s * self.tau)
         return np.asarray(h.reshape(w.shape), dtype=np.complex128)
@@ -397,6 +401,19 @@ class Decomposition:
                 ("lowpass_dc_gain", self.lowpass_dc_gain, "", "LP2 gain at DC (A4/A2)"),
                 ("tau", self.tau, "s", "transport delay (realized separately)")]
         return html_block("Decomposition: F = BP2 + LP2", html_table(rows, header=("", "value", "unit", "")))
+
+
+def _complex_div(a: ArrayLike, b: ArrayLike) -> NDArray[np.complex128]:
+    """``a / b`` with both scaled by the size of ``b`` first, part by part: numpy's complex
+    division overflows in its reciprocal for a subnormal ``b`` (1e-309 / 1e-309 gave NaN)."""
+    ac = np.asarray(a, dtype=np.complex128)
+    bc = np.asarray(b, dtype=np.complex128)
+    m = np.maximum(np.abs(bc.real), np.abs(bc.imag))
+    m = np.where(m > 0.0, m, 1.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        an = (ac.real / m) + 1j * (ac.imag / m)
+        bn = (bc.real / m) + 1j * (bc.imag / m)
+        return np.asarray(an / bn, dtype=np.complex128)
 
 
 def _check_coefficient_range(p: PilotParams) -> None:
