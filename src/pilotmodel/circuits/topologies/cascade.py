@@ -3,7 +3,7 @@
 The poles are grouped into sections: each complex pair, and the real poles two by two
 (slowest first), make a second-order section (a Tow-Thomas biquad with its summer,
 numerator A3 s + A4); a real pole left over makes a first-order lag or lead-lag.  Each real
-zero goes to one section (left-half-plane zeros to the first-order section first, the others
+zero goes to one section (a left-half-plane zero to the first-order section first, the others
 to the biquads, whose numerator takes a zero of either sign); a model with complex zeros,
 or with more zeros than sections, is refused.  Each biquad is scaled to unity gain at its
 natural frequency's DC (or its band-pass peak when its zero is at the origin); the gain
@@ -44,7 +44,7 @@ def factor_sections(num: _Poly, den: _Poly) -> tuple[float, list[tuple[_Poly, _P
     --------
     >>> g, secs = factor_sections(np.array([6.0, 6.0]), np.array([1.0, 6.0, 11.0, 6.0]))
     >>> [d.round(6).tolist() for _, d in secs], [n.round(6).tolist() for n, _ in secs]
-    ([[1.0, 3.0, 2.0], [1.0, 3.0]], [[2.0, 2.0], [1.0]])
+    ([[1.0, 3.0, 2.0], [1.0, 3.0]], [[2.0], [1.0, 1.0]])
     >>> round(g, 6)
     3.0
     """
@@ -79,11 +79,8 @@ def factor_sections(num: _Poly, den: _Poly) -> tuple[float, list[tuple[_Poly, _P
     first_zero: float | None = None
     if first is not None:
         lhp = [z for z in left if z < 0]
-        if lhp and len(left) > len(dens):  # the biquads cannot take them all: the lag takes one
+        if lhp:  # a lead-lag for the first-order pole (as K (TL s + 1)/(TI s + 1) is built)
             first_zero = max(lhp)
-            left.remove(first_zero)
-        elif lhp and not dens:
-            first_zero = lhp[0]
             left.remove(first_zero)
     if len(left) > len(dens):
         raise RealizabilityError("the cascade's first-order section takes left-half-plane zeros only")
@@ -118,9 +115,25 @@ class CascadeTopology:
     name: ClassVar[TopologyName] = "cascade"
 
     def build(self, target: TransferModel, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
-        """See :class:`~pilotmodel.circuits.topologies.Topology`."""
+        """See :class:`~pilotmodel.circuits.topologies.Topology`.
+
+        The one free sign: a biquad without a zero (A3 = 0) reads either low-pass output, so
+        when the chain would otherwise come out with the unwanted sign, the first such biquad
+        reads the other one (the same parts) and the dispatcher needs no inverter.
+        """
         r = as_rational(target)
         gain, factors = factor_sections(r.num, r.den)
+        built = self._chain(factors, spec, gain, flip=None)
+        if built.sign != want:
+            free = [i for i, (nn, dd) in enumerate(factors) if dd.size == 3 and nn.size == 1]
+            if free:
+                built = self._chain(factors, spec, gain, flip=free[0])
+        return built
+
+    @staticmethod
+    def _chain(
+        factors: list[tuple[_Poly, _Poly]], spec: SynthesisSpec, gain: float, *, flip: int | None
+    ) -> FilterBuild:
         stages: list[Stage] = [buffer("buf", "in", "buf")]
         notes: list[str] = []
         node = "buf"
@@ -130,16 +143,17 @@ class CascadeTopology:
             if dd.size == 3:
                 a3, a4 = (float(nn[0]), float(nn[1])) if nn.size == 2 else (0.0, float(nn[0]))
                 c = PilotCoeffs(A1=float(dd[1]), A2=float(dd[2]), A3=a3, A4=a4)
-                (tt, sm), _, more = biquad_section(c, spec, want=1, src=node, dst=dst, label=f"s{i}",
-                                                   summer_label=f"s{i}sum", prefix=f"s{i}_")
+                (tt, sm), _, more = biquad_section(c, spec, want=-1 if flip == i - 1 else 1, src=node,
+                                                   dst=dst, label=f"s{i}", summer_label=f"s{i}sum",
+                                                   prefix=f"s{i}_")
                 new = [tt, sm]
                 notes += list(more)
             else:
-                built = LeadLag().build(spec, nn, dd, label=f"s{i}", src=node, dst=dst)
-                if not built.in_range:
+                section = LeadLag().build(spec, nn, dd, label=f"s{i}", src=node, dst=dst)
+                if not section.in_range:
                     notes.append(f"section s{i} (lead-lag): no values inside the resistor range; "
                                  "closest used")
-                new = [built.stage]
+                new = [section.stage]
             rn, _ = chain_transfer(tuple(new), node, dst)
             realized_lead *= float(rn[0]) / float(nn[0])
             stages += new
