@@ -50,8 +50,8 @@ _W_MIN, _W_MAX = 1e-8, 1e4
 
 #: The pilots the analysis is built for, and answers in bounded time: a pilot delay up to
 #: MAX_DELAY_S (the winding count must follow the delay's phase, tau omega, at 0.3 rad a step:
-#: 1e6 s would need 1e7 points a decade; 10 s takes about 5 s with JSBSim's c172p, and a human
-#: pilot's delay is under a second), pilot poles and zero between
+#: 1e6 s would need 1e7 points a decade; 10 s took 18 s with JSBSim's c172p on a busy 2-core
+#: machine, and a human pilot's delay is under a second), pilot poles and zero between
 #: 1/MAX_TIME_CONSTANT_S and 1/MIN_TIME_CONSTANT_S rad/s, and a gain |K| in [MIN_GAIN, MAX_GAIN].
 MAX_DELAY_S = 10.0
 MIN_TIME_CONSTANT_S, MAX_TIME_CONSTANT_S = 1e-6, 1e6
