@@ -131,6 +131,20 @@ class DeckSpec:
         The op-amp model in the deck (None for the Laplace-source deck).
     samples : Mapping[str, ndarray]
         Monte Carlo draws, part reference -> one value per run (empty otherwise).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import OpAmpModel, design_deck, synthesize
+    >>> from pilotmodel.circuits.verify import tran_settings
+    >>> t = np.arange(0.0, 10.0, 0.01)
+    >>> deck = design_deck(synthesize(p, SynthesisSpec(delay_order=2)), opamp=OpAmpModel.named("TL072"),
+    ...                    t=t, u=(t >= 0.5).astype(float), tran=tran_settings(t))
+    >>> isinstance(deck.spec, DeckSpec), deck.spec.kind, deck.spec.opamp.name
+    (True, 'circuit', 'TL072')
     """
 
     kind: DeckKind
@@ -207,7 +221,18 @@ def subckt_text(
     opamp: str = "opamp",
     values: Mapping[str, float] | None = None,
 ) -> str:
-    """The circuit as ``.subckt pilot_arc in out`` (op-amps as ``X<ref> inp inn out opamp``)."""
+    """The circuit as ``.subckt pilot_arc in out`` (op-amps as ``X<ref> inp inn out opamp``).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> from pilotmodel.circuits import synthesize
+    >>> text = subckt_text(synthesize(p, SynthesisSpec(delay_order=2)))
+    >>> text.splitlines()[0], text.splitlines()[-1]
+    ('.subckt pilot_arc in out', '.ends pilot_arc')
+    """
     sanitize_name(name, what="subcircuit name")
     lines = [f".subckt {name} {design.input_node} {design.output_node}"]
     current = ""

@@ -153,6 +153,15 @@ class DelayChain:
         The chain's output is ``sign * P(s)`` times its input.
     output : str
         The node the last section drives (the input node when there is no section).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.sections import allpass_chain
+    >>> from pilotmodel.delay import pade_approximation
+    >>> chain = allpass_chain(SynthesisSpec(), pade_approximation(0.66667, 3), "f")
+    >>> [s.kind for s in chain.stages], chain.sign, chain.output      # one 1st- and one 2nd-order section
+    (['allpass1', 'allpass2'], -1, 'd2')
     """
 
     stages: tuple[Stage, ...]

@@ -52,6 +52,16 @@ class SectionBuild:
         The stage's output is ``sign * num/den`` times its input (ideal op-amps).
     in_range : bool
         False when no values inside the resistor range were found (the closest are used).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.sections import MfbBandPass
+    >>> b = MfbBandPass().build(SynthesisSpec(), np.array([7.16, 0.0]), np.array([1.0, 6.43, 7.14]),
+    ...                         label="bp", src="buf", dst="bp")
+    >>> isinstance(b, SectionBuild), b.sign, b.stage.kind, b.in_range      # the MFB band-pass inverts
+    (True, -1, 'mfb_bp', True)
     """
 
     stage: Stage

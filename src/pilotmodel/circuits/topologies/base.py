@@ -28,6 +28,16 @@ class FilterBuild:
         Node ``f`` carries ``sign * F(s)`` times the input (ideal op-amps).
     notes : tuple of str
         Remarks (a section whose values left the resistor range).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> from pilotmodel.circuits.topologies import get_topology
+    >>> build = get_topology("paper").build(p.to_coeffs(), SynthesisSpec(), want=1)
+    >>> isinstance(build, FilterBuild), build.sign, [s.label for s in build.stages]
+    (True, 1, ['buf', 'lp', 'bp', 'sum'])
     """
 
     stages: tuple[Stage, ...]
