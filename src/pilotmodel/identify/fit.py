@@ -56,7 +56,8 @@ def _p2(arrays: Sequence[NDArray[np.float64]]) -> float:
     m = max(float(np.max(np.abs(a))) for a in arrays)
     if not math.isfinite(m) or m == 0.0:
         return 1.0
-    return float(2.0 ** round(math.log2(m)))
+    # within the normal range on both sides, so that neither the scale nor 1/scale overflows
+    return math.ldexp(1.0, min(max(round(math.log2(m)), -1021), 1021))
 
 
 def _scales(recs: Sequence[Recording]) -> tuple[float, float]:
@@ -68,7 +69,18 @@ def _scales(recs: Sequence[Recording]) -> tuple[float, float]:
         for name, a in (("input", r.u), ("output", r.y)):
             if not np.all(np.isfinite(a)):
                 raise DataError(f"{where}: the {name} has non-finite values")
-    return _p2([r.u for r in recs]), _p2([r.y for r in recs])
+    su, sy = _p2([r.u for r in recs]), _p2([r.y for r in recs])
+    if not GAIN_SCALE_LIMIT ** -1 <= sy / su <= GAIN_SCALE_LIMIT:
+        where = recs[0].provenance.file or "recording"
+        raise DataError(f"{where}: the output (~{sy:.3g}) and the input (~{su:.3g}) differ in scale by "
+                        f"more than {GAIN_SCALE_LIMIT:.0e}, beyond which the gain's variance cannot be "
+                        "represented: rescale one of them")
+    return su, sy
+
+
+#: The largest ratio of output to input scale the fit takes (the gain's variance, ~ratio^2, must
+#: stay inside the float range with room for the estimate's own spread).
+GAIN_SCALE_LIMIT = 1e150
 
 
 def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float] = (1.0, 1.0)
