@@ -139,3 +139,18 @@ def test_an_overflowing_response_is_refused_not_written_as_nan() -> None:
         assert "\n" not in str(info.value)
     with pytest.raises(DataError, match="overflows"):
         simulate_tf([1e308], [1.0], t, 10.0 * np.ones_like(t))  # a pure gain too
+
+
+@pytest.mark.parametrize("a", [-40.0, -3.0, -0.5, -0.0101, -0.0099, -3e-3, -1e-5, -1e-9, 0.0, 1e-4, 0.7])
+@pytest.mark.parametrize("h", [0.01, 0.5])
+def test_scalar_blocks_equal_the_augmented_exponential(a: float, h: float) -> None:
+    """The closed form of the first-order case (series near a h = 0) against scipy's expm of the
+    augmented matrix, to rounding (2e-15 relative seen)."""
+    from scipy import linalg
+
+    b = -2.5
+    M = np.zeros((3, 3))
+    M[0, 0], M[0, 1], M[1, 2] = a * h, b * h, 1.0
+    E = linalg.expm(M)
+    got = hold_blocks([[a]], [[b]], h)
+    np.testing.assert_allclose([got.Phi[0, 0], got.G0[0, 0], got.G1[0, 0]], E[0], rtol=1e-13, atol=0)

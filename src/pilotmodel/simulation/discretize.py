@@ -138,8 +138,27 @@ def hold_blocks(A: ArrayLike, B: ArrayLike, h: float) -> Blocks:
             f"time step {h:g} s is too long for an exact discretization of this system: the rule is "
             f"step x ||[A B]|| <= {MAX_STEP_NORM:g} (the matrix exponential overflows beyond), "
             f"got {size:.3g}")
+    if n == 1 and m == 1:
+        return _scalar_blocks(float(M[0, 0]), float(M[0, 1]))
     E = linalg.expm(M)
     return Blocks(Phi=E[:n, :n], G0=E[:n, n:n + m], G1=E[:n, n + m:])
+
+
+def _scalar_blocks(z: float, bh: float) -> Blocks:
+    """The blocks of ``x' = a x + b u`` in closed form, with ``z = a h`` and ``bh = b h``.
+
+    ``Phi = e^z``, ``G0 = bh (e^z - 1)/z``, ``G1 = bh (e^z - 1 - z)/z^2`` (the scalar case of the
+    augmented exponential; series near ``z = 0``, where the closed forms cancel).  The fits call
+    this for every first-order lag they try, where it is ~100x cheaper than a 3x3 ``expm``.
+    """
+    if abs(z) < 1e-2:  # Taylor series to z^5: relative error below 3e-15
+        g0 = 1.0 + z * (1 / 2 + z * (1 / 6 + z * (1 / 24 + z * (1 / 120 + z / 720))))
+        g1 = 1 / 2 + z * (1 / 6 + z * (1 / 24 + z * (1 / 120 + z * (1 / 720 + z / 5040))))
+    else:
+        em1 = math.expm1(z)
+        g0 = em1 / z
+        g1 = (em1 - z) / (z * z)
+    return Blocks(Phi=np.array([[math.exp(z)]]), G0=np.array([[bh * g0]]), G1=np.array([[bh * g1]]))
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
