@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
@@ -155,5 +156,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"  low-pass DC gain      A4/A2 = {d['lowpass_dc_gain']:.6g}")
     poles = ", ".join(f"{p['re']:.6g}{p['im']:+.6g}j" if p["im"] else f"{p['re']:.6g}"
                       for p in info["poles"])
-    print(f"Poles: {poles} rad/s   zero: {info['zero']:.6g} rad/s   DC gain: {info['dc_gain']:.6g}")
+    zero = f"{info['zero']:.6g} rad/s" if math.isfinite(info["zero"]) else "none (no finite zero)"
+    print(f"Poles: {poles} rad/s   zero: {zero}   DC gain: {info['dc_gain']:.6g}")
     return 0

@@ -96,6 +96,9 @@ def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
     n_shared = len(spec.free)
     for r, p in zip(recs, preps, strict=True):
         where = r.provenance.file or "recording"
+        if not MIN_STEP_S <= p.dt:
+            raise DataError(f"{where}: the time step {p.dt:.3g} s is below {MIN_STEP_S:g} s, far below any "
+                            "pilot time constant: check the time column's unit")
         k = n_shared + len(p.nuisance_names)
         need = max(20, 4 * k)
         if p.n < need:
@@ -111,6 +114,9 @@ def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
                             f"of {tau_min:.3g} s")
     return preps
 
+
+#: The shortest sample step the fit takes, s (a pilot's time constants are 10 ms and more).
+MIN_STEP_S = 1e-6
 
 #: Parameters that scale with the gain (output unit per input unit); the others do not.
 GAIN_PARAMS = ("K", "A3", "A4")

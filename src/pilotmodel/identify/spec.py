@@ -61,6 +61,10 @@ DEFAULT_BOUNDS: Mapping[str, tuple[float, float]] = FrozenMap({
 })
 
 
+#: The most bootstrap refits a fit takes (each is a whole fit: 10,000 take minutes to hours).
+MAX_BOOTSTRAP = 10_000
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class FitSpec:
     """How to fit the pilot model to recordings.
@@ -185,8 +189,9 @@ class FitSpec:
                 raise ParameterError(f"{name} must be an integer, got {val!r}")
         if self.seed < 0:
             raise ParameterError(f"seed must be >= 0 (a bootstrap seed), got {self.seed}")
-        if self.bootstrap < 0:
-            raise ParameterError(f"bootstrap must be >= 0, got {self.bootstrap}")
+        if not 0 <= self.bootstrap <= MAX_BOOTSTRAP:
+            raise ParameterError(f"bootstrap must be between 0 and {MAX_BOOTSTRAP} refits (each is a whole "
+                                 f"fit), got {self.bootstrap}")
         if not 3 <= self.grid_per_decade <= 60:
             raise ParameterError(f"grid_per_decade must be in 3..60, got {self.grid_per_decade}")
         if self.max_starts < 1:
