@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._display import html_block, html_table
 from .._validate import as_float, check_nonnegative, check_positive
 from ..errors import ParameterError, RealizabilityError
-from .structures import PARAMETERS
+from .parameters import PARAMETERS
 
 __all__ = ["PilotCoeffs", "PilotModel", "PilotParams", "model_from_dict"]
 

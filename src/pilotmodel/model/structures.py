@@ -31,8 +31,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import as_float
 from ..errors import ParameterError
+from .forms import PilotCoeffs, PilotParams, model_from_dict
+from .parameters import PARAMETERS, Parameter, parameter_unit
 
 __all__ = ["PARAMETERS", "STRUCTURES", "STRUCTURE_NAMES", "Parameter", "Structure", "StructureModel",
            "TransferModel", "as_structure_model", "freqresp", "get_structure", "model_json",
@@ -56,78 +57,6 @@ class TransferModel(Protocol):
 
     @property
     def tau(self) -> float: ...
-
-
-@dataclass(frozen=True, kw_only=True, slots=True)
-class Parameter:
-    """One named parameter: unit, meaning, default search bounds and sign rule.
-
-    Attributes
-    ----------
-    name : str
-    unit : str
-        "" for gains (output unit per input unit), "s", "rad/s", "1/s", ...
-    description : str
-    bounds : (float, float)
-        Default search bounds of a fit.
-    rule : {"any", "positive", "nonnegative"}
-        What a valid value is (besides finite).
-    """
-
-    name: str
-    unit: str
-    description: str
-    bounds: tuple[float, float]
-    rule: str = "positive"
-
-    def check(self, value: object, *, where: str = "") -> float:
-        """Return ``value`` as a float obeying :attr:`rule` or raise a ParameterError."""
-        label = f"{where}{self.name}"
-        x = as_float(label, value)
-        if self.rule == "positive" and not x > 0.0:
-            raise ParameterError(f"{label} must be > 0 ({self.unit or 'no unit'}), got {x!r}")
-        if self.rule == "nonnegative" and x < 0.0:
-            raise ParameterError(f"{label} must be >= 0 ({self.unit or 'no unit'}), got {x!r}")
-        return x
-
-
-def _p(name: str, unit: str, description: str, bounds: tuple[float, float], rule: str = "positive"
-       ) -> Parameter:
-    return Parameter(name=name, unit=unit, description=description, bounds=bounds, rule=rule)
-
-
-_INF = math.inf
-
-#: The one table of parameter names, units, descriptions and default bounds.
-PARAMETERS: Mapping[str, Parameter] = MappingProxyType({p.name: p for p in (
-    _p("K", "", "pilot gain (output unit per input unit)", (-_INF, _INF), "any"),
-    _p("T1", "s", "lag time constant of learned routines", (0.01, 10.0)),
-    _p("T2", "s", "neuromuscular lag time constant", (0.01, 10.0)),
-    _p("T3", "s", "prediction lead time constant", (0.01, 10.0)),
-    _p("tau", "s", "transport (effective) delay", (0.0, 1.5), "nonnegative"),
-    _p("A1", "1/s", "denominator coefficient of s (2 zeta omega0)", (1e-4, 1e4)),
-    _p("A2", "1/s^2", "denominator constant coefficient (omega0^2)", (1e-6, 1e6)),
-    _p("A3", "1/s", "numerator coefficient of s (gain x lead)", (-_INF, _INF), "any"),
-    _p("A4", "1/s^2", "numerator constant coefficient (gain x omega0^2)", (-_INF, _INF), "any"),
-    _p("omega0", "rad/s", "pole frequency sqrt(A2)", (0.1, 100.0)),
-    _p("zeta", "", "pole damping ratio A1/(2 omega0)", (0.01, 10.0)),
-    _p("TL", "s", "lead (equalization) time constant", (0.01, 10.0)),
-    _p("TI", "s", "lag (equalization) time constant", (0.01, 10.0)),
-    _p("omega_nm", "rad/s", "neuromuscular natural frequency", (1.0, 50.0)),
-    _p("zeta_nm", "", "neuromuscular damping ratio", (0.02, 2.0)),
-)})
-
-
-def parameter_unit(name: str) -> str:
-    """The unit of a parameter from :data:`PARAMETERS` ("" when unknown or unitless).
-
-    Examples
-    --------
-    >>> parameter_unit("omega_nm"), parameter_unit("K")
-    ('rad/s', '')
-    """
-    p = PARAMETERS.get(name)
-    return p.unit if p is not None else ""
 
 
 def _nm(w: float, z: float) -> Poly:
@@ -425,7 +354,6 @@ class StructureModel:
 
     def to_pilot(self) -> Any:
         """PilotParams (``paper``) or PilotCoeffs (``coeffs``); self for the other structures."""
-        from .forms import PilotCoeffs, PilotParams
         if self.structure.name == "paper":
             return PilotParams(**self.values)
         if self.structure.name == "coeffs":
@@ -472,7 +400,6 @@ def transfer_model_from_dict(data: Mapping[str, Any], *, where: str = "model") -
     >>> type(m).__name__, m.den.tolist()
     ('StructureModel', [1.0, 6.0, 100.0])
     """
-    from .forms import model_from_dict
     if not isinstance(data, Mapping):
         raise ParameterError(f"{where}: expected a JSON object, got {type(data).__name__}")
     name = data.get("structure")
@@ -500,7 +427,6 @@ def as_structure_model(model: Any) -> StructureModel:
     """View PilotParams / PilotCoeffs / StructureModel as a :class:`StructureModel`."""
     if isinstance(model, StructureModel):
         return model
-    from .forms import PilotCoeffs, PilotParams
     if isinstance(model, PilotParams):
         return STRUCTURES["paper"].model(model.to_dict())
     if isinstance(model, PilotCoeffs):
