@@ -70,17 +70,19 @@ def _scales(recs: Sequence[Recording]) -> tuple[float, float]:
             if not np.all(np.isfinite(a)):
                 raise DataError(f"{where}: the {name} has non-finite values")
     su, sy = _p2([r.u for r in recs]), _p2([r.y for r in recs])
-    if not GAIN_SCALE_LIMIT ** -1 <= sy / su <= GAIN_SCALE_LIMIT:
+    lo, hi = GAIN_SCALE_RANGE
+    if not lo <= sy / su <= hi:
         where = recs[0].provenance.file or "recording"
-        raise DataError(f"{where}: the output (~{sy:.3g}) and the input (~{su:.3g}) differ in scale by "
-                        f"more than {GAIN_SCALE_LIMIT:.0e}, beyond which the gain's variance cannot be "
-                        "represented: rescale one of them")
+        raise DataError(f"{where}: the output (~{sy:.3g}) over the input (~{su:.3g}) is outside "
+                        f"[{lo:.0e}, {hi:.0e}], beyond which the gain's variance cannot be represented: "
+                        "rescale one of them")
     return su, sy
 
 
-#: The largest ratio of output to input scale the fit takes (the gain's variance, ~ratio^2, must
-#: stay inside the float range with room for the estimate's own spread).
-GAIN_SCALE_LIMIT = 1e150
+#: The range of output scale / input scale the fit takes: the gain's variance, the ratio squared times
+#: its variance on the normalized data, must neither overflow (above ~1e154) nor underflow to zero
+#: (below ~1e-162), with room for the normalized variance's own spread.
+GAIN_SCALE_RANGE = (1e-160, 1e150)
 
 
 def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float] = (1.0, 1.0)
