@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pilotmodel.studies.batch import run_batch
+from pilotmodel.studies.batch_driver import run_batch
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import make_study
 

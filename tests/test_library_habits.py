@@ -12,7 +12,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "pilotmodel"
 
 #: Modules that own a process (or its start-up) and may set process-wide state.
-EDGES = {"cli", "_blas.py", "studies/runner.py", "studies/dask_backend.py", "studies/dask_worker.py"}
+EDGES = {"cli", "_blas.py", "studies/local_pool.py", "studies/dask_backend.py", "studies/dask_worker.py"}
 
 
 def _library_files() -> list[Path]:

@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from pilotmodel.studies.batch import run_batch
+from pilotmodel.studies.batch_driver import run_batch
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import SyntheticStudy, make_study
 from pilotmodel.studies.table import ResultsTable

@@ -12,7 +12,7 @@ from typing import Any
 
 
 def standin_worker(task: tuple[int, float, str]) -> list[dict[str, Any]]:
-    """Test-only stand-in for :func:`pilotmodel.studies.work.run_task`."""
+    """Test-only stand-in for :func:`pilotmodel.studies.fit_task.run_task`."""
     i, seconds, mode = task
     time.sleep(seconds)
     if mode == "crash":

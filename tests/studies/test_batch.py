@@ -23,8 +23,8 @@ from pilotmodel.cli import main
 from pilotmodel.errors import ParameterError
 from pilotmodel.io import read_recording, write_xplane
 from pilotmodel.signals import Recording
-from pilotmodel.studies.batch import BatchProgress, lock_path, run_batch
-from pilotmodel.studies.runner import StopFlag
+from pilotmodel.studies.batch_driver import BatchProgress, lock_path, run_batch
+from pilotmodel.studies.local_pool import StopFlag
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import SyntheticStudy
 from pilotmodel.studies.table import COLUMNS, PARAMS, ResultsTable

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from pilotmodel.errors import ParameterError
-from pilotmodel.studies.batch import lock_path, run_batch
+from pilotmodel.studies.batch_driver import lock_path, run_batch
 from pilotmodel.studies.synthetic import make_study
 
 

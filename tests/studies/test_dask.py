@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from pilotmodel.errors import ExternalToolError
-from pilotmodel.studies.batch import run_batch
+from pilotmodel.studies.batch_driver import run_batch
 from pilotmodel.studies.dask_backend import run_dask
-from pilotmodel.studies.runner import StopFlag
+from pilotmodel.studies.local_pool import StopFlag
 from pilotmodel.studies.store import read_results
 
 from .conftest import _canon, _same

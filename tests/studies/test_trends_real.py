@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from pilotmodel.studies.analysis import analyze
-from pilotmodel.studies.batch import run_batch
+from pilotmodel.studies.batch_driver import run_batch
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import make_study
 

@@ -11,7 +11,7 @@ from ._common import Progress, print_json
 from ._fit import add_fit_options, spec_from_args
 
 if TYPE_CHECKING:
-    from ..studies.batch import BatchProgress
+    from ..studies.batch_driver import BatchProgress
 
 __all__ = ["register"]
 
@@ -104,8 +104,8 @@ class _Display:
 
 def run(args: argparse.Namespace) -> int:
     """Run the batch and report."""
-    from ..studies.batch import run_batch
-    from ..studies.work import BatchSpec
+    from ..studies.batch_driver import run_batch
+    from ..studies.fit_task import BatchSpec
 
     spec = BatchSpec(input_format=args.input_format, time_col=args.time_col, input_col=args.input_col,
                      output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample,

@@ -12,15 +12,15 @@
 """
 
 from .analysis import analyze
-from .batch import BatchProgress, BatchResult, joint_path, run_batch
+from .batch_driver import BatchProgress, BatchResult, joint_path, run_batch
 from .discovery import FilePattern, StudyItem, discover, find_files, read_manifest
+from .fit_task import BatchSpec
+from .local_pool import StopFlag
 from .page import StudyOutput, write_study
-from .runner import StopFlag
 from .stats import StudyStats
 from .store import open_store, read_results
 from .synthetic import SyntheticStudy, make_study
 from .table import COLUMNS, PARAMS, ResultsTable
-from .work import BatchSpec
 
 __all__ = [
     "COLUMNS",

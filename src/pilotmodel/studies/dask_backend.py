@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from ..errors import ExternalToolError, ParameterError, missing_dependency
-from .runner import RunOutcome, StopFlag
+from .local_pool import RunOutcome, StopFlag
 
 __all__ = ["check_scheduler_address", "run_dask"]
 
@@ -65,7 +65,7 @@ def run_dask(tasks: Sequence[T], worker: Callable[[Any], list[Row]], *, schedule
     Parameters
     ----------
     tasks, on_rows, stop, crash_rows
-        As for :func:`pilotmodel.studies.runner.run_local`.
+        As for :func:`pilotmodel.studies.local_pool.run_local`.
     worker : callable
         The picklable function run on the workers, on ``prepare(task)`` (or ``task``).
     scheduler : str

@@ -16,7 +16,7 @@ import tempfile
 from dataclasses import dataclass
 from typing import Any
 
-from .work import BatchTask, error_row, run_task
+from .fit_task import BatchTask, error_row, run_task
 
 __all__ = ["MAX_SHIPPED_BYTES", "ShippedTask", "run_shipped_task", "ship_task"]
 
@@ -50,7 +50,7 @@ def ship_task(task: BatchTask) -> ShippedTask:
     --------
     >>> import tempfile, pathlib
     >>> from pilotmodel.studies.discovery import StudyItem
-    >>> from pilotmodel.studies.work import BatchSpec, BatchTask
+    >>> from pilotmodel.studies.fit_task import BatchSpec, BatchTask
     >>> f = pathlib.Path(tempfile.mkdtemp()) / "p01_trial01.csv"
     >>> _ = f.write_text("time,input,output\\n0,0,0\\n")
     >>> shipped = ship_task(BatchTask(items=(StudyItem(file=str(f), pilot="p01"),), spec=BatchSpec()))
@@ -85,7 +85,7 @@ def _restore_paths(value: Any, swaps: list[tuple[str, str]]) -> Any:
 def run_shipped_task(shipped: ShippedTask) -> list[dict[str, Any]]:
     """Fit a :class:`ShippedTask` on a worker, from a private copy of its files (never raises).
 
-    The rows name the original paths, as :func:`pilotmodel.studies.work.run_task` would for them.
+    The rows name the original paths, as :func:`pilotmodel.studies.fit_task.run_task` would for them.
     """
     task = shipped.task
     if shipped.problem:

@@ -20,11 +20,11 @@ from .._display import html_block, html_table
 from ..errors import ParameterError
 from .dask_backend import check_scheduler_address, run_dask
 from .discovery import StudyItem, discover
+from .fit_task import BatchSpec, BatchTask, error_row, joint_key, run_task
+from .local_pool import RunOutcome, StopFlag, default_workers, run_inline, run_local, stop_on_signals
 from .parquet import journal_path
-from .runner import RunOutcome, StopFlag, default_workers, run_inline, run_local, stop_on_signals
 from .shipping import run_shipped_task, ship_task
 from .store import ResultsStore, open_store, output_format
-from .work import BatchSpec, BatchTask, error_row, joint_key, run_task
 
 __all__ = ["BatchProgress", "BatchResult", "joint_path", "lock_path", "run_batch"]
 

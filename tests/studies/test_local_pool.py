@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from pilotmodel.errors import ParameterError
-from pilotmodel.studies.runner import StopFlag, run_inline, run_local
+from pilotmodel.studies.local_pool import StopFlag, run_inline, run_local
 
 from .standin import standin_crash_rows, standin_worker
 
