@@ -4,7 +4,9 @@
 Reports wall time, fits per second, speed-up against one worker, the mean time of one fit (from the
 table's ``wall_time_s``), the overhead per task (wall x workers - the fits' own time, per task) and
 the time 10,000 fits would take at the measured rate.  Each configuration writes its own results
-table; the tables are checked to hold the same estimates.
+table; the tables are checked to hold the same estimates.  Each Dask cluster first runs a warm-up
+batch of 6 recordings (timed and shown apart), so the figures are those of a cluster in use — whose
+workers have imported the fitting code, as the pool's forked workers have from this process.
 
     .venv/bin/python benchmarks/studies_batch.py --n 200          # a quick run
     .venv/bin/python benchmarks/studies_batch.py --n 10000        # the issue's size
@@ -56,7 +58,16 @@ def make_data(folder: Path, n: int, trials_per_pilot: int = 20) -> None:
 
 
 def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
-             scheduler: str | None = None) -> dict[str, float | str]:
+             scheduler: str | None = None, warm: Path | None = None) -> dict[str, float | str]:
+    cold = math.nan
+    if warm is not None:
+        # a cluster that has run one batch already: its workers have imported the fitting code
+        # (a pool's forked workers inherit it from this process); the first batch's time is shown
+        wout = out.with_name(out.stem + "-warmup.csv")
+        wout.unlink(missing_ok=True)
+        t0 = time.perf_counter()
+        run_batch(warm, out=wout, workers=workers, scheduler=scheduler, handle_signals=False)
+        cold = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = run_batch(data, out=out, workers=workers, scheduler=scheduler, handle_signals=False)
     wall = time.perf_counter() - t0
@@ -67,7 +78,7 @@ def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
     print(f"{label}: {n} rows in {wall:.1f} s", file=sys.stderr)
     return {"label": label, "n": n, "errors": res.n_error, "wall": wall, "rate": n / wall,
             "fit_mean": float(np.mean(fit_s)), "overhead": (wall * used - float(np.sum(fit_s))) / n,
-            "workers": used, "table": str(out)}
+            "workers": used, "table": str(out), "cold": cold}
 
 
 @contextlib.contextmanager
@@ -124,6 +135,11 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
     for name in ("w1.csv", "w2.csv", "dask.csv", "dask-cli.csv"):
         (root / name).unlink(missing_ok=True)
+    warm = root / "warmup"
+    if len(list(warm.glob("*.csv"))) != 6:
+        warm.mkdir(exist_ok=True)
+        make_study(warm, n_pilots=1, n_trials=6, duration_s=60.0, rate_hz=30.0, seed=424242,
+                   name="w{pilot:02d}_trial{trial:02d}.csv")
     rows = []
     if "w1" in args.only:
         rows.append(_measure("1 local worker (in process)", data, root / "w1.csv", workers=1))
@@ -135,11 +151,11 @@ def main(argv: list[str] | None = None) -> int:
         with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                       dashboard_address=None, silence_logs=40) as cluster:
             rows.append(_measure("Dask LocalCluster, 2 workers", data, root / "dask.csv",
-                                 scheduler=cluster.scheduler_address))
+                                 scheduler=cluster.scheduler_address, warm=warm))
     if "dask-cli" in args.only:
         with _cli_cluster(root / "cluster") as address:
             rows.append(_measure("Dask scheduler + 2 `dask worker` (CLI, nanny)", data, root / "dask-cli.csv",
-                                 scheduler=address))
+                                 scheduler=address, warm=warm))
     # the same estimates in every table, to a tiny fraction of their standard errors (the optimizer's
     # stopping point can move in the last digits with numpy's alignment-dependent SIMD sums)
     ref = {r["file"]: r for r in read_results(rows[0]["table"]).rows}
@@ -164,12 +180,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{1e3 * float(r['overhead']):.1f} | {est / 60:.1f} min |")
     pool = next((r for r in rows if r["label"].startswith("2 local")), None)
     if pool is not None:
-        print("\n| Dask configuration | mean fit / pool's | throughput / pool's |")
-        print("|---|---:|---:|")
+        print("\n| Dask configuration | mean fit / pool's | throughput / pool's | first batch (6 fits, "
+              "cold workers) s |")
+        print("|---|---:|---:|---:|")
         for r in rows:
             if str(r["label"]).startswith("Dask"):
                 print(f"| {r['label']} | {float(r['fit_mean']) / float(pool['fit_mean']):.3f} | "
-                      f"{float(r['rate']) / float(pool['rate']):.3f} |")
+                      f"{float(r['rate']) / float(pool['rate']):.3f} | {float(r['cold']):.1f} |")
     print(f"\nAll tables hold the same estimates: largest difference {worst:.1e} standard errors.")
     return 0
 

@@ -4,6 +4,7 @@ the submitting machine's file system (``--ship-data``), and the batch's worker s
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import json
 import os
@@ -220,12 +221,36 @@ def test_the_worker_settings_apply_and_are_undone(monkeypatch: pytest.MonkeyPatc
 
     from pilotmodel.studies.dask_worker import BatchWorkerSettings
 
+    class Callback:  # stands in for the worker's tornado PeriodicCallback
+        def __init__(self, running: bool) -> None:
+            self.running = running
+
+        def is_running(self) -> bool:
+            return self.running
+
+        def start(self) -> None:
+            self.running = True
+
+        def stop(self) -> None:
+            self.running = False
+
+    class Worker:
+        def __init__(self) -> None:
+            self.periodic_callbacks = {"profile": Callback(True), "profile-cycle": Callback(True),
+                                       "heartbeat": Callback(True)}
+
+    worker = Worker()
     before = [i["num_threads"] for i in threadpool_info()]
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")  # what a Dask nanny gives its worker
     plugin = BatchWorkerSettings(1)
-    plugin.setup(None)
+    asyncio.run(plugin.setup(worker))
     try:
         assert all(i["num_threads"] == 1 for i in threadpool_info())
+        pcs = worker.periodic_callbacks
+        assert not pcs["profile"].running and not pcs["profile-cycle"].running  # the profiler paused
+        assert pcs["heartbeat"].running  # nothing else touched
+        assert "pilotmodel.studies.fit_task" in sys.modules
     finally:
-        plugin.teardown(None)
+        plugin.teardown(worker)
     assert [i["num_threads"] for i in threadpool_info()] == before
+    assert all(pc.running for pc in worker.periodic_callbacks.values())

@@ -3,7 +3,15 @@
 The one module that imports :mod:`distributed`.  The same picklable worker function as the local
 pool runs on the cluster's workers, so the results are the same; rows still come back to this
 process, which alone writes the results table.  The workers must have pilotmodel installed and see
-the recording files at the same paths (a shared file system): the tasks carry paths, not data.
+the recording files at the same paths (a shared file system), or the tasks carry the files' bytes
+(``prepare``, see :mod:`pilotmodel.studies.shipping`).
+
+Tasks travel in chunks.  Every Dask task costs messages between client, scheduler and worker — about
+25 ms of CPU in all, measured per task on 2 cores, against a fit's 50–100 ms — and on a small machine
+that CPU is taken from the fits.  So several batch tasks go as one Dask task, in guided sizes (large
+while much is left, one at a time at the end, so that no worker waits for another's last chunk).
+Rows still arrive chunk by chunk, and a chunk whose worker died is redone task by task, so only the
+task that kills workers gets an error row.
 """
 
 from __future__ import annotations
@@ -18,12 +26,36 @@ from typing import Any, TypeVar
 from ..errors import ExternalToolError, ParameterError, missing_dependency
 from .local_pool import RunOutcome, StopFlag
 
-__all__ = ["check_scheduler_address", "run_dask"]
+__all__ = ["MAX_CHUNK", "check_scheduler_address", "chunk_size", "run_chunk", "run_dask"]
 
 T = TypeVar("T")
 Row = dict[str, Any]
 
 _ADDRESS = re.compile(r"^(tcp|tls|ucx|ws|wss|inproc)://[^\s/]+$")
+#: The most batch tasks in one Dask task.
+MAX_CHUNK = 8
+
+
+def chunk_size(remaining: int, nthreads: int, largest: int = MAX_CHUNK) -> int:
+    """Guided chunk size: a quarter of each worker thread's share of what is left, 1 to ``largest``.
+
+    Examples
+    --------
+    >>> [chunk_size(n, 2) for n in (200, 40, 16, 8, 3)]
+    [8, 5, 2, 1, 1]
+    """
+    return max(1, min(largest, remaining // (4 * max(1, nthreads))))
+
+
+def run_chunk(worker: Callable[[Any], list[Row]], payloads: Sequence[Any]) -> list[list[Row]]:
+    """Run ``worker`` on each payload of a chunk in turn (on a Dask worker); its rows, per payload.
+
+    Examples
+    --------
+    >>> run_chunk(lambda x: [{"x": x}], [1, 2])
+    [[{'x': 1}], [{'x': 2}]]
+    """
+    return [worker(p) for p in payloads]
 
 
 def check_scheduler_address(address: str) -> str:
@@ -52,7 +84,8 @@ def _distributed() -> Any:
 def run_dask(tasks: Sequence[T], worker: Callable[[Any], list[Row]], *, scheduler: str,
              on_rows: Callable[[list[Row]], None], stop: StopFlag,
              crash_rows: Callable[[T, str], list[Row]], window: int | None = None,
-             connect_timeout_s: float = 10.0, prepare: Callable[[T], Any] | None = None) -> RunOutcome:
+             connect_timeout_s: float = 10.0, prepare: Callable[[T], Any] | None = None,
+             chunk: int | None = None) -> RunOutcome:
     """Run the tasks on the Dask cluster at ``scheduler``; rows reach ``on_rows`` as they finish.
 
     While the run lasts, every worker of the cluster (also one that joins or restarts during it)
@@ -71,12 +104,15 @@ def run_dask(tasks: Sequence[T], worker: Callable[[Any], list[Row]], *, schedule
     scheduler : str
         The scheduler's address, e.g. ``tcp://10.0.0.5:8786``.
     window : int, optional
-        Most tasks in flight at once (default: 2 per worker thread of the cluster, as the pool).
+        Most Dask tasks (chunks) in flight at once (default: 2 per worker thread of the cluster, as
+        the pool).
     connect_timeout_s : float
         How long to wait for the scheduler and for a first worker, in seconds.
     prepare : callable, optional
         Turns a task into what is sent, at the moment it is sent (e.g. with its files' bytes, for a
         cluster without a shared file system), so only the tasks in flight are held in memory.
+    chunk : int, optional
+        The most batch tasks in one Dask task (default :data:`MAX_CHUNK`; 1 sends each alone).
 
     Raises
     ------
@@ -95,7 +131,7 @@ def run_dask(tasks: Sequence[T], worker: Callable[[Any], list[Row]], *, schedule
                                 f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
     completed = 0
     nthreads = 0
-    inflight: dict[Any, int] = {}
+    inflight: dict[Any, list[int]] = {}
     registered = False
     try:
         try:
@@ -109,13 +145,22 @@ def run_dask(tasks: Sequence[T], worker: Callable[[Any], list[Row]], *, schedule
         limit = window or 2 * nthreads
         tag = uuid.uuid4().hex[:8]
         queue = list(range(len(tasks)))[::-1]
+        singles: list[int] = []  # tasks of a failed chunk: each is rerun as a chunk of its own
+        serial = 0
 
         def submit() -> None:
-            while queue and len(inflight) < limit and not stop.requested:
-                i = queue.pop()
-                payload = prepare(tasks[i]) if prepare is not None else tasks[i]
-                fut = client.submit(worker, payload, pure=False, key=f"pilotmodel-batch-{tag}-{i}")
-                inflight[fut] = i
+            nonlocal serial
+            while (queue or singles) and len(inflight) < limit and not stop.requested:
+                if singles:
+                    idx = [singles.pop()]
+                else:
+                    k = chunk_size(len(queue), nthreads, chunk or MAX_CHUNK)
+                    idx = [queue.pop() for _ in range(min(k, len(queue)))]
+                payloads = [prepare(tasks[i]) if prepare is not None else tasks[i] for i in idx]
+                serial += 1
+                fut = client.submit(run_chunk, worker, payloads, pure=False,
+                                    key=f"pilotmodel-batch-{tag}-{serial}")
+                inflight[fut] = idx
 
         submit()
         while inflight and not stop.requested:
@@ -127,19 +172,24 @@ def run_dask(tasks: Sequence[T], worker: Callable[[Any], list[Row]], *, schedule
                 continue
             rows: list[Row] = []
             for fut in batch:
-                i = inflight.pop(fut)
+                idx = inflight.pop(fut)
                 if fut.status == "finished":
-                    rows.extend(fut.result())
+                    for part in fut.result():
+                        rows.extend(part)
+                    completed += len(idx)
+                elif len(idx) > 1:  # which task of the chunk failed is unknown: each runs alone
+                    singles.extend(reversed(idx))
                 else:
                     try:
                         err_obj = fut.exception()
                         why = f"{type(err_obj).__name__}: {err_obj}"
                     except Exception as err:  # cancelled futures raise here
                         why = f"task {fut.status} on the cluster ({type(err).__name__})"
-                    rows.extend(crash_rows(tasks[i], " ".join(why.split())))
-                completed += 1
+                    rows.extend(crash_rows(tasks[idx[0]], " ".join(why.split())))
+                    completed += 1
                 fut.release()
-            on_rows(rows)
+            if rows:
+                on_rows(rows)
             submit()
     finally:
         if inflight:

@@ -14,13 +14,24 @@ allocation, with its page faults, and the fit's grid-search matrices are above i
 variable slows a pool worker from 0.054 s to 0.068 s; restoring the thresholds glibc's dynamic rule
 would reach (``M_MMAP_THRESHOLD`` 32 MiB, ``M_TRIM_THRESHOLD`` twice that) brings the Dask worker to
 0.055 s.  BLAS threads are held to one for the same reason as in the pool (see
-:mod:`pilotmodel._blas`).  Both are undone when the batch ends (the plugin's ``teardown``), so a
-shared cluster is left as it was.
+:mod:`pilotmodel._blas`).
+
+Two more costs that a pool worker does not have, measured by the CPU time of every process and
+thread of a command-line cluster (``dask scheduler`` + two ``dask worker``) during a batch of 100
+fits: the worker's statistical profiler (``distributed.worker.profile``, a walk of the running
+task's stack every 10 ms, on the event-loop thread, holding the GIL the fit needs) took about 0.4 s
+of CPU per worker and 50 fits, and the first task in each new worker imported the fitting code
+(about 1–2 s, counted in that task's fit time and in the batch).  So the plugin pauses the profiler
+while the batch runs and imports the fitting code when it is set up, off the event loop, before the
+first task arrives.  Everything is undone when the batch ends (the plugin's ``teardown``), so a
+shared cluster is left as it was (the imported modules stay).
 """
 
 from __future__ import annotations
 
+import asyncio
 import ctypes
+import importlib
 import os
 from typing import Any
 
@@ -38,6 +49,15 @@ _M_MMAP_THRESHOLD = -3
 DYNAMIC_MMAP_MAX = 32 * 1024 * 1024
 #: glibc's static default mmap threshold (DEFAULT_MMAP_THRESHOLD_MIN).
 STATIC_MMAP_DEFAULT = 128 * 1024
+#: The worker's periodic callbacks of its statistical profiler (``distributed.worker.Worker``).
+PROFILER_CALLBACKS = ("profile", "profile-cycle")
+#: What a batch task runs: imported when the plugin is set up, so no task pays for it.
+FIT_MODULES = ("pilotmodel.studies.fit_task", "pilotmodel.studies.shipping")
+
+
+def _preload() -> None:
+    for name in FIT_MODULES:
+        importlib.import_module(name)
 
 
 def glibc_malloc_thresholds(mmap_threshold: int, trim_threshold: int) -> bool:
@@ -60,12 +80,19 @@ def glibc_malloc_thresholds(mmap_threshold: int, trim_threshold: int) -> bool:
 
 
 class BatchWorkerSettings(WorkerPlugin):  # type: ignore[misc]  # distributed is untyped here
-    """One BLAS thread and glibc's usual allocation thresholds on a worker, while a batch runs.
+    """One BLAS thread, glibc's usual allocation thresholds and no profiler on a worker, while a
+    batch runs; the fitting code imported before the first task.
 
     Parameters
     ----------
     blas_threads : int
         BLAS threads in the worker during the batch.
+
+    Examples
+    --------
+    >>> plugin = BatchWorkerSettings(1)
+    >>> plugin.name == PLUGIN_NAME, plugin.blas_threads
+    (True, 1)
     """
 
     name = PLUGIN_NAME
@@ -75,18 +102,34 @@ class BatchWorkerSettings(WorkerPlugin):  # type: ignore[misc]  # distributed is
         self.blas_threads = int(blas_threads)
         self._limits: Any = None
         self._trim_env: str | None = None
+        self._paused: list[str] = []
 
-    def setup(self, worker: Any) -> None:
+    async def setup(self, worker: Any) -> None:
         """Apply the settings in the worker process (called by Dask on each worker)."""
         from threadpoolctl import threadpool_limits
 
+        # the import first, in a thread: the event loop keeps answering the scheduler meanwhile,
+        # and the BLAS library it loads is then there to be limited
+        await asyncio.get_running_loop().run_in_executor(None, _preload)
         self._limits = threadpool_limits(limits=self.blas_threads)
         self._trim_env = os.environ.get("MALLOC_TRIM_THRESHOLD_")
         if self._trim_env:  # only a worker whose environment switched the dynamic threshold off
             glibc_malloc_thresholds(DYNAMIC_MMAP_MAX, 2 * DYNAMIC_MMAP_MAX)
+        callbacks = getattr(worker, "periodic_callbacks", {})
+        for name in PROFILER_CALLBACKS:
+            pc = callbacks.get(name)
+            if pc is not None and pc.is_running():
+                pc.stop()
+                self._paused.append(name)
 
     def teardown(self, worker: Any) -> None:
         """Undo the settings (called by Dask when the batch unregisters the plugin)."""
+        callbacks = getattr(worker, "periodic_callbacks", {})
+        for name in self._paused:
+            pc = callbacks.get(name)
+            if pc is not None and not pc.is_running():
+                pc.start()
+        self._paused = []
         if self._limits is not None:
             self._limits.restore_original_limits()
             self._limits = None
