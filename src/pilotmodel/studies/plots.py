@@ -63,13 +63,9 @@ def plot_parameter_trend(table: ResultsTable, stats: StudyStats, param: str, *, 
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> ax = plot_parameter_trend(table, stats, "tau", ax=new_figure().axes[0])
     >>> ax.get_xlabel()
@@ -114,13 +110,9 @@ def plot_parameter_by_pilot(table: ResultsTable, param: str, *, ax: Axes) -> Axe
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> ax = plot_parameter_by_pilot(table, "tau", ax=new_figure().axes[0])
     >>> [t.get_text() for t in ax.get_xticklabels()]
@@ -151,13 +143,9 @@ def plot_slopes(stats: StudyStats, param: str, *, ax: Axes) -> Axes:
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> ax = plot_slopes(stats, "tau", ax=new_figure().axes[0])
     >>> len(ax.get_yticklabels()) >= 2
@@ -194,13 +182,9 @@ def trends_figure(table: ResultsTable, stats: StudyStats) -> bytes:
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> trends_figure(table, stats)[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
@@ -227,13 +211,9 @@ def spread_figure(table: ResultsTable) -> bytes:
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> spread_figure(table)[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
@@ -252,13 +232,9 @@ def variance_figure(stats: StudyStats) -> bytes:
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> variance_figure(stats)[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
@@ -289,13 +265,9 @@ def slopes_figure(stats: StudyStats, params: Sequence[str] = ("tau", "T1")) -> b
     Examples
     --------
     >>> from pilotmodel.report.plots import new_figure
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> rows = [empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                        "K": 1.0 + 0.01 * i, "T1": 0.7, "T2": 0.2, "T3": 1.3,
-    ...                        "tau": (0.5 if p == "a" else 0.4) - 0.03 * i + 0.002 * (-1) ** i,
-    ...                        "tau_std": 0.01, "fit_percent": 90.0} for p in ("a", "b") for i in range(1, 6)]
-    >>> table = ResultsTable(rows=tuple(rows))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> table = example_table()
     >>> stats = analyze(table)
     >>> slopes_figure(stats, params=("tau",))[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'

@@ -56,15 +56,9 @@ class ParamSummary:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> s = stats.pilots[0].params["tau"]
     >>> s.n, round(s.mean, 4), round(s.min, 4), round(s.max, 4)
     (5, 0.3496, 0.248, 0.448)
@@ -85,15 +79,9 @@ class PilotSummary:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> [(p.pilot, p.n_trials, p.mean_fit_percent) for p in stats.pilots]
     [('a', 5, 90.0), ('b', 5, 90.0)]
     """
@@ -110,15 +98,9 @@ class VarianceComponents:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> v = next(v for v in stats.variance if v.param == "tau")
     >>> v.n_pilots, v.n_trials, v.df_between, v.df_within
     (2, 10, 1, 8)
@@ -153,15 +135,9 @@ class Trend:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> tr = stats.trend("a", "tau")
     >>> round(tr.slope, 3), tr.direction, tr.p_adjusted < 0.05
     (-0.05, 'falling', True)
@@ -191,15 +167,9 @@ class PopulationTrend:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> pop = next(t for t in stats.population if t.param == "tau")
     >>> pop.n_pilots, pop.n_trials, round(pop.common_slope, 3)
     (2, 10, -0.025)
@@ -230,15 +200,9 @@ class Outlier:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> [(o.pilot, o.trial, o.quantity) for o in stats.outliers if o.quantity == "K"]
     [('b', '5', 'K')]
     """
@@ -262,15 +226,9 @@ class Finding:
 
     Examples
     --------
-    >>> from pilotmodel.studies import ResultsTable, analyze
-    >>> from pilotmodel.studies.table import empty_row
-    >>> def row(p, i, tau, K=1.0):
-    ...     return empty_row() | {"file": f"{p}_{i}.csv", "pilot": p, "trial": str(i), "status": "ok",
-    ...                           "K": K, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "fit_percent": 90.0}
-    >>> rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
-    >>> rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, K=1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
-    ...          for i in range(1, 6)]
-    >>> stats = analyze(ResultsTable(rows=tuple(rows)))
+    >>> from pilotmodel.studies import analyze
+    >>> from pilotmodel.studies.synthetic import example_table
+    >>> stats = analyze(example_table())
     >>> [(f.pilot, f.kind, f.param) for f in stats.findings if f.pilot]
     [('a', 'learning', 'tau')]
     """

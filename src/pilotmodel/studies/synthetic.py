@@ -28,8 +28,10 @@ from ..io import write_csv
 from ..model import PilotParams
 from ..signals import Provenance, Recording
 from ..simulation import simulate
+from .table import ResultsTable, empty_row
 
-__all__ = ["InputKind", "SyntheticStudy", "SyntheticTrial", "altitude_input", "make_study", "simulate_trial"]
+__all__ = ["InputKind", "SyntheticStudy", "SyntheticTrial", "altitude_input", "example_table", "make_study",
+           "simulate_trial"]
 
 #: The altitude commands of a synthetic trial: one step, or a step and a second one.
 InputKind = Literal["step", "double"]
@@ -224,3 +226,28 @@ def make_study(folder: str | os.PathLike[str], *, n_pilots: int = 5, n_trials: i
             trials.append(SyntheticTrial(file=path, pilot=pilot, session="", trial=f"{k:02d}",
                                          params=params, input_kind=kind))
     return SyntheticStudy(folder=str(out), trials=tuple(trials), trends=trends)
+
+
+def example_table() -> ResultsTable:
+    """A small results table for examples: two pilots, five trials each, every fit "ok".
+
+    Pilot ``a``'s delay falls by 0.05 s a trial (with a ±0.002 s zig-zag), pilot ``b``'s stays near
+    0.4 s; ``b``'s gain creeps up by 0.01 a trial and jumps by 2 at trial 5 (an outlier).  The other
+    parameters are constant (T1 0.7 s, T2 0.2 s, T3 1.3 s), the fit 90 %, each delay's standard
+    error 0.01 s.
+
+    Examples
+    --------
+    >>> table = example_table()
+    >>> table.n_rows, sorted({r["pilot"] for r in table.rows})
+    (10, ['a', 'b'])
+    """
+    def row(pilot: str, i: int, tau: float, gain: float = 1.0) -> dict[str, object]:
+        return empty_row() | {"file": f"{pilot}_{i}.csv", "pilot": pilot, "trial": str(i), "status": "ok",
+                              "K": gain, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": tau, "tau_std": 0.01,
+                              "fit_percent": 90.0}
+
+    rows = [row("a", i, 0.5 - 0.05 * i + 0.002 * (-1) ** i) for i in range(1, 6)]
+    rows += [row("b", i, 0.4 + 0.003 * (-1) ** i, 1.0 + 0.01 * i * (i < 5) + 2.0 * (i == 5))
+             for i in range(1, 6)]
+    return ResultsTable(rows=tuple(rows))
