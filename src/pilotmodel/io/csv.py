@@ -55,6 +55,32 @@ def _to_float(cell: str, decimal: str) -> float:
     return parse_number(s)
 
 
+def _parse_fast(where: str, body: list[str], body_idx: list[int], names: list[str], delimiter: str,
+                decimal: str) -> Columns | None:
+    """The common case at C speed: every cell a plain number and every row complete.
+
+    numpy's text reader takes the body lines; it accepts a subset of what the careful parser
+    takes (ASCII float syntax, no digit-group underscores, no quotes) and converts with the same
+    routine as Python's ``float``, so where it succeeds the values are the same bit for bit.
+    Anything else — a quoted or empty cell, a short or long row, a text cell, a NaN (whose sign
+    the careful parser drops) — returns None, and the careful cell-by-cell parser then reads the
+    file with its rules and its located messages.
+    """
+    if not body:
+        return None
+    if decimal == ",":
+        body = [ln.replace(",", ".") for ln in body]
+    try:
+        table = np.loadtxt(body, dtype=np.float64, delimiter=delimiter, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if table.shape != (len(body), len(names)) or np.isnan(table).any():
+        return None
+    data = {name: np.ascontiguousarray(table[:, j]) for j, name in enumerate(names)}
+    return Columns(where=where, data=data, rows=np.asarray(body_idx, dtype=np.int64) + 1,
+                   row_word="line", notes=(), text={})
+
+
 def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
                    decimal: str = ".") -> Columns:
     """Parse CSV text into numeric columns (see the module docstring for the rules)."""
@@ -100,8 +126,19 @@ def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
             f"{where} line {hdr_i + 1}: the first row holds numbers ({header_line[:40]!r}), "
             "expected a header row naming the columns"
         )
-    body_idx = [i for i in range(hdr_i + 1, len(lines))
-                if lines[i].strip() and not lines[i].lstrip().startswith("#")]
+    rest = lines[hdr_i + 1:]
+    stripped = list(map(str.strip, rest))
+    if "" not in stripped and "#" not in "".join(stripped):  # no blank or comment line (C-speed scans)
+        body_idx = list(range(hdr_i + 1, len(lines)))
+        body_lines = rest
+    else:
+        body_idx = [i for i in range(hdr_i + 1, len(lines))
+                    if lines[i].strip() and not lines[i].lstrip().startswith("#")]
+        body_lines = [lines[i] for i in body_idx]
+    del stripped
+    fast = _parse_fast(where, body_lines, body_idx, names, delimiter, decimal)
+    if fast is not None:
+        return fast
     # One reader per line: a stray quote must not swallow the following lines into one
     # field (a CSV row is one line here; quoted newlines are not a recording's format).
     try:
