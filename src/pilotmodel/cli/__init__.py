@@ -52,8 +52,8 @@ COMMANDS = (
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 
-def build_parser() -> OneLineParser:
-    """Return the top-level parser with every subcommand registered."""
+def build_parser(only: str | None = None) -> OneLineParser:
+    """Return the top-level parser with every subcommand registered (or only the command ``only``)."""
     parser = OneLineParser(
         prog="pilotmodel",
         description="Human-pilot model toolkit: identification, simulation, analog realization.",
@@ -62,7 +62,8 @@ def build_parser() -> OneLineParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
-        import_module(f"{__name__}._{name}").register(sub)
+        if only is None or name == only:
+            import_module(f"{__name__}._{name}").register(sub)
     return parser
 
 
@@ -79,7 +80,9 @@ def _blas_threads() -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # `pilotmodel CMD ...` needs CMD's parser only: the other command modules are not imported
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         # The fits and simulations work on small matrices, where a multi-threaded BLAS spends
