@@ -18,11 +18,19 @@ Usage::
 ``--before SRC`` also times every pilotmodel case with ``PYTHONPATH=SRC`` (e.g. the ``src`` folder
 of an older checkout: ``git archive OLD | tar -x -C /tmp/old``), interleaved with the others, so
 that before and after are measured in the same run.
+
+Bytecode: an installed package runs from the ``.pyc`` files pip writes at install, and so do numpy
+and scipy here.  A source checkout gets them on its first run, unless ``PYTHONDONTWRITEBYTECODE``
+is set: then Python compiles every pilotmodel module again in every process (about 0.1 s on the fit
+path of a quiet machine), a cost no installed copy pays.  So the script first byte-compiles the
+pilotmodel package it times (``compileall``, as pip does; stale files only), unless
+``--no-compile`` asks to measure the checkout as it stands.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import shutil
@@ -35,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+import pilotmodel
 from pilotmodel import PilotParams, simulate
 from pilotmodel.cli import COMMANDS
 
@@ -108,6 +117,13 @@ BEFORE_CASES = ("import pilotmodel", "pilotmodel --help", "pilotmodel --version"
                 "simulate, missing model (exit 2)", "fit 60 s at 100 Hz --json")
 
 
+def compile_bytecode(before: str | None = None) -> None:
+    """Byte-compile the pilotmodel package being timed (and the ``--before`` one), as pip does."""
+    for src in (Path(pilotmodel.__file__).parent, *([Path(before) / "pilotmodel"] if before else [])):
+        if not compileall.compile_dir(str(src), quiet=1):
+            raise SystemExit(f"{src}: byte-compiling failed")
+
+
 def measure(repeat: int, before: str | None = None) -> dict[str, dict[str, float]]:
     """Best and median wall time of every case (seconds), round-robin over ``repeat`` rounds."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -157,16 +173,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     ap.add_argument("--before", metavar="SRC", default=None,
                     help="also time the pilotmodel cases with PYTHONPATH=SRC (an older checkout's src)")
+    ap.add_argument("--no-compile", action="store_true",
+                    help="do not byte-compile the package first (see the module docstring)")
     args = ap.parse_args(argv)
+    if not args.no_compile:
+        compile_bytecode(args.before)
     res = measure(max(1, args.repeat), args.before)
     v = verdict(res)
     if args.json:
         print(json.dumps({"times": res, **v, "repeat": args.repeat, "python": sys.version.split()[0],
+                          "compiled": not args.no_compile,
+                          "dont_write_bytecode": bool(os.environ.get("PYTHONDONTWRITEBYTECODE")),
                           "cpus": os.cpu_count(), "load": os.getloadavg()[0]}, indent=2))
         return 0 if v["ratios_ok"] and v["fit_ok"] else 1
     ratios = dict(v["ratios_to_import_numpy"])  # type: ignore[call-overload]
     ratios |= v.get("before_ratios_to_import_numpy", {})  # type: ignore[operator]
-    print(f"{args.repeat} rounds, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs\n")
+    how = "as it stands" if args.no_compile else "byte-compiled first"
+    dont = ", PYTHONDONTWRITEBYTECODE set" if os.environ.get("PYTHONDONTWRITEBYTECODE") else ""
+    print(f"{args.repeat} rounds, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; "
+          f"pilotmodel {how}{dont}\n")
     print("| case | best s | median s | best / import numpy |")
     print("|---|---:|---:|---:|")
     for name, r in res.items():
