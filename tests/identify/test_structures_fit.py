@@ -9,7 +9,7 @@ import pickle
 
 import numpy as np
 import pytest
-from hypothesis import Phase, given, settings
+from hypothesis import Phase, assume, given, settings
 from hypothesis import strategies as st
 
 import pilotmodel as pm
@@ -87,6 +87,7 @@ def test_paper_on_a_resonant_pilot_names_the_preferred_structure() -> None:
 @settings(max_examples=4, deadline=None, phases=[Phase.explicit, Phase.generate])
 @given(a=st.integers(-150, 150), b=st.integers(-150, 150), fa=st.floats(1.0, 2.0), fb=st.floats(1.0, 2.0))
 def test_fit_is_scale_equivariant(a: int, b: int, fa: float, fb: float) -> None:
+    assume(-155 <= b - a <= 145)   # the fit refuses outputs/inputs beyond [1e-160, 1e150] (tested apart)
     rec = make_recording(PAPER, kind="double", fs=30, duration=25, snr_db=30, seed=11)
     base = fit(rec)
     cu, cy = fa * 10.0 ** a, fb * 10.0 ** b

@@ -23,13 +23,24 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from ..errors import ConvergenceError
 from ..model import PARAMETERS, Structure, get_structure
 from ..simulation import simulate_tf
-from ._basis import basis_responses, discrete_system, free_modes, modes_with_recursion
+from ..simulation.discretize import tf2ss
+from ._basis import (
+    basis_responses,
+    delayed_from_states,
+    discrete_system,
+    free_modes,
+    free_modes_fast,
+    modes_with_recursion,
+    state_filters,
+    state_responses,
+)
 from ._noise import ARModel, fit_ar, sandwich
 from ._prep import Prepared
 
@@ -198,6 +209,158 @@ def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
     return rss, c
 
 
+def _charpoly(Phi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Characteristic polynomials of a stack of matrices (D, n, n) -> (D, n + 1)."""
+    lam = np.linalg.eigvals(Phi)
+    D, n = lam.shape
+    a = np.zeros((D, n + 1), dtype=np.complex128)
+    a[:, 0] = 1.0
+    for i in range(n):
+        a[:, 1:] = a[:, 1:] - lam[:, i:i + 1] * a[:, :-1]
+    return np.ascontiguousarray(a.real)
+
+
+def _tails(X: NDArray[np.float64], Y: NDArray[np.float64] | None, shifts: NDArray[np.int64]
+           ) -> NDArray[np.float64]:
+    """``sum_{k < N - s} X[..., k] Y[..., k]`` (broadcast; ``Y`` None: ones) for s in ``shifts``
+    (last axis): the whole sum less the last s terms (only those are summed one by one)."""
+    L = int(shifts.max())
+    if Y is None:
+        total = X.sum(axis=-1)
+        last = X[..., X.shape[-1] - L:] if L else X[..., :0]
+    else:
+        total = _dot_last(X, Y)
+        last = (X[..., X.shape[-1] - L:] * Y[..., Y.shape[-1] - L:]) if L else (X * Y)[..., :0]
+    rc = np.zeros((*total.shape, L + 1))
+    if L:
+        rc[..., 1:] = np.cumsum(last[..., ::-1], axis=-1)     # rc[..., s]: the last s terms
+    return np.asarray(total[..., None] - rc[..., shifts])
+
+
+def _dot_last(X: NDArray[np.float64], Y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sum_k X[..., k] Y[..., k]`` for X (D, a, 1, N) and Y (D, 1, b, N) as one stacked product."""
+    return np.asarray(X[:, :, 0, :] @ np.swapaxes(Y[:, 0, :, :], -1, -2))
+
+
+def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_grid_cost` for a stack of denominators of one degree (D, n + 1) at once:
+    (rss (D, S), numerator coefficients (D, S, m)).
+
+    The exact systems come one by one from the project's discretization; the filters of all
+    regressors of one denominator run as one recursion (``w = v / a(z)`` then the state
+    numerators as a short FIR), and the inner products for every delay as stacked tail sums
+    and one matrix product.
+    """
+    shifts = recs[0].shifts
+    S = shifts.size
+    D, n1 = dens.shape
+    n = n1 - 1
+    A = np.zeros((D, S, m, m))
+    g = np.zeros((D, S, m))
+    yy = np.zeros((D, S))
+    for rc in recs:
+        p = rc.p
+        N = p.n
+        Phi = np.empty((D, n, n))
+        Gv = np.empty((D, n))
+        Gb = np.empty((D, n))
+        for d in range(D):
+            sysd = discrete_system(dens[d], p.dt)
+            Phi[d], Gv[d], Gb[d] = sysd[0], sysd[1][:, 0], sysd[2][:, 0]
+        a = _charpoly(Phi)
+        # state numerators (Faddeev-LeVerrier, stacked): Bn[d, j, k + 1] = (M_k G)_j
+        Bn = np.zeros((D, n, n + 1))
+        w = Gv.copy()
+        for k in range(n):
+            Bn[:, :, k + 1] = w
+            w = np.einsum("dij,dj->di", Phi, w) + a[:, k + 1:k + 2] * Gv
+        rows = [n - 1 - i for i in range(m)]
+        Z = np.empty((D, m, N))
+        M = np.empty((D, n, N))
+        x0 = np.zeros((n, N))
+        for d in range(D):
+            wv = lfilter([1.0], a[d], p.v)
+            sh = np.zeros((n + 1, N))
+            for i in range(n + 1):
+                sh[i, i:] = wv[: N - i]
+            Z[d] = (Bn[d, rows] @ sh + np.outer(Gb[d, rows], p.v)) / dens[d, 0]
+            if p.estimate_initial:
+                # e' Phi^k e_j, k = 0..N-1: the homogeneous recursion of a from its first n values
+                first = np.empty((n, n))
+                P = np.eye(n)
+                for k in range(n):
+                    first[:, k] = P[n - 1]
+                    P = P @ Phi[d]
+                x0[:, :n] = np.array([np.convolve(a[d], first[j])[:n] for j in range(n)])
+                M[d] = lfilter([1.0], a[d], x0, axis=-1)
+        ZZ = np.moveaxis(_tails(Z[:, :, None, :], Z[:, None, :, :], shifts), -1, 1)  # (D, S, m, m)
+        if rc.Wy is not None:
+            Zy = (rc.Wy @ Z.reshape(D * m, N).T).reshape(S, D, m).transpose(1, 0, 2)  # (D, S, m)
+        else:
+            Zy = np.stack([np.einsum("dan,n->da", Z[:, :, : N - s], p.y[s:]) for s in shifts.tolist()],
+                          axis=1)
+        blocks_zf: list[NDArray[np.float64]] = []
+        Fs: list[NDArray[np.float64]] = []
+        if p.offsets:
+            blocks_zf.append(np.moveaxis(_tails(Z, None, shifts), -1, 1)[..., None])  # (D, S, m, 1)
+            Fs.append(np.ones((D, 1, N)))
+        if p.estimate_initial:
+            T = _tails(Z[:, :, None, :], M[:, None, :, :], shifts)                  # (D, m, n, S)
+            Pw = np.empty((D, S, n, n))
+            want = {int(x): i for i, x in enumerate(shifts.tolist())}
+            pw = np.broadcast_to(np.eye(n), (D, n, n)).copy()
+            for k in range(int(shifts.max()) + 1):
+                if k in want:
+                    Pw[:, want[k]] = pw
+                pw = pw @ Phi
+            blocks_zf.append(np.einsum("dajs,dsjc->dsac", T, Pw))
+            Fs.append(M)
+        Ai, gi, yyi = ZZ, Zy, np.full((D, S), rc.yy)
+        if Fs:
+            F = np.concatenate(Fs, axis=1)                                           # (D, q, N)
+            ZF = np.concatenate(blocks_zf, axis=-1)                                  # (D, S, m, q)
+            FF = F @ np.swapaxes(F, 1, 2)
+            Fy = F @ p.y                                                              # (D, q)
+            fs = np.sqrt(np.maximum(np.einsum("dii->di", FF), 1e-300))
+            q = FF.shape[-1]
+            FFn = FF / fs[:, :, None] / fs[:, None, :] + 1e-12 * np.eye(q)
+            FFi = np.linalg.pinv(FFn, rcond=1e-12) / fs[:, :, None] / fs[:, None, :]
+            W = ZF @ FFi[:, None]                                                     # (D, S, m, q)
+            Ai = ZZ - W @ np.swapaxes(ZF, -1, -2)
+            gi = Zy - np.einsum("dsaq,dq->dsa", W, Fy)
+            yyi = yyi - np.einsum("dq,dqr,dr->d", Fy, FFi, Fy)[:, None]
+        A += Ai
+        g += gi
+        yy += yyi
+    dg = np.sqrt(np.maximum(np.einsum("dsii->dsi", A), 1e-300))
+    An = A / dg[..., :, None] / dg[..., None, :] + 1e-12 * np.eye(m)
+    c = np.linalg.solve(An, (g / dg)[..., None])[..., 0] / dg
+    rss = yy - np.einsum("dsi,dsi->ds", g, c)
+    return rss, c
+
+
+#: The grid runs on every q-th sample where the recording is sampled finer than this (s): it
+#: only seeds the refinement, which uses every sample; a pilot's dynamics (poles below ~40
+#: rad/s, delays resolved to a few hundredths of a second) are seen as well at this step.
+GRID_STEP = 0.04
+
+#: Denominators evaluated together by the grid (bounds the memory of the stacked products).
+GRID_CHUNK = 48
+
+#: ... and keeps at least this many samples.
+GRID_MIN_SAMPLES = 1024
+
+
+def _coarse(p: Prepared) -> Prepared:
+    """Every q-th sample of ``p`` for the grid (q = 1 when the step is already coarse)."""
+    q = max(1, min(int(GRID_STEP / p.dt + 1e-9), p.n // GRID_MIN_SAMPLES))
+    if q == 1:
+        return p
+    return Prepared(t_rel=p.t_rel[::q], dt=p.dt * q, v=p.v[::q], y=p.y[::q], u_ref=p.u_ref,
+                    offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name)
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class _Seed:
     values: dict[str, float]
@@ -210,6 +373,7 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
     name = st.name
     axes = _axes(name, bounds, fixed, per_decade)
     m = _n_num(name)
+    preps = [_coarse(p) for p in preps]
     dt = preps[0].dt
     shifts = np.unique(np.clip(np.rint(taus / dt).astype(np.int64), 0, min(p.n for p in preps) - 2))
     recs = [_rec(p, shifts) for p in preps]
@@ -218,10 +382,10 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
     names = [k for k, _ in axes]
     rss = np.full((pts.shape[0], shifts.size), np.inf)
     coef = np.zeros((pts.shape[0], shifts.size, m))
-    for i, row in enumerate(pts):
-        gv = dict(zip(names, map(float, row), strict=True))
-        r, c = _grid_cost(recs, _den(name, gv), m)
-        rss[i], coef[i] = r, c
+    dens = np.array([_den(name, dict(zip(names, map(float, row), strict=True))) for row in pts])
+    for i0 in range(0, pts.shape[0], GRID_CHUNK):
+        sl = slice(i0, i0 + GRID_CHUNK)
+        rss[sl], coef[sl] = _grid_cost_batch(recs, dens[sl], m)
     rss = np.where(np.isfinite(rss), rss, np.inf)
     # seeds: minima of the delay profile (best denominator per delay), then of the profile over
     # the first axis (best delay and other axes per value): distinct basins of both kinds
@@ -282,14 +446,39 @@ class GeneralFit:
     n_starts: int
 
 
+class _DenPart:
+    """What one denominator gives one recording: the exact system, the nuisance regressors and
+    an orthonormal basis of their (whitened) span for the projection."""
+
+    __slots__ = ("AB", "Q", "R", "T", "X", "sc", "system")
+
+    def __init__(self, system: tuple[NDArray[np.float64], ...],
+                 AB: tuple[NDArray[np.float64], NDArray[np.float64]], X: NDArray[np.float64],
+                 R: NDArray[np.float64], Q: NDArray[np.float64] | None, T: NDArray[np.float64] | None,
+                 sc: NDArray[np.float64]) -> None:
+        self.system, self.AB, self.X, self.R, self.Q, self.T, self.sc = system, AB, X, R, Q, T, sc
+
+
 class _Problem:
-    """Residuals of the projected problem for a structure on prepared recordings."""
+    """Residuals of the projected problem for a structure on prepared recordings.
+
+    The model output is ``sum_i c_i Z_i`` with ``Z_i = s^i/D e^(-tau s) [v]`` the exact delayed
+    regressors of the denominator (:func:`._basis.delayed_basis`) and ``c`` the numerator; the
+    nuisance terms (output offset, the free modes of the state at t0) are projected out through
+    an orthonormal basis cached per denominator.  Recordings at rest with an input offset (a
+    regressor bilinear in the numerator) take the general simulation path.
+    """
 
     def __init__(self, preps: Sequence[Prepared], st: Structure, free: tuple[str, ...],
                  fixed: Mapping[str, float], whiten: Sequence[NDArray[np.float64]] | None) -> None:
         self.preps, self.st, self.free, self.fixed = list(preps), st, free, dict(fixed)
         self.whiten = None if whiten is None else [np.asarray(a, float) for a in whiten]
         self.ones = [np.ones(p.n) for p in preps]
+        self.fast = all(p.estimate_initial or not p.offsets for p in self.preps)
+        self._dens: dict[bytes, list[_DenPart]] = {}
+        self._last: tuple[bytes, list[NDArray[np.float64]]] | None = None
+        self._lastr: tuple[bytes, NDArray[np.float64], list[tuple[Any, ...]]] | None = None
+        self.nsolve = 0
 
     def values(self, x: NDArray[np.float64]) -> dict[str, float]:
         v = dict(self.fixed)
@@ -301,6 +490,69 @@ class _Problem:
             return z
         a = self.whiten[i]
         return np.asarray(lfilter(np.concatenate([[1.0], -a]), [1.0], z, axis=-1)[..., a.size:])
+
+    def _tf(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+        v = self.values(x)
+        num, den = self.st.tf(v)
+        return np.asarray(num, dtype=np.float64), np.asarray(den, dtype=np.float64), float(v["tau"])
+
+    def _den_parts(self, den: NDArray[np.float64]) -> list[_DenPart]:
+        key = den.tobytes()
+        hit = self._dens.get(key)
+        if hit is not None:
+            return hit
+        systems: dict[float, tuple[tuple[NDArray[np.float64], ...], tuple[Any, Any]]] = {}
+        A, B, _, _ = tf2ss([1.0], den)
+        hit = []
+        for i, p in enumerate(self.preps):
+            if p.dt not in systems:
+                sd = discrete_system(den, p.dt)
+                systems[p.dt] = (sd, state_filters(sd[0], sd[1][:, 0]))
+            sysd, filt = systems[p.dt]
+            regs = []
+            if p.offsets:
+                regs.append(self.ones[i])
+            if p.estimate_initial:
+                regs += list(free_modes_fast(sysd[0], p.n, filt[0]))
+            R = np.vstack(regs) if regs else np.zeros((0, p.n))
+            X = state_responses(den, p.v, p.dt, sysd, filt)
+            Q = T = None
+            sc = np.ones(R.shape[0])
+            if R.shape[0]:
+                Rw = self._filt(i, R)
+                sc = np.maximum(np.abs(Rw).max(axis=1), 1e-300)
+                Q, T = np.linalg.qr((Rw / sc[:, None]).T)
+                d = np.abs(np.diag(T))
+                if not d.min() > 1e-10 * d.max():       # (nearly) dependent regressors: lstsq
+                    Q = T = None
+            hit.append(_DenPart(sysd, (A, B), X, R, Q, T, sc))
+        if len(self._dens) >= 32:
+            self._dens.clear()
+        self._dens[key] = hit
+        return hit
+
+    def _project(self, i: int, dp: _DenPart, tgt: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(tgt with the nuisance span removed, nuisance coefficients)."""
+        if not dp.R.shape[0]:
+            return tgt, np.zeros(0)
+        if dp.Q is None:
+            Rw = self._filt(i, dp.R)
+            nu = np.linalg.lstsq((Rw / dp.sc[:, None]).T, tgt, rcond=None)[0] / dp.sc
+            return tgt - nu @ Rw, nu
+        c = dp.Q.T @ tgt
+        nu = solve_triangular(dp.T, c) / dp.sc
+        return tgt - dp.Q @ c, nu
+
+    def _basis(self, x: NDArray[np.float64], num: NDArray[np.float64], den: NDArray[np.float64],
+               tau: float, parts: list[_DenPart]) -> list[NDArray[np.float64]]:
+        key = x.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        Zs = [delayed_from_states(den, dp.X, p.v, p.dt, num.size, tau, dp.AB)
+              for p, dp in zip(self.preps, parts, strict=True)]
+        self._last = (key, Zs)
+        return Zs
 
     def pieces(self, x: NDArray[np.float64]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
         """Per recording: (model output y0 without nuisance, nuisance regressors (q, N))."""
@@ -323,6 +575,31 @@ class _Problem:
 
     def solve(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], list[tuple[Any, ...]]]:
         """Objective residuals (whitened when asked) and per recording (residual, yhat, nu, R)."""
+        self.nsolve += 1
+        x = np.asarray(x, dtype=np.float64)
+        if self._lastr is not None and self._lastr[0] == x.tobytes():
+            return self._lastr[1], self._lastr[2]
+        if not self.fast:
+            out = self._solve_general(x)
+            self._lastr = (x.tobytes(), *out)
+            return out
+        num, den, tau = self._tf(x)
+        parts_d = self._den_parts(den)
+        Zs = self._basis(x, num, den, tau, parts_d)
+        c = num[::-1]
+        rows = []
+        parts: list[tuple[Any, ...]] = []
+        for i, (p, dp, Z) in enumerate(zip(self.preps, parts_d, Zs, strict=True)):
+            y0 = c @ Z
+            row, nu = self._project(i, dp, self._filt(i, p.y - y0))
+            yhat = y0 + nu @ dp.R if nu.size else y0
+            rows.append(row)
+            parts.append((p.y - yhat, yhat, nu, dp.R))
+        r = np.asarray(np.concatenate(rows))
+        self._lastr = (x.tobytes(), r, parts)
+        return r, parts
+
+    def _solve_general(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], list[tuple[Any, ...]]]:
         rows = []
         parts: list[tuple[Any, ...]] = []
         for i, (p, (y0, R)) in enumerate(zip(self.preps, self.pieces(x), strict=True)):
@@ -338,16 +615,42 @@ class _Problem:
             parts.append((p.y - yhat, yhat, nu, R))
         return np.asarray(np.concatenate(rows)), parts
 
+    def residuals(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.solve(x)[0]
+
     def jac(self, x: NDArray[np.float64], r0: NDArray[np.float64], lo: NDArray[np.float64],
-            hi: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Central-difference Jacobian of the projected residuals (one-sided at a bound)."""
+            hi: NDArray[np.float64], *, central: bool = True) -> NDArray[np.float64]:
+        """Jacobian of the projected residuals: parameters that move only the numerator in
+        closed form (the regressors are linear in it), the others by differences (central, or
+        forward for the refinement's steps; one-sided at a bound)."""
+        x = np.asarray(x, dtype=np.float64)
         J = np.empty((r0.size, x.size))
+        fast = self.fast
+        if fast:
+            num, den, tau = self._tf(x)
+            parts_d = self._den_parts(den)
+            Zs = self._basis(x, num, den, tau, parts_d)
         for j in range(x.size):
-            h = 1e-6 * max(abs(x[j]), _scale(self.free[j]))
+            h = (1e-6 if central else 1e-7) * max(abs(x[j]), _scale(self.free[j]))
             up, dn = x.copy(), x.copy()
             up[j] = min(x[j] + h, hi[j])
-            dn[j] = max(x[j] - h, lo[j])
-            J[:, j] = (self.solve(up)[0] - self.solve(dn)[0]) / (up[j] - dn[j])
+            dn[j] = max(x[j] - h, lo[j]) if central else x[j]
+            if up[j] == x[j]:
+                dn[j] = max(x[j] - h, lo[j])
+            if fast:
+                nu_, du_, tu_ = self._tf(up)
+                nd_, dd_, td_ = self._tf(dn)
+                if (tu_ == tau and td_ == tau and np.array_equal(du_, den) and np.array_equal(dd_, den)
+                        and nu_.size == num.size and nd_.size == num.size):
+                    dc = (nu_[::-1] - nd_[::-1]) / (up[j] - dn[j])
+                    cols = []
+                    for i, (dp, Z) in enumerate(zip(parts_d, Zs, strict=True)):
+                        cols.append(self._project(i, dp, self._filt(i, -(dc @ Z)))[0])
+                    J[:, j] = np.concatenate(cols)
+                    continue
+            ru = self.solve(up)[0] if up[j] != x[j] else r0
+            rd = self.solve(dn)[0] if dn[j] != x[j] else r0
+            J[:, j] = (ru - rd) / (up[j] - dn[j])
         return J
 
 
@@ -370,10 +673,25 @@ def _clip_start(vals: dict[str, float], free: tuple[str, ...], lo: NDArray[np.fl
     return x
 
 
+#: Coarse-stage optima within this many noise variances of the best are refined on every sample.
+POLISH_WITHIN = 10.0
+
+#: ... at most this many.
+POLISH_MAX = 2
+
+#: Tolerances (scipy's ftol = xtol = gtol) of the coarse stage and of the refinement on every
+#: sample (from a start a few Gauss-Newton steps from its optimum).
+COARSE_TOL = 1e-4
+POLISH_TOL = 1e-8
+
+
 def _refine(prob: _Problem, x0: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
-            max_nfev: int = 200) -> tuple[NDArray[np.float64], float, bool, int, str]:
-    sol = least_squares(lambda x: prob.solve(x)[0], x0, bounds=(lo, hi), method="trf",
-                        x_scale="jac", ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+            max_nfev: int = 200, tol: float = 1e-10) -> tuple[NDArray[np.float64], float, bool, int, str]:
+    def jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return prob.jac(x, prob.residuals(x), lo, hi, central=False)
+
+    sol = least_squares(prob.residuals, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                        ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
     r = prob.solve(sol.x)[0]
     return sol.x, float(r @ r), bool(sol.status > 0), int(sol.nfev), str(sol.message)
 
@@ -395,17 +713,43 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
     prob = _Problem(preps, st, free, fixed, None)
     best: tuple[NDArray[np.float64], float, bool, int, str] | None = None
     tried: list[NDArray[np.float64]] = []
+    # every seed is refined first on the grid's coarser samples (cheap; the basins are the same),
+    # then the best of them, and any other within a few noise variances, on every sample
+    cpreps = [_coarse(p) for p in preps]
+    coarse = any(c is not p for c, p in zip(cpreps, preps, strict=True))
+    cprob = _Problem(cpreps, st, free, fixed, None) if coarse else prob
+    stage: list[tuple[NDArray[np.float64], float, bool, int, str]] = []
     for s in seeds:
         vals = dict(s.values)
         vals.update(fixed)
         x0 = _clip_start(vals, free, lo, hi)
         try:
-            res = _refine(prob, x0, lo, hi)
+            stage.append(_refine(cprob, x0, lo, hi, tol=COARSE_TOL if coarse else 1e-10))
         except (ValueError, np.linalg.LinAlgError):
             continue
+    nfev0 = sum(c[3] for c in stage)
+    if coarse and stage:
+        top = min(c[1] for c in stage)
+        n_c = sum(p.n for p in cpreps)
+        near: list[tuple[NDArray[np.float64], float, bool, int, str]] = []
+        for c in sorted(stage, key=lambda c: c[1]):
+            if c[1] > top + POLISH_WITHIN * top / max(n_c, 1) or len(near) == POLISH_MAX:
+                break
+            if not any(np.allclose(c[0], o[0], rtol=2e-2, atol=1e-4) for o in near):  # a basin once
+                near.append(c)
+        polished = []
+        for c in near:
+            try:
+                polished.append(_refine(prob, c[0], lo, hi, tol=POLISH_TOL))
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+        stage = polished
+    for res in stage:
         tried.append(res[0])
         if best is None or res[1] < best[1]:
             best = res
+    if best is not None:
+        best = (best[0], best[1], best[2], best[3] + nfev0, best[4])
     if best is None:
         raise ConvergenceError(f"structure {st.name!r}: no refinement succeeded from {len(seeds)} start(s)")
     whiten = None

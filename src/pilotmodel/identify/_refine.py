@@ -247,7 +247,7 @@ def initial_nuisance(preps: Sequence[Prepared], lay: Layout, th: Mapping[str, fl
 
 def refine(preps: Sequence[Prepared], lay: Layout, x0: NDArray[np.float64],
            bounds: Mapping[str, tuple[float, float]], *, max_nfev: int = 100,
-           whiten: Sequence[NDArray[np.float64]] | None = None) -> Refined:
+           whiten: Sequence[NDArray[np.float64]] | None = None, tol: float = 1e-10) -> Refined:
     """Minimise the sum of squared residuals (or, with ``whiten``, of the prediction errors of
     an AR noise model ``A(q) r = e``: the Gaussian likelihood) from ``x0`` within ``bounds``."""
     lo = np.full(lay.n, -np.inf)
@@ -272,7 +272,7 @@ def refine(preps: Sequence[Prepared], lay: Layout, x0: NDArray[np.float64],
         return cache[key]
 
     sol = least_squares(lambda x: both(x)[1], x0, jac=lambda x: both(x)[2], bounds=(lo, hi),
-                        method="trf", x_scale="jac", ftol=1e-10, xtol=1e-10, gtol=1e-10,
+                        method="trf", x_scale="jac", ftol=tol, xtol=tol, gtol=tol,
                         max_nfev=max_nfev)
     r, wr, wJ = both(sol.x)
     blocks = tuple(p.n - (0 if wl is None else wl[i].size) for i, p in enumerate(preps))

@@ -26,6 +26,7 @@ from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotParams
 from ..signals import Recording
 from ._assemble import snap_delay
+from ._general import COARSE_TOL, POLISH_TOL, _coarse
 from ._grid import grid_search, t_grid
 from ._noise import ARModel, block_length, fit_ar, sandwich
 from ._prep import Prepared, prepare
@@ -180,12 +181,23 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
         lo, hi = bounds["tau"]
         step = spec.tau_step or max(min(p.dt for p in preps), 0.01)
         taus, tau_fixed = np.arange(lo, hi + 1e-9 * step, step), False
-    cands = grid_search(gpreps, T1_grid=T1g, T2_grid=T2g, taus=taus, tau_fixed=tau_fixed,
+    # without a noise model the grid and the first refinements run on the grid's coarser samples
+    # (the basins are the same); their best, and the optima near it, are then refined on every sample
+    cpreps = [_coarse(p) for p in gpreps] if whiten is None else list(gpreps)
+    coarse = any(c is not p for c, p in zip(cpreps, gpreps, strict=True))
+    gtaus = taus
+    if coarse and not tau_fixed:
+        dtc = min(p.dt for p in cpreps)
+        gtaus = np.unique(np.rint(taus / dtc)) * dtc
+        gtaus = gtaus[(gtaus >= taus[0] - 1e-12) & (gtaus <= taus[-1] + 1e-12)]
+        if gtaus.size < 2:
+            gtaus = taus
+    cands = grid_search(cpreps, T1_grid=T1g, T2_grid=T2g, taus=gtaus, tau_fixed=tau_fixed,
                         max_starts=spec.max_starts)
     best: Refined | None = None
     found: list[dict[str, float]] = []
     sols: list[Refined] = []
-    step = float(taus[1] - taus[0]) if taus.size > 1 else 0.0
+    step = float(gtaus[1] - gtaus[0]) if gtaus.size > 1 else 0.0
 
     def known(th: dict[str, float]) -> bool:
         a, b = max(th["T1"], th["T2"]), min(th["T1"], th["T2"])
@@ -197,14 +209,25 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
         th = {"K": c.K, "T1": c.T1, "T2": c.T2, "T3": c.T3, "tau": c.tau}
         th.update(fixed)
         seeds.append(_start_vector(preps, lay, th, bounds))
+    stage: list[Refined] = []
     for x0 in [*seeds, *extra]:
         th0 = lay.shared(x0)
         if th0["T3"] > 0 and known(th0):
             continue  # a seed in the basin of a solution already found
-        res = refine(preps, lay, x0, bounds, whiten=whiten)
+        if coarse:
+            res = refine(cpreps, lay, x0, bounds, tol=COARSE_TOL)
+        else:
+            res = refine(preps, lay, x0, bounds, whiten=whiten)
         sol = lay.shared(res.x)
         found.append({"tau": sol["tau"], "T1": max(sol["T1"], sol["T2"]), "T2": min(sol["T1"], sol["T2"]),
                       "T3": sol["T3"]})
+        stage.append(res)
+    if coarse and stage:
+        top = min(r.cost for r in stage)
+        s2c = top / max(sum(p.n for p in cpreps) - lay.n, 1)
+        near = sorted((r for r in stage if r.cost <= top + POLISH_CHI2 * CHI2_95 * s2c), key=lambda r: r.cost)
+        stage = [refine(preps, lay, r.x, bounds, tol=POLISH_TOL) for r in near[:POLISH_N]]
+    for res in stage:
         sols.append(res)
         if best is None or res.cost < best.cost:
             best = res
@@ -694,6 +717,13 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
                      n_params=k_all, noise=noise, method=method, bootstrap=boot, structure="paper",
                      loglik=fm.loglik)
 
+
+#: Coarse-stage optima whose cost is within this many chi2_1(0.95) noise variances of the best
+#: are refined on every sample (rival optima that could widen the intervals are among them) ...
+POLISH_CHI2 = 3.0
+
+#: ... at most this many.
+POLISH_N = 3
 
 #: chi-square quantile (1 degree of freedom, 0.95) and the normal quantile (0.975).
 CHI2_95 = 3.841458820694124

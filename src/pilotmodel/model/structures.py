@@ -75,7 +75,7 @@ def _coeffs(v: Mapping[str, float]) -> tuple[Poly, Poly]:
 def _precision(v: Mapping[str, float]) -> tuple[Poly, Poly]:
     w = v["omega_nm"]
     g = v["K"] * w * w
-    return np.array([g * v["TL"], g]), np.asarray(np.polymul([v["TI"], 1.0], _nm(w, v["zeta_nm"])), float)
+    return np.array([g * v["TL"], g]), np.convolve([v["TI"], 1.0], _nm(w, v["zeta_nm"]))
 
 
 def _gain_nm(v: Mapping[str, float]) -> tuple[Poly, Poly]:
