@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from pilotmodel.errors import PilotModelError
-from pilotmodel.io import read_csv
+from pilotmodel.io import ReadSpec, read_csv
 
 from ._harness import assert_clean, run
 from ._pool import PAPER
@@ -61,7 +61,7 @@ def test_recording_extremes_read_simulate_fit(rec: tuple[str, int], policy: str)
         p = Path(d) / "r.csv"
         p.write_text(text)
         try:
-            r = read_csv(p, nan_policy=policy)  # type: ignore[arg-type]
+            r = read_csv(p, ReadSpec(nan_policy=policy))  # type: ignore[arg-type]
         except PilotModelError as exc:
             assert "\n" not in str(exc).strip()
         else:

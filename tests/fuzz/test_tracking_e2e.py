@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pilotmodel.io import read_csv
+from pilotmodel.io import ReadSpec, read_csv
 
 from ._harness import assert_clean, run
 from .tracking import DURATION_S, RATE_HZ, TRUTH, make_tracking, write_tracking
@@ -39,7 +39,7 @@ def test_tracking_recording_is_what_it_says() -> None:
 
 def test_report_and_realize_on_tracking_data(tmp_path: Path) -> None:
     rec = write_tracking(tmp_path / "tracking.csv")
-    assert read_csv(rec, input_col="e", output_col="u").n_samples == 8192
+    assert read_csv(rec, ReadSpec(input_col="e", output_col="u")).n_samples == 8192
     out = tmp_path / "report"
     v = run(["report", str(rec), "--input-col", "e", "--output-col", "u", "--quiet", "--out", str(out)],
             bound_s=300, outputs=[out])

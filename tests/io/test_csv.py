@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pilotmodel.errors import DataError, FileFormatError, PilotModelError
-from pilotmodel.io import read_csv, read_recording, write_csv
+from pilotmodel.io import ReadSpec, read_csv, read_recording, write_csv
 from pilotmodel.signals import Recording
 
 
@@ -34,7 +34,7 @@ def test_separators_and_named_columns(tmp_path: Path, sep: str) -> None:
     rows = [sep.join(["t_s", "alt dev", "Yoke", "label"])]
     rows += [sep.join([f"{0.1 * k:.1f}", str(-k), str(k * 0.5), "x"]) for k in range(6)]
     p.write_text("# a comment line\n" + "\n".join(rows) + "\n\n")
-    rec = read_csv(p, time_col="t_s", input_col="alt_dev", output_col="yoke")
+    rec = read_csv(p, ReadSpec(time_col="t_s", input_col="alt_dev", output_col="yoke"))
     assert rec.n_samples == 6
     assert rec.dt == pytest.approx(0.1)
     assert rec.u[-1] == -5 and rec.y[-1] == 2.5
@@ -107,20 +107,20 @@ def test_nan_policies_are_reported(tmp_path: Path) -> None:
     lines[4] = "0.3,nan,6"
     lines[6] = "0.5,5,"
     p = _write(tmp_path, "\n".join(lines) + "\n")
-    rec = read_csv(p, nan_policy="interpolate")
+    rec = read_csv(p, ReadSpec(nan_policy="interpolate"))
     assert rec.n_samples == 10
     assert rec.u[3] == pytest.approx(3.0) and rec.y[5] == pytest.approx(10.0)
     assert any("interpolate" in n and "line 5" in n for n in rec.provenance.notes)
     # dropping rows inside the record leaves a time gap: refused unless resampled
     with pytest.raises(DataError, match="non-uniform"):
-        read_csv(p, nan_policy="drop")
-    rec2 = read_csv(p, nan_policy="drop", resample=True)
+        read_csv(p, ReadSpec(nan_policy="drop"))
+    rec2 = read_csv(p, ReadSpec(nan_policy="drop", resample=True))
     assert rec2.n_samples == 10
     assert any("dropped 2 row" in n for n in rec2.provenance.notes)
     assert any("resampled" in n for n in rec2.provenance.notes)
     # leading/trailing NaN rows can be dropped without a gap
     p2 = _write(tmp_path, "time,input,output\n0,nan,0\n1,1,1\n2,2,2\n3,3,3\n4,4,nan\n", "edge.csv")
-    rec3 = read_csv(p2, nan_policy="drop")
+    rec3 = read_csv(p2, ReadSpec(nan_policy="drop"))
     assert list(rec3.t) == [1.0, 2.0, 3.0]
 
 
@@ -138,7 +138,7 @@ def test_jitter_snapped_and_resampling_reports_deviation(tmp_path: Path) -> None
     p2 = _write(tmp_path, "time,input,output\n" + rows2 + "\n", "nu.csv")
     with pytest.raises(DataError, match=r"nu\.csv line \d+: non-uniform sampling"):
         read_csv(p2)
-    rec2 = read_csv(p2, resample=True)
+    rec2 = read_csv(p2, ReadSpec(resample=True))
     assert np.allclose(rec2.y, 2 * rec2.u)  # linear data stays exact under linear resampling
     note = next(n for n in rec2.provenance.notes if "resampled" in n)
     assert "largest deviation" in note

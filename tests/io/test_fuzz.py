@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pilotmodel.errors import PilotModelError
-from pilotmodel.io import read_csv, read_mat, read_recording, read_xplane, write_csv, write_xplane
+from pilotmodel.io import ReadSpec, read_csv, read_mat, read_recording, read_xplane, write_csv, write_xplane
 from pilotmodel.signals import Recording
 
 #: ``make fuzz`` scales the examples up (PILOTMODEL_FUZZ_SCALE); the suite runs 150 of each.
@@ -34,7 +34,7 @@ def _try(reader: object, data: bytes, suffix: str) -> None:
         p.write_bytes(data)
         for policy in ("refuse", "interpolate"):
             try:
-                rec = reader(p, nan_policy=policy)  # type: ignore[operator]
+                rec = reader(p, ReadSpec(nan_policy=policy))  # type: ignore[operator, arg-type]
             except PilotModelError as exc:
                 assert str(p) in str(exc) or "nan_policy" in str(exc)
             else:

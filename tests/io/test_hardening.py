@@ -53,7 +53,7 @@ def test_duplicate_output_with_different_values_is_refused(tmp_path: Path) -> No
     with pytest.raises(FileFormatError, match=r"names the output column 'output' 2 times .* ambiguous"):
         read_csv(p)
     # naming the repeat by its reader name is unambiguous
-    assert read_csv(p, output_col="output#2").y.tolist() == [5.0, 5.0, 5.0]
+    assert read_csv(p, ReadSpec(output_col="output#2")).y.tolist() == [5.0, 5.0, 5.0]
 
 
 def test_duplicate_output_with_same_values_is_noted(tmp_path: Path) -> None:
@@ -92,13 +92,16 @@ def test_line_limit_counts_lines_across_chunks(tmp_path: Path) -> None:
 
 # -- the read spec ------------------------------------------------------------------------------
 
-def test_read_spec_is_shared_and_exclusive(tmp_path: Path) -> None:
+def test_read_spec_is_the_one_way_to_give_options(tmp_path: Path) -> None:
     p = _csv(tmp_path, "t,e,u\n0,1,0\n0.1,,0.5\n0.2,1,0.7\n")
     spec = ReadSpec(time_col="t", input_col="e", output_col="u", nan_policy="drop", pilot="p1")
     for rec in (read_csv(p, spec), read_recording(p, spec)):
         assert rec.n_samples == 2 and rec.provenance.pilot == "p1"
-    with pytest.raises(ParameterError, match="either as spec= or as keywords"):
-        read_csv(p, spec, nan_policy="interpolate")
+    with pytest.raises(ParameterError, match="spec must be a ReadSpec"):
+        read_csv(p, {"nan_policy": "drop"})  # type: ignore[arg-type]
+    for reader in (read_csv, read_recording):  # the options travel in the spec only
+        with pytest.raises(TypeError, match="nan_policy"):
+            reader(p, nan_policy="drop")  # type: ignore[operator]
     with pytest.raises(ParameterError, match="time_tol must be in"):
         ReadSpec(time_tol=0.7)
 

@@ -10,7 +10,7 @@ import pytest
 import scipy.io
 
 from pilotmodel.errors import DataError, FileFormatError
-from pilotmodel.io import detect_format, read_mat, read_recording
+from pilotmodel.io import ReadSpec, detect_format, read_mat, read_recording
 
 T = np.arange(100) * 0.02
 U = np.where(T > 0.5, -1.0, 0.0)
@@ -27,8 +27,8 @@ def test_v5_plain_and_struct(tmp_path: Path) -> None:
     assert "fs" not in rec.channels
     q = tmp_path / "s.mat"
     scipy.io.savemat(q, {"yout": {"time": T, "signals": {"values": np.column_stack([U, Y])}}})
-    rec2 = read_mat(q, time_col="yout.time", input_col="yout.signals.values[0]",
-                    output_col="yout.signals.values[1]")
+    rec2 = read_mat(q, ReadSpec(time_col="yout.time", input_col="yout.signals.values[0]",
+                                output_col="yout.signals.values[1]"))
     assert np.array_equal(rec2.u, U) and np.array_equal(rec2.y, Y)
 
 
@@ -46,7 +46,7 @@ def _save_v73(path: Path, variables: dict[str, np.ndarray]) -> None:
 def test_v73_through_h5py(tmp_path: Path) -> None:
     p = tmp_path / "r73.mat"
     _save_v73(p, {"t": T, "alt": U, "yoke": Y})
-    rec = read_mat(p, time_col="t", input_col="alt", output_col="yoke")
+    rec = read_mat(p, ReadSpec(time_col="t", input_col="alt", output_col="yoke"))
     assert np.array_equal(rec.y, Y) and rec.dt == pytest.approx(0.02)
     assert "MAT v7.3" in rec.provenance.notes
 
@@ -99,31 +99,31 @@ def test_lab_struct_with_runs_time_found_and_forcing_channels(tmp_path: Path) ->
     from pilotmodel.io.matlab import mat_runs, read_mat_runs
     p = tmp_path / "lab.mat"
     want = _lab(p)
-    rec = read_mat(p, input_col="identification.e", output_col="identification.u", run=2)
+    rec = read_mat(p, ReadSpec(input_col="identification.e", output_col="identification.u"), run=2)
     assert np.array_equal(rec.u, want["e"][:, 2]) and np.array_equal(rec.y, want["u"][:, 2])
     assert rec.dt == pytest.approx(0.01) and "run 2" in rec.provenance.notes
     assert np.array_equal(rec.channels["ft"], want["ft"][:, 2]) and "fd" in rec.channels
-    runs = read_mat_runs(p, input_col="identification.e", output_col="identification.u")
+    runs = read_mat_runs(p, ReadSpec(input_col="identification.e", output_col="identification.u"))
     assert len(runs) == R == mat_runs(p, input_col="identification.e")
     assert all(np.array_equal(r.u, want["e"][:, k]) for k, r in enumerate(runs))
     with pytest.raises(FileFormatError, match=r"'identification\.e' has shape \(400, 5\): 5 runs .* --run K"):
-        read_mat(p, input_col="identification.e", output_col="identification.u")
+        read_mat(p, ReadSpec(input_col="identification.e", output_col="identification.u"))
     with pytest.raises(FileFormatError, match=r"--run 7 out of range"):
-        read_mat(p, input_col="identification.e", output_col="identification.u", run=7)
+        read_mat(p, ReadSpec(input_col="identification.e", output_col="identification.u"), run=7)
     with pytest.raises(FileFormatError, match=r"'identification' is a struct"):
-        read_mat(p, time_col="identification.t", input_col="identification",
-                 output_col="identification.u", run=0)
+        read_mat(p, ReadSpec(time_col="identification.t", input_col="identification",
+                             output_col="identification.u"), run=0)
 
 
 def test_time_under_t_at_the_top_without_time_col(tmp_path: Path) -> None:
     p = tmp_path / "t.mat"
     scipy.io.savemat(p, {"t": T, "e": U, "u": Y})
-    rec = read_mat(p, input_col="e", output_col="u")
+    rec = read_mat(p, ReadSpec(input_col="e", output_col="u"))
     assert rec.n_samples == 100 and rec.dt == pytest.approx(0.02)
     q = tmp_path / "none.mat"
     scipy.io.savemat(q, {"clock": T, "e": U, "u": Y})
     with pytest.raises(FileFormatError, match=r"no time vector .*--time-col"):
-        read_mat(q, input_col="e", output_col="u")
+        read_mat(q, ReadSpec(input_col="e", output_col="u"))
 
 
 def test_fit_cli_reads_every_run_jointly_or_one(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pilotmodel.errors import DataError, FileFormatError
-from pilotmodel.io import detect_format, read_recording, read_xplane, split_name, write_xplane
+from pilotmodel.io import ReadSpec, detect_format, read_recording, read_xplane, split_name, write_xplane
 from pilotmodel.signals import Recording
 
 # A hand-made excerpt in the layout of a real X-Plane 9 file: leading empty line, CRLF, 15-char
@@ -79,7 +79,7 @@ def test_writer_round_trip(tmp_path: Path, step_recording: Recording) -> None:
     for key in ("elevator_deg", "pitch_deg", "airspeed_kt", "vertical_speed_fpm", "altitude_ft"):
         assert np.max(np.abs(rec.channels[key] - step_recording.channels[key])) <= 5e-6
     # other time column and explicit columns
-    rec2 = read_xplane(p, time_col="_totl,_time", input_col="pitch,__deg", output_col="elev,_surf")
+    rec2 = read_xplane(p, ReadSpec(time_col="_totl,_time", input_col="pitch,__deg", output_col="elev,_surf"))
     assert rec2.output_unit == "surf" and rec2.u[0] == pytest.approx(2.0)
 
 
@@ -107,7 +107,7 @@ def test_nan_in_yoke_refused_then_interpolated(tmp_path: Path) -> None:
     p.write_bytes(_handmade(nan_at=40).encode())
     with pytest.raises(DataError, match=r"Data\.txt line \d+: column '_elev,yoke1' holds no number"):
         read_xplane(p)
-    rec = read_xplane(p, nan_policy="interpolate")
+    rec = read_xplane(p, ReadSpec(nan_policy="interpolate"))
     assert rec.y[40] == 0.25
 
 

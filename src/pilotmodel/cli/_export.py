@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     """Build, optionally check, then write the files (nothing is written on an error)."""
     # Heavy imports here, inside the function: start-up time (see the cli package docstring).
     from ..export import check_export, export_files, write_export
-    from ..io import detect_format, read_csv, read_recording, read_transfer_model
+    from ..io import ReadSpec, detect_format, read_csv, read_recording, read_transfer_model
 
     input_range = _parse_range(args.input_range)
     if not math.isfinite(args.rate) or args.rate <= 0:
@@ -90,9 +90,9 @@ def run(args: argparse.Namespace) -> int:
     if args.check:
         fmt = detect_format(args.check)
         if fmt == "csv":
-            rec = read_csv(args.check, input_col=args.input_col, require_output=False)
+            rec = read_csv(args.check, ReadSpec(input_col=args.input_col), require_output=False)
         else:
-            rec = read_recording(args.check, fmt=fmt, input_col=args.input_col)
+            rec = read_recording(args.check, ReadSpec(input_col=args.input_col), fmt=fmt)
         show(1, None, f"checking it on {args.check} ({rec.n_samples} samples)")
         check = check_export(e, rec.t, rec.u)
     written = write_export(e, args.out)

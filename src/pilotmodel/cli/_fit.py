@@ -141,21 +141,22 @@ def add_run_option(p: argparse.ArgumentParser) -> None:
 def read_recordings(args: argparse.Namespace, paths: list[str]) -> list[Recording]:
     """Read the recordings named on the command line; a .mat file of samples x runs matrices
     gives one recording per run (or the one ``--run`` names)."""
-    from ..io import detect_format, read_recording
+    from ..io import ReadSpec, detect_format, read_recording
     from ..io.matlab import read_mat, read_mat_runs
 
     run = getattr(args, "run", None)
     if run is not None and run < 0:
         raise ParameterError(f"--run must be >= 0, got {run}")
-    opts = {"time_col": args.time_col, "input_col": args.input_col, "output_col": args.output_col,
-            "nan_policy": getattr(args, "nan_policy", "refuse"), "resample": getattr(args, "resample", False)}
+    spec = ReadSpec(time_col=args.time_col, input_col=args.input_col, output_col=args.output_col,
+                    nan_policy=getattr(args, "nan_policy", "refuse"),
+                    resample=getattr(args, "resample", False))
     recs: list[Recording] = []
     for path in paths:
         fmt = args.format or detect_format(path)
         if fmt == "mat":
-            recs += [read_mat(path, run=run, **opts)] if run is not None else read_mat_runs(path, **opts)
+            recs += [read_mat(path, spec, run=run)] if run is not None else read_mat_runs(path, spec)
         else:
-            recs.append(read_recording(path, fmt=args.format, **opts))
+            recs.append(read_recording(path, spec, fmt=args.format))
     return recs
 
 

@@ -165,7 +165,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
     check_files(args.model, args.input)
-    from ..io import read_csv, read_recording, read_transfer_model
+    from ..io import ReadSpec, read_csv, read_recording, read_transfer_model
 
     model = read_transfer_model(args.model)  # before the circuits' imports: a bad file is refused at once
     import numpy as np
@@ -204,9 +204,10 @@ def run(args: argparse.Namespace) -> int:
     label = ""
     if args.input is not None:
         if str(args.input).lower().endswith(".csv"):
-            rec = read_csv(args.input, time_col=args.time_col, input_col=args.input_col, require_output=False)
+            rec = read_csv(args.input, ReadSpec(time_col=args.time_col, input_col=args.input_col),
+                           require_output=False)
         else:
-            rec = read_recording(args.input, time_col=args.time_col, input_col=args.input_col)
+            rec = read_recording(args.input, ReadSpec(time_col=args.time_col, input_col=args.input_col))
         label = f"{args.input} (column {args.input_col or 'input'})"
     elif args.input_col is not None:
         raise ParameterError("--input-col goes with --input")

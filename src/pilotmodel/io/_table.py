@@ -30,12 +30,12 @@ __all__ = [
     "Columns",
     "NanPolicy",
     "ReadSpec",
+    "as_read_spec",
     "build_recording",
     "check_binary",
     "parse_number",
     "read_file_bytes",
     "read_text",
-    "spec_from_options",
 ]
 
 #: What to do with a missing value (empty, NaN) in a chosen column.
@@ -129,26 +129,22 @@ class ColumnAliases:
     output: Sequence[str] = ()
 
 
-def spec_from_options(spec: ReadSpec | None, *, time_col: str | None, input_col: str | None,
-                      output_col: str | None, nan_policy: NanPolicy, resample: bool, time_tol: float,
-                      pilot: str, session: str, trial: str, input_unit: str = "",
-                      output_unit: str = "") -> ReadSpec:
-    """The reader's :class:`ReadSpec`: ``spec`` itself, or one made from the keyword options.
+def as_read_spec(spec: ReadSpec | None) -> ReadSpec:
+    """The reader's :class:`ReadSpec`: ``spec`` itself, or the defaults for None.
 
-    Giving both ``spec`` and a keyword that differs from its default is refused (ParameterError):
-    a reader takes its options one way.
+    Examples
+    --------
+    >>> as_read_spec(None) == ReadSpec()
+    True
+    >>> as_read_spec({"input_col": "e"})
+    Traceback (most recent call last):
+    ...
+    pilotmodel.errors.ParameterError: spec must be a ReadSpec (pilotmodel.io.ReadSpec), got dict
     """
-    given = ReadSpec(time_col=time_col, input_col=input_col, output_col=output_col,
-                     nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
-                     session=session, trial=trial, input_unit=input_unit, output_unit=output_unit)
     if spec is None:
-        return given
+        return ReadSpec()
     if not isinstance(spec, ReadSpec):
-        raise ParameterError(f"spec must be a ReadSpec, got {type(spec).__name__}")
-    if given != ReadSpec():
-        changed = [n for n in ReadSpec.__slots__ if getattr(given, n) != getattr(ReadSpec(), n)]
-        raise ParameterError(f"give the read options either as spec= or as keywords, not both "
-                             f"(keywords given: {', '.join(changed)})")
+        raise ParameterError(f"spec must be a ReadSpec (pilotmodel.io.ReadSpec), got {type(spec).__name__}")
     return spec
 
 

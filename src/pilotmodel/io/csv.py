@@ -24,15 +24,13 @@ from ..errors import FileFormatError, ParameterError
 from ..signals import Recording
 from ._table import (
     MAX_LINE_BYTES,
-    TIME_TOL,
     Columns,
-    NanPolicy,
     ReadSpec,
+    as_read_spec,
     build_recording,
     parse_number,
     read_file_bytes,
     read_text,
-    spec_from_options,
 )
 
 __all__ = ["read_csv", "write_csv"]
@@ -184,18 +182,15 @@ def parse_csv_text(where: str, text: str, *, delimiter: str | None = None,
                    text=text_cols)
 
 
-def read_csv(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time_col: str | None = None,
-             input_col: str | None = None, output_col: str | None = None,
-             nan_policy: NanPolicy = "refuse", resample: bool = False, pilot: str = "", session: str = "",
-             trial: str = "", delimiter: str | None = None, decimal: str = ".",
-             time_tol: float = TIME_TOL, require_output: bool = True, input_unit: str = "",
-             output_unit: str = "") -> Recording:
+def read_csv(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, delimiter: str | None = None,
+             decimal: str = ".", require_output: bool = True) -> Recording:
     """Read a CSV recording.
 
-    The read options come either as one :class:`~pilotmodel.io.ReadSpec` (``spec``, shared by
-    every reader) or as the keywords below (the same fields), not both.  Cells are Python float
-    syntax without digit-group underscores (``1_0`` is refused, not read as 10); a column name
-    the header repeats is refused when the repeats hold different values; a line longer than
+    The read options shared by every reader (columns, NaN policy, resampling, identifiers,
+    units) come as one :class:`~pilotmodel.io.ReadSpec`; the keywords are the CSV file's own
+    layout and whether this call needs an output column.  Cells are Python float syntax without
+    digit-group underscores (``1_0`` is refused, not read as 10); a column name the header
+    repeats is refused when the repeats hold different values; a line longer than
     :data:`~pilotmodel.io._table.MAX_LINE_BYTES` is refused while reading.
 
     Parameters
@@ -203,28 +198,16 @@ def read_csv(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time
     path : str or path-like
         The file.
     spec : ReadSpec, optional
-        Every option below except ``delimiter``, ``decimal`` and ``require_output``.
-    time_col, input_col, output_col : str, optional
-        Column names (defaults ``time``, ``input``, ``output``); matched exactly, then ignoring
-        case, spaces and underscores.
-    nan_policy : {"refuse", "drop", "interpolate"}
-        What to do with empty or NaN cells in the chosen columns; drops and interpolations are
-        reported in ``provenance.notes``.
-    resample : bool
-        False refuses time stamps that deviate from a uniform grid by more than ``time_tol`` of the
-        step; True resamples linearly onto a uniform grid and notes the largest deviation.
-    pilot, session, trial : str
-        Identifiers stored in the provenance.
+        Columns (defaults ``time``, ``input``, ``output``; matched exactly, then ignoring case,
+        spaces and underscores), NaN policy (drops and interpolations are reported in
+        ``provenance.notes``), resampling and the stamps' tolerance, identifiers and units;
+        None for the defaults.
     delimiter : str, optional
         ``","``, ``";"`` or tab; detected from the header when None.
     decimal : {".", ","}
         Decimal mark (a comma needs a semicolon or tab separator).
-    time_tol : float
-        Allowed jitter of the stamps, fraction of the step (stamps within it are snapped, noted).
     require_output : bool
         False accepts a file without the output column (y = 0), e.g. an input for simulation.
-    input_unit, output_unit : str
-        Units to record (e.g. "ft", "yoke ratio").
 
     Returns
     -------
@@ -246,11 +229,11 @@ def read_csv(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time
     >>> rec = read_csv(p)
     >>> rec.n_samples, rec.dt, rec.y.tolist()
     (3, 0.1, [0.0, 0.5, 0.7])
+    >>> rec = read_csv(p, ReadSpec(output_col="input", pilot="p01"))
+    >>> rec.y.tolist(), rec.provenance.pilot
+    ([0.0, 1.0, 1.0], 'p01')
     """
-    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
-                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
-                             session=session, trial=trial, input_unit=input_unit,
-                             output_unit=output_unit)
+    spec = as_read_spec(spec)
     where, raw = _read_bytes(path, max_line=MAX_LINE_BYTES)
     text = read_text(where, raw)
     del raw

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from ..errors import FileFormatError, missing_dependency
 from ..signals import Recording
-from ._table import TIME_TOL, Columns, NanPolicy, ReadSpec, build_recording, spec_from_options
+from ._table import Columns, ReadSpec, as_read_spec, build_recording
 from .csv import _read_bytes
 
 __all__ = ["TIME_NAMES", "mat_runs", "mat_version", "read_mat", "read_mat_runs"]
@@ -229,38 +229,34 @@ def mat_runs(path: str | os.PathLike[str], *, input_col: str | None = None) -> i
     return _runs_of(_numeric(where, input_col or "input", node))
 
 
-def read_mat_runs(path: str | os.PathLike[str], spec: ReadSpec | None = None, **options: Any
-                  ) -> list[Recording]:
+def read_mat_runs(path: str | os.PathLike[str], spec: ReadSpec | None = None) -> list[Recording]:
     """Every run of a .mat file whose signals are samples x runs matrices, one Recording each
-    (a file of vectors gives one); options as :func:`read_mat`."""
+    (a file of vectors gives one); ``spec`` as in :func:`read_mat`."""
+    spec = as_read_spec(spec)
     where, _, tree = _load(path)
-    ic = (spec.input_col if spec is not None else None) or options.get("input_col") or "input"
+    ic = spec.input_col or "input"
     node, _ = _node(where, tree, ic)
     n_runs = _runs_of(_numeric(where, ic, node))
     if n_runs == 1:
-        return [read_mat(path, spec, **options)]
-    return [read_mat(path, spec, run=k, **options) for k in range(n_runs)]
+        return [read_mat(path, spec)]
+    return [read_mat(path, spec, run=k) for k in range(n_runs)]
 
 
-def read_mat(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time_col: str | None = None,
-             input_col: str | None = None, output_col: str | None = None,
-             nan_policy: NanPolicy = "refuse", resample: bool = False,
-             pilot: str = "", session: str = "", trial: str = "", time_tol: float = TIME_TOL,
-             input_unit: str = "", output_unit: str = "", run: int | None = None) -> Recording:
+def read_mat(path: str | os.PathLike[str], spec: ReadSpec | None = None, *,
+             run: int | None = None) -> Recording:
     """Read a MATLAB ``.mat`` recording (v4-v7 with scipy, v7.3 with h5py).
 
     Parameters
     ----------
     path : str or path-like
-    time_col, input_col, output_col : str, optional
-        Variable names (defaults: the first of :data:`TIME_NAMES` found, in the input's struct
-        first; ``input``; ``output``); ``a.b`` reaches into a struct, ``name[k]`` takes column
-        ``k`` of a matrix.
+    spec : ReadSpec, optional
+        The read options as in :func:`pilotmodel.io.read_csv` (None: the defaults).  Its columns
+        are variable names (defaults: the first of :data:`TIME_NAMES` found, in the input's
+        struct first; ``input``; ``output``); ``a.b`` reaches into a struct, ``name[k]`` takes
+        column ``k`` of a matrix.
     run : int, optional
         The run (0-based column) to read where the variables are samples x runs matrices; such a
         file without ``run`` is refused (read every run with :func:`read_mat_runs`).
-    spec, nan_policy, resample, pilot, session, trial, time_tol, input_unit, output_unit
-        As in :func:`pilotmodel.io.read_csv` (the options as one ReadSpec, or as keywords).
 
     Raises
     ------
@@ -280,10 +276,7 @@ def read_mat(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time
     >>> rec.dt, rec.y.tolist()
     (0.5, [0.0, 0.0, 1.0, 2.0])
     """
-    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
-                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
-                             session=session, trial=trial, input_unit=input_unit,
-                             output_unit=output_unit)
+    spec = as_read_spec(spec)
     where, version, tree = _load(path)
     ic, oc = spec.input_col or "input", spec.output_col or "output"
     tc = spec.time_col or _time_name(where, tree, ic)

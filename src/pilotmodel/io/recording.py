@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import FileFormatError, ParameterError
 from ..signals import Recording
-from ._table import TIME_TOL, NanPolicy, ReadSpec, spec_from_options
+from ._table import ReadSpec, as_read_spec
 from .csv import read_csv
 from .matlab import read_mat
 from .xplane import read_xplane
@@ -37,33 +37,19 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     return "csv"
 
 
-def read_recording(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, fmt: str | None = None,
-                   time_col: str | None = None, input_col: str | None = None,
-                   output_col: str | None = None, nan_policy: NanPolicy = "refuse",
-                   resample: bool = False, pilot: str = "", session: str = "", trial: str = "",
-                   time_tol: float = TIME_TOL) -> Recording:
+def read_recording(path: str | os.PathLike[str], spec: ReadSpec | None = None, *,
+                   fmt: str | None = None) -> Recording:
     """Read a recording in any supported format.
 
     Parameters
     ----------
     path : str or path-like
     spec : ReadSpec, optional
-        The read options as one value, passed to the format's reader (then leave the keywords
-        below, except ``fmt``, at their defaults).
+        The read options (columns — or variables, header cells: each format has its defaults —,
+        NaN policy, resampling, identifiers, units), passed to the format's reader; None for
+        the defaults.
     fmt : {"csv", "xplane", "mat"}, optional
         None: by extension and content (see :func:`detect_format`).
-    time_col, input_col, output_col : str, optional
-        Column (or variable / header-cell) names; each format has its defaults.
-    nan_policy : {"refuse", "drop", "interpolate"}
-        Missing values in the chosen columns: refuse (default), drop the rows, or interpolate
-        linearly; what was done goes into ``provenance.notes``.
-    resample : bool
-        Refuse (False) or resample (True) stamps that deviate from a uniform grid by more than
-        ``time_tol`` of the step; the largest deviation is noted.
-    pilot, session, trial : str
-        Identifiers stored in the provenance.
-    time_tol : float
-        Allowed jitter of the time stamps, as a fraction of the step.
 
     Returns
     -------
@@ -74,7 +60,7 @@ def read_recording(path: str | os.PathLike[str], spec: ReadSpec | None = None, *
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.csv"
     >>> _ = p.write_text("t,alt_dev,yoke\\n0,0,0\\n0.5,-1,0\\n1.0,-1,0.2\\n")
-    >>> rec = read_recording(p, time_col="t", input_col="alt_dev", output_col="yoke", pilot="p01")
+    >>> rec = read_recording(p, ReadSpec(time_col="t", input_col="alt_dev", output_col="yoke", pilot="p01"))
     >>> rec.provenance.fmt, rec.provenance.pilot, rec.n_samples
     ('csv', 'p01', 3)
     """
@@ -82,9 +68,7 @@ def read_recording(path: str | os.PathLike[str], spec: ReadSpec | None = None, *
         fmt = detect_format(path)
     if fmt not in FORMATS:
         raise ParameterError(f"fmt must be one of {FORMATS}, got {fmt!r}")
-    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
-                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
-                             session=session, trial=trial)
+    spec = as_read_spec(spec)
     if fmt == "mat":
         return read_mat(path, spec)
     if fmt == "xplane":

@@ -27,14 +27,12 @@ from ..errors import FileFormatError, ParameterError
 from ..signals import Recording
 from ._table import (
     MAX_LINE_BYTES,
-    TIME_TOL,
     Columns,
-    NanPolicy,
     ReadSpec,
+    as_read_spec,
     build_recording,
     parse_number,
     read_text,
-    spec_from_options,
 )
 from .csv import _read_bytes
 from .trial import find_step_onset
@@ -159,10 +157,7 @@ def _channel_names(keys: list[str]) -> dict[str, str]:
     return out
 
 
-def read_xplane(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, time_col: str | None = None,
-                input_col: str | None = None, output_col: str | None = None,
-                nan_policy: NanPolicy = "refuse", resample: bool = False, pilot: str = "",
-                session: str = "", trial: str = "", time_tol: float = TIME_TOL,
+def read_xplane(path: str | os.PathLike[str], spec: ReadSpec | None = None, *,
                 input_deviation: bool | None = None) -> Recording:
     """Read an X-Plane ``Data.txt`` recording.
 
@@ -170,13 +165,10 @@ def read_xplane(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, t
     ----------
     path : str or path-like
     spec : ReadSpec, optional
-        The read options as one value (then leave the keywords below at their defaults); its
-        units, when set, replace the ones derived from the header.
-    time_col, input_col, output_col : str, optional
-        Header cells (``_real,_time``, ``__alt,ftmsl``, ``_elev,yoke1`` by default); matched
-        exactly, then ignoring case and ``_`` padding (``"alt,ftmsl"`` works).
-    nan_policy, resample, pilot, session, trial, time_tol
-        As in :func:`pilotmodel.io.read_csv`.
+        The read options (None: the defaults).  Its columns are header cells (``_real,_time``,
+        ``__alt,ftmsl``, ``_elev,yoke1`` by default), matched exactly, then ignoring case and
+        ``_`` padding (``"alt,ftmsl"`` works); its units, when set, replace the ones derived
+        from the header.
     input_deviation : bool, optional
         Subtract the pre-step level from the input (altitude -> deviation, ft).  Default: True
         when the input column is an altitude (unit ftmsl, ftagl or ind).
@@ -200,9 +192,7 @@ def read_xplane(path: str | os.PathLike[str], spec: ReadSpec | None = None, *, t
     >>> float(back.u[0]), float(back.u[-1]), float(back.y[-1])
     (0.0, -100.0, 0.3)
     """
-    spec = spec_from_options(spec, time_col=time_col, input_col=input_col, output_col=output_col,
-                             nan_policy=nan_policy, resample=resample, time_tol=time_tol, pilot=pilot,
-                             session=session, trial=trial)
+    spec = as_read_spec(spec)
     where, raw = _read_bytes(path, max_line=MAX_LINE_BYTES)
     text = read_text(where, raw)
     del raw

@@ -17,7 +17,7 @@ from typing import Any
 
 from ..errors import PilotModelError
 from ..identify import FitSpec, fit
-from ..io import NanPolicy, prepare_step_trial, read_recording
+from ..io import NanPolicy, ReadSpec, prepare_step_trial, read_recording
 from ..signals import Recording
 from .discovery import StudyItem
 from .table import PARAMS, StudyRow
@@ -150,10 +150,10 @@ def error_row(task: BatchTask, reason: str, *, wall_s: float = math.nan) -> dict
 
 
 def _read(item: StudyItem, spec: BatchSpec) -> Recording:
-    rec = read_recording(item.file, fmt=spec.input_format, time_col=spec.time_col,
-                         input_col=spec.input_col, output_col=spec.output_col,
-                         nan_policy=spec.nan_policy, resample=spec.resample, pilot=item.pilot,
-                         session=item.session, trial=item.trial)
+    read = ReadSpec(time_col=spec.time_col, input_col=spec.input_col, output_col=spec.output_col,
+                    nan_policy=spec.nan_policy, resample=spec.resample, pilot=item.pilot,
+                    session=item.session, trial=item.trial)
+    rec = read_recording(item.file, read, fmt=spec.input_format)
     return prepare_step_trial(rec, pre=spec.pre_s) if spec.step_trial else rec
 
 
