@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     Options and files are all checked before anything is printed, so bad input gives exactly
     one line on stderr (and no report).
     """
-    from ..io import read_model, read_recording
+    from ..io import ReadSpec, read_model, read_recording
     from ..progress import TerminalProgress
     from ..report.pipeline import ReportSpec, make_report, write_report
 
@@ -64,9 +64,9 @@ def run(args: argparse.Namespace) -> int:
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
                       per_trial=not args.no_trials, title=args.title, fit_spec=spec_from_args(args))
     model = read_model(args.model) if args.model else None
-    recs = [read_recording(path, fmt=args.fmt, time_col=args.time_col, input_col=args.input_col,
-                           output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample)
-            for path in args.recordings]
+    rs = ReadSpec(time_col=args.time_col, input_col=args.input_col, output_col=args.output_col,
+                  nan_policy=args.nan_policy, resample=args.resample)
+    recs = [read_recording(path, rs, fmt=args.fmt) for path in args.recordings]
     progress = TerminalProgress("report", force=True, quiet=args.quiet)  # forced: lines in logs too
     progress(0, None, f"read {len(recs)} recording(s)")
     report = make_report(recs, spec=spec, model=model, progress=progress)
