@@ -55,6 +55,9 @@ class Recording:
         Pilot output: the pilot's action (e.g. yoke position).
     input_unit, output_unit : str
         Units of ``u`` and ``y``.
+    input_name, output_name : str
+        The signals' names as the source calls them (the column or variable read as ``u`` and
+        ``y``, e.g. ``"e"`` and ``"u"`` for a tracking recording); "" when unknown.
     channels : mapping of str to ndarray
         Further columns on the same grid (altitude_ft, pitch_deg, …).
     provenance : Provenance
@@ -80,6 +83,8 @@ class Recording:
     y: NDArray[np.float64]
     input_unit: str = ""
     output_unit: str = ""
+    input_name: str = ""
+    output_name: str = ""
     channels: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
     provenance: Provenance = field(default_factory=Provenance)
 
@@ -112,6 +117,7 @@ class Recording:
         if not isinstance(other, Recording):
             return NotImplemented
         return (self.input_unit == other.input_unit and self.output_unit == other.output_unit
+                and self.input_name == other.input_name and self.output_name == other.output_name
                 and self.provenance == other.provenance and list(self.channels) == list(other.channels)
                 and all(np.array_equal(a, b) for a, b in ((self.t, other.t), (self.u, other.u),
                                                           (self.y, other.y)))
@@ -164,8 +170,10 @@ class Recording:
         """Grid, signals, channels and provenance as an HTML table (Jupyter's display)."""
         p = self.provenance
         rows = [("samples", self.n_samples, ""), ("step", self.dt, "s"), ("rate", self.rate_hz, "Hz"),
-                ("duration", self.duration, "s"), ("input u", self.u, self.input_unit),
-                ("output y", self.y, self.output_unit),
+                ("duration", self.duration, "s"),
+                (f"input u ({self.input_name})" if self.input_name else "input u", self.u, self.input_unit),
+                (f"output y ({self.output_name})" if self.output_name else "output y", self.y,
+                 self.output_unit),
                 *((f"channel {k}", v, "") for k, v in self.channels.items()),
                 *((k, v, "") for k, v in (("file", p.file), ("format", p.fmt), ("pilot", p.pilot),
                                            ("session", p.session), ("trial", p.trial)) if v)]
