@@ -37,7 +37,7 @@ from pilotmodel.cli import main
 NONFINITE = re.compile(r"(?<![A-Za-z_/.-])(nan|-?inf(inity)?)(?![A-Za-z_]|\.[A-Za-z])", re.IGNORECASE)
 #: A Python warning as the warnings module prints it.
 PY_WARNING = re.compile(r"\b\w*Warning: ")
-#: A progress bar line (pilotmodel.cli._common.Progress), not an error line.
+#: A progress bar line (pilotmodel.progress.TerminalProgress), not an error line.
 PROGRESS = re.compile(r"\[[#-]{24}\] \d+/\d+")
 #: File kinds whose text is checked for non-finite numbers after a successful run.
 TEXT_SUFFIXES = {".csv", ".json", ".txt", ".cir", ".net", ".md"}

@@ -7,10 +7,11 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any
 
-from ._common import Progress, print_json
+from ._common import print_json
 from ._fit import add_fit_options, spec_from_args
 
 if TYPE_CHECKING:
+    from ..progress import TerminalProgress
     from ..studies.batch_driver import BatchProgress
 
 __all__ = ["register"]
@@ -86,20 +87,23 @@ class _Display:
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
-        self.bar: Progress | None = None
+        self.bar: TerminalProgress | None = None
+        self.total = 0
 
     def __call__(self, ev: BatchProgress) -> None:
+        from ..progress import TerminalProgress
+
         if ev.kind == "start":
-            self.bar = Progress(ev.total, "batch", quiet=self.quiet)
+            self.bar, self.total = TerminalProgress("batch", force=True, quiet=self.quiet), ev.total
             if ev.skipped:
-                self.bar.stage(f"{ev.skipped} recording(s) already in the table, skipped")
-            self.bar.stage(f"{ev.total} to fit")
+                self.bar(0, None, f"{ev.skipped} recording(s) already in the table, skipped")
+            self.bar(0, None, f"{ev.total} to fit")
         elif ev.kind == "stage":
-            self.bar = Progress(ev.total, ev.stage, quiet=self.quiet)
-            self.bar.stage(ev.text)
+            self.bar, self.total = TerminalProgress(ev.stage, force=True, quiet=self.quiet), ev.total
+            self.bar(0, None, ev.text)
         elif ev.kind == "row" and self.bar is not None:
             note = os.path.basename(ev.file) + ("" if ev.status == "ok" else f" ({ev.status})")
-            self.bar.advance(note=note)
+            self.bar(ev.done, self.total, note)
 
 
 def run(args: argparse.Namespace) -> int:

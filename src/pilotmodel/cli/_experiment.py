@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ._common import Progress, print_json, to_jsonable
+from ._common import print_json, to_jsonable
 from ._experiment_tracking import add_tracking_options, run_tracking_task
 
 if TYPE_CHECKING:
@@ -169,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from ..flightsim import run_experiment
     from ..io import read_model
     from ..model import PilotParams
+    from ..progress import TerminalProgress
 
     spec = spec_from_args(args)
     if args.pilot is None:
@@ -182,8 +183,8 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out} exists and is not a folder")
     total = spec.n_pilots * spec.n_trials
-    bar = Progress(total, "experiment", quiet=args.quiet)
-    exp = run_experiment(spec, pilot, progress=lambda done, _total: bar.advance())
+    bar = TerminalProgress("experiment", force=True, quiet=args.quiet)
+    exp = run_experiment(spec, pilot, progress=lambda done, _total: bar(done, total))
     files = write_experiment(exp, out)
     rows = []
     for t in exp.trials:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ._common import Progress, check_files, print_json, to_jsonable
+from ._common import check_files, print_json, to_jsonable
 
 if TYPE_CHECKING:
     from ..identify import FitResult, FitSpec
@@ -181,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
     recs = _read(args)  # the files first: a bad one is refused before the fit's heavy imports
     from ..identify.closed_loop import fit_recordings
     from ..identify.spec import STRUCTURE_CHOICES
+    from ..progress import TerminalProgress
 
     if args.structure not in STRUCTURE_CHOICES:
         raise ParameterError(f"--structure {args.structure!r}: expected one of "
@@ -192,12 +193,12 @@ def run(args: argparse.Namespace) -> int:
         return _run_frequency(args, recs, spec)
     quiet = args.quiet
     if args.per_trial:
-        prog = Progress(len(recs), "fit", quiet=quiet or len(recs) < 2)
+        prog = TerminalProgress("fit", force=True, quiet=quiet or len(recs) < 2)
         results = []
         for rec in recs:
             results.append(fit_recordings([rec], spec, external_col=args.external_col,
                                           closed_loop=False if args.direct else None))
-            prog.advance(note=Path(rec.provenance.file).name)
+            prog(len(results), len(recs), Path(rec.provenance.file).name)
         if args.out:
             folder = Path(args.out)
             for rec, res in zip(recs, results, strict=True):
@@ -208,10 +209,9 @@ def run(args: argparse.Namespace) -> int:
         else:
             print("\n\n".join(r.summary() for r in results))
         return 0
-    prog = Progress(spec.bootstrap, "bootstrap", quiet=quiet or spec.bootstrap == 0)
+    prog = TerminalProgress("bootstrap", force=True, quiet=quiet or spec.bootstrap == 0)
     res = fit_recordings(recs, spec, external_col=args.external_col,
-                         closed_loop=False if args.direct else None,
-                         progress=lambda done, total: prog.advance())
+                         closed_loop=False if args.direct else None, progress=prog)
     if args.out:
         atomic_write_text(args.out, _model_json(res))
     if args.json:
