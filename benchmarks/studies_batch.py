@@ -6,7 +6,10 @@ table's ``wall_time_s``), the overhead per task (wall x workers - the fits' own 
 the time 10,000 fits would take at the measured rate.  Each configuration writes its own results
 table; the tables are checked to hold the same estimates.  Each Dask cluster first runs a warm-up
 batch of 6 recordings (timed and shown apart), so the figures are those of a cluster in use — whose
-workers have imported the fitting code, as the pool's forked workers have from this process.
+workers have imported the fitting code, as the pool's forked workers have from this process.  Beside
+the wall-clock figures, the CPU time of every process involved (this one, the pool's workers, the
+nannies, Dask workers and scheduler) per fit: on a shared machine the wall-clock ratios follow the
+other jobs (a configuration of more processes gets more of a contended CPU), the CPU per fit does not.
 
     .venv/bin/python benchmarks/studies_batch.py --n 200          # a quick run
     .venv/bin/python benchmarks/studies_batch.py --n 10000        # the issue's size
@@ -57,6 +60,51 @@ def make_data(folder: Path, n: int, trials_per_pilot: int = 20) -> None:
     assert made == n, (made, n)
 
 
+_SAMPLER = r"""
+import json, sys, select, psutil
+root = psutil.Process(int(sys.argv[1])); me = psutil.Process().pid
+first, last, started = {}, {}, True
+while True:
+    for p in [root, *root.children(recursive=True)]:
+        if p.pid == me:
+            continue
+        try:
+            t = p.cpu_times()
+        except psutil.Error:
+            continue
+        first.setdefault(p.pid, t.user + t.system if started else 0.0)
+        last[p.pid] = t.user + t.system
+    if started:
+        print("ready", flush=True)
+    started = False
+    if select.select([sys.stdin], [], [], 0.1)[0]:
+        break
+print(json.dumps(sum(last[p] - first[p] for p in last)), flush=True)
+"""
+
+
+class CpuMeter:
+    """CPU time (user + system) of this process and all its descendants while the block runs.
+
+    A separate sampler process reads the descendants (pool workers, nannies, Dask workers, a
+    command-line scheduler) every 0.1 s — not a thread here: a second thread in this process would
+    make the pool start its workers by forkserver instead of fork.  A process that ends between two
+    samples loses at most its last 0.1 s.  Unlike wall time, the sum hardly depends on what else the
+    machine runs: it is what a fit costs with everything its configuration needs around it.
+    """
+
+    def __enter__(self) -> CpuMeter:
+        self._proc = subprocess.Popen([sys.executable, "-c", _SAMPLER, str(os.getpid())],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        assert self._proc.stdout is not None
+        self._proc.stdout.readline()  # "ready": the first sample is taken
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        out, _ = self._proc.communicate("stop\n", timeout=60)
+        self.cpu_s = float(out.strip().splitlines()[-1])
+
+
 def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
              scheduler: str | None = None, warm: Path | None = None) -> dict[str, float | str]:
     cold = math.nan
@@ -69,7 +117,8 @@ def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
         run_batch(warm, out=wout, workers=workers, scheduler=scheduler, handle_signals=False)
         cold = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = run_batch(data, out=out, workers=workers, scheduler=scheduler, handle_signals=False)
+    with CpuMeter() as meter:
+        res = run_batch(data, out=out, workers=workers, scheduler=scheduler, handle_signals=False)
     wall = time.perf_counter() - t0
     tab = read_results(out)
     fit_s = tab.column("wall_time_s")
@@ -78,7 +127,8 @@ def _measure(label: str, data: Path, out: Path, *, workers: int | None = None,
     print(f"{label}: {n} rows in {wall:.1f} s", file=sys.stderr)
     return {"label": label, "n": n, "errors": res.n_error, "wall": wall, "rate": n / wall,
             "fit_mean": float(np.mean(fit_s)), "overhead": (wall * used - float(np.sum(fit_s))) / n,
-            "workers": used, "table": str(out), "cold": cold}
+            "workers": used, "table": str(out), "cold": cold,
+            "cpu_per_fit": meter.cpu_s / n}
 
 
 @contextlib.contextmanager
@@ -170,23 +220,25 @@ def main(argv: list[str] | None = None) -> int:
     base = float(rows[0]["wall"])
     print(f"\nN = {args.n} recordings, 60 s at 30 Hz (1801 samples), {os.cpu_count()} CPU(s)\n")
     print("| configuration | wall s | fits/s | speed-up vs 1 worker | mean fit s | overhead per task ms "
-          "| 10,000 fits would take |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+          "| CPU s per fit, all processes | 10,000 fits would take |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         est = 10_000 / float(r["rate"])
         print(f"| {r['label']} | {float(r['wall']):.1f} | {float(r['rate']):.2f} | "
               f"{(base / float(r['wall'])) if rows[0]['workers'] == 1 else math.nan:.2f}× | "
               f"{float(r['fit_mean']):.3f} | "
-              f"{1e3 * float(r['overhead']):.1f} | {est / 60:.1f} min |")
+              f"{1e3 * float(r['overhead']):.1f} | {float(r['cpu_per_fit']):.3f} | {est / 60:.1f} min |")
     pool = next((r for r in rows if r["label"].startswith("2 local")), None)
     if pool is not None:
-        print("\n| Dask configuration | mean fit / pool's | throughput / pool's | first batch (6 fits, "
-              "cold workers) s |")
-        print("|---|---:|---:|---:|")
+        print("\n| Dask configuration | mean fit / pool's | throughput / pool's | CPU per fit / pool's "
+              "| first batch (6 fits, cold workers) s |")
+        print("|---|---:|---:|---:|---:|")
         for r in rows:
             if str(r["label"]).startswith("Dask"):
                 print(f"| {r['label']} | {float(r['fit_mean']) / float(pool['fit_mean']):.3f} | "
-                      f"{float(r['rate']) / float(pool['rate']):.3f} | {float(r['cold']):.1f} |")
+                      f"{float(r['rate']) / float(pool['rate']):.3f} | "
+                      f"{float(r['cpu_per_fit']) / float(pool['cpu_per_fit']):.3f} | "
+                      f"{float(r['cold']):.1f} |")
     print(f"\nAll tables hold the same estimates: largest difference {worst:.1e} standard errors.")
     return 0
 
