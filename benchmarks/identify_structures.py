@@ -1,4 +1,4 @@
-"""Benchmark of the model structures on closed-loop multisine tracking recordings.
+"""Benchmark of the model structures on multisine tracking recordings (closed and open loop).
 
 Pilots of every structure in a compensatory tracking loop with a K/s controlled element
 (``e = ft - y``, ``y = Hc u``, ``u = Hp e + n``): 10 target sines on whole periods of an 81.92 s
@@ -20,8 +20,12 @@ by interpolation) of the true structure from one generic start, and a frequency-
 (Nelder-Mead on the complex error, as course material does) from five starts.  Time: ``compare``
 of all five structures on one recording, in-process.
 
-    .venv/bin/python benchmarks/identify_structures.py            # 3 cases per structure and level
-    .venv/bin/python benchmarks/identify_structures.py --cases 10
+Open-loop cases (``--open``): the same pilots driven by the loop's noise-free error signal, the
+remnant added to the output only (not fed back): the clean case for the sandwich intervals.
+Cases run in a pool of ``--workers`` processes; the ``compare`` timing runs alone before them.
+
+    .venv/bin/python benchmarks/identify_structures.py --cases 2            # quick look
+    .venv/bin/python benchmarks/identify_structures.py --cases 200 --open 60 --auto-every 3 --peers 2
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ from pilotmodel.identify._general import _Problem, _refine
 from pilotmodel.identify._prep import prepare
 from pilotmodel.identify.compare import compare
 from pilotmodel.identify.frf import measure_frf, median_error_db
-from pilotmodel.model import get_structure
+from pilotmodel.model import as_structure_model, get_structure
 
 RANGES = {
     "precision": {"K": (1.0, 2.5), "TL": (0.3, 0.7), "TI": (0.7, 3.0), "omega_nm": (7, 15),
@@ -61,17 +65,38 @@ RANGES = {
     "lead-nm": {"K": (0.8, 2.0), "TL": (0.2, 0.6), "omega_nm": (7, 15), "zeta_nm": (0.1, 0.5),
                 "tau": (0.15, 0.35)},
     "paper": {"K": (1.0, 3.0), "T1": (0.3, 1.5), "T2": (0.05, 0.2), "T3": (0.1, 0.8), "tau": (0.15, 0.35)},
+    "coeffs": {"K": (1.0, 2.0), "TL": (0.1, 0.5), "omega0": (3.0, 12.0), "zeta": (0.3, 1.5),
+               "tau": (0.15, 0.35)},
 }
 GENERIC = {"precision": {"K": 1.0, "TL": 1.0, "TI": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.1},
            "gain-nm": {"K": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.1},
            "lead-nm": {"K": 1.0, "TL": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.1},
-           "paper": {"K": 1.0, "T1": 1.0, "T2": 0.1, "T3": 0.5, "tau": 0.1}}
-SAME = {"lead-nm": {"lead-nm", "coeffs"}, "coeffs": {"lead-nm", "coeffs"}}
+           "paper": {"K": 1.0, "T1": 1.0, "T2": 0.1, "T3": 0.5, "tau": 0.1},
+           "coeffs": {"A1": 2.0, "A2": 25.0, "A3": 5.0, "A4": 25.0, "tau": 0.1}}
+#: One transfer-function family under several names: lead-nm is coeffs with complex poles (and,
+#: with zeta_nm >= 1, the paper's two real lags and a lead); paper is coeffs with real poles.
+SAME = {"lead-nm": {"lead-nm", "coeffs"}, "coeffs": {"lead-nm", "coeffs", "paper"},
+        "paper": {"paper", "coeffs", "lead-nm"}}
 
 
 def draw(name: str, rng: np.random.Generator) -> object:
     vals = {k: float(rng.uniform(*r)) for k, r in RANGES[name].items()}
+    if name == "coeffs":   # drawn as gain, lead, pole frequency and damping
+        w0, z, K, TL = vals.pop("omega0"), vals.pop("zeta"), vals.pop("K"), vals.pop("TL")
+        vals.update(A1=2 * z * w0, A2=w0 * w0, A3=K * TL * w0 * w0, A4=K * w0 * w0)
     return get_structure(name).model(vals).to_pilot()
+
+
+def picked(name: str, st: str, model: object) -> bool:
+    """``auto`` chose the true structure (or another name of the same transfer function: lead-nm
+    with real poles for a paper pilot, and so on; see SAME)."""
+    if st == name:
+        return True
+    if st not in SAME.get(name, {name}):
+        return False
+    if name == "paper" and st == "lead-nm":   # only with real poles
+        return bool(as_structure_model(model).values["zeta_nm"] >= 1.0)
+    return True
 
 
 def cost_at_truth(rec, model, spec: FitSpec) -> float:
@@ -91,7 +116,7 @@ def cost_at_truth(rec, model, spec: FitSpec) -> float:
     return cost
 
 
-def lsim_peer(rec, name: str) -> tuple[dict[str, float], float, float]:
+def lsim_peer(rec, name: str, max_nfev: int = 300) -> tuple[dict[str, float], float, float]:
     """least_squares + lsim from the generic start: (estimates, output-error cost, seconds)."""
     st = get_structure(name)
     names = st.names
@@ -112,7 +137,7 @@ def lsim_peer(rec, name: str) -> tuple[dict[str, float], float, float]:
     hi = [(1.5 if k == "tau" else np.inf) for k in names] + [np.inf]
     lo[names.index("tau")] = 0.0
     t0 = time.perf_counter()
-    sol = least_squares(resid, x0, bounds=(lo, hi), max_nfev=300)
+    sol = least_squares(resid, x0, bounds=(lo, hi), max_nfev=max_nfev)
     sec = time.perf_counter() - t0
     r = sol.fun
     return dict(zip(names, map(float, sol.x[:-1]), strict=True)), float(r @ r), sec
@@ -163,13 +188,90 @@ def frequency_selection(args: argparse.Namespace, rng: np.random.Generator) -> i
     return 0
 
 
+def one_case(task: tuple) -> dict:
+    """One case: (kind, structure, remnant, case, seed, with auto, with peers)."""
+    kind, name, level, c, seed, with_auto, with_peers = task
+    limit_blas_threads(1)
+    rng = np.random.default_rng(seed)
+    spec = FitSpec()
+    truth = draw(name, rng)
+    rec, h_true = tracking_recording(truth, remnant=level, seed=int(rng.integers(1 << 30)),
+                                     open_loop=kind == "open")
+    t0 = time.perf_counter()
+    res = fit(rec, spec, structure=name)
+    t_fit = time.perf_counter() - t0
+    ref = cost_at_truth(rec, truth, spec)
+    tv = as_structure_model(truth).values
+    cover = {k: bool(res.ci95[k][0] <= tv[k] <= res.ci95[k][1]) for k in res.names}
+    frf = measure_frf(rec, forcing="ft")
+    z = (np.abs(frf.H - h_true) ** 2 / frf.var).tolist()
+    row = {"kind": kind, "structure": name, "remnant": level, "case": c, "truth": dict(tv), "est": res.values,
+           "global": bool(res.cost <= ref * (1 + 1e-6)), "cost": res.cost, "cost_truth_start": ref,
+           "cover": cover, "t_fit": t_fit, "frf_z": z, "median_db": median_error_db(frf, res.params)}
+    if with_auto:
+        t0 = time.perf_counter()
+        auto = fit(rec, spec, structure="auto")
+        row["auto"] = auto.structure
+        row["auto_ok"] = picked(name, auto.structure, auto.params)
+        row["t_auto"] = time.perf_counter() - t0
+        from pilotmodel.identify.frf import fit_frf
+        ff = fit_frf(frf, structure="auto")
+        row["fd_auto"] = ff.structure
+        row["fd_auto_ok"] = picked(name, ff.structure, ff.params)
+    if with_peers:
+        est, cost, sec = lsim_peer(rec, name)
+        row["lsim"] = {"est": est, "cost": cost, "seconds": sec, "ok": bool(cost <= res.cost * (1 + 1e-3)),
+                       "rel_err": {k: abs(est[k] - tv[k]) / abs(tv[k]) for k in est}}
+        fe, _ = frequency_peer(frf, name, rng)
+        row["fd5"] = {"est": fe, "rel_err": {k: abs(fe[k] - tv[k]) / abs(tv[k]) for k in fe},
+                      "median_db": median_error_db(frf, get_structure(name).model(fe))}
+    return row
+
+
+def _pct(xs: list[bool]) -> str:
+    return f"{100 * np.mean(xs):5.1f} %" if xs else "  –  "
+
+
+def report(rows: list[dict], levels: list[float], kinds: list[str]) -> None:
+    for kind in kinds:
+        print(f"\n{kind}-loop cases")
+        print("structure  remnant  cases  global     coverage  auto-TD   auto-FD   FRF z-mean  FRF in 95 %  "
+              "median fit s")
+        for name in RANGES:
+            for level in [*levels, None]:
+                rr = [r for r in rows if r["kind"] == kind and r["structure"] == name
+                      and (level is None or r["remnant"] == level)]
+                if not rr:
+                    continue
+                cov = [v for r in rr for v in r["cover"].values()]
+                z = np.concatenate([r["frf_z"] for r in rr])
+                auto = [r["auto_ok"] for r in rr if "auto_ok" in r]
+                fda = [r["fd_auto_ok"] for r in rr if "fd_auto_ok" in r]
+                lab = "all" if level is None else f"{level:.1f}"
+                print(f"{name:9s}  {lab:>7s}  {len(rr):5d}  {sum(r['global'] for r in rr):4d}/{len(rr):<4d} "
+                      f"{_pct(cov)}  {(f'{sum(auto)}/{len(auto)}' if auto else '-'):>8s}  "
+                      f"{(f'{sum(fda)}/{len(fda)}' if fda else '-'):>8s}  {z.mean():9.2f}  "
+                      f"{100 * np.mean(z <= -math.log(0.05)):9.1f} %  "
+                      f"{np.median([r['t_fit'] for r in rr]):8.2f}")
+        for name in RANGES:
+            rr = [r for r in rows if r["kind"] == kind and r["structure"] == name]
+            if rr:
+                per = {k: _pct([r["cover"][k] for r in rr]) for k in rr[0]["cover"]}
+                print(f"  coverage per parameter, {name}: " + ", ".join(f"{k} {v}" for k, v in per.items()))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=3, help="cases per structure and remnant level")
+    ap.add_argument("--cases", type=int, default=3, help="closed-loop cases per structure (levels in turn)")
+    ap.add_argument("--open", type=int, default=0, help="open-loop cases per structure (levels in turn)")
     ap.add_argument("--levels", type=float, nargs="+", default=[0.1, 0.3, 0.5])
-    ap.add_argument("--peer-cases", type=int, default=1, help="cases per cell that also run the peers")
+    ap.add_argument("--auto-every", type=int, default=1, help="auto on every k-th closed-loop case")
+    ap.add_argument("--peers", type=int, default=1, help="closed-loop cases per structure that run the peers")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--structures", nargs="+", default=list(RANGES))
     ap.add_argument("--json", default=None)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--compare-repeat", type=int, default=3)
     ap.add_argument("--frequency-only", action="store_true",
                     help="only the frequency-domain selection: fit_frf(structure='auto') on the measured FRF")
     args = ap.parse_args()
@@ -177,81 +279,67 @@ def main() -> int:
     rng = np.random.default_rng(args.seed)
     if args.frequency_only:
         return frequency_selection(args, rng)
-    spec = FitSpec()
-    rows = []
+    for k in [k for k in list(RANGES) if k not in args.structures]:
+        del RANGES[k]
     t_start = time.perf_counter()
-    for name in RANGES:
-        for level in args.levels:
-            for c in range(args.cases):
-                truth = draw(name, rng)
-                rec, h_true = tracking_recording(truth, remnant=level, seed=int(rng.integers(1 << 30)))
-                t0 = time.perf_counter()
-                res = fit(rec, spec, structure=name)
-                t_fit = time.perf_counter() - t0
-                ref = cost_at_truth(rec, truth, spec)
-                from pilotmodel.model import as_structure_model
-                tv = as_structure_model(truth).values
-                cover = {k: res.ci95[k][0] <= tv[k] <= res.ci95[k][1] for k in res.names}
-                frf = measure_frf(rec, forcing="ft")
-                z = (np.abs(frf.H - h_true) ** 2 / frf.var).tolist()
-                row = {"structure": name, "remnant": level, "case": c, "truth": dict(tv),
-                       "est": res.values, "global": bool(res.cost <= ref * (1 + 1e-6)), "cost": res.cost,
-                       "cost_truth_start": ref, "cover": cover, "t_fit": t_fit, "frf_z": z,
-                       "median_db": median_error_db(frf, res.params)}
-                if level <= 0.3 + 1e-9:
-                    t0 = time.perf_counter()
-                    auto = fit(rec, spec, structure="auto")
-                    row["auto"] = auto.structure
-                    row["auto_ok"] = auto.structure in SAME.get(name, {name})
-                    row["t_auto"] = time.perf_counter() - t0
-                if c < args.peer_cases:
-                    est, cost, sec = lsim_peer(rec, name)
-                    row["lsim"] = {"est": est, "cost": cost, "seconds": sec,
-                                   "ok": bool(cost <= res.cost * (1 + 1e-3)),
-                                   "rel_err": {k: abs(est[k] - tv[k]) / abs(tv[k]) for k in est}}
-                    fe, _ = frequency_peer(frf, name, rng)
-                    row["fd5"] = {"est": fe, "rel_err": {k: abs(fe[k] - tv[k]) / abs(tv[k]) for k in fe},
-                                  "median_db": median_error_db(frf, get_structure(name).model(fe))}
-                rows.append(row)
-                print(f"{name:9s} remnant {level:.1f} case {c}: global {row['global']} cover "
-                      f"{sum(cover.values())}/{len(cover)} auto {row.get('auto', '-')} fit {t_fit:.1f} s",
-                      flush=True)
-    # timing: compare of all structures on one 81.92 s, 100 Hz recording
-    rec, _ = tracking_recording(draw("precision", rng), remnant=0.2, seed=7)
-    t0 = time.perf_counter()
-    cmp = compare(rec, forcing="ft")
-    t_cmp = time.perf_counter() - t0
+    # timing first, alone: compare of all structures on one 81.92 s, 100 Hz recording, in-process
+    rec, _ = tracking_recording(draw("precision", np.random.default_rng(7)), remnant=0.2, seed=7)
+    compare(rec, forcing="ft")                       # warm-up (imports, caches)
+    t_cmp, c_cmp = [], []
+    for _ in range(args.compare_repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        cmp = compare(rec, forcing="ft")
+        t_cmp.append(time.perf_counter() - t0)
+        c_cmp.append(time.process_time() - c0)
+    load_cmp = os.getloadavg()[0]
     t0 = time.perf_counter()
     lsim_peer(rec, "precision")
     t_peer = time.perf_counter() - t0
-    summary = {"cases": len(rows), "wall_s": time.perf_counter() - t_start, "compare_s": t_cmp,
-               "compare_chosen": cmp.chosen, "lsim_peer_precision_s": t_peer, "load": os.getloadavg()[0]}
-    print("\nstructure  remnant  cases  global  coverage  auto-ok  FRF z-mean  FRF in 95 %  median fit s")
-    for name in RANGES:
-        for level in args.levels:
-            rr = [r for r in rows if r["structure"] == name and r["remnant"] == level]
-            cov = [v for r in rr for v in r["cover"].values()]
-            z = np.concatenate([r["frf_z"] for r in rr])
-            auto = [r["auto_ok"] for r in rr if "auto_ok" in r]
-            print(f"{name:9s}  {level:6.1f}  {len(rr):5d}  {sum(r['global'] for r in rr):3d}/{len(rr):<3d} "
-                  f"{100 * np.mean(cov):7.1f} %  {(f'{sum(auto)}/{len(auto)}' if auto else '-'):>7s}  "
-                  f"{z.mean():9.2f}  {100 * np.mean(z <= -math.log(0.05)):9.1f} %  "
-                  f"{np.median([r['t_fit'] for r in rr]):8.2f}")
+    print(f"compare of {len(cmp.rows)} structures on one 8192-sample recording: best {min(t_cmp):.2f} s wall "
+          f"(runs {', '.join(f'{t:.2f}' for t in t_cmp)}; CPU {min(c_cmp):.2f} s), chose {cmp.chosen}; one "
+          f"least_squares+lsim precision fit {t_peer:.2f} s; load {load_cmp:.1f}", flush=True)
+    tasks = []
+    for kind, n in (("closed", args.cases), ("open", args.open)):
+        for name in RANGES:
+            for c in range(n):
+                level = args.levels[c % len(args.levels)]
+                with_auto = (kind == "closed" and level <= 0.3 + 1e-9
+                             and (c // len(args.levels)) % args.auto_every == 0)
+                with_peers = kind == "closed" and c < args.peers * len(args.levels) and level == 0.3
+                tasks.append((kind, name, level, c, int(rng.integers(1 << 31)), with_auto, with_peers))
+    import multiprocessing as mp
+    rows = []
+    loads = []
+    with mp.get_context("fork").Pool(args.workers) as pool:
+        for i, row in enumerate(pool.imap_unordered(one_case, tasks, chunksize=1)):
+            rows.append(row)
+            if i % 50 == 0:
+                loads.append(os.getloadavg()[0])
+                print(f"  {i + 1}/{len(tasks)} cases, {time.perf_counter() - t_start:.0f} s, "
+                      f"load {loads[-1]:.1f}", flush=True)
+    loads.append(os.getloadavg()[0])
+    report(rows, args.levels, [k for k, n in (("closed", args.cases), ("open", args.open)) if n])
     peers = [r for r in rows if "lsim" in r]
-    print(f"\npeers on {len(peers)} cases: least_squares+lsim from a generic start reached our cost (0.1 %) "
-          f"in {sum(r['lsim']['ok'] for r in peers)}/{len(peers)}; median time "
-          f"{np.median([r['lsim']['seconds'] for r in peers]):.2f} s against our "
-          f"{np.median([r['t_fit'] for r in peers]):.2f} s")
-    ours_db = np.median([r["median_db"] for r in peers])
-    fd_db = np.median([r["fd5"]["median_db"] for r in peers])
-    fd_err = np.median([max(r["fd5"]["rel_err"].values()) for r in peers]) * 100
-    our_err = np.median([max(abs(r["est"][k] - r["truth"][k]) / abs(r["truth"][k]) for k in r["truth"])
-                         for r in peers]) * 100
-    print(f"frequency-domain Nelder-Mead from five starts: median |dH| {fd_db:.2f} dB (ours, time domain: "
-          f"{ours_db:.2f} dB); its worst parameter error median {fd_err:.1f} % (ours {our_err:.1f} %)")
-    print(f"compare of 5 structures on one 8192-sample recording: {t_cmp:.2f} s in-process (chose "
-          f"{cmp.chosen}); one least_squares+lsim precision fit: {t_peer:.2f} s; load {summary['load']:.1f}")
+    if peers:
+        print(f"\npeers on {len(peers)} closed-loop cases (30 % remnant): least_squares+lsim from a generic "
+              f"start reached our cost (0.1 %) in {sum(r['lsim']['ok'] for r in peers)}/{len(peers)}; "
+              f"median time {np.median([r['lsim']['seconds'] for r in peers]):.2f} s against our "
+              f"{np.median([r['t_fit'] for r in peers]):.2f} s")
+        ours_db = np.median([r["median_db"] for r in peers])
+        fd_db = np.median([r["fd5"]["median_db"] for r in peers])
+        fd_err = np.median([max(r["fd5"]["rel_err"].values()) for r in peers]) * 100
+        our_err = np.median([max(abs(r["est"][k] - r["truth"][k]) / abs(r["truth"][k]) for k in r["truth"])
+                             for r in peers]) * 100
+        print(f"frequency-domain Nelder-Mead from five starts: median |dH| {fd_db:.2f} dB (ours, time "
+              f"domain: {ours_db:.2f} dB); its worst parameter error median {fd_err:.1f} % "
+              f"(ours {our_err:.1f} %)")
+    wall = time.perf_counter() - t_start
+    print(f"\n{len(rows)} cases in {wall:.0f} s wall with {args.workers} workers; load average during the "
+          f"run {min(loads):.1f}-{max(loads):.1f}")
     if args.json:
+        summary = {"cases": len(rows), "wall_s": wall, "compare_s": t_cmp, "compare_cpu_s": c_cmp,
+                   "compare_chosen": cmp.chosen, "lsim_peer_precision_s": t_peer, "load_compare": load_cmp,
+                   "loads": loads}
         Path(args.json).write_text(json.dumps({"summary": summary, "rows": rows}, indent=1, default=float))
     return 0
 

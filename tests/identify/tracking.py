@@ -20,9 +20,13 @@ BINS = np.array([5, 8, 13, 21, 34, 55, 89, 121, 173, 233])
 
 def tracking_recording(pilot, *, remnant: float = 0.2, seed: int = 0, n: int = 8192, dt: float = 0.01,
                        Kc: float = 1.0, element: str = "K/s", bins: NDArray[np.int64] = BINS,
-                       name: str = "") -> tuple[Recording, NDArray[np.float64]]:
+                       name: str = "", open_loop: bool = False) -> tuple[Recording, NDArray[np.float64]]:
     """A recording (u = error e, y = control u, channel 'ft') of ``pilot`` (anything with
     ``freqresp``) in closed loop, with a remnant carrying ``remnant`` of the control variance.
+
+    ``open_loop``: the error is the loop's noise-free error ``Ft/(1 + Hp Hc)`` and the remnant is
+    only added to the pilot's output (not fed back): ``U = Hp E + N``, the case in which a direct
+    output-error fit is unbiased.
 
     Returns the recording and the true pilot response at the forcing frequencies.
     """
@@ -43,14 +47,18 @@ def tracking_recording(pilot, *, remnant: float = 0.2, seed: int = 0, n: int = 8
     Nn[-1] = Nn[-1].real
     L = 1 + Hp * Hc
     U_f = Hp * Ft / L
-    U_n = Nn / L
+    U_n = Nn if open_loop else Nn / L
     # scale the remnant so that it carries `remnant` of the control variance
     pf = np.sum(np.abs(U_f[1:]) ** 2)
     pn = np.sum(np.abs(U_n[1:]) ** 2)
     g = np.sqrt(remnant / max(1 - remnant, 1e-12) * pf / pn) if remnant > 0 else 0.0
     Nn = Nn * g
-    E = (Ft - Hc * Nn) / L
-    U = (Hp * Ft + Nn) / L
+    if open_loop:
+        E = Ft / L
+        U = Hp * E + Nn
+    else:
+        E = (Ft - Hc * Nn) / L
+        U = (Hp * Ft + Nn) / L
     E[0] = U[0] = 0.0
     e = np.fft.irfft(E, n)
     u = np.fft.irfft(U, n)

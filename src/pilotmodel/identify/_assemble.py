@@ -97,8 +97,12 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
                                 rmse=rmse, y_model=yh, residuals=rr))
     n_ar = sum(a.size for a in gf.whiten or ())
     k_all = len(gf.free) + gf.n_nuisance + n_ar
+    innov = None
+    if spec.noise == "sandwich":   # the likelihood of the residuals under their AR model
+        innov = [(m.sigma2, p.n) for m, p in zip(gf.leftover, preps, strict=True)]
+        k_all += sum(m.order for m in gf.leftover)
     fm = fit_metrics([p.y for p in preps], list(gf.residuals), cost=gf.cost, n_eff=gf.n_eff,
-                     n_params=k_all, y_scale=sy)
+                     n_params=k_all, y_scale=sy, innovations=innov)
     warnings: list[str] = []
     if not gf.converged:
         warnings.append(f"the refinement stopped before converging ({gf.message})")

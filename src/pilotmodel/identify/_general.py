@@ -30,7 +30,7 @@ from scipy.signal import lfilter
 from ..errors import ConvergenceError
 from ..model import PARAMETERS, Structure, get_structure
 from ..simulation import simulate_tf
-from ..simulation.discretize import tf2ss
+from ..simulation.discretize import discretize, tf2ss
 from ._basis import (
     basis_responses,
     delayed_from_states,
@@ -646,6 +646,28 @@ class _Problem:
                     cols = []
                     for i, (dp, Z) in enumerate(zip(parts_d, Zs, strict=True)):
                         cols.append(self._project(i, dp, self._filt(i, -(dc @ Z)))[0])
+                    J[:, j] = np.concatenate(cols)
+                    continue
+                if not central and nu_.size == num.size:
+                    # a refinement step: the derivative of the nuisance span is left out (Kaufman's
+                    # variable-projection Jacobian), so a step needs the regressors only
+                    cols = []
+                    nus = self.solve(x)[1]
+                    for i, (p, dp, Z) in enumerate(zip(self.preps, parts_d, Zs, strict=True)):
+                        same = np.array_equal(du_, den)
+                        if same:
+                            Xp, ABp = dp.X, dp.AB
+                        else:
+                            Ap, Bp, _, _ = tf2ss([1.0], du_)
+                            sd = discretize(Ap, Bp, np.eye(Ap.shape[0]), np.zeros((Ap.shape[0], 1)), p.dt)
+                            Xp, ABp = state_responses(du_, p.v, p.dt, (sd.Phi, sd.G, sd.Gb)), (Ap, Bp)
+                        Zp = delayed_from_states(du_, Xp, p.v, p.dt, num.size, tu_, ABp)
+                        dy = nu_[::-1] @ Zp - num[::-1] @ Z
+                        if p.estimate_initial and not same:   # the free modes move with the poles
+                            k0 = 1 if p.offsets else 0
+                            nu = nus[i][2][k0:]
+                            dy = dy + nu @ free_modes_fast(sd.Phi, p.n) - nu @ dp.R[k0:]
+                        cols.append(self._project(i, dp, self._filt(i, -dy / (up[j] - x[j])))[0])
                     J[:, j] = np.concatenate(cols)
                     continue
             ru = self.solve(up)[0] if up[j] != x[j] else r0

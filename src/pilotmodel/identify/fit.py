@@ -695,8 +695,12 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
                 for k_, (lo, hi) in ci_b.items()}
         std = std_b
     k_all = k + n_ar  # AR coefficients of the noise model count as parameters too
+    innov = None
+    if spec.noise == "sandwich":   # the likelihood of the residuals under their AR model
+        innov = [(m.sigma2, n) for m, n in zip(models, best.blocks, strict=True)]
+        k_all += sum(m.order for m in models)
     fm = fit_metrics([p.y for p in preps], [rf.residuals / sy for rf in per], cost=best.cost,
-                     n_eff=N_eff, n_params=k_all, y_scale=sy)
+                     n_eff=N_eff, n_params=k_all, y_scale=sy, innovations=innov)
     ubounds = dict(bounds)
     ubounds["K"] = (bounds["K"][0] * g, bounds["K"][1] * g)
     warnings += _identifiability(params, std, cov, ci95, lay, ubounds, spec)

@@ -25,8 +25,15 @@ class FitMetrics:
     loglik : float
         Gaussian log-likelihood at the estimate, ``-N_eff/2 (ln(2 pi cost/N_eff) + 1)`` with
         ``cost`` the objective's sum of squares (prediction errors under an AR noise model).
+        For an output-error fit with intervals for coloured residuals (``noise="sandwich"``) it
+        is the likelihood of the residuals under the AR model fitted to them,
+        ``sum_r -N_r/2 (ln(2 pi sigma_r^2) + 1)`` with ``sigma_r^2`` its innovation variance:
+        coloured residuals are not taken for independent samples, so that a structure is not
+        preferred for fitting the remnant's slow colour (model selection would otherwise count
+        every correlated sample as new evidence).
     aic, bic : float
-        ``-2 loglik + 2 k`` and ``-2 loglik + k ln N_eff``; k counts every estimated parameter.
+        ``-2 loglik + 2 k`` and ``-2 loglik + k ln N_eff``; k counts every estimated parameter
+        (the noise model's coefficients included).
     fit_percent : float
         NRMSE fit ``100 (1 - ||y - yhat|| / ||y - mean y||)`` over all recordings, %.
     vaf : float
@@ -58,11 +65,14 @@ def gaussian_loglik(cost: float, n_eff: int) -> float:
 
 
 def fit_metrics(ys: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[np.float64]], *,
-                cost: float, n_eff: int, n_params: int, y_scale: float = 1.0) -> FitMetrics:
+                cost: float, n_eff: int, n_params: int, y_scale: float = 1.0,
+                innovations: Sequence[tuple[float, int]] | None = None) -> FitMetrics:
     """All metrics of a fit: outputs ``ys`` and output-error ``residuals`` per recording.
 
     ``ys``, ``residuals`` and ``cost`` may be of the output divided by ``y_scale`` (the fit's
     normalized data, where squares cannot overflow); the metrics are those of the output itself.
+    ``innovations``: per recording (innovation variance, samples) of an AR model of the
+    residuals; the log-likelihood is then theirs (``n_params`` must count the AR coefficients).
 
     Examples
     --------
@@ -79,7 +89,11 @@ def fit_metrics(ys: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[n
     var_r = float(sum(r.size * np.var(r) for r in residuals))
     vaf = 100.0 * (1.0 - var_r / dev) if dev > 0 else math.nan
     rmse = y_scale * math.sqrt(rss / n) if n else math.nan
-    ll = gaussian_loglik(cost, n_eff) - n_eff * math.log(y_scale)
+    if innovations:
+        ll = sum(gaussian_loglik(max(s2, 1e-300) * n_i, n_i) for s2, n_i in innovations) \
+            - n_eff * math.log(y_scale)
+    else:
+        ll = gaussian_loglik(cost, n_eff) - n_eff * math.log(y_scale)
     bic = -2.0 * ll + n_params * math.log(max(n_eff, 1))
     return FitMetrics(loglik=ll, aic=-2.0 * ll + 2 * n_params, bic=bic, fit_percent=fitp, vaf=vaf,
                       rmse=rmse, n_params=n_params, n_eff=n_eff)
