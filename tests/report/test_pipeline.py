@@ -96,10 +96,11 @@ def test_sections_figures_and_png_copies(report_dir: tuple[Path, object]) -> Non
     out, _ = report_dir
     html = (out / "report.html").read_text(encoding="utf-8")
     facts = read_page(html)
-    assert facts.section_ids == ["summary", "recording", "fit", "parameters", "state-space", "bode", "trials"]
-    assert len(facts.images) == 6 and facts.scripts == 0 and facts.external == []
+    assert facts.section_ids == ["summary", "recording", "fit", "parameters", "model-selection",
+                                 "state-space", "bode", "trials"]
+    assert len(facts.images) == 7 and facts.scripts == 0 and facts.external == []
     pngs = sorted((out / "figures").glob("*.png"))
-    names = ["recording", "fit", "residual_correlation", "state_space", "bode", "trials"]
+    names = ["recording", "fit", "residual_correlation", "compare_bode", "state_space", "bode", "trials"]
     assert [p.stem for p in pngs] == sorted(names)
     pattern = r'<figure[^>]*id="fig-([\w-]+)"><img src="data:image/png;base64,([^"]+)"'
     inline = {m.group(1): base64.b64decode(m.group(2)) for m in re.finditer(pattern, html)}

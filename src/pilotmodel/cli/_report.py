@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ..errors import ParameterError
 from ._common import print_json
-from ._fit import add_fit_options, spec_from_args
+from ._compare import STRUCTURES
+from ._fit import add_fit_options, add_run_option, read_recordings, spec_from_args
 
 __all__ = ["register", "run"]
 
@@ -17,7 +19,9 @@ def register(sub: Any) -> None:
         "report", help="fit the model to recordings and write an HTML report",
         description="Fit the pilot model to one or more recordings of one pilot (or take --model) and "
                     "write DIR/report.html — one self-contained page: the recordings, measured vs model "
-                    "with residuals, the parameter table with intervals, the state-space check, the Bode "
+                    "with residuals, the parameter table with intervals, the model-selection table of "
+                    "the structures compared (as 'pilotmodel compare') with a Bode plot of the measured "
+                    "frequency response and each model, the state-space check, the Bode "
                     "plot with the delay-approximation table, the circuit with --realize/--spice, and the "
                     "parameters across trials — plus DIR/results.json (every number on the page) and "
                     "PNG copies of the figures in DIR/figures/.",
@@ -33,16 +37,27 @@ def register(sub: Any) -> None:
     p.add_argument("--series", default="E96", help="resistor E-series (default E96)")
     p.add_argument("--cap-series", default="E24", help="capacitor E-series (default E24)")
     p.add_argument("--opamp", default="TL072", help="op-amp model (default TL072)")
-    p.add_argument("--format", dest="fmt", choices=("csv", "xplane", "mat"), default=None,
+    p.add_argument("--format", choices=("csv", "xplane", "mat"), default=None,
                    help="recording format (default: by extension and content)")
     p.add_argument("--time-col", default=None, metavar="C", help="time column")
-    p.add_argument("--input-col", default=None, metavar="C", help="input column (altitude deviation)")
-    p.add_argument("--output-col", default=None, metavar="C", help="output column (yoke)")
+    p.add_argument("--input-col", default=None, metavar="C",
+                   help="the pilot's input column (e.g. altitude deviation, tracking error)")
+    p.add_argument("--output-col", default=None, metavar="C",
+                   help="the pilot's output column (e.g. yoke, control)")
     p.add_argument("--nan-policy", choices=("refuse", "drop", "interpolate"), default="refuse",
                    help="missing values: refuse (default), drop the rows, or interpolate")
     p.add_argument("--resample", action="store_true", help="resample non-uniform time stamps (reported)")
+    add_run_option(p)
     add_fit_options(p, seed_flag="--bootstrap-seed")
     p.add_argument("--no-trials", action="store_true", help="skip the per-trial fits")
+    p.add_argument("--structures", default=None, metavar="a,b,...|all|none",
+                   help="model structures of the model-selection section (default: paper,coeffs; "
+                        f"all: {','.join(STRUCTURES)}; none: no such section)")
+    p.add_argument("--validate", nargs="+", default=[], metavar="REC",
+                   help="validation recordings for the model-selection table (not used in any fit)")
+    p.add_argument("--forcing-col", default=None, metavar="C",
+                   help="forcing signal column for the measured frequency response (default: the "
+                        "input's line spectrum)")
     p.add_argument("--title", default="Pilot model report", help="page title")
     p.add_argument("--json", action="store_true", help="print results.json on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -55,23 +70,42 @@ def run(args: argparse.Namespace) -> int:
     Options and files are all checked before anything is printed, so bad input gives exactly
     one line on stderr (and no report).
     """
-    from ..io import ReadSpec, read_model, read_recording
+    from ..io import read_model
     from ..progress import TerminalProgress
     from ..report.pipeline import ReportSpec, make_report, write_report
 
     spice = args.spice or args.monte_carlo > 0
+    structures = _structures(args.structures)
+    kw: dict[str, Any] = {} if structures is None else {"structures": structures}
     spec = ReportSpec(realize=args.realize or spice, spice=spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
-                      per_trial=not args.no_trials, title=args.title, fit_spec=spec_from_args(args))
+                      per_trial=not args.no_trials, title=args.title, fit_spec=spec_from_args(args),
+                      forcing=args.forcing_col, **kw)
     model = read_model(args.model) if args.model else None
-    rs = ReadSpec(time_col=args.time_col, input_col=args.input_col, output_col=args.output_col,
-                  nan_policy=args.nan_policy, resample=args.resample)
-    recs = [read_recording(path, rs, fmt=args.fmt) for path in args.recordings]
+    recs = read_recordings(args, args.recordings)
+    val = read_recordings(args, args.validate)
     progress = TerminalProgress("report", force=True, quiet=args.quiet)  # forced: lines in logs too
     progress(0, None, f"read {len(recs)} recording(s)")
-    report = make_report(recs, spec=spec, model=model, progress=progress)
+    report = make_report(recs, spec=spec, model=model, validate=val, progress=progress)
     files = write_report(report, args.out)
     if args.json:
         print_json(report.results)
     progress(1, 1, f"wrote {files.html} ({len(files.figures)} figures, {files.results.name})")
     return 0
+
+
+def _structures(text: str | None) -> tuple[str, ...] | None:
+    """``--structures``: None (the report's default), a tuple of names, ``all`` or ``none``."""
+    if text is None:
+        return None
+    if text.strip() == "all":
+        return STRUCTURES
+    if text.strip() == "none":
+        return ()
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if n not in STRUCTURES]
+    if bad or not names or len(set(names)) != len(names):
+        what = ", ".join(bad) if bad else ("a name twice" if names else "empty list")
+        raise ParameterError(f"--structures {text!r}: {what} (expected names from {', '.join(STRUCTURES)}, "
+                             "or all, or none)")
+    return names

@@ -39,6 +39,13 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["bode", "plot_frf_magnitude", "plot_frf_phase"]
 
 _CURVES = ("#1f5fa8", "#d1495b", "#2a9d8f", "#e9a03b", "#6c4ab6", "#5c677d")
+#: Line styles, so that models with the same response (the paper's two forms of one fit) stay visible.
+_STYLES = ("-", "--", "-.", ":", (0, (6, 2, 1, 2, 1, 2)), (0, (1, 1)))
+
+
+def _line(i: int) -> dict[str, Any]:
+    return {"color": _CURVES[i % len(_CURVES)], "linestyle": _STYLES[i % len(_STYLES)],
+            "linewidth": 2.2 if i == 0 else 1.6}
 
 
 def _grid(frf: FRF | None, omega: NDArray[np.float64] | None) -> NDArray[np.float64]:
@@ -60,8 +67,7 @@ def plot_frf_magnitude(frf: FRF | None = None, models: Mapping[str, Any] | None 
     """|H| in dB against frequency (log axis): measured points with ±1 sd bars, model curves."""
     w = _grid(frf, omega)
     for i, (name, m) in enumerate((models or {}).items()):
-        ax.semilogx(w, 20 * np.log10(np.abs(_response(m, w))), color=_CURVES[i % len(_CURVES)],
-                    linewidth=1.6, label=name)
+        ax.semilogx(w, 20 * np.log10(np.abs(_response(m, w))), label=name, **_line(i))
     if frf is not None:
         ax.errorbar(frf.omega, frf.mag_db, yerr=frf.mag_db_std, fmt="o", color=COLORS["measured"],
                     ecolor=COLORS["measured"], markersize=4.5, capsize=2.5, label="measured", zorder=5)
@@ -86,7 +92,7 @@ def plot_frf_phase(frf: FRF | None = None, models: Mapping[str, Any] | None = No
         if frf is not None and frf.omega.size:
             at = np.interp(frf.omega[0], w, ph)
             ph = ph + 360.0 * np.round((frf.phase_deg[0] - at) / 360.0)
-        ax.semilogx(w, ph, color=_CURVES[i % len(_CURVES)], linewidth=1.6, label=name)
+        ax.semilogx(w, ph, label=name, **_line(i))
     if frf is not None:
         ax.errorbar(frf.omega, frf.phase_deg, yerr=frf.phase_deg_std, fmt="o", color=COLORS["measured"],
                     ecolor=COLORS["measured"], markersize=4.5, capsize=2.5, label="measured", zorder=5)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -27,21 +27,27 @@ from .. import delay
 from ..delay import DelayChoice, DelayErrorRow
 from ..errors import ParameterError, RealizabilityError
 from ..identify import FitResult
+from ..identify.compare import Comparison
+from ..identify.frf import FRF
 from ..identify.result import metrics
-from ..model import PilotCoeffs, PilotModel, PilotParams, parameter_unit
+from ..model import PilotCoeffs, PilotModel, PilotParams, get_structure, parameter_unit
 from ..signals import Recording
 from ..simulation import Verification
+from .names import SignalNames
 
 __all__ = [
+    "NO_FRF_REASON",
     "PARAM_NAMES",
     "RECOVERY_TOLERANCE",
     "DelayTable",
     "FitFacts",
     "Goodness",
     "ModelForms",
+    "ModelSelection",
     "ParamEstimate",
     "RecordingFacts",
     "Recovery",
+    "SelectionRow",
     "StateSpaceCheck",
     "TrialRow",
     "Trials",
@@ -108,8 +114,8 @@ class RecordingFacts:
     >>> rec = Recording(t=np.arange(0.0, 10.0, 0.02), u=-np.ones(500), y=np.zeros(500), input_unit="100 ft",
     ...                 provenance=Provenance(file="/data/p01_trial01.csv", pilot="p01"))
     >>> f = RecordingFacts.of(rec)
-    >>> f.name, f.n_samples, round(f.rate_hz, 6), f.input_min, f.input_unit
-    ('p01_trial01.csv', 500, 50.0, -1.0, '100 ft')
+    >>> f.name, f.n_samples, round(f.rate_hz, 6), f.input_min, f.input_unit, f.signals.input
+    ('p01_trial01.csv', 500, 50.0, -1.0, '100 ft', 'input')
     """
 
     name: str
@@ -128,6 +134,7 @@ class RecordingFacts:
     output_max: float
     notes: tuple[str, ...] = ()
     altitude_dev_min_ft: float | None = None
+    signals: SignalNames = field(default_factory=lambda: SignalNames(input="input", output="output"))
 
     @classmethod
     def of(cls, recording: Recording, name: str | None = None) -> RecordingFacts:
@@ -145,12 +152,11 @@ class RecordingFacts:
                    input_unit=recording.input_unit, output_unit=recording.output_unit,
                    input_min=float(np.min(recording.u)), input_max=float(np.max(recording.u)),
                    output_min=float(np.min(recording.y)), output_max=float(np.max(recording.y)),
-                   notes=tuple(prov.notes), altitude_dev_min_ft=alt)
+                   notes=tuple(prov.notes), altitude_dev_min_ft=alt, signals=SignalNames.of(recording))
 
     def renamed(self, name: str) -> RecordingFacts:
         """The same facts under another name (to tell recordings with one file name apart)."""
-        return RecordingFacts(**{**self.to_dict(), "name": name, "notes": self.notes,
-                                 "altitude_dev_min_ft": self.altitude_dev_min_ft})
+        return replace(self, name=name)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``altitude_dev_min_ft`` only when the recording has that channel)."""
@@ -159,7 +165,7 @@ class RecordingFacts:
             "format": self.format, "n_samples": self.n_samples, "rate_hz": self.rate_hz,
             "duration_s": self.duration_s, "input_unit": self.input_unit, "output_unit": self.output_unit,
             "input_min": self.input_min, "input_max": self.input_max, "output_min": self.output_min,
-            "output_max": self.output_max, "notes": list(self.notes)}
+            "output_max": self.output_max, "notes": list(self.notes), **self.signals.to_dict()}
         if self.altitude_dev_min_ft is not None:
             out["altitude_dev_min_ft"] = self.altitude_dev_min_ft
         return out
@@ -591,3 +597,145 @@ class DelayTable:
                 "target_percent": self.target_percent, "chosen_order": self.chosen_order,
                 "choice": self.choice.reason}
 
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SelectionRow:
+    """One structure's line of the model-selection table (a compare row's fit, typed).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=10.0, zeta_nm=0.3, tau=0.2)
+    >>> row = SelectionRow(structure="gain-nm", model=m, params=(ParamEstimate(name="K", value=2.0),),
+    ...                    loglik=10.0, aic=-14.0, bic=-12.0, n_params=3, vaf=95.0)
+    >>> row.to_dict()["params"]["K"], row.vaf_validation
+    ({'value': 2.0, 'unit': ''}, None)
+    """
+
+    structure: str
+    model: Any
+    params: tuple[ParamEstimate, ...]
+    loglik: float
+    aic: float
+    bic: float
+    n_params: int
+    vaf: float
+    vaf_validation: float | None = None
+    median_db: float | None = None
+    warnings: tuple[str, ...] = ()
+    formula: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: the named estimates (value, std, ci95, unit) and the criteria."""
+        return {"structure": self.structure, "formula": self.formula,
+                "params": {p.name: p.to_dict() for p in self.params},
+                "loglik": self.loglik, "aic": self.aic, "bic": self.bic, "n_params": self.n_params,
+                "vaf": self.vaf, "vaf_validation": self.vaf_validation, "median_db": self.median_db,
+                "warnings": list(self.warnings)}
+
+
+#: Why a Bode figure has no measured points (no multisine forcing found in the recordings).
+NO_FRF_REASON = ("the recordings have no multisine forcing (no line in the input's spectrum on whole "
+                 "periods of the record, as in the paper's step trials), so there is no measured frequency "
+                 "response to draw: the figure shows the fitted models only")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ModelSelection:
+    """The model-selection table of :func:`pilotmodel.identify.compare.compare` and its choice.
+
+    Attributes
+    ----------
+    rows : tuple of SelectionRow
+        One per structure fitted, in the order asked.
+    chosen, reason : str
+        The structure chosen and why (compare's own words).
+    frf : FRF, optional
+        The measured frequency response (None without multisine forcing), its signals named
+        after the recording's.
+    n_identification, n_validation : int
+        Recordings fitted and recordings used only for validation.
+    identification, validation : tuple of str
+        Their names.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=10.0, zeta_nm=0.3, tau=0.2)
+    >>> row = SelectionRow(structure="gain-nm", model=m, params=(), loglik=1.0, aic=-1.0, bic=0.0,
+    ...                    n_params=3, vaf=90.0)
+    >>> sel = ModelSelection(rows=(row,), chosen="gain-nm", reason="lowest BIC", n_identification=1)
+    >>> sel.best.structure, sel.to_dict()["frf"], sel.frf_note == NO_FRF_REASON
+    ('gain-nm', None, True)
+    """
+
+    rows: tuple[SelectionRow, ...]
+    chosen: str
+    reason: str
+    frf: FRF | None = None
+    n_identification: int = 0
+    n_validation: int = 0
+    identification: tuple[str, ...] = ()
+    validation: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, comparison: Comparison, *, signals: SignalNames | None = None,
+           identification: Sequence[str] = (), validation: Sequence[str] = ()) -> ModelSelection:
+        """The facts of a comparison (every number read from its rows' :class:`FitResult`)."""
+        rows = []
+        for r in comparison.rows:
+            res = r.result
+            ests = []
+            for k in res.names:
+                std = res.std.get(k)
+                ci = res.ci95.get(k)
+                ests.append(ParamEstimate(name=k, value=float(res.values[k]),
+                                          std=None if std is None else float(std),
+                                          ci95=None if ci is None else (float(ci[0]), float(ci[1]))))
+            vv, md = r.vaf_validation, r.median_db
+            rows.append(SelectionRow(structure=r.structure, model=res.params, params=tuple(ests),
+                                     loglik=float(res.loglik), aic=float(res.aic), bic=float(res.bic),
+                                     n_params=int(res.n_params), vaf=float(res.vaf),
+                                     vaf_validation=None if vv is None else float(vv),
+                                     median_db=None if md is None else float(md),
+                                     warnings=tuple(str(w) for w in res.warnings),
+                                     formula=get_structure(r.structure).formula))
+        frf = comparison.frf
+        if frf is not None and signals is not None:
+            frf = replace(frf, input_name=signals.input, output_name=signals.output)
+        return cls(rows=tuple(rows), chosen=comparison.chosen, reason=comparison.reason, frf=frf,
+                   n_identification=comparison.n_identification, n_validation=comparison.n_validation,
+                   identification=tuple(identification), validation=tuple(validation))
+
+    @property
+    def best(self) -> SelectionRow:
+        """The chosen structure's row."""
+        return next(r for r in self.rows if r.structure == self.chosen)
+
+    @property
+    def fitted_to(self) -> str:
+        """The identification recordings' names, comma-separated."""
+        return ", ".join(self.identification)
+
+    @property
+    def validated_on(self) -> str:
+        """The validation recordings' names, comma-separated."""
+        return ", ".join(self.validation)
+
+    @property
+    def frf_note(self) -> str | None:
+        """Why there are no measured points (None when there are)."""
+        return None if self.frf is not None else NO_FRF_REASON
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: ``chosen``, ``reason``, ``rows``, the recordings, ``frf`` (measured points or null)."""
+        out: dict[str, Any] = {
+            "chosen": self.chosen, "reason": self.reason, "rows": [r.to_dict() for r in self.rows],
+            "n_identification": self.n_identification, "n_validation": self.n_validation,
+            "identification": list(self.identification), "validation": list(self.validation),
+            "fitted_to": self.fitted_to, "validated_on": self.validated_on,
+            "frf": None if self.frf is None else self.frf.to_dict()}
+        if self.frf is None:
+            out["frf_note"] = NO_FRF_REASON
+        return out

@@ -21,13 +21,14 @@ from numpy.typing import NDArray
 from .._json import to_jsonable
 from ..model import PilotModel, PilotParams, parameter_unit
 from ..signals import Recording
-from . import plots
+from . import bode, plots
 from .circuit_stage import CircuitFacts, CircuitSeries
 from .facts import (
     PARAM_NAMES,
     DelayTable,
     FitFacts,
     ModelForms,
+    ModelSelection,
     RecordingFacts,
     Recovery,
     StateSpaceCheck,
@@ -66,6 +67,8 @@ class ReportContent:
         Against the truth, when known.
     trials : Trials, optional
         One fit per trial.
+    selection : ModelSelection, optional
+        The model-selection table (every structure compared) and the measured frequency response.
     state_space : StateSpaceCheck, optional
         The realization check of paper Fig. 8.
     delay : DelayTable, optional
@@ -88,6 +91,7 @@ class ReportContent:
     forms: ModelForms
     recovery: Recovery | None = None
     trials: Trials | None = None
+    selection: ModelSelection | None = None
     state_space: StateSpaceCheck | None = None
     delay: DelayTable | None = None
     circuit: CircuitFacts | None = None
@@ -115,6 +119,8 @@ class ReportContent:
                        recovery_tolerance_percent=rc.tolerance_percent)
         if self.trials is not None:
             out["trials"] = self.trials.to_dict()
+        if self.selection is not None:
+            out["model_selection"] = self.selection.to_dict()
         if self.state_space is not None:
             out["state_space"] = self.state_space.to_dict()
         if self.delay is not None:
@@ -154,17 +160,25 @@ def _recording_section(c: ReportContent) -> Section:
                       _num(f"{k}.output_max", f.output_max, 3))))
     table = Table(columns=("recording", "samples", "rate", "length", "input range", "output range"),
                   rows=tuple(rows))
+    names = Table(columns=("recording", "input", "input unit", "output", "output unit"),
+                  rows=tuple((f.name, f.signals.input, f.signals.input_unit or "—", f.signals.output,
+                              f.signals.output_unit or "—") for f in c.facts),
+                  caption="The signals, named after the recordings' own columns and units")
     shown = c.recordings[:4]
     canvas = plots.new_figure(nrows=len(shown), sharex=False, height=2.8 * len(shown) + 0.4)
     for ax, rec, f in zip(canvas.axes, shown, c.facts, strict=False):
-        plots.plot_recording(rec, ax=ax)
+        plots.plot_recording(rec, ax=ax, names=f.signals)
         ax.set_title(f.name, loc="left")
     more = " Only the first four recordings are drawn." if len(c.recordings) > len(shown) else ""
-    fig = _png(canvas, "recording", (
-        "The stimulus (altitude deviation) and the pilot's action (yoke) against time, "
-        f"as in the paper's Fig. 6.{more}",), "altitude deviation and yoke against time")
+    sig = c.facts[0].signals
+    if sig.paper_protocol:
+        what = (f"The stimulus ({sig.input}) and the pilot's action ({sig.output}) against time, "
+                f"as in the paper's Fig. 6.{more}")
+    else:
+        what = f"The pilot's input ({sig.input}) and output ({sig.output}) against time.{more}"
+    fig = _png(canvas, "recording", (what,), f"{sig.input} and {sig.output} against time")
     return Section(title="The recordings", anchor="recording",
-                   lead="What the pilot saw and what the pilot did.", blocks=(table, fig))
+                   lead="What the pilot saw and what the pilot did.", blocks=(table, names, fig))
 
 
 def _fit_section(c: ReportContent) -> Section:
@@ -179,21 +193,25 @@ def _fit_section(c: ReportContent) -> Section:
         blocks.append(Note(parts=("The model was given (--model), not fitted: the figures below measure how "
                                   "well it explains the recordings.",)))
     shown = min(len(c.recordings), 3)
+    sig = c.facts[0].signals
     canvas = plots.new_figure(nrows=2 * shown, sharex=False, height=3.6 * shown + 0.4,
                               height_ratios=[3.0, 1.3] * shown)
     for i in range(shown):
         rec, yh = c.recordings[i], c.model_outputs[i]
         ax, axr = canvas.axes[2 * i], canvas.axes[2 * i + 1]
         label = "model" if c.source == "given" else "fitted model"
-        plots.plot_fit(rec.t, rec.y, yh, ax=ax, model_label=label)
+        out = c.facts[i].signals
+        plots.plot_fit(rec.t, rec.y, yh, ax=ax, model_label=label, measured_label=f"measured {out.output}",
+                       ylabel=out.output_label)
         ax.set_title(c.facts[i].name, loc="left")
         plots.plot_residuals(rec.t, rec.y - yh, ax=axr)
     more = ""
     if len(c.recordings) > shown:
         more = " Only the first three recordings are drawn; the table gives every one."
     blocks.append(_png(canvas, "fit", (
-        "Measured yoke against the model's response on the measured input, and the residuals "
-        f"(measured − model) with a ±2σ band.{more}",), "measured yoke against the fitted model, residuals"))
+        f"Measured {sig.output} against the model's response on the measured {sig.input}, and the residuals "
+        f"(measured − model) with a ±2σ band.{more}",), f"measured {sig.output} against the fitted model, "
+                                                        "residuals"))
     rec0 = c.recordings[0]
     canvas = plots.new_figure(nrows=1, height=3.4)
     plots.plot_residual_correlation(rec0.y - c.model_outputs[0], rec0.u, rec0.dt, ax=canvas.axes[0])
@@ -251,14 +269,106 @@ def _params_section(c: ReportContent) -> Section:
                _num("forms.decomposition.lowpass_dc_gain", fm.lowpass_dc_gain)),),
         caption="F = BP2 + LP2, paper eq. (7)–(8)"))
     if c.fit.warnings:
-        for w in c.fit.warnings:
-            blocks.append(Note(parts=(f"Identifiability: {w}",), kind="warning"))
+        # the fit's own words, as results.json holds them (a table cell: their numbers are that text's)
+        blocks.append(Note(parts=("The fit warns about identifiability:",), kind="warning"))
+        blocks.append(Table(columns=("warning",), rows=tuple((w,) for w in c.fit.warnings),
+                            caption="Identifiability warnings of the fit"))
     elif c.source == "fit":
         blocks.append(Note(parts=("No identifiability warnings: every parameter is determined by the data.",),
                            kind="ok"))
     return Section(title="Parameters", anchor="parameters",
                    lead="Estimates with their standard errors and 95 % intervals; the model's other forms.",
                    blocks=tuple(blocks))
+
+
+_SYMBOL = {"tau": "τ", "omega_nm": "ω_nm", "zeta_nm": "ζ_nm", "omega0": "ω0", "zeta": "ζ"}
+
+
+def _selection_bode(c: ReportContent, sel: ModelSelection) -> Figure:
+    names = c.facts[0].signals
+    models = {(f"{r.structure} (chosen)" if r.structure == sel.chosen else r.structure): r.model
+              for r in sel.rows}
+    canvas = plots.new_figure(nrows=2, sharex=True, height=6.2)
+    bode.bode(sel.frf, models, ax=(canvas.axes[0], canvas.axes[1]))
+    canvas.axes[0].set_xlabel("")
+    canvas.axes[0].set_title(f"Frequency response {names.pair}")
+    if sel.frf is not None:
+        cap: tuple[Inline, ...] = (
+            f"The measured frequency response {names.pair} at the forcing frequencies ({sel.frf.source}; "
+            "error bars: one standard deviation, from the remnant at the neighbouring frequencies) "
+            "and each compared structure's fitted model with its exact delay.",)
+        alt = "Bode plot: measured frequency response and the compared models"
+    else:
+        cap = (f"Each compared structure's fitted model {names.pair} with its exact delay. No measured "
+               "points: the recordings have no multisine forcing (as in the paper's step trials).",)
+        alt = "Bode plot of the compared models"
+    return _png(canvas, "compare_bode", cap, alt)
+
+
+def _interval(key: str, est: Any) -> tuple[Inline, ...] | str:
+    """``lo … hi`` (the unit is the estimate's, in the column beside it)."""
+    if est.ci95 is None:
+        return "—"
+    return (_num(f"{key}.ci95[0]", est.ci95[0], 4), " … ", _num(f"{key}.ci95[1]", est.ci95[1], 4))
+
+
+def _selection_section(c: ReportContent) -> Section:
+    assert c.selection is not None
+    sel = c.selection
+    base = "model_selection"
+    intro: list[Inline] = ["Every structure is fitted to the same data, ",
+                           _num(f"{base}.n_identification", sel.n_identification), " recording(s)"]
+    if sel.n_validation:
+        intro += [", and validated on ", _num(f"{base}.n_validation", sel.n_validation),
+                  " recording(s) not used in the fit"]
+    intro.append("; the structure with the lowest BIC is chosen (where others come within a weak margin "
+                 "of it, the one with fewer parameters).")
+    rows = []
+    for i, r in enumerate(sel.rows):
+        k = f"{base}.rows[{i}]"
+        name = f"{r.structure} (chosen)" if r.structure == sel.chosen else r.structure
+        vv: Inline = (_num(f"{k}.vaf_validation", r.vaf_validation, 4, "%") if r.vaf_validation is not None
+                      else "—")
+        md: Inline = _num(f"{k}.median_db", r.median_db, 3, "dB") if r.median_db is not None else "—"
+        rows.append((name, _num(f"{k}.n_params", r.n_params), _num(f"{k}.loglik", r.loglik, 6),
+                     _num(f"{k}.aic", r.aic, 6), _num(f"{k}.bic", r.bic, 6),
+                     _num(f"{k}.vaf", r.vaf, 4, "%"), vv, md))
+    metrics = Table(columns=("structure", "estimated terms", "log-likelihood", "AIC", "BIC",
+                             "VAF (identification)", "VAF (validation)", "median |ΔH|"), rows=tuple(rows),
+                    caption="Model selection: information criteria, output-error VAF and the median miss "
+                            "of the measured frequency response (estimated terms include the offsets and "
+                            "initial states)")
+    crows: list[tuple[Inline, ...]] = [("chosen", sel.chosen), ("reason", sel.reason),
+                                       ("fitted to", sel.fitted_to)]
+    if sel.n_validation:
+        crows.append(("validated on", sel.validated_on))
+    choice = Table(columns=("", ""), rows=tuple(crows),
+                   caption="The choice and its reason", row_headers=True)
+    prows = []
+    for i, r in enumerate(sel.rows):
+        k = f"{base}.rows[{i}]"
+        for j, est in enumerate(r.params):
+            pk = f"{k}.params.{est.name}"
+            unit = est.unit
+            prows.append((r.structure if j == 0 else "", _SYMBOL.get(est.name, est.name),
+                          _num(f"{pk}.value", est.value, 4, unit),
+                          _num(f"{pk}.std", est.std, 3, unit) if est.std is not None else "—",
+                          _interval(pk, est)))
+    params = Table(columns=("structure", "parameter", "estimate", "std. error", "95 % interval"),
+                   rows=tuple(prows), caption="Each structure's parameters with their 95 % intervals")
+    forms = Table(columns=("structure", "F(s)"), rows=tuple((r.structure, r.formula) for r in sel.rows),
+                  caption="The structures compared")
+    blocks: list[Block] = [Paragraph(parts=tuple(intro)), metrics, choice, params, forms,
+                           _selection_bode(c, sel)]
+    if sel.frf_note is not None:
+        blocks.append(Note(parts=(f"No measured points in the Bode plot: {sel.frf_note}.",)))
+    if c.source == "fit" and sel.chosen != "paper":
+        blocks.append(Note(parts=(f"The data prefer the {sel.chosen} structure; the other sections report "
+                                  "the paper's structure (the form the state-space and circuit stages "
+                                  "realize).",)))
+    return Section(title="Model selection", anchor="model-selection",
+                   lead="Which structure the data support: the comparison table, the choice and the "
+                        "measured frequency response against each model.", blocks=tuple(blocks))
 
 
 def _state_space_section(c: ReportContent) -> Section:
@@ -268,7 +378,8 @@ def _state_space_section(c: ReportContent) -> Section:
     t, ideal, ss = np.asarray(v.ideal.t), np.asarray(v.ideal.y), np.asarray(v.state_space.y)
     canvas = plots.new_figure(nrows=2, sharex=True, height=5.6, height_ratios=[2.6, 1.2])
     plots.plot_overlay(t, {"ideal transfer function (exact delay)": ideal,
-                           "state-space integrator realization": ss}, ax=canvas.axes[0], ylabel="yoke")
+                           "state-space integrator realization": ss}, ax=canvas.axes[0],
+                       ylabel=c.facts[0].signals.output_label)
     canvas.axes[0].set_xlabel("")
     plots.plot_difference(t, ss - ideal, ax=canvas.axes[1], label="state space − ideal")
     diff = _num("state_space.max_abs_diff", v.max_abs_diff, 3)
@@ -541,11 +652,15 @@ def build_page(content: ReportContent) -> Page:
     """Build the report page; the sections present follow the facts present.
 
     Sections: summary, recordings (Fig. 6), measured vs model with residuals, parameters,
-    state-space check (Fig. 8), Bode and delay approximation, circuit (schematic, BOM, SPICE
+    model selection (the structures compared, a Bode figure with the measured frequency
+    response) when there is one, state-space check (Fig. 8), Bode and delay approximation,
+    circuit (schematic, BOM, SPICE
     Fig. 12, AC, Monte Carlo) when there is one, and trials when there are several.
     """
     sections = [_summary_section(content), _recording_section(content), _fit_section(content),
                 _params_section(content)]
+    if content.selection is not None:
+        sections.append(_selection_section(content))
     if content.state_space is not None:
         sections.append(_state_space_section(content))
     if content.delay is not None:

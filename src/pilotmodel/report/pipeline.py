@@ -25,7 +25,7 @@ from .._json import dumps
 from .._version import __version__
 from ..errors import DataError, ParameterError
 from ..identify import FitResult, FitSpec, fit
-from ..model import PilotModel
+from ..model import PilotModel, get_structure
 from ..progress import Progress, as_progress
 from ..signals import Recording
 from ..simulation import simulate, verify
@@ -35,6 +35,7 @@ from .facts import (
     DelayTable,
     FitFacts,
     ModelForms,
+    ModelSelection,
     RecordingFacts,
     Recovery,
     StateSpaceCheck,
@@ -44,7 +45,15 @@ from .facts import (
 from .html import Page, render_page
 from .page import ReportContent, build_page
 
-__all__ = ["RECOVERY_TOLERANCE", "Report", "ReportFiles", "ReportSpec", "make_report", "write_report"]
+__all__ = ["DEFAULT_STRUCTURES", "RECOVERY_TOLERANCE", "Report", "ReportFiles", "ReportSpec", "make_report",
+           "write_report"]
+
+
+#: The structures a report compares by default: the paper's time-constant form (real lags) and its
+#: coefficient form (complex poles allowed).  Every structure costs a global fit; ask for more
+#: (``ReportSpec(structures=STRUCTURE_NAMES)``, ``pilotmodel report --structures all``) where the
+#: data may want a neuromuscular resonance.
+DEFAULT_STRUCTURES: tuple[str, ...] = ("paper", "coeffs")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -72,6 +81,13 @@ class ReportSpec:
     circuit_window_s : float, optional
         Drive the circuit (SPICE transient and Monte Carlo) with only the first this-many
         seconds of the first recording (the Monte Carlo cost grows with the length); None: all of it.
+    structures : tuple of str
+        Model structures of the model-selection section (:func:`pilotmodel.identify.compare.compare`:
+        parameters with intervals, log-likelihood, AIC, BIC, VAF, the miss of the measured
+        frequency response, the choice, a Bode figure); default :data:`DEFAULT_STRUCTURES`, the
+        paper's two forms; ``()``: no such section.  Only for a fitted model.
+    forcing : str, optional
+        Forcing channel for the measured frequency response (default: the input's line spectrum).
     title : str
         Page title.
 
@@ -93,9 +109,17 @@ class ReportSpec:
     delay_orders: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
     delay_target_percent: float = 5.0
     circuit_window_s: float | None = None
+    structures: tuple[str, ...] = DEFAULT_STRUCTURES
+    forcing: str | None = None
     title: str = "Pilot model report"
 
     def __post_init__(self) -> None:
+        if isinstance(self.structures, str):
+            raise ParameterError(f"structures must be a tuple of names, got the string {self.structures!r}")
+        for name in self.structures:
+            get_structure(name)  # one line naming the known structures
+        if len(set(self.structures)) != len(self.structures):
+            raise ParameterError(f"structures names a structure twice: {list(self.structures)!r}")
         if self.circuit_window_s is not None and not self.circuit_window_s > 0:
             raise ParameterError(f"circuit_window_s must be > 0 s, got {self.circuit_window_s!r}")
         if isinstance(self.monte_carlo, bool) or int(self.monte_carlo) < 0:
@@ -225,8 +249,35 @@ def _trial_fits(recordings: Sequence[Recording], spec: ReportSpec, names: Sequen
     return Trials.of(results, names)
 
 
+def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Sequence[RecordingFacts],
+                     spec: ReportSpec, validate: tuple[Recording, ...], compare_on: Sequence[int] | None,
+                     say: _Stages) -> ModelSelection:
+    """Every structure of ``spec.structures`` fitted (:func:`~pilotmodel.identify.compare.compare`)."""
+    from ..identify.compare import compare
+
+    ident = list(range(len(recs)))
+    if compare_on is not None:
+        ident = sorted({int(i) for i in compare_on})
+        if not ident or ident[0] < 0 or ident[-1] >= len(recs):
+            raise ParameterError(f"compare_on must name recordings 0..{len(recs) - 1}, "
+                                 f"got {list(compare_on)!r}")
+    val_names = [RecordingFacts.of(r).name for r in validate]
+    if compare_on is not None and not validate:
+        validate = tuple(recs[i] for i in range(len(recs)) if i not in ident)
+        val_names = [names[i] for i in range(len(recs)) if i not in ident]
+    structures = ", ".join(spec.structures)
+    say(f"model selection: {structures} fitted to {len(ident)} recording(s)")
+    cmp = compare([recs[i] for i in ident], validate=validate, structures=spec.structures,
+                  spec=spec.fit_spec, forcing=spec.forcing,
+                  progress=lambda done, total, message="": say(f"model selection: {message} fitted "
+                                                                f"({done}/{total})"))
+    return ModelSelection.of(cmp, signals=facts[ident[0]].signals, identification=[names[i] for i in ident],
+                             validation=val_names)
+
+
 def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = None,
                 model: PilotModel | None = None, truth: PilotModel | None = None,
+                validate: Sequence[Recording] = (), compare_on: Sequence[int] | None = None,
                 extra: Mapping[str, Any] | None = None, progress: Progress | None = None,
                 meta: Sequence[tuple[str, str]] = ()) -> Report:
     """Run the report's stages on recordings and build the page.
@@ -234,13 +285,19 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     Parameters
     ----------
     recordings : sequence of Recording
-        One or more recordings of the same pilot (input: altitude deviation; output: yoke).
+        One or more recordings of the same pilot (the page names their signals after the
+        recordings' own columns and units).
     spec : ReportSpec, optional
         What to include; defaults to fit + checks without the circuit.
     model : PilotParams or PilotCoeffs, optional
         A model to report instead of fitting one.
     truth : PilotParams, optional
         The true parameters, when known (simulated pilots): the report compares.
+    validate : sequence of Recording
+        Recordings used only to validate the compared structures (their output-error VAF).
+    compare_on : sequence of int, optional
+        Indices of ``recordings`` the structures are compared on (default: all of them); with
+        ``validate`` empty, the others validate (e.g. the last trial held out).
     extra : mapping, optional
         Further JSON-ready entries for results.json (e.g. the demo's timings).
     progress : Progress, optional
@@ -305,6 +362,13 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
         timings["trial_fits_s"] = time.perf_counter() - t0
         stages.append("per-trial fits")
 
+    selection = None
+    if spec.structures and fit_result is not None:
+        t0 = time.perf_counter()
+        selection = _model_selection(recs, names, facts, spec, tuple(validate), compare_on, say)
+        timings["compare_s"] = time.perf_counter() - t0
+        stages.append("model selection")
+
     say("state-space realization against the ideal transfer function")
     first = recs[0]
     check = StateSpaceCheck(verification=verify(model, first.t, first.u), recording=names[0])
@@ -330,7 +394,8 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     source: Literal["fit", "given"] = "fit" if fit_result is not None else "given"
     content = ReportContent(
         model=model, source=source, recordings=recs, facts=tuple(facts), model_outputs=outputs,
-        fit=fit_facts, forms=ModelForms.of(model), recovery=recovery, trials=trials, state_space=check,
+        fit=fit_facts, forms=ModelForms.of(model), recovery=recovery, trials=trials, selection=selection,
+        state_space=check,
         delay=table, circuit=None if circuit is None else circuit.facts,
         circuit_series=None if circuit is None else circuit.series, stages=tuple(stages), title=spec.title,
         subtitle=_subtitle(source, len(recs)), meta=(("pilotmodel", __version__), *meta))

@@ -31,6 +31,7 @@ from ..delay import pade
 from ..errors import DataError, missing_dependency
 from ..model import PilotModel
 from ..signals import Recording
+from .names import SignalNames
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -168,19 +169,22 @@ def _same_length(t: NDArray[np.float64], name: str, y: ArrayLike) -> NDArray[np.
 
 
 def plot_recording(recording: Recording, *, ax: Axes, input_label: str | None = None,
-                   output_label: str | None = None) -> Axes:
-    """The stimulus and the pilot's action against time (the paper's Fig. 6).
+                   output_label: str | None = None, names: SignalNames | None = None) -> Axes:
+    """The pilot's input and output against time (for the paper's protocol, its Fig. 6).
 
-    The input (altitude deviation; the ``altitude_dev_ft`` channel when the
-    recording has one) is drawn on ``ax``'s left axis, the output (yoke) on a
-    twin right axis.
+    The input is drawn on ``ax``'s left axis, the output on a twin right axis, each labelled
+    with the recording's own signal names and units (:class:`~pilotmodel.report.names.SignalNames`).
+    For the paper's drop test (the input is the altitude deviation) the ``altitude_dev_ft``
+    channel is drawn, in ft.
 
     Parameters
     ----------
     recording : Recording
     ax : Axes
     input_label, output_label : str, optional
-        Axis labels; default from the channel used and the recording's units.
+        Axis labels; default from the signals' names and units.
+    names : SignalNames, optional
+        The signals' names (default: :meth:`SignalNames.of` the recording).
 
     Returns
     -------
@@ -190,32 +194,23 @@ def plot_recording(recording: Recording, *, ax: Axes, input_label: str | None = 
     Examples
     --------
     >>> import numpy as np
-    >>> from pilotmodel.model import PilotParams
     >>> from pilotmodel.signals import Recording
-    >>> from pilotmodel.simulation import simulate
-    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> t = np.arange(0.0, 20.0, 0.05)
-    >>> u = np.where(t >= 1.0, 1.0, 0.0)
-    >>> rec = Recording(t=t, u=u, y=simulate(p, t, u).y)
-    >>> ax = plot_recording(rec, ax=new_figure().axes[0])
-    >>> ax.get_xlabel()
-    'time (s)'
+    >>> rec = Recording(t=t, u=np.sin(t), y=np.cos(t), input_unit="deg")
+    >>> ax = plot_recording(rec, ax=new_figure().axes[0], names=SignalNames(input="e", output="u",
+    ...                                                                       input_unit="deg"))
+    >>> ax.get_xlabel(), ax.get_ylabel()
+    ('time (s)', 'input: e (deg)')
     """
+    sig = names if names is not None else SignalNames.of(recording)
     t = recording.t
-    if "altitude_dev_ft" in recording.channels:
+    if sig.paper_protocol and "altitude_dev_ft" in recording.channels:
         u = np.asarray(recording.channels["altitude_dev_ft"])
-        ulab = input_label or "altitude deviation (ft)"
+        ulab = input_label or f"{sig.input} (ft)"
     else:
         u = recording.u
-        unit = f" ({recording.input_unit})" if recording.input_unit else ""
-        ulab = input_label or f"input: altitude deviation{unit}"
-    ounit = recording.output_unit
-    if output_label:
-        ylab = output_label
-    elif "yoke" in ounit.lower():
-        ylab = f"output: {ounit}"
-    else:
-        ylab = f"output: yoke ({ounit})" if ounit else "output: yoke"
+        ulab = input_label or _role("input", sig.input, sig.input_label)
+    ylab = output_label or _role("output", sig.output, sig.output_label)
     ax.plot(t, u, color=COLORS["input"], linewidth=1.6, label=ulab)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ulab, color=COLORS["input"])
@@ -229,6 +224,11 @@ def plot_recording(recording: Recording, *, ax: Axes, input_label: str | None = 
     ax.legend(lines, [str(ln.get_label()) for ln in lines], loc="best", fontsize=8.5, framealpha=0.9)
     ax.set_xlim(t[0], t[-1])
     return ax
+
+
+def _role(role: str, name: str, label: str) -> str:
+    """``input: e (deg)``; a signal called by its role alone is not named twice (``input (deg)``)."""
+    return label if name == role else f"{role}: {label}"
 
 
 def _align_zero(left: Axes, right: Axes) -> None:
@@ -246,8 +246,8 @@ def _align_zero(left: Axes, right: Axes) -> None:
 
 
 def plot_fit(t: ArrayLike, measured: ArrayLike, model: ArrayLike, *, ax: Axes,
-             measured_label: str = "measured yoke", model_label: str = "fitted model",
-             ylabel: str = "yoke") -> Axes:
+             measured_label: str = "measured output", model_label: str = "fitted model",
+             ylabel: str = "output") -> Axes:
     """The measured output against the fitted model's response on the same input.
 
     Examples

@@ -1,0 +1,178 @@
+"""The report's model-selection section (the table of `pilotmodel compare`, the Bode plot with the measured
+frequency response) and the signals named after the recording's own columns."""
+
+from __future__ import annotations
+
+import html as html_lib
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pilotmodel.identify.compare import compare
+from pilotmodel.model import get_structure
+from pilotmodel.report.check import check_report, read_page
+from pilotmodel.report.names import SignalNames, split_unit
+from pilotmodel.report.pipeline import ReportSpec, make_report, write_report
+from pilotmodel.signals import Provenance, Recording
+from pilotmodel.simulation import simulate
+
+#: A precision-model pilot with a neuromuscular resonance (as in compensatory tracking).
+TRUE = get_structure("precision").model(K=0.42, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.22)
+BINS = np.array([2, 5, 11, 19, 37, 67, 113])
+N, DT = 1024, 0.04  # 40.96 s at 25 Hz: every sine on whole periods of the record
+
+
+def _multisine(seed: int = 0, noise: float = 0.01) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """e (multisine) and the pilot's u in periodic steady state: simulated over two periods on a four
+    times finer grid, the second period kept (so the measured response is the true one up to noise)."""
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * BINS / (N * DT)
+    phases = rng.uniform(0, 2 * np.pi, BINS.size)
+    amps = 1.0 / np.sqrt(np.arange(1, BINS.size + 1))
+    fine = np.arange(8 * N) * (DT / 4)
+    e_fine = (amps * np.sin(np.outer(fine, w) + phases)).sum(axis=1)
+    u = simulate(TRUE, fine, e_fine).y[4 * N::4]
+    t = np.arange(N) * DT
+    e = e_fine[4 * N::4]
+    return t, e, u + noise * float(np.std(u)) * rng.standard_normal(N)
+
+
+def _rows(*cols: np.ndarray) -> str:
+    return "".join(",".join(repr(float(v)) for v in row) + "\n" for row in zip(*cols, strict=True))
+
+
+@pytest.fixture(scope="module")
+def tracking(tmp_path_factory: pytest.TempPathFactory) -> tuple[Recording, object, Path]:
+    """A multisine recording whose signals are called ``e`` (in deg) and ``u``."""
+    t, e, u = _multisine()
+    folder = tmp_path_factory.mktemp("selection")
+    rec = Recording(t=t, u=e, y=u, input_name="e", output_name="u", input_unit="deg",
+                    provenance=Provenance(file=str(folder / "lab.csv"), fmt="csv"))
+    rep = make_report([rec], spec=ReportSpec(structures=("paper", "precision")))
+    write_report(rep, folder / "out")
+    return rec, rep, folder / "out"
+
+
+def test_the_table_is_compare_s_own(tracking: tuple[Recording, object, Path]) -> None:
+    rec, rep, _ = tracking
+    sel = rep.results["model_selection"]  # type: ignore[attr-defined]
+    ref = compare([rec], structures=("paper", "precision"))  # an independent run: the same numbers
+    assert sel["chosen"] == ref.chosen == "precision" and sel["reason"] == ref.reason
+    for row, r in zip(sel["rows"], ref.rows, strict=True):
+        assert row["structure"] == r.structure
+        assert row["bic"] == r.bic and row["aic"] == r.aic and row["loglik"] == r.loglik
+        assert row["vaf"] == r.vaf and row["median_db"] == r.median_db
+        for k in r.result.names:
+            assert row["params"][k]["value"] == r.result.values[k]
+            assert row["params"][k]["ci95"] == list(r.result.ci95[k])
+    # the true structure is chosen and recovered (1 % output noise)
+    prec = sel["rows"][1]["params"]
+    assert prec["omega_nm"]["value"] == pytest.approx(12.0, rel=0.02)
+    assert prec["tau"]["value"] == pytest.approx(0.22, abs=0.005)
+    assert sel["rows"][1]["median_db"] < 0.5 < sel["rows"][0]["median_db"]
+
+
+def test_the_measured_points_are_the_true_response(tracking: tuple[Recording, object, Path]) -> None:
+    # oracle: scipy's frequency response of the true pilot at the forcing frequencies
+    _, rep, _ = tracking
+    frf = rep.results["model_selection"]["frf"]  # type: ignore[attr-defined]
+    w = 2 * np.pi * BINS / (N * DT)
+    assert np.allclose(frf["omega"], w, rtol=1e-12)
+    _, h = signal.freqs(TRUE.num, TRUE.den, worN=w)
+    h = h * np.exp(-1j * w * TRUE.tau)
+    err = np.asarray(frf["mag_db"]) - 20 * np.log10(np.abs(h))
+    assert np.all(np.abs(err) <= 4 * np.asarray(frf["mag_db_std"]) + 0.02), err  # within its stated sd
+    assert np.all(np.asarray(frf["mag_db_std"]) < 0.2)
+    assert frf["input"] == "e" and frf["output"] == "u"
+
+
+def test_the_page_shows_the_table_the_choice_and_the_bode_plot(tracking: tuple[Recording, object, Path],
+                                                              ) -> None:
+    _, _, out = tracking
+    html = (out / "report.html").read_text(encoding="utf-8")
+    results = json.loads((out / "results.json").read_text())
+    assert check_report(html, results) == []
+    facts = read_page(html)
+    assert "model-selection" in facts.section_ids
+    keys = {k for k, _, _ in facts.numbers}
+    assert {"model_selection.rows[0].bic", "model_selection.rows[1].aic", "model_selection.rows[1].loglik",
+            "model_selection.rows[1].vaf", "model_selection.rows[1].median_db",
+            "model_selection.rows[1].params.omega_nm.ci95[1]"} <= keys
+    assert (out / "figures" / "compare_bode.png").stat().st_size > 20_000
+    assert "precision (chosen)" in html and "No measured points" not in html
+    assert results["model_selection"]["reason"] in html.replace("&#x27;", "'")
+
+
+def test_signals_are_named_after_the_recording_s_columns(tracking: tuple[Recording, object, Path]) -> None:
+    rec, rep, _ = tracking
+    names = SignalNames.of(rec)
+    assert (names.input, names.input_unit, names.output, names.output_unit) == ("e", "deg", "u", "")
+    html = rep.html  # type: ignore[attr-defined]
+    captions = html_lib.unescape(" ".join(re.findall(r"<figcaption>(.*?)</figcaption>", html, flags=re.S)))
+    assert "The pilot's input (e) and output (u) against time" in captions
+    assert "Measured u against the model's response on the measured e" in captions
+    text = re.sub(r'src="data:[^"]*"', "", html).lower()  # the page without its images' bytes
+    assert "altitude" not in text and "yoke" not in text
+    assert rep.results["recordings"][0]["input_name"] == "e"  # type: ignore[attr-defined]
+
+
+def test_step_trials_draw_the_models_only_and_say_why() -> None:
+    from pilotmodel.model import PilotParams
+
+    p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    t = np.arange(0.0, 30.0, 0.02)
+    u = -np.where(t >= 1.0, 1.0, 0.0)
+    rng = np.random.default_rng(2)
+    y = simulate(p, t, u).y + 0.003 * rng.standard_normal(t.size)
+    rec = Recording(t=t, u=u, y=y, provenance=Provenance(file="step.csv"))
+    rep = make_report([rec], spec=ReportSpec(structures=("paper",)))
+    sel = rep.results["model_selection"]
+    assert sel["frf"] is None and sel["rows"][0]["median_db"] is None
+    assert "No measured points" in rep.html and "no multisine forcing" in rep.html
+    assert "compare_bode" in [f.name for f in rep.page.figures()]
+    assert check_report(rep.html, rep.results) == []
+
+
+def test_no_structures_no_section_and_bad_names_refused() -> None:
+    from pilotmodel.errors import ParameterError
+
+    t, e, u = _multisine()
+    rep = make_report([Recording(t=t, u=e, y=u)], spec=ReportSpec(structures=()))
+    assert "model_selection" not in rep.results and "model-selection" not in read_page(rep.html).section_ids
+    with pytest.raises(ParameterError, match="nosuch"):
+        ReportSpec(structures=("paper", "nosuch"))
+    with pytest.raises(ParameterError, match="twice"):
+        ReportSpec(structures=("paper", "paper"))
+
+
+def test_split_unit_and_the_paper_protocol() -> None:
+    assert split_unit("e [deg]") == ("e", "deg")
+    assert split_unit(" pitch error (deg) ") == ("pitch error", "deg")
+    assert split_unit("u") == ("u", "") and split_unit("x[1]") == ("x", "1")
+    t = np.arange(100) * 0.1
+    dev = np.where(t > 1, -100.0, 0.0)
+    paper = Recording(t=t, u=-dev / 100.0, y=np.zeros(100), channels={"altitude_dev_ft": dev})
+    n = SignalNames.of(paper)
+    assert (n.input, n.output, n.paper_protocol) == ("altitude deviation", "yoke", True)
+    # a tracking recording carries an altitude channel too, but its input is not that deviation
+    track = Recording(t=t, u=np.sin(t), y=np.zeros(100), channels={"altitude_dev_ft": dev})
+    n = SignalNames.of(track)
+    assert (n.input, n.output, n.paper_protocol) == ("input", "output", False)
+
+
+def test_cli_report_structures_option(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    t, e, u = _multisine(seed=1)
+    path = tmp_path / "lab.csv"
+    path.write_text("time,e,u\n" + _rows(t, e, u))
+    r = cli(["report", path, "--input-col", "e", "--output-col", "u", "--structures", "nosuch",
+             "--out", tmp_path / "bad"])
+    assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "nosuch" in r.err
+    assert not (tmp_path / "bad").exists()
+    r = cli(["report", path, "--input-col", "e", "--output-col", "u", "--structures", "none", "--quiet",
+             "--json", "--out", tmp_path / "none"])
+    assert r.rc == 0, r.err
+    assert "model_selection" not in json.loads(r.out)
