@@ -19,12 +19,18 @@ tau = 0.66667 s), E96 resistors, E24 capacitors:
 4. The cascade topology on models of other structures (precision, gain-nm, lead-nm, a third
    order with a right-half-plane zero) and on the paper's model: op-amps, response deviation of
    the snapped values, ngspice NRMSE (TL072 macromodel) against the same rational delay and the
-   exact delay.
+   exact delay, the largest op-amp output against its swing and the largest noise gain (order
+   and gains chosen by measured peak on the input).
+5. On a recording's input (tests/data/circuits/recording.csv: an altitude step and its recovery,
+   50 Hz, 30 s): coefficient models (A3 s + A4)/(s^2 + A1 s + A2) with Q 0.3 .. 5 and models
+   with complex zeros in the cascade, the same figures, and the cost of choosing the order by
+   measured peak (synthesis with the input against without, same run).
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import control
 import numpy as np
@@ -43,8 +49,10 @@ from pilotmodel.circuits import (
     synthesize,
     verify_spice,
 )
+from pilotmodel.circuits.swing import swing_check
 from pilotmodel.circuits.target import RationalModel
 from pilotmodel.delay import model_factors, pade, pade_approximation, simulate_factors, step_window
+from pilotmodel.io import read_csv
 from pilotmodel.model import PilotCoeffs, get_structure
 from pilotmodel.simulation import simulate_tf
 
@@ -146,8 +154,8 @@ def mc_section(runner: NgspiceRunner) -> None:
 def cascade_section(runner: NgspiceRunner) -> None:
     print("## 4. Cascade topology (any num/den), default step input, TL072 macromodel\n")
     print("| model | order | op-amps | delay order | response deviation | NRMSE vs rational | NRMSE vs exact "
-          "| ngspice s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+          "| largest op-amp peak / swing | max noise gain | ngspice s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     models = {
         "precision K=3 TL=0.5 TI=1 wn=12 z=0.3 tau=0.2": get_structure("precision").model(
             K=3.0, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2),
@@ -160,15 +168,51 @@ def cascade_section(runner: NgspiceRunner) -> None:
         "paper's model": PAPER,
     }
     for name, m in models.items():
-        d = synthesize(m, SynthesisSpec(topology="cascade"))
         rec = default_input(m)
-        v = verify_spice(d, rec.t, rec.u, runner=runner, opamp=OpAmpModel.named("TL072"), ac=False)
-        print(
-            f"| {name} | {len(d.target.den) - 1} | {d.n_opamps} | {d.delay.order} | "
-            f"{realized(d).response_deviation:.2e} | {v.nrmse_vs_rational:.2e} | {v.nrmse_vs_exact:.3f} | "
-            f"{v.elapsed:.2f} |"
-        )
+        _cascade_row(name, m, rec, runner)
     print()
+
+
+def _cascade_row(name: str, m, rec, runner: NgspiceRunner) -> None:  # type: ignore[no-untyped-def]
+    d = synthesize(m, SynthesisSpec(topology="cascade"), drive=rec)
+    v = verify_spice(d, rec.t, rec.u, runner=runner, opamp=OpAmpModel.named("TL072"), ac=False)
+    sw = swing_check(d, rec.t, rec.u, swing=13.5)
+    print(
+        f"| {name} | {len(d.target.den) - 1} | {d.n_opamps} | {d.delay.order} | "
+        f"{realized(d).response_deviation:.2e} | {v.nrmse_vs_rational:.2e} | {v.nrmse_vs_exact:.3f} | "
+        f"{sw.worst.peak:.3g} V / 13.5 V ({sw.worst.ratio:.1%}) | {sw.max_noise_gain:.2f} | {v.elapsed:.2f} |"
+    )
+
+
+def recording_section(runner: NgspiceRunner) -> None:
+    rec = read_csv(Path(__file__).resolve().parents[1] / "tests" / "data" / "circuits" / "recording.csv",
+                   require_output=False)
+    print(f"## 5. Q 0.3-5 and complex zeros, cascade, on a recording's input ({rec.n_samples} samples, "
+          f"{rec.dt * 1e3:g} ms, peak {np.max(np.abs(rec.u)):.3g} V), TL072 macromodel\n")
+    print("| model | order | op-amps | delay order | response deviation | NRMSE vs rational | NRMSE vs exact "
+          "| largest op-amp peak / swing | max noise gain | ngspice s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    w0 = 4.0
+    for q in (0.3, 0.7, 1.5, 3.0, 5.0):
+        m = PilotCoeffs(A1=w0 / q, A2=w0 * w0, A3=2.0, A4=0.8 * w0 * w0, tau=0.3)
+        _cascade_row(f"(2 s + 12.8)/(s^2 + {w0 / q:.3g} s + 16), Q = {q:g}, tau 0.3", m, rec, runner)
+    cz = {
+        "3 (s^2 + 0.8 s + 16)(s + 2) / ((s + 1)(s^2 + 2.4 s + 36)(s^2 + 4 s + 9)), tau 0.2": RationalModel(
+            num=3.0 * np.polymul([1.0, 0.8, 16.0], [1.0, 2.0]),
+            den=np.polymul([1.0, 1.0], np.polymul([1.0, 2.4, 36.0], [1.0, 4.0, 9.0])), tau=0.2),
+        "(0.5 s + 1)(s^2 + 2 s + 50) / ((s + 1)(s^2 + 3.6 s + 144)), tau 0.15": RationalModel(
+            num=np.polymul([0.5, 1.0], [1.0, 2.0, 50.0]), den=np.polymul([1.0, 1.0], [1.0, 3.6, 144.0]),
+            tau=0.15),
+    }
+    for name, m in cz.items():
+        _cascade_row(name, m, rec, runner)
+    m = cz[next(iter(cz))]
+    spec = SynthesisSpec(topology="cascade", delay_order=2)
+    with_drive = best_of(lambda: synthesize(m, spec, drive=rec), n=3)
+    without = best_of(lambda: synthesize(m, spec), n=3)
+    print(f"\nOrder and gains by measured peak (3 sections, 6 orders tried): synthesis {with_drive:.2f} s "
+          f"with the input against {without:.2f} s without (static order), {with_drive / without:.1f}x "
+          "(best of 3).\n")
 
 
 def main() -> None:
@@ -178,6 +222,7 @@ def main() -> None:
     spice_section(runner)
     mc_section(runner)
     cascade_section(runner)
+    recording_section(runner)
 
 
 if __name__ == "__main__":

@@ -35,15 +35,15 @@ for stage in design.stages:
 for row in realization.bom_rows()[:8]:
     print(f"  {row['reference']:5s} {row['value']:>8s}  {row['stage']}")
 print("  ...")
-rz = realization.realized
+rz = realization.analysis.realized
 print("coefficient deviation:", {k: f"{v:+.2%}" for k, v in rz.coefficient_errors.items()})
 
 # %%
 # The circuit against the model
 # -----------------------------
-# ``spice`` holds the ngspice transient beside the exact model (true delay) and the rational
+# ``checks.spice`` holds the ngspice transient beside the exact model (true delay) and the rational
 # model (Padé delay); the NRMSE is a fraction of the output's range.
-v = realization.spice
+v = realization.checks.spice
 print(f"NRMSE vs rational model {v.nrmse_vs_rational:.4%}, vs exact model {v.nrmse_vs_exact:.3%}")
 fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, layout="constrained",
                                height_ratios=(3, 1.4))

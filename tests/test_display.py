@@ -166,13 +166,13 @@ def test_fit_result_repr_is_one_short_line(fitted: pm.FitResult) -> None:
 @pytest.mark.ngspice
 def test_realization_html_has_figures_and_bom() -> None:
     rz = pm.realize_circuit(PAPER, SynthesisSpec(delay_order=2))
-    assert rz.spice is not None
+    assert rz.checks.spice is not None
     page = rz._repr_html_()
     assert cell_after(page, "topology") == rz.design.topology
     assert cell_after(page, "parts") == str(len(rz.design.parts))
     assert cell_after(page, "delay").startswith("pade order 2")
     shown = cell_after(page, "ngspice NRMSE vs rational")
-    assert float(shown.rstrip("%")) == pytest.approx(100 * rz.spice.nrmse_vs_rational, abs=6e-4)
+    assert float(shown.rstrip("%")) == pytest.approx(100 * rz.checks.spice.nrmse_vs_rational, abs=6e-4)
     bom = rz.bom_rows()
     assert len(bom) == len(rz.design.parts)
     assert cell_after(page, bom[1]["reference"]) == bom[1]["value"]

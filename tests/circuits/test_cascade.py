@@ -77,12 +77,14 @@ def test_cascade_realizes_the_model(name: str) -> None:
     ("num", "den", "needle"),
     [
         ([1.0], [1.0, -1.0, 4.0], "stable"),
-        ([1.0, 0.2, 4.0], [1.0, 1.0, 4.0, 2.0], "real zeros"),
-        ([1.0, 3.0, 2.0], [1.0, 1.0, 4.0], "one zero"),
         ([1.0, 3.0, 2.0, 1.0], [1.0, 1.0, 4.0], "proper"),
         ([1.0, -2.0], [1.0, 3.0], "left-half-plane"),
+        (np.polymul([1.0, -2.0], [1.0, 0.5, 4.0]), np.polymul([1.0, 1.0], [1.0, 1.0, 9.0]),
+         "left-half-plane"),
+        ([1.0, 0.4, 16.0], [1.0, -1.0, 9.0], "stable"),
     ],
-    ids=["unstable", "complex-zeros", "too-many-zeros", "improper", "rhp-zero-first-order"],
+    ids=["unstable", "improper", "rhp-zero-first-order", "rhp-zero-and-a-full-biquad",
+         "unstable-with-complex-zeros"],
 )
 def test_what_the_cascade_cannot_build_is_refused(num: list[float], den: list[float], needle: str) -> None:
     with pytest.raises(RealizabilityError, match=needle):
@@ -102,8 +104,9 @@ def test_cascade_in_ngspice_within_one_percent(name: str) -> None:
     r = realize(MODELS[name], SynthesisSpec(topology="cascade"), opamp=OpAmpModel.named("TL072"),
                 recording=rec, runner=NgspiceRunner(timeout=120),
                 verification=VerificationSpec(laplace=False))
-    assert r.spice is not None and r.spice.nrmse_vs_rational < 0.01, r.spice.nrmse_vs_rational
-    assert r.spice.ac is not None and r.spice.ac.max_rel_dev_vs_rational < 0.02
+    v = r.checks.spice
+    assert v is not None and v.nrmse_vs_rational < 0.01, v.nrmse_vs_rational
+    assert r.checks.spice.ac is not None and r.checks.spice.ac.max_rel_dev_vs_rational < 0.02
     assert list(r.summary()["comparison"]) == ["cascade"]
 
 

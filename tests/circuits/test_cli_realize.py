@@ -44,6 +44,10 @@ def test_realize_spice_json_and_deck_runs_as_is(tmp_path: Path) -> None:
     assert summary["monte_carlo"]["n_runs"] == 4 and 0.0 <= summary["monte_carlo"]["yield"] <= 1.0
     assert summary["delay"]["approximation"]["order"] == 2
     assert set(summary["comparison"]) == {"paper", "state-variable"}
+    # every op-amp's peak on the recording's input against its swing (TL072: 15 V rails - 1.5 V)
+    sw = summary["swing"]
+    assert len(sw["opamps"]) == summary["n_opamps"] and sw["within_swing"] is True
+    assert all(row["swing_v"] == 13.5 and 0 < row["peak_v"] < 13.5 for row in sw["opamps"])
     for name in ("circuit.cir", "bom.csv", "summary.json", "input.pwl", "schematic.svg", "montecarlo.csv"):
         assert (out / name).is_file(), name
     # the deck runs as it is in its folder
@@ -58,6 +62,7 @@ def test_realize_without_spice_prints_text(tmp_path: Path) -> None:
     r = run_cli(["realize", MODEL, "--out", tmp_path / "o", "--topology", "state-variable", "--quiet"])
     assert r.rc == 0, r.err
     assert "state-variable topology" in r.out and "realized coefficients" in r.out
+    assert "largest op-amp output" in r.out and "noise gain" in r.out
 
 
 @pytest.mark.parametrize(

@@ -122,10 +122,10 @@ def test_ideal_opamps_and_laplace_sources() -> None:
         runner=RUNNER,
         verification=VerificationSpec(ac=False),
     )
-    assert r.spice is not None and r.spice.nrmse_vs_rational < 2e-3
-    assert r.laplace is not None
+    assert r.checks.spice is not None and r.checks.spice.nrmse_vs_rational < 2e-3
+    assert r.checks.laplace is not None
     # s_xfer + lossless line: first-order accurate in the step (ngspice's s_xfer), here 2 ms max step
-    assert r.laplace.nrmse_exact_delay < 2e-3 and r.laplace.nrmse_rational_delay < 2e-3
+    assert r.checks.laplace.nrmse_exact_delay < 2e-3 and r.checks.laplace.nrmse_rational_delay < 2e-3
 
 
 @pytest.mark.parametrize("part", ["TL072", "LM358"])
@@ -181,9 +181,10 @@ def test_realize_on_a_tracking_like_input(tau: float) -> None:
     r = realize(model, SynthesisSpec(), opamp=OpAmpModel.named("TL072"),
                 recording=Recording(t=t, u=u, y=np.zeros_like(t)), runner=RUNNER,
                 verification=VerificationSpec(ac=False, laplace=False))
-    assert r.spice is not None and r.spice.nrmse_vs_rational < 2e-3, r.spice.nrmse_vs_rational
+    v = r.checks.spice
+    assert v is not None and v.nrmse_vs_rational < 2e-3, v.nrmse_vs_rational
     if tau < 1e-9:
         assert r.design.delay.order == 0 and r.design.target.tau == 0.0
-        assert r.spice.nrmse_vs_exact == pytest.approx(r.spice.nrmse_vs_rational)
+        assert r.checks.spice.nrmse_vs_exact == pytest.approx(r.checks.spice.nrmse_vs_rational)
     else:
-        assert r.spice.nrmse_vs_exact > r.spice.nrmse_vs_rational
+        assert r.checks.spice.nrmse_vs_exact > r.checks.spice.nrmse_vs_rational

@@ -27,7 +27,8 @@ from pilotmodel.circuits import (
     synthesize,
     write_realization,
 )
-from pilotmodel.circuits.schematic import _columns, draw_schematic
+from pilotmodel.circuits.schematic import draw_schematic
+from pilotmodel.circuits.target import RationalModel
 from pilotmodel.circuits.verify import model_outputs
 from pilotmodel.errors import ExternalToolError, ParameterError
 from tests.conftest import PAPER_COEFFS as PAPER
@@ -161,17 +162,45 @@ def test_fake_runner_reports_missing_outputs() -> None:
         fake.run(Deck(text="* x\n.end\n", outputs=("tran.txt",)))
 
 
-def test_schematic_is_svg_with_every_part_and_the_parallel_branches() -> None:
-    d = synthesize(PAPER, SynthesisSpec(delay_order=2))
+def _netlist_parts(deck_text: str) -> dict[str, tuple[str, ...]]:
+    """Part reference -> nodes, from the pilot_arc subcircuit of a deck (R, C lines and X<ref> op-amps)."""
+    body = deck_text.split(".subckt pilot_arc", 1)[1].split(".ends pilot_arc", 1)[0]
+    parts = {}
+    for line in body.splitlines()[1:]:
+        tok = line.split()
+        if not tok or tok[0].startswith("*"):
+            continue
+        ref = tok[0][1:] if tok[0].startswith("X") else tok[0]
+        parts[ref] = tuple(tok[1:4] if tok[0].startswith("X") else tok[1:3])
+    return parts
+
+
+@pytest.mark.parametrize("topology", ["paper", "state-variable", "cascade"])
+def test_schematic_draws_every_part_of_the_netlist_with_its_value(topology: str) -> None:
+    from pilotmodel.circuits.eseries import format_value
+
+    model = PAPER if topology != "cascade" else RationalModel(
+        num=np.polymul([0.5, 1.0], [1.0, 2.0, 50.0]), den=np.polymul([1.0, 1.0], [1.0, 3.6, 144.0]), tau=0.15)
+    d = synthesize(model, SynthesisSpec(topology=topology, delay_order=2))
+    t = np.linspace(0.0, 2.0, 11)
+    deck = design_deck(d, opamp=OpAmpModel.named("TL072"), t=t, u=np.ones_like(t),
+                       tran=TranSettings(tstep=1e-2, tstop=2.0), ac=None)
+    netlist = _netlist_parts(deck.text)
+    assert len(netlist) == len(d.parts)
     svg = draw_schematic(d, opamp_name="TL072")
     root = ElementTree.fromstring(svg)  # well-formed XML whose root is an <svg> element
     assert root.tag.rsplit("}", 1)[-1] == "svg"
-    text = " ".join("".join(el.itertext()) for el in root.iter() if el.tag.rsplit("}", 1)[-1] == "text")
+    texts = ["".join(el.itertext()).strip() for el in root.iter() if el.tag.rsplit("}", 1)[-1] == "text"]
+    labelled = [x.split()[0] for x in texts if x.split() and x.split()[0] in netlist]
+    # one labelled element per part of the netlist, no part twice, nothing that is not in the netlist
+    assert sorted(labelled) == sorted(netlist)
+    by_ref = {x.split()[0]: x for x in texts if x.split() and x.split()[0] in netlist}
     for p in d.parts:
-        if p.kind != "OPAMP":
-            assert f"{p.ref} ({p.role})" in text
-    cols = _columns(d)
-    assert cols["lp"][0] == cols["bp"][0] and cols["lp"][1] != cols["bp"][1]  # LP2 and BP2 in parallel
+        want = "TL072" if p.kind == "OPAMP" else format_value(p.value) + ("Ω" if p.kind == "R" else "F")
+        assert by_ref[p.ref] == f"{p.ref} {want}", p.ref
+    # every node of the netlist is a labelled bus (the wiring is drawn node by node)
+    nodes = {n for ns in netlist.values() for n in ns}
+    assert nodes <= set(texts)
 
 
 def test_ltspice_netlist_carries_its_input_file() -> None:

@@ -1,5 +1,5 @@
 """Analog realization of the pilot model: ARC op-amp synthesis with standard parts, SPICE decks,
-ngspice verification, Monte Carlo, bill of materials and schematic (paper section V).
+ngspice verification, Monte Carlo, bill of materials and schematic of every part (paper section V).
 
 Main entry points: :func:`realize` (model -> :class:`Realization`, options as
 :class:`SynthesisSpec`, :class:`VerificationSpec`, :class:`MonteCarloSpec` and an
@@ -18,7 +18,17 @@ from .files import BOM_COLUMNS, write_realization
 from .montecarlo import MonteCarlo, draw_samples, monte_carlo
 from .ngspice import FakeSpiceRunner, NgspiceRunner, SpiceRun, SpiceRunner, error_lines
 from .opamps import MODEL_KINDS, OPAMPS, ModelKind, OpAmpModel, OpAmpSpec, get_opamp, opamp_subckt
-from .realize import MAX_TRANSIENT_POINTS, LaplaceCheck, Realization, default_input, realize
+from .realize import (
+    MAX_TRANSIENT_POINTS,
+    Decks,
+    DesignAnalysis,
+    LaplaceCheck,
+    Realization,
+    SpiceChecks,
+    Stimulus,
+    default_input,
+    realize,
+)
 from .spec import (
     DELAY_KINDS,
     MAX_DELAY_ORDER,
@@ -39,6 +49,7 @@ from .spice import (
     sanitize_title,
 )
 from .stages import Element, Stage, chain_transfer, stage_transfer
+from .swing import OpAmpLevel, SwingCheck, swing_check
 from .synthesis import as_coeffs, synthesize
 from .target import RationalModel
 from .topologies import Topology, get_topology
@@ -57,8 +68,10 @@ __all__ = [
     "AcComparison",
     "BiasCheck",
     "Deck",
+    "Decks",
     "DelayKind",
     "Design",
+    "DesignAnalysis",
     "Element",
     "FakeSpiceRunner",
     "LaplaceCheck",
@@ -66,6 +79,7 @@ __all__ = [
     "MonteCarlo",
     "MonteCarloSpec",
     "NgspiceRunner",
+    "OpAmpLevel",
     "OpAmpModel",
     "OpAmpSpec",
     "Part",
@@ -73,10 +87,13 @@ __all__ = [
     "Realization",
     "Realized",
     "Sensitivity",
+    "SpiceChecks",
     "SpiceRun",
     "SpiceRunner",
     "SpiceVerification",
     "Stage",
+    "Stimulus",
+    "SwingCheck",
     "SynthesisSpec",
     "Topology",
     "TopologyComparison",
@@ -109,6 +126,7 @@ __all__ = [
     "series_values",
     "snap",
     "stage_transfer",
+    "swing_check",
     "synthesize",
     "verify_spice",
     "write_realization",

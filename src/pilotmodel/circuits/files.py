@@ -75,14 +75,14 @@ def write_realization(
         written.append(name)
 
     r = realization
-    for deck in (r.deck, *r.extra_decks):
+    for deck in r.decks.all:
         for fname, text in deck.files.items():
             put(fname, text)
         put(deck.name, deck.text)
     bom = r.bom_rows()
     put("bom.csv", _csv(list(BOM_COLUMNS), [[row[c] for c in BOM_COLUMNS] for row in bom]))
-    if r.spice is not None:
-        v = r.spice
+    if r.checks.spice is not None:
+        v = r.checks.spice
         put(
             "spice_tran.csv",
             _csv(
@@ -105,8 +105,8 @@ def write_realization(
                     ],
                 ),
             )
-    if r.monte_carlo is not None:
-        m = r.monte_carlo
+    if r.checks.monte_carlo is not None:
+        m = r.checks.monte_carlo
         rows = [
             [i, f"{m.errors[i]:.6g}" if m.errors.size else "", f"{m.errors_analytic[i]:.6g}"]
             for i in range(m.n_runs)

@@ -36,6 +36,7 @@ from .opamps import OpAmpModel
 from .references import exact_output, rational_output
 from .spec import MonteCarloSpec, SynthesisSpec, VerificationSpec
 from .spice import Deck, design_deck, laplace_deck, ltspice_netlist
+from .swing import SwingCheck, swing_check
 from .synthesis import check_time_scale, synthesize, target_of
 from .target import RationalModel, as_rational
 from .verify import SPICE_MAX_STEP, SpiceVerification, nrmse, parse_wrdata, tran_settings, verify_spice
@@ -43,8 +44,12 @@ from .verify import SPICE_MAX_STEP, SpiceVerification, nrmse, parse_wrdata, tran
 __all__ = [
     "MAX_INPUT_VOLTS",
     "MAX_TRANSIENT_POINTS",
+    "Decks",
+    "DesignAnalysis",
     "LaplaceCheck",
     "Realization",
+    "SpiceChecks",
+    "Stimulus",
     "default_input",
     "realize",
     "without_negligible_delay",
@@ -143,7 +148,7 @@ class LaplaceCheck:
     >>> from pilotmodel.model import PilotParams
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> rz = realize(p, SynthesisSpec(delay_order=2))               # runs ngspice
-    >>> lap = rz.laplace
+    >>> lap = rz.checks.laplace
     >>> isinstance(lap, LaplaceCheck), lap.nrmse_exact_delay < 0.01   # s_xfer + a lossless line
     (True, True)
     """
@@ -162,8 +167,135 @@ class LaplaceCheck:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class Stimulus:
+    """The input a realization was built for and verified on.
+
+    Attributes
+    ----------
+    recording : Recording
+        ``u`` on uniform ``t``.
+    label : str
+        Where it came from (``"default: unit step at 0.5 s"``, a file and column).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.signals import Recording
+    >>> t = np.arange(0.0, 1.0, 0.5)
+    >>> Stimulus(recording=Recording(t=t, u=t, y=t), label="ramp").to_dict()
+    {'source': 'ramp', 'n_samples': 2, 'dt': 0.5, 'duration': 0.5}
+    """
+
+    recording: Recording
+    label: str
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``input`` block of summary.json."""
+        t = self.recording.t
+        return {"source": self.label, "n_samples": int(t.size), "dt": float(t[1] - t[0]),
+                "duration": float(t[-1] - t[0])}
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DesignAnalysis:
+    """What is known of a design without running SPICE.
+
+    Attributes
+    ----------
+    delay : DelayChoice
+        The rational delay, why that order, and its error row.
+    delay_table : tuple of DelayErrorRow
+        Error figures (phase at 1, 2, 5 rad/s; step and input max/RMS) of orders 1..8 of the
+        chosen kind, for comparison (empty without a delay).
+    realized : Realized
+        Realized coefficients, poles, gains, delay and their deviation from the target.
+    sensitivity : Sensitivity
+    bias : tuple of BiasCheck
+    comparison : TopologyComparison
+        Every topology that builds the model, side by side.
+    swing : SwingCheck
+        Every op-amp's peak output on the input against its swing, and the noise gains.
+
+    Examples
+    --------
+    >>> m = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+    >>> a = realize(m, SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False)).analysis
+    >>> a.delay.approximation.order, len(a.delay_table), a.swing.within
+    (2, 8, True)
+    """
+
+    delay: DelayChoice
+    delay_table: tuple[DelayErrorRow, ...]
+    realized: Realized
+    sensitivity: Sensitivity
+    bias: tuple[BiasCheck, ...]
+    comparison: TopologyComparison
+    swing: SwingCheck
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Decks:
+    """The SPICE decks of a realization.
+
+    Attributes
+    ----------
+    circuit : Deck
+        ``circuit.cir`` (runs as it is with ``ngspice -b`` in its folder).
+    extra : tuple of Deck
+        ``laplace.cir`` (s_xfer + exact delay) and, on request, the LTspice netlist.
+
+    Examples
+    --------
+    >>> m = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
+    >>> r = realize(m, SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False))
+    >>> [d.name for d in r.decks.all]
+    ['circuit.cir', 'laplace.cir']
+    """
+
+    circuit: Deck
+    extra: tuple[Deck, ...] = ()
+
+    @property
+    def all(self) -> tuple[Deck, ...]:
+        """Every deck, ``circuit`` first."""
+        return (self.circuit, *self.extra)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SpiceChecks:
+    """What the simulations found (each None when it was not run).
+
+    Attributes
+    ----------
+    spice : SpiceVerification or None
+        The circuit in ngspice against the exact and the rational-delay model.
+    laplace : LaplaceCheck or None
+        The paper's Laplace-source realization in ngspice.
+    monte_carlo : MonteCarlo or None
+        The part tolerances drawn, analytic and (with SPICE) in ngspice.
+
+    Examples
+    --------
+    >>> SpiceChecks().to_dict()
+    {'spice': None, 'laplace': None, 'monte_carlo': None}
+    """
+
+    spice: SpiceVerification | None = None
+    laplace: LaplaceCheck | None = None
+    monte_carlo: MonteCarlo | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``spice``, ``laplace`` and ``monte_carlo`` blocks of summary.json."""
+        return {
+            "spice": self.spice.to_dict() if self.spice is not None else None,
+            "laplace": self.laplace.to_dict() if self.laplace is not None else None,
+            "monte_carlo": self.monte_carlo.to_dict() if self.monte_carlo is not None else None,
+        }
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Realization:
-    """Everything about one analog realization of a pilot model.
+    """Everything about one analog realization of a pilot model, as a few typed values.
 
     Attributes
     ----------
@@ -171,27 +303,14 @@ class Realization:
         Stages and parts with their standard values.
     opamp : OpAmpModel
         The op-amp part and its model in the decks (``opamp.kind``: boyle, single-pole, ideal).
-    delay : DelayChoice
-        The rational delay, its error row and the error table of the orders tried.
-    delay_table : tuple of DelayErrorRow
-        Error figures (phase at 1, 2, 5 rad/s; step and input max/RMS) of orders 1..8 of the
-        chosen kind, for comparison.
-    realized : Realized
-        Realized coefficients, poles, gains, delay and their deviation from the target.
-    sensitivity : Sensitivity
-    bias : tuple of BiasCheck
-    comparison : TopologyComparison
-        Every topology side by side: op-amp count, part count, sensitivity, deviation.
-    deck : Deck
-        ``circuit.cir`` (runs as it is with ``ngspice -b`` in its folder).
-    extra_decks : tuple of Deck
-        ``laplace.cir`` (s_xfer + exact delay) and, on request, the LTspice netlist.
-    recording : Recording
-        The input used (``u`` on uniform ``t``); ``input_label`` says where it came from.
-    input_label : str
-    spice : SpiceVerification or None
-    laplace : LaplaceCheck or None
-    monte_carlo : MonteCarlo or None
+    stimulus : Stimulus
+        The input used and where it came from.
+    analysis : DesignAnalysis
+        Delay choice, realized coefficients, sensitivity, bias, topology comparison, levels.
+    decks : Decks
+        The SPICE decks.
+    checks : SpiceChecks
+        The ngspice verification, Laplace-source check and Monte Carlo, where run.
     warnings : tuple of str
 
     Examples
@@ -200,36 +319,34 @@ class Realization:
     >>> r = realize(m, SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False))
     >>> r.opamp.name, r.opamp.kind, r.bom_rows()[1]["reference"], r.t.size
     ('TL072', 'boyle', 'R1', 1001)
+    >>> r.checks.spice is None, r.analysis.realized.response_deviation < 0.01
+    (True, True)
     """
 
     design: Design
     opamp: OpAmpModel
-    delay: DelayChoice
-    realized: Realized
-    sensitivity: Sensitivity
-    bias: tuple[BiasCheck, ...]
-    comparison: TopologyComparison
-    deck: Deck
-    extra_decks: tuple[Deck, ...]
-    recording: Recording
-    input_label: str
-    spice: SpiceVerification | None = None
-    laplace: LaplaceCheck | None = None
-    monte_carlo: MonteCarlo | None = None
+    stimulus: Stimulus
+    analysis: DesignAnalysis
+    decks: Decks
+    checks: SpiceChecks = SpiceChecks()
     warnings: tuple[str, ...] = ()
-    delay_table: tuple[DelayErrorRow, ...] = ()
 
     def _figures(self) -> list[tuple[str, object]]:
-        d, a = self.design, self.delay.approximation
+        d, a = self.design, self.analysis.delay.approximation
+        sw = self.analysis.swing
         rows: list[tuple[str, object]] = [
             ("topology", d.topology), ("op-amps", f"{d.n_opamps} x {self.opamp.name} ({self.opamp.kind})"),
             ("parts", len(d.parts)), ("delay", f"{a.kind} order {a.order}, tau = {a.tau:.5g} s"),
-            ("response deviation", f"{self.realized.response_deviation:.3%}"), ("input", self.input_label)]
-        if self.spice is not None:
-            rows += [("ngspice NRMSE vs rational", f"{self.spice.nrmse_vs_rational:.3%}"),
-                     ("ngspice NRMSE vs exact delay", f"{self.spice.nrmse_vs_exact:.3%}")]
-        if self.monte_carlo is not None:
-            mc = self.monte_carlo
+            ("response deviation", f"{self.analysis.realized.response_deviation:.3%}"),
+            ("input", self.stimulus.label),
+            ("largest op-amp output", f"{sw.worst.peak:.3g} V ({sw.worst.ref}, {sw.worst.ratio:.0%} of "
+                                      f"{sw.worst.swing:g} V swing)")]
+        spice = self.checks.spice
+        if spice is not None:
+            rows += [("ngspice NRMSE vs rational", f"{spice.nrmse_vs_rational:.3%}"),
+                     ("ngspice NRMSE vs exact delay", f"{spice.nrmse_vs_exact:.3%}")]
+        if self.checks.monte_carlo is not None:
+            mc = self.checks.monte_carlo
             rows.append(("Monte Carlo yield", f"{mc.yield_fraction:.1%} of {mc.n_runs} runs"))
         return rows
 
@@ -249,12 +366,12 @@ class Realization:
     @property
     def t(self) -> NDArray[np.float64]:
         """Times of the input, s."""
-        return self.recording.t
+        return self.stimulus.recording.t
 
     @property
     def u(self) -> NDArray[np.float64]:
         """The input samples."""
-        return self.recording.u
+        return self.stimulus.recording.u
 
     def bom_rows(self) -> list[dict[str, str]]:
         """Bill of materials: reference, value (``1.02k``, ``470n``), series, tolerance, dielectric,
@@ -287,10 +404,23 @@ class Realization:
                 )
         return rows
 
+    def _swing_dict(self) -> dict[str, object]:
+        """The levels on the input: predicted (ideal op-amps) and, with SPICE, measured by ngspice."""
+        out = self.analysis.swing.to_dict()
+        spice = self.checks.spice
+        if spice is not None and spice.opamp_peaks:
+            measured = dict(spice.opamp_peaks)
+            rows = out["opamps"]
+            assert isinstance(rows, list)
+            for row in rows:
+                row["spice_peak_v"] = measured.get(str(row["node"]))
+        return out
+
     def summary(self) -> dict[str, object]:
         """The summary.json content: target, design, realized figures and every error figure."""
         d = self.design
         c = d.target
+        an = self.analysis
         target: dict[str, object]
         if isinstance(c, PilotCoeffs):
             try:
@@ -337,20 +467,14 @@ class Realization:
                 "c_tolerance": d.spec.capacitor_tolerance,
                 "dielectric": d.spec.dielectric,
             },
-            "delay": {**self.delay.to_dict(), "orders": [r.to_dict() for r in self.delay_table]},
-            "realized": self.realized.to_dict(),
-            "sensitivity": self.sensitivity.to_dict(),
-            "comparison": self.comparison.to_dict(),
-            "bias_check": [b.to_dict() for b in self.bias],
-            "input": {
-                "source": self.input_label,
-                "n_samples": int(self.t.size),
-                "dt": float(self.t[1] - self.t[0]),
-                "duration": float(self.t[-1] - self.t[0]),
-            },
-            "spice": self.spice.to_dict() if self.spice is not None else None,
-            "laplace": self.laplace.to_dict() if self.laplace is not None else None,
-            "monte_carlo": self.monte_carlo.to_dict() if self.monte_carlo is not None else None,
+            "delay": {**an.delay.to_dict(), "orders": [r.to_dict() for r in an.delay_table]},
+            "realized": an.realized.to_dict(),
+            "sensitivity": an.sensitivity.to_dict(),
+            "comparison": an.comparison.to_dict(),
+            "bias_check": [b.to_dict() for b in an.bias],
+            "swing": self._swing_dict(),
+            "input": self.stimulus.to_dict(),
+            **self.checks.to_dict(),
             "notes": list(d.notes),
             "warnings": list(self.warnings),
         }
@@ -439,8 +563,8 @@ def realize(
     --------
     >>> m = PilotCoeffs(A1=6.4286, A2=7.1429, A3=7.1587, A4=5.2381, tau=0.66667)
     >>> r = realize(m, SynthesisSpec(delay_order=2), verification=VerificationSpec(spice=False))
-    >>> r.design.n_opamps, r.summary()["spice"] is None
-    (6, True)
+    >>> r.design.n_opamps, r.summary()["spice"] is None, r.summary()["swing"]["within_swing"]
+    (6, True, True)
     """
     spec = spec or SynthesisSpec()
     check = verification or VerificationSpec()
@@ -474,7 +598,7 @@ def realize(
         f"synthesizing ({spec.topology}, delay {choice.approximation.kind} "
         f"order {choice.approximation.order})"
     )
-    design = synthesize(c, spec, delay=choice.approximation)
+    design = synthesize(c, spec, delay=choice.approximation, drive=rec)
     real = realized(design)
     sens = sensitivity(design)
     bias = bias_check(design, ops.part, threshold=check.bias_threshold)
@@ -490,6 +614,14 @@ def realize(
             notes.append(msg)
             warnings.warn(msg, PilotModelWarning, stacklevel=2)
     comparison = compare_topologies(c, spec, design)  # the topologies that build this model
+    swing = ops.part.supply - ops.part.headroom if ops.part is not None else 13.5
+    levels = swing_check(design, t, u, swing=swing)
+    for row in levels.rows:
+        if row.ratio > 1.0:
+            msg = (f"{row.ref} ({row.stage}) would reach {row.peak:.3g} V on this input, beyond its "
+                   f"{row.swing:g} V swing: scale the input down")
+            notes.append(msg)
+            warnings.warn(msg, PilotModelWarning, stacklevel=2)
     tran = tran_settings(t)
     deck = design_deck(
         design,
@@ -499,6 +631,7 @@ def realize(
         tran=tran,
         ac=(1e-3, 100.0) if check.ac else None,
         title=f"pilotmodel {design.topology} realization, {ops.name}",
+        probe_opamps=True,
     )
     extra: list[Deck] = []
     ldeck = laplace_deck(design, t=t, u=u, tran=tran) if check.laplace else None
@@ -533,23 +666,21 @@ def realize(
     return Realization(
         design=design,
         opamp=ops,
-        delay=choice,
-        realized=real,
-        sensitivity=sens,
-        bias=bias,
-        comparison=comparison,
-        deck=deck,
-        extra_decks=tuple(extra),
-        recording=rec,
-        input_label=label,
-        spice=ver,
-        laplace=lap,
-        monte_carlo=mc,
+        stimulus=Stimulus(recording=rec, label=label),
+        analysis=DesignAnalysis(
+            delay=choice,
+            delay_table=delay_error_table(
+                c, orders=tuple(range(1, 9)), kind=spec.delay_kind, recording_t=t, recording_u=u
+            )
+            if c.tau > 0
+            else (),
+            realized=real,
+            sensitivity=sens,
+            bias=bias,
+            comparison=comparison,
+            swing=levels,
+        ),
+        decks=Decks(circuit=deck, extra=tuple(extra)),
+        checks=SpiceChecks(spice=ver, laplace=lap, monte_carlo=mc),
         warnings=tuple(notes),
-        delay_table=delay_error_table(
-            c, orders=tuple(range(1, 9)), kind=spec.delay_kind, recording_t=t, recording_u=u
-        )
-        if c.tau > 0
-        else (),
     )
-

@@ -36,6 +36,7 @@ __all__ = [
     "design_deck",
     "laplace_deck",
     "ltspice_netlist",
+    "opamp_probes",
     "sanitize_name",
     "sanitize_title",
     "subckt_text",
@@ -286,6 +287,21 @@ def _supplies(opamp: OpAmpModel) -> str:
     return f".global vcc vee\nVcc vcc 0 DC {_v(v)}\nVee vee 0 DC {_v(-v)}\n"
 
 
+def opamp_probes(design: Design) -> tuple[str, ...]:
+    """The ngspice vector names of the op-amp outputs inside the circuit (``xdut.<node>``), part order.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec, synthesize
+    >>> from pilotmodel.model import PilotParams
+    >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> opamp_probes(synthesize(p, SynthesisSpec(delay_order=2)))[:3]
+    ('xdut.buf', 'xdut.lp', 'xdut.bpn')
+    """
+    nodes = [p.nodes[2] for p in design.parts if p.kind == "OPAMP"]
+    return tuple(f"xdut.{sanitize_name(n, what='node name')}" for n in nodes if n != design.output_node)
+
+
 def _control(tran: TranSettings | None, ac: tuple[float, float] | None, probes: tuple[str, ...]) -> str:
     lines = [".control", "set wr_singlescale", "set wr_vecnames", "option numdgt=12"]
     if tran is not None:
@@ -318,6 +334,7 @@ def design_deck(
     values: Mapping[str, float] | None = None,
     name: str = "circuit.cir",
     load: float = 10e3,
+    probe_opamps: bool = False,
 ) -> Deck:
     """The ngspice deck of ``design`` driven by the samples ``u(t)``.
 
@@ -341,11 +358,14 @@ def design_deck(
         File name of the deck.
     load : float
         Load resistor on the output, Ω.
+    probe_opamps : bool
+        Also write every op-amp's output (``v(xdut.<node>)``, after v(out)) into ``tran.txt``:
+        the levels on the input, measured.
 
     Returns
     -------
     Deck
-        Writes ``tran.txt`` (time, v(in), v(out)) and, with ``ac``, ``ac.txt``.
+        Writes ``tran.txt`` (time, v(in), v(out) [, op-amp outputs]) and, with ``ac``, ``ac.txt``.
 
     Examples
     --------
@@ -381,7 +401,7 @@ def design_deck(
         + subckt_text(design, values=values)
         + drive
         + f"Xdut in out pilot_arc\nRload out 0 {_v(load)}\n"
-        + _control(tran, ac, ("in", "out"))
+        + _control(tran, ac, ("in", "out", *(opamp_probes(design) if probe_opamps else ())))
         + ".end\n"
     )
     spec = DeckSpec(kind="circuit", design=design, t=np.asarray(t, float), u=np.asarray(u, float), tran=tran,

@@ -27,7 +27,9 @@ Conventions (one fixed set; sources name them differently):
   D = s^2 + s/(R2 C1) + (R6/R5)/(R3 R4 C1 C2).
 * ``diff_amp``: in0 -> Rp1 -> p, Rp2 p->0; in1 -> Rn -> n, Rf n->out;
   out = (Rp2/(Rp1+Rp2)) (1 + Rf/Rn) in0 - (Rf/Rn) in1.
-* ``summer``: inverting summer, in_i -> Ri -> n, Rf n->out; out = -sum Rf/Ri in_i.
+* ``summer``: inverting summer, in_i -> Ri_i -> n, Rf n->out; out = -sum Rf/Ri_i in_i.  An
+  input may instead go to the + input (in_j -> Rp_j -> p, optional Rpg p->0, optional Rg n->0):
+  out_j = (1 + Rf (sum 1/Ri + 1/Rg)) (1/Rp_j) / (sum 1/Rp + 1/Rpg) in_j (a summer of either sign).
 * ``inverter``: out = -(Rf/Ri) in0.  ``buffer``: out = in0.
 * ``leadlag``: R1 (and C1, if any) in->n, R2 and C2 n->out, + input grounded:
   H = -(R2/R1) (1 + s R1 C1)/(1 + s R2 C2) (C1 = 0 without it).
@@ -51,6 +53,7 @@ __all__ = [
     "Stage",
     "StageKind",
     "chain_transfer",
+    "internal_transfer",
     "rat_add",
     "rat_mul",
     "stage_transfer",
@@ -264,8 +267,13 @@ def _diff_amp(v: Mapping[str, float]) -> dict[str, list[Rational]]:
 
 
 def _summer(v: Mapping[str, float]) -> dict[str, list[Rational]]:
-    n = sum(1 for k in v if k.startswith("Ri"))
-    return {"out": [(_poly(-v["Rf"] / v[f"Ri{i}"]), _poly(1.0)) for i in range(n)]}
+    idx = sorted({int(k[2:]) for k in v if k[:2] in ("Ri", "Rp") and k[2:].isdigit()})
+    rf = v["Rf"]
+    g_n = sum(1.0 / v[f"Ri{i}"] for i in idx if f"Ri{i}" in v) + (1.0 / v["Rg"] if "Rg" in v else 0.0)
+    g_p = sum(1.0 / v[f"Rp{i}"] for i in idx if f"Rp{i}" in v) + (1.0 / v["Rpg"] if "Rpg" in v else 0.0)
+    noise = 1.0 + rf * g_n  # the non-inverting gain, from node p to the output
+    terms = [-rf / v[f"Ri{i}"] if f"Ri{i}" in v else noise / (v[f"Rp{i}"] * g_p) for i in range(len(idx))]
+    return {"out": [(_poly(g), _poly(1.0)) for g in terms]}
 
 
 def _inverter(v: Mapping[str, float]) -> dict[str, list[Rational]]:
@@ -294,6 +302,32 @@ _FORMULAS = {
     "inverter": _inverter,
     "leadlag": _leadlag,
 }
+
+
+#: Op-amp outputs inside a stage that are not its output ports: stage kind -> local node -> formula
+#: (one term per stage input, as :func:`stage_transfer`).  The all-pass's band-pass op-amp.
+_INTERNAL = {"allpass2": {"bp": lambda v: [_mfb(v)]}}
+
+
+def internal_transfer(stage: Stage) -> dict[str, list[Rational]]:
+    """Transfer to each op-amp output inside ``stage`` that is not an output port (local node -> terms).
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.sections import AllPass2
+    >>> b = AllPass2().build(SynthesisSpec(), np.array([1.0, -9.0, 27.0]), np.array([1.0, 9.0, 27.0]),
+    ...                      label="ap1", src="f", dst="d1")
+    >>> [(k, len(v)) for k, v in internal_transfer(b.stage).items()]     # the band-pass op-amp
+    [('bp', 1)]
+    """
+    forms = _INTERNAL.get(stage.kind, {})
+    if not forms:
+        return {}
+    v = stage.values()
+    for k in [k for k in v if k.endswith("_2") and k[:-2] in v]:
+        v[k[:-2]] += v.pop(k)
+    return {node: f(v) for node, f in forms.items()}
 
 
 def stage_transfer(stage: Stage, values: Mapping[str, float] | None = None) -> dict[str, list[Rational]]:

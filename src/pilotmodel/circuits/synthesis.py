@@ -23,6 +23,7 @@ from ..allpass import DelayApproximation
 from ..delay import choose_delay
 from ..errors import ParameterError, RealizabilityError
 from ..model import PilotCoeffs, TransferModel
+from ..signals import Recording
 from .design import Design, Part, number_parts
 from .sections import allpass_chain, times
 from .sections.summing import inverter
@@ -133,7 +134,11 @@ def _rename_output(stage: Stage, old: str, new: str) -> Stage:
 
 
 def synthesize(
-    model: TransferModel, spec: SynthesisSpec | None = None, *, delay: DelayApproximation | None = None
+    model: TransferModel,
+    spec: SynthesisSpec | None = None,
+    *,
+    delay: DelayApproximation | None = None,
+    drive: Recording | None = None,
 ) -> Design:
     """Synthesize the op-amp circuit of ``model`` with standard part values.
 
@@ -141,13 +146,17 @@ def synthesize(
     ----------
     model : PilotParams, PilotCoeffs or any TransferModel
         (A3 s + A4)/(s^2 + A1 s + A2) e^(-tau s), real or complex poles, A1, A2 > 0 for the
-        paper and state-variable topologies (see :func:`as_coeffs`); any stable num/den with
-        real zeros for the cascade.
+        paper and state-variable topologies (see :func:`as_coeffs`); any stable proper num/den
+        for the cascade (real or complex zeros).
     spec : SynthesisSpec, optional
         Topology, E-series, ranges, delay order/kind (default ``SynthesisSpec()``).
     delay : DelayApproximation, optional
         The rational delay to build; default chosen by
         :func:`pilotmodel.delay.choose_delay` from ``spec.delay_order`` / ``spec.delay_error``.
+    drive : Recording, optional
+        The input the circuit will see: the cascade chooses its section order and gains by the
+        levels on it (:class:`~pilotmodel.circuits.topologies.CascadeTopology`); without, a
+        static scaling.  :func:`~pilotmodel.circuits.realize` passes its input.
 
     Returns
     -------
@@ -181,7 +190,7 @@ def synthesize(
             c, order=spec.delay_order, target=spec.delay_error, kind=spec.delay_kind
         ).approximation
     chain = allpass_chain(spec, delay, FILTER_NODE)
-    filt = get_topology(spec.topology).build(c, spec, want=chain.sign)
+    filt = get_topology(spec.topology).build(c, spec, want=chain.sign, drive=drive)
     stages = [*filt.stages, *chain.stages]
     last = chain.output
     if times(filt.sign, chain.sign) < 0:

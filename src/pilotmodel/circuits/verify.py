@@ -108,7 +108,7 @@ class AcComparison:
     >>> from pilotmodel.model import PilotParams
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> rz = realize(p, SynthesisSpec(delay_order=2))               # runs ngspice
-    >>> ac = rz.spice.ac
+    >>> ac = rz.checks.spice.ac
     >>> isinstance(ac, AcComparison), ac.max_gain_error_db < 0.5
     (True, True)
     """
@@ -160,6 +160,9 @@ class SpiceVerification:
     log : str
     elapsed : float
         ngspice wall time, s.
+    opamp_peaks : tuple of (str, float)
+        (node, max |v|) of each op-amp output ngspice wrote (a deck built with
+        ``probe_opamps=True``; the output node always): the levels measured on the input.
 
     Made by :func:`verify_spice` (example there); :meth:`to_dict` is the ``spice`` block of
     summary.json.
@@ -170,7 +173,7 @@ class SpiceVerification:
     >>> from pilotmodel.model import PilotParams
     >>> p = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> rz = realize(p, SynthesisSpec(delay_order=2))               # runs ngspice
-    >>> v = rz.spice
+    >>> v = rz.checks.spice
     >>> isinstance(v, SpiceVerification), v.y_spice.shape == v.y_exact.shape == v.t.shape
     (True, True)
     >>> v.nrmse_vs_rational < 0.005, v.nrmse_vs_exact < 0.1      # the Padé delay costs the most
@@ -190,6 +193,7 @@ class SpiceVerification:
     deck: Deck
     log: str
     elapsed: float
+    opamp_peaks: tuple[tuple[str, float], ...] = ()
 
     def to_dict(self) -> dict[str, object]:
         """Summary figures (the ``spice`` block of summary.json)."""
@@ -204,6 +208,7 @@ class SpiceVerification:
             "t_stop": float(self.t[-1]),
             "ngspice_seconds": self.elapsed,
             "delay_gap_nrmse": nrmse(self.y_rational, self.y_exact),
+            "opamp_peaks_v": dict(self.opamp_peaks),
         }
         if self.ac is not None:
             out["ac"] = self.ac.to_dict()
@@ -293,8 +298,14 @@ def verify_spice(
             title=title,
         )
     run: SpiceRun = runner.run(deck)
-    tab = parse_wrdata(run.outputs["tran.txt"], what="tran.txt")
+    text = run.outputs["tran.txt"]
+    tab = parse_wrdata(text, what="tran.txt")
     ts, ys = tab[:, 0], tab[:, 2]
+    names = text.split("\n", 1)[0].split()
+    peaks = [("out", float(np.max(np.abs(ys))))]
+    if len(names) == tab.shape[1]:  # v(xdut.<node>) columns of a deck built with probe_opamps
+        peaks += [(n[2:-1].split(".", 1)[-1], float(np.max(np.abs(tab[:, i]))))
+                  for i, n in enumerate(names) if i > 2 and n.startswith("v(") and n.endswith(")")]
     n = round(tran.tstop / tran.tstep) + 1
     grid = np.asarray(np.arange(n) * tran.tstep, dtype=np.float64)
     # ngspice's linearized grid equals ours; interpolate anyway to be robust to a last-point rounding
@@ -347,6 +358,7 @@ def verify_spice(
         deck=deck,
         log=run.log,
         elapsed=run.elapsed,
+        opamp_peaks=tuple(peaks),
     )
 
 

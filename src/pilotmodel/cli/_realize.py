@@ -241,8 +241,8 @@ def run(args: argparse.Namespace) -> int:
         f"{sum(p.kind == 'R' for p in d.parts)} resistors ({d.spec.series}), "
         f"{sum(p.kind == 'C' for p in d.parts)} capacitors ({d.spec.cap_series})"
     )
-    print(f"delay: {d.delay.kind} order {d.delay.order} ({r.delay.reason})")
-    rz = r.realized
+    print(f"delay: {d.delay.kind} order {d.delay.order} ({r.analysis.delay.reason})")
+    rz = r.analysis.realized
     coefficients = ", ".join(
         f"{k} = {v:.5g} ({rz.coefficient_errors[k]:+.2%})" for k, v in rz.coefficients.items()
     )
@@ -250,8 +250,20 @@ def run(args: argparse.Namespace) -> int:
         (f"realized coefficients: {coefficients}; " if coefficients else "realized: ")
         + f"delay {rz.delay:.5g} s; response deviation {rz.response_deviation:.2%}"
     )
-    if r.spice is not None:
-        s = r.spice
+    sw = r.analysis.swing
+    print(
+        f"levels: largest op-amp output {sw.worst.peak:.3g} V ({sw.worst.ref}, {sw.worst.ratio:.0%} of its "
+        f"{sw.worst.swing:g} V swing; input peak {sw.input_peak:.3g} V), largest noise gain "
+        f"{sw.max_noise_gain:.3g}"
+    )
+    measured = dict(r.checks.spice.opamp_peaks) if r.checks.spice is not None else {}
+    for row in sw.rows:
+        ng = f", noise gain {row.noise_gain:.3g}" if row.noise_gain is not None else ""
+        ms = f", ngspice {measured[row.node]:.4g} V" if row.node in measured else ""
+        print(f"  {row.ref:4s} {row.stage:7s} {row.node:9s} peak {row.peak:8.4g} V / {row.swing:g} V "
+              f"({row.ratio:6.1%}){ms}{ng}")
+    if r.checks.spice is not None:
+        s = r.checks.spice
         print(
             f"ngspice: NRMSE vs rational-delay model {s.nrmse_vs_rational:.3%}, vs exact delay "
             f"{s.nrmse_vs_exact:.3%} (of the output's range {float(np.ptp(s.y_exact)):.4g})"
@@ -262,8 +274,8 @@ def run(args: argparse.Namespace) -> int:
                 f"gain {s.ac.max_gain_error_db:.3g} dB, "
                 f"phase {s.ac.max_phase_error_deg:.3g} deg vs the rational model"
             )
-    if r.monte_carlo is not None:
-        m = r.monte_carlo
+    if r.checks.monte_carlo is not None:
+        m = r.checks.monte_carlo
         print(f"Monte Carlo: {m.n_runs} runs, yield {m.yield_fraction:.1%} at NRMSE <= {m.limit:g}")
     print(f"wrote {args.out}/: {', '.join(summary['files'])}")
     return 0

@@ -213,12 +213,13 @@ def run_circuit(model: PilotModel, recording: Recording, *, series: str = "E96",
     design = real.design
     n_r = sum(p.kind == "R" for p in design.parts)
     n_c = sum(p.kind == "C" for p in design.parts)
-    approx = real.delay.approximation
+    approx = real.analysis.delay.approximation
     fig: dict[str, Any] = {}
     t = real.t
     curves: dict[str, Any] = {"t": np.asarray(t), "spice": None}
-    if real.spice is not None:
-        v = real.spice
+    checks = real.checks
+    if checks.spice is not None:
+        v = checks.spice
         fig.update(spice_nrmse_vs_rational_percent=_percent(v.nrmse_vs_rational),
                    spice_nrmse_vs_exact_percent=_percent(v.nrmse_vs_exact),
                    spice_max_abs_vs_rational=float(v.max_abs_vs_rational),
@@ -231,13 +232,13 @@ def run_circuit(model: PilotModel, recording: Recording, *, series: str = "E96",
             curves["ac_omega"] = 2.0 * np.pi * np.asarray(v.ac.f_hz)
             curves["ac_spice"] = np.asarray(v.ac.h_spice)
             curves["ac_model"] = np.asarray(v.ac.h_rational)
-    if real.laplace is not None:
-        fig.update(laplace_nrmse_vs_exact_percent=_percent(real.laplace.nrmse_exact_delay),
-                   laplace_nrmse_vs_rational_percent=_percent(real.laplace.nrmse_rational_delay))
+    if checks.laplace is not None:
+        fig.update(laplace_nrmse_vs_exact_percent=_percent(checks.laplace.nrmse_exact_delay),
+                   laplace_nrmse_vs_rational_percent=_percent(checks.laplace.nrmse_rational_delay))
     mc_errors = None
     mc_limit = None
-    if real.monte_carlo is not None and real.monte_carlo.errors.size:
-        m = real.monte_carlo
+    if checks.monte_carlo is not None and checks.monte_carlo.errors.size:
+        m = checks.monte_carlo
         e = np.asarray(m.errors, dtype=float)
         fig.update(monte_carlo_runs=int(m.n_runs), monte_carlo_yield_percent=_percent(m.yield_fraction),
                    monte_carlo_limit_percent=_percent(m.limit),

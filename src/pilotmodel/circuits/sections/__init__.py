@@ -14,6 +14,8 @@ SallenKeyLowPass   k w2 / (s^2 + bw s + w2), 0 < k <= 1         sk_lp    +1
 MfbBandPass        b s / (s^2 + bw s + w2), b > 0               mfb_bp   -1
 AllPass1           (p - s) / (p + s)                            allpass1 +1
 AllPass2           (s^2 - a s + b) / (s^2 + a s + b)            allpass2 -1
+TowThomasBiquad    (n2 s^2 + n1 s + n0) / (s^2 + A1 s + A2)     tow_thomas derived
+                   (+ its summer; complex zeros included)
 ================== ============================================ ======== =====
 
 The summing stages (buffer, inverting summer, difference amplifier, inverter) that join the
@@ -34,6 +36,7 @@ from __future__ import annotations
 from .allpass import AllPass1, AllPass2, allpass_chain
 from .bandpass import MfbBandPass
 from .base import Section, SectionBuild, Sign, sign_of, times
+from .biquad import TowThomasBiquad
 from .lowpass import SallenKeyLowPass
 
 __all__ = [
@@ -44,6 +47,7 @@ __all__ = [
     "Section",
     "SectionBuild",
     "Sign",
+    "TowThomasBiquad",
     "allpass_chain",
     "sign_of",
     "times",

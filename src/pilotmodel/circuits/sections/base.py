@@ -52,6 +52,11 @@ class SectionBuild:
         The stage's output is ``sign * num/den`` times its input (ideal op-amps).
     in_range : bool
         False when no values inside the resistor range were found (the closest are used).
+    more : tuple of Stage
+        Further stages of a section built from more than one (a biquad and its summer); the
+        last one drives the section's output.
+    notes : tuple of str
+        Remarks of the design (values outside the resistor range).
 
     Examples
     --------
@@ -67,6 +72,13 @@ class SectionBuild:
     stage: Stage
     sign: Sign
     in_range: bool = True
+    more: tuple[Stage, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    @property
+    def stages(self) -> tuple[Stage, ...]:
+        """The section's stages in signal order: :attr:`stage`, then :attr:`more` (a biquad's summer)."""
+        return (self.stage, *self.more)
 
 
 class Section(Protocol):

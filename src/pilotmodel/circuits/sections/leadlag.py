@@ -2,8 +2,11 @@
 
 Input impedance R1 (|| C1 for a lead-lag), feedback R2 || C2:
 H = -(R2/R1) (1 + s R1 C1)/(1 + s R2 C2) = -(C1/C2) (s + z)/(s + p), z = 1/(R1 C1), p = 1/(R2 C2);
-without C1 (a lag) H = -(1/(R1 C2)) / (s + p).  Inverting (sign -1); the section's gain is what
-its part values give (the cascade's gain stage sets the total).
+without C1 (a lag) H = -(1/(R1 C2)) / (s + p).  Inverting (sign -1).  The gain: the factor's
+DC gain |num(0)/den(0)| is the target, met to the snapping for a lag (R1 = R2 / gain) and to the
+capacitor lattice for a lead-lag (its gain R2/R1 = (C1/C2) z/p moves with the capacitor ratio;
+the zero and the pole come first); the cascade measures what the part values give and sets the
+rest downstream.
 """
 
 from __future__ import annotations
@@ -68,11 +71,13 @@ class LeadLag:
             z = float(n[1] / n[0])
             c1, c2 = np.meshgrid(caps, caps, indexing="ij")
 
+            dc = abs(float(n[1])) / p  # the wanted DC gain R2/R1
+
             def realized(v: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
                 zz = 1.0 / (v["R1"] * v["C1"])
                 pp = 1.0 / (v["R2"] * v["C2"])
-                # the gain is free (the cascade's gain stage sets the total), but stay near z/p
-                gain = np.abs(np.log(v["R2"] / v["R1"] * p / z))
+                # the gain is soft (the cascade measures it and sets the rest downstream): near dc
+                gain = np.abs(np.log(v["R2"] / v["R1"] / dc))
                 return np.maximum.reduce([_rel(zz, z), _rel(pp, p), 1e-3 * gain])
 
             ideal = {"R1": 1.0 / (z * c1), "R2": 1.0 / (p * c2)}
@@ -91,7 +96,8 @@ class LeadLag:
                 return _rel(1.0 / (v["R2"] * v["C2"]), p)
 
             r2 = 1.0 / (p * caps)
-            ch = _pick(spec, {"C2": caps}, {"R1": r2, "R2": r2}, realized_lag, what)
+            dc_lag = abs(float(n[0])) / p  # the wanted DC gain R2/R1
+            ch = _pick(spec, {"C2": caps}, {"R1": r2 / dc_lag, "R2": r2}, realized_lag, what)
             els = [
                 element("R1", ("in0", "n"), ch),
                 element("R2", ("n", "out"), ch),

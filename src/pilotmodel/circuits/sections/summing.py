@@ -6,7 +6,9 @@ ratio of series values misses the gain by more than 0.2 %); see :func:`gain_pair
 * ``buffer``: out = in0 (sign +1);
 * ``summer``: out = -g (in0 + in1 + …);
 * ``diff_amp``: out = g in0 - g in1 (divider Rp2/(Rp1 + Rp2) = g/(1 + g) on the + input);
-* ``inverter``: out = -in0.
+* ``inverter``: out = -in0;
+* ``weighted_summer``: out = sum g_i in_i with gains of either sign (a negative gain through the
+  inverting input, one positive gain through the + input and its divider).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from ..spec import SynthesisSpec
 from ..stages import Element, Stage
 from ._elements import element, feedback, opamp
 
-__all__ = ["buffer", "diff_amp", "gain_pair", "inverter", "summer"]
+__all__ = ["buffer", "diff_amp", "gain_pair", "inverter", "summer", "weighted_summer"]
 
 
 def gain_pair(spec: SynthesisSpec, gain: float) -> tuple[float, tuple[float, ...]]:
@@ -156,3 +158,65 @@ def inverter(spec: SynthesisSpec, src: str, dst: str) -> Stage:
         ),
         purpose="unity inverter (sign)",
     )
+
+
+def _parts(spec: SynthesisSpec, ideal: float) -> tuple[float, ...]:
+    """One standard value for ``ideal``, or a series pair when one misses it by more than 0.2 %."""
+    one = snap(ideal, spec.series)
+    if spec.series_pairs and abs(one / ideal - 1.0) > _PAIR_THRESHOLD:
+        a, b = _pair_array(np.array([ideal]), spec.series)
+        if abs((a[0] + b[0]) / ideal - 1.0) < abs(one / ideal - 1.0):
+            return float(a[0]), float(b[0])
+    return (one,)
+
+
+def weighted_summer(
+    spec: SynthesisSpec, label: str, terms: tuple[tuple[str, float], ...], dst: str, purpose: str
+) -> Stage:
+    """Summer ``dst = sum g_i * node_i`` for ``terms = ((node_i, g_i), ...)``, g_i of either sign.
+
+    Negative gains go to the inverting input (Ri_i = Rf/|g_i|), at most one positive gain to
+    the + input: through a divider Rp/Rpg when it is below the noise gain 1 + sum |g_i|, else
+    straight (Rp only) with Rg from the summing node to ground raising the noise gain to it.
+    Rf is the series value in the resistor range that keeps every input resistor in range and
+    closest to the unit resistor.
+
+    Examples
+    --------
+    >>> from pilotmodel.circuits import SynthesisSpec
+    >>> from pilotmodel.circuits.stages import stage_transfer
+    >>> st = weighted_summer(SynthesisSpec(), "s", (("a", -1.0), ("b", -0.5), ("c", 2.0)), "y", "sum")
+    >>> [round(float(n[0]), 3) for n, _ in stage_transfer(st)["out"]]
+    [-1.0, -0.5, 2.0]
+    """
+    pos = [(i, g) for i, (_, g) in enumerate(terms) if g > 0]
+    if len(pos) > 1 or any(g == 0 or not math.isfinite(g) for _, g in terms):
+        raise ValueError(f"weighted summer {label}: nonzero finite gains, at most one positive, got {terms}")
+    neg = [abs(g) for _, g in terms if g < 0]
+    lo, hi = spec.r_min, spec.r_max
+    u = spec.unit_resistor
+    cands = [r for r in series_values(spec.series, lo, hi)
+             if all(lo <= r / g <= hi for g in neg)] or [snap(u, spec.series)]
+    rf = min(cands, key=lambda r: abs(math.log(r / u)))
+    els: list[Element] = []
+    for i, (_, g) in enumerate(terms):
+        if g < 0:
+            els += feedback(f"Ri{i}", (f"in{i}", "n"), _parts(spec, rf / abs(g)), rf / abs(g))
+    noise = 1.0 + sum(neg)
+    plus = "0"
+    if pos:
+        (j, gp), = pos
+        plus = "p"
+        if gp <= noise * (1.0 - 1e-9):
+            k = gp / noise  # divider Rpg/(Rp + Rpg)
+            els += feedback(f"Rp{j}", (f"in{j}", "p"), _parts(spec, u), u)
+            rpg = u * k / (1.0 - k)
+            els += feedback("Rpg", ("p", "0"), _parts(spec, rpg), rpg)
+        else:
+            els.append(element(f"Rp{j}", (f"in{j}", "p"), value=snap(u, spec.series)))
+            if gp > noise * (1.0 + 1e-9):
+                rg = rf / (gp - noise)
+                els += feedback("Rg", ("n", "0"), _parts(spec, rg), rg)
+    els += [element("Rf", ("n", "out"), value=rf), opamp("U1", (plus, "n", "out"))]
+    return Stage(label=label, kind="summer", inputs=tuple(n for n, _ in terms), outputs={"out": dst},
+                 elements=tuple(els), purpose=purpose)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
 from ...model import TransferModel
+from ...signals import Recording
 from ..sections.base import Sign
 from ..spec import SynthesisSpec, TopologyName
 from ..stages import Stage
@@ -69,9 +70,15 @@ class Topology(Protocol):
     #: The name users give (``SynthesisSpec.topology``).
     name: ClassVar[TopologyName]
 
-    def build(self, target: TransferModel, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
+    def build(
+        self, target: TransferModel, spec: SynthesisSpec, *, want: Sign, drive: Recording | None = None
+    ) -> FilterBuild:
         """The stages realizing ``±F(s)`` of ``target`` (its num/den; tau is the delay chain's) from
         ``in`` to ``f``.
+
+        ``drive`` is the input the circuit will see: a topology with a choice of section order
+        or gain distribution makes it by the levels on that input (the cascade); the others
+        ignore it.
 
         Raises
         ------

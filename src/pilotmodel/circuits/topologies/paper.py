@@ -22,6 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from ...model import TransferModel
+from ...signals import Recording
 from ..sections import MfbBandPass, SallenKeyLowPass, Sign, sign_of, times
 from ..sections.summing import buffer, diff_amp, summer
 from ..spec import SynthesisSpec, TopologyName
@@ -50,7 +51,9 @@ class PaperTopology:
 
     name: ClassVar[TopologyName] = "paper"
 
-    def build(self, target: TransferModel, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
+    def build(
+        self, target: TransferModel, spec: SynthesisSpec, *, want: Sign, drive: Recording | None = None
+    ) -> FilterBuild:
         """See :class:`~pilotmodel.circuits.topologies.Topology` (``target`` of the second-order form)."""
         c = as_coeffs(target)
         K = c.A4 / c.A2

@@ -15,92 +15,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ...model import PilotCoeffs, TransferModel
-from ..designers import design_tow_thomas
-from ..sections import Sign, sign_of
-from ..sections._elements import element, opamp, with_pairs
-from ..sections.summing import buffer, summer
+from ...model import TransferModel
+from ...signals import Recording
+from ..sections import Sign
+from ..sections.biquad import biquad_section
+from ..sections.summing import buffer
 from ..spec import SynthesisSpec, TopologyName
-from ..stages import Stage
 from ..target import as_coeffs
 from .base import FILTER_NODE, FilterBuild
 
-__all__ = ["StateVariableTopology", "biquad_section"]
-
-
-def biquad_section(
-    c: PilotCoeffs,
-    spec: SynthesisSpec,
-    *,
-    want: Sign,
-    src: str,
-    dst: str,
-    label: str = "tt",
-    summer_label: str = "sum",
-    prefix: str = "",
-) -> tuple[tuple[Stage, Stage], Sign, tuple[str, ...]]:
-    """Tow-Thomas biquad ``label`` reading ``src`` and its summer ``summer_label`` driving ``dst``.
-
-    Realizes ``±(A3 s + A4)/(s^2 + A1 s + A2)`` of ``c`` (its tau is ignored); the biquad's
-    outputs are the nodes ``{prefix}bpn``, ``{prefix}lp`` and ``{prefix}lpn``.
-
-    Returns
-    -------
-    stages : (Stage, Stage)
-        The biquad and the summer.
-    sign : {1, -1}
-        ``dst`` carries ``sign * (A3 s + A4)/(...)`` times ``src``.
-    notes : tuple of str
-
-    Examples
-    --------
-    >>> from pilotmodel.circuits import SynthesisSpec
-    >>> (tt, sm), sign, notes = biquad_section(PilotCoeffs(A1=2.0, A2=9.0, A3=0.0, A4=9.0), SynthesisSpec(),
-    ...                                        want=-1, src="x", dst="y", label="s1", summer_label="s1sum",
-    ...                                        prefix="s1_")
-    >>> tt.outputs, sm.inputs, sign
-    ({'bp': 's1_bpn', 'lp': 's1_lp', 'lpn': 's1_lpn'}, ('s1_lp',), -1)
-    """
-    notes: list[str] = []
-    ch = design_tow_thomas(spec, c=c)
-    if not ch.in_range:
-        notes.append("Tow-Thomas biquad: no values inside the resistor range; closest used")
-    u = spec.unit_resistor
-    bpn, lp, lpn = f"{prefix}bpn", f"{prefix}lp", f"{prefix}lpn"
-    tt = Stage(
-        label=label,
-        kind="tow_thomas",
-        inputs=(src,),
-        outputs={"bp": bpn, "lp": lp, "lpn": lpn},
-        elements=with_pairs(
-            (
-                element("R1", ("in0", "n1"), ch),
-                element("R2", ("n1", "bp"), ch),
-                element("C1", ("n1", "bp"), ch),
-                element("R4", ("lpn", "n1"), ch),
-                opamp("U1", ("0", "n1", "bp")),
-                element("R3", ("bp", "n2"), ch),
-                element("C2", ("n2", "lp"), ch),
-                opamp("U2", ("0", "n2", "lp")),
-                element("R5", ("lp", "n3"), value=u),
-                element("R6", ("n3", "lpn"), value=u),
-                opamp("U3", ("0", "n3", "lpn")),
-            ),
-            ch,
-        ),
-        purpose="Tow-Thomas state-variable biquad: BP and LP share one denominator",
-    )
-    sign: Sign
-    if c.A3 != 0.0 and c.A4 != 0.0:
-        sign = sign_of(c.A3)
-        inputs: tuple[str, ...] = (bpn, lpn if sign_of(c.A3) == sign_of(c.A4) else lp)
-    elif c.A3 != 0.0:
-        sign, inputs = sign_of(c.A3), (bpn,)
-    else:
-        sign = want
-        inputs = (lpn,) if sign_of(c.A4) == want else (lp,)
-    sm = summer(spec, summer_label, inputs, 1.0, dst, "inverting summer of BP and LP outputs")
-    return (tt, sm), sign, tuple(notes)
+__all__ = ["StateVariableTopology"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,7 +43,9 @@ class StateVariableTopology:
 
     name: ClassVar[TopologyName] = "state-variable"
 
-    def build(self, target: TransferModel, spec: SynthesisSpec, *, want: Sign) -> FilterBuild:
+    def build(
+        self, target: TransferModel, spec: SynthesisSpec, *, want: Sign, drive: Recording | None = None
+    ) -> FilterBuild:
         """See :class:`~pilotmodel.circuits.topologies.Topology` (``target`` of the second-order form)."""
         c = as_coeffs(target)
         (tt, sm), sign, notes = biquad_section(c, spec, want=want, src="buf", dst=FILTER_NODE)
