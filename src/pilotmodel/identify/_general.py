@@ -696,7 +696,7 @@ def _clip_start(vals: dict[str, float], free: tuple[str, ...], lo: NDArray[np.fl
 
 
 #: Coarse-stage optima within this many noise variances of the best are refined on every sample.
-POLISH_WITHIN = 10.0
+POLISH_WITHIN = 4.0
 
 #: ... at most this many.
 POLISH_MAX = 2

@@ -225,8 +225,15 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
     if coarse and stage:
         top = min(r.cost for r in stage)
         s2c = top / max(sum(p.n for p in cpreps) - lay.n, 1)
-        near = sorted((r for r in stage if r.cost <= top + POLISH_CHI2 * CHI2_95 * s2c), key=lambda r: r.cost)
-        stage = [refine(preps, lay, r.x, bounds, tol=POLISH_TOL) for r in near[:POLISH_N]]
+        near: list[Refined] = []
+        for r in sorted(stage, key=lambda r: r.cost):
+            if r.cost > top + POLISH_CHI2 * CHI2_95 * s2c or len(near) == POLISH_N:
+                break
+            th = _ordered(lay.shared(r.x), np.zeros((5, 5)), spec)[0]
+            if not any(all(abs(th[k] - o[k]) <= 2e-2 * max(abs(o[k]), 1e-3) for k in NAMES) for o in
+                       (_ordered(lay.shared(q.x), np.zeros((5, 5)), spec)[0] for q in near)):
+                near.append(r)    # one refinement per basin
+        stage = [refine(preps, lay, r.x, bounds, tol=POLISH_TOL) for r in near]
     for res in stage:
         sols.append(res)
         if best is None or res.cost < best.cost:
@@ -723,8 +730,10 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
 
 
 #: Coarse-stage optima whose cost is within this many chi2_1(0.95) noise variances of the best
-#: are refined on every sample (rival optima that could widen the intervals are among them) ...
-POLISH_CHI2 = 3.0
+#: are refined on every sample: rival optima that could widen the intervals are among them (a
+#: cost difference grows with the samples, so a rival within chi2_1(0.95) on every sample is
+#: within about 1/q of it on every q-th) ...
+POLISH_CHI2 = 1.0
 
 #: ... at most this many.
 POLISH_N = 3
