@@ -8,7 +8,8 @@ the hidden truth (remnant on, a few trials), writes the recordings, fits the
 model to them, checks the state-space realization against the ideal transfer
 function, synthesizes the ARC circuit with E-series parts, verifies it in
 ngspice with a macromodel op-amp, and writes ``report.html`` and
-``results.json``, with the recovered parameters against the truth.
+``results.json``, with the recovered parameters against the truth and the model-selection
+table (the paper's two forms fitted to all trials but the last, validated on the last).
 """
 
 from __future__ import annotations
@@ -200,7 +201,9 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
         "second_disturbance_ft": float(spec.second_disturbance_ft),
         "recordings": [str(p.relative_to(out)) for p in paths],
     }
-    report = make_report(recordings, spec=rspec, truth=spec.pilot,
+    # the model-selection table: the structures fitted to all trials but the last, validated on the last
+    held_out = range(len(recordings) - 1) if len(recordings) > 1 else None
+    report = make_report(recordings, spec=rspec, truth=spec.pilot, compare_on=held_out,
                          progress=lambda done, total, message="": say(message),
                          extra={"demo": demo_info},
                          meta=(("flight tests", f"JSBSim {xspec.aircraft}"),

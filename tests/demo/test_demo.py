@@ -20,7 +20,8 @@ pytestmark = [pytest.mark.jsbsim, pytest.mark.ngspice, pytest.mark.slow]
 
 #: Identification tolerances of the project (relative for K..T3, seconds for tau).
 TOL = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T3": 0.15, "tau": 0.03}
-SECTIONS = ["summary", "recording", "fit", "parameters", "state-space", "bode", "circuit", "trials"]
+SECTIONS = ["summary", "recording", "fit", "parameters", "model-selection", "state-space", "bode", "circuit",
+            "trials"]
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +54,7 @@ def test_recovered_parameters_within_tolerance(demo: tuple[Path, str, str]) -> N
         err = est - TRUTH[k] if k == "tau" else (est - TRUTH[k]) / TRUTH[k]
         assert abs(err) <= tol, (k, est)
     assert results["recovery_within_tolerance"] is True
-    assert results["pipeline"] == ["recordings", "identification", "per-trial fits",
+    assert results["pipeline"] == ["recordings", "identification", "per-trial fits", "model selection",
                                    "state-space verification", "ARC synthesis", "ngspice verification"]
     # the circuit meets the analog realization's target against the same rational delay (1 % of range)
     assert results["circuit"]["spice_nrmse_vs_rational_percent"] <= 1.0
@@ -77,6 +78,22 @@ def test_report_page_sections_figures_and_numbers(demo: tuple[Path, str, str]) -
         assert (out / "circuit" / name).stat().st_size > 0
     for name in ("trial_01.csv", "trial_02.csv", "trial_03.csv", "truth.json"):
         assert (out / "recordings" / name).stat().st_size > 0
+
+
+def test_report_has_the_model_selection_table_and_names_the_paper_s_signals(demo: tuple[Path, str, str],
+                                                                            ) -> None:
+    out, _, _ = demo
+    results = json.loads((out / "results.json").read_text())
+    sel = results["model_selection"]
+    # the paper's two forms, fitted to the first two trials and validated on the third
+    assert [r["structure"] for r in sel["rows"]] == ["paper", "coeffs"]
+    assert sel["identification"] == ["trial_01.csv", "trial_02.csv"] and sel["validation"] == ["trial_03.csv"]
+    assert all(r["vaf_validation"] > 90.0 for r in sel["rows"])
+    # step trials: no multisine forcing, so no measured frequency response, and the page says why
+    assert sel["frf"] is None and "No measured points" in (out / "report.html").read_text(encoding="utf-8")
+    # the paper's protocol keeps the paper's names
+    names = {(r["input_name"], r["output_name"]) for r in results["recordings"]}
+    assert names == {("altitude deviation", "yoke")}
 
 
 @pytest.mark.chromium

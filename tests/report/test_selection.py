@@ -3,6 +3,7 @@ frequency response) and the signals named after the recording's own columns."""
 
 from __future__ import annotations
 
+import dataclasses
 import html as html_lib
 import json
 import re
@@ -15,6 +16,7 @@ from scipy import signal
 from pilotmodel.identify.compare import compare
 from pilotmodel.model import get_structure
 from pilotmodel.report.check import check_report, read_page
+from pilotmodel.report.facts import ModelSelection
 from pilotmodel.report.names import SignalNames, split_unit
 from pilotmodel.report.pipeline import ReportSpec, make_report, write_report
 from pilotmodel.signals import Provenance, Recording
@@ -74,6 +76,15 @@ def test_the_table_is_compare_s_own(tracking: tuple[Recording, object, Path]) ->
     assert prec["omega_nm"]["value"] == pytest.approx(12.0, rel=0.02)
     assert prec["tau"]["value"] == pytest.approx(0.22, abs=0.005)
     assert sel["rows"][1]["median_db"] < 0.5 < sel["rows"][0]["median_db"]
+    # a "measured response" at one or two lines is no multisine (a step trial's spectrum can show one):
+    # not drawn, no median miss against it, and the reason does not cite it
+    assert ref.frf is not None and "median miss of the measured" in ref.reason
+    few = dataclasses.replace(ref, frf=dataclasses.replace(ref.frf, omega=ref.frf.omega[:2], H=ref.frf.H[:2],
+                                                           var=ref.frf.var[:2], bins=ref.frf.bins[:2]))
+    facts = ModelSelection.of(few)
+    assert facts.frf is None and facts.frf_note is not None
+    assert all(r.median_db is None for r in facts.rows)
+    assert facts.reason == ref.reason.split("; median miss")[0]
 
 
 def test_the_measured_points_are_the_true_response(tracking: tuple[Recording, object, Path]) -> None:
@@ -176,3 +187,26 @@ def test_cli_report_structures_option(tmp_path: Path, cli) -> None:  # type: ign
              "--json", "--out", tmp_path / "none"])
     assert r.rc == 0, r.err
     assert "model_selection" not in json.loads(r.out)
+
+
+@pytest.mark.jsbsim
+def test_a_tracking_recording_from_the_simulator_is_not_drawn_as_altitude_and_yoke(tmp_path: Path,
+                                                                                   cli) -> None:  # type: ignore[no-untyped-def]
+    # a pitch-tracking run carries an altitude_dev_ft (and a yoke) channel, but its input is the tracking
+    # error: the report used to draw that channel as "altitude deviation" and call the output "yoke"
+    r = cli(["experiment", "--task", "tracking", "--trials", "1", "--window", "20.48", "--run-in", "4",
+             "--tracking-rate", "50", "--sines", "6", "--quiet", "--out", tmp_path / "rec"])
+    assert r.rc == 0, r.err
+    r = cli(["report", tmp_path / "rec" / "track01.csv", "--structures", "paper", "--no-trials", "--quiet",
+             "--out", tmp_path / "out"])
+    assert r.rc == 0, r.err
+    html = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    rec = results["recordings"][0]
+    names = (rec["input_name"], rec["output_name"])
+    assert names in {("e", "u"), ("input", "output")} and rec["paper_protocol"] is False
+    captions = html_lib.unescape(" ".join(re.findall(r"<figcaption>(.*?)</figcaption>", html, flags=re.S)))
+    assert f"The pilot's input ({names[0]}) and output ({names[1]}) against time" in captions
+    text = re.sub(r'src="data:[^"]*"', "", html).lower()
+    assert "altitude" not in text and "yoke" not in text and "fig. 6" not in text
+    assert check_report(html, results) == []

@@ -36,6 +36,7 @@ from ..simulation import Verification
 from .names import SignalNames
 
 __all__ = [
+    "MIN_FRF_POINTS",
     "NO_FRF_REASON",
     "PARAM_NAMES",
     "RECOVERY_TOLERANCE",
@@ -635,6 +636,10 @@ class SelectionRow:
                 "warnings": list(self.warnings)}
 
 
+#: Fewest forcing frequencies a measured frequency response is shown with: a multisine has several
+#: sines; one or two "lines" in the input's spectrum of a step trial are not forcing.
+MIN_FRF_POINTS = 3
+
 #: Why a Bode figure has no measured points (no multisine forcing found in the recordings).
 NO_FRF_REASON = ("the recordings have no multisine forcing (no line in the input's spectrum on whole "
                  "periods of the record, as in the paper's step trials), so there is no measured frequency "
@@ -682,7 +687,19 @@ class ModelSelection:
     @classmethod
     def of(cls, comparison: Comparison, *, signals: SignalNames | None = None,
            identification: Sequence[str] = (), validation: Sequence[str] = ()) -> ModelSelection:
-        """The facts of a comparison (every number read from its rows' :class:`FitResult`)."""
+        """The facts of a comparison (every number read from its rows' :class:`FitResult`).
+
+        A measured response at fewer than :data:`MIN_FRF_POINTS` frequencies (no multisine) is not
+        shown: the rows' median |ΔH| against it are left out, and so is that clause of the reason.
+        """
+        frf = comparison.frf
+        reason = comparison.reason
+        if frf is not None and frf.omega.size < MIN_FRF_POINTS:
+            best = next((r for r in comparison.rows if r.structure == comparison.chosen), None)
+            if best is not None and best.median_db is not None:
+                reason = reason.replace(f"; median miss of the measured frequency response "
+                                        f"{best.median_db:.2f} dB", "")
+            frf = None
         rows = []
         for r in comparison.rows:
             res = r.result
@@ -693,7 +710,7 @@ class ModelSelection:
                 ests.append(ParamEstimate(name=k, value=float(res.values[k]),
                                           std=None if std is None else float(std),
                                           ci95=None if ci is None else (float(ci[0]), float(ci[1]))))
-            vv, md = r.vaf_validation, r.median_db
+            vv, md = r.vaf_validation, (r.median_db if frf is not None else None)
             rows.append(SelectionRow(structure=r.structure, model=res.params, params=tuple(ests),
                                      loglik=float(res.loglik), aic=float(res.aic), bic=float(res.bic),
                                      n_params=int(res.n_params), vaf=float(res.vaf),
@@ -701,10 +718,9 @@ class ModelSelection:
                                      median_db=None if md is None else float(md),
                                      warnings=tuple(str(w) for w in res.warnings),
                                      formula=get_structure(r.structure).formula))
-        frf = comparison.frf
         if frf is not None and signals is not None:
             frf = replace(frf, input_name=signals.input, output_name=signals.output)
-        return cls(rows=tuple(rows), chosen=comparison.chosen, reason=comparison.reason, frf=frf,
+        return cls(rows=tuple(rows), chosen=comparison.chosen, reason=reason, frf=frf,
                    n_identification=comparison.n_identification, n_validation=comparison.n_validation,
                    identification=tuple(identification), validation=tuple(validation))
 
