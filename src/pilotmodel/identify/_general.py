@@ -7,11 +7,18 @@ terms (output offset, the free modes of the state at t0) enter linearly; the lea
 cost of every (denominator, whole-sample delay) pair follows from inner products of the
 exact regressors (:mod:`._basis`) shifted by the delay: tail sums for the regressors
 themselves, FFT correlations with the output and the modes.  The delay makes the cost
-multimodal in tau; the grid sees every basin.  Step 2: the best grid points of the distinct
-delay and frequency basins seed a bounded refinement of the structure's parameters with the
-nuisance terms projected out at every evaluation (variable projection), the model simulated
-exactly with the fractional delay (:func:`pilotmodel.simulation.simulate_tf`).  Step 3:
-covariance from the projected Jacobian, sandwich form under an AR model of the residuals.
+multimodal in tau; the grid sees every basin.  The denominators are evaluated as a stack
+(:func:`_grid_cost_batch`), on every q-th sample where the recording is finely sampled
+(:data:`GRID_STEP`).  Step 2: the best grid points of the distinct delay and frequency basins
+seed a bounded refinement of the structure's parameters with the nuisance terms projected out
+at every evaluation (variable projection), the model output ``sum_i c_i s^i/D e^(-tau s) [v]``
+from the exact delayed regressors of the denominator (:mod:`._basis`: the project's
+discretization, the fractional delay read by a partial step, as
+:func:`pilotmodel.simulation.simulate_tf` does); the numerator's columns of the Jacobian are
+closed-form, the denominator's and the delay's differences (Kaufman's projected form during the
+steps).  The seeds are refined first on the coarse samples, then the best basins on every
+sample.  Step 3: covariance from the projected Jacobian (central differences), sandwich form
+under an AR model of the residuals.
 """
 
 from __future__ import annotations
