@@ -540,6 +540,7 @@ def run_tracking_trial(spec: TrackingSpec, pilot: Any, *, trial_index: int = 1) 
     chans = {"target": ft[w], "disturbance": fd[w], **{k: v[w] for k, v in fl.chans.items()}}
     rec = Recording(
         t=t, u=fl.e[w], y=fl.u[w], input_unit=unit_in, output_unit="yoke (pull positive)",
+        input_name="e", output_name="u",
         channels={k: chans[k] for k in TRACKING_CHANNELS},
         provenance=Provenance(
             pilot="p01", session=f"seed {spec.seed}", trial=f"{trial_index:02d}", fmt="jsbsim",
