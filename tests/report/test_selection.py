@@ -210,3 +210,19 @@ def test_a_tracking_recording_from_the_simulator_is_not_drawn_as_altitude_and_yo
     text = re.sub(r'src="data:[^"]*"', "", html).lower()
     assert "altitude" not in text and "yoke" not in text and "fig. 6" not in text
     assert check_report(html, results) == []
+
+
+def test_a_csv_header_names_the_signals_and_their_units(tmp_path: Path) -> None:
+    from pilotmodel.io import ReadSpec, read_recording
+
+    t, e, u = _multisine(seed=3)
+    path = tmp_path / "lab.csv"
+    path.write_text("time,e [deg],u\n" + _rows(t, e, u))
+    rec = read_recording(path, ReadSpec(input_col="e [deg]", output_col="u"))
+    names = SignalNames.of(rec)
+    assert (names.input, names.input_unit, names.output, names.output_unit) == ("e", "deg", "u", "")
+    assert (names.input_label, names.output_label, names.pair) == ("e (deg)", "u", "u/e")
+    rep = make_report([rec], spec=ReportSpec(structures=()))
+    assert rep.results["recordings"][0]["input_name"] == "e"
+    assert rep.results["recordings"][0]["input_unit"] == "deg"
+    assert "Measured u against the model" in html_lib.unescape(rep.html)

@@ -141,6 +141,7 @@ class RecordingFacts:
     def of(cls, recording: Recording, name: str | None = None) -> RecordingFacts:
         """The facts of ``recording``; ``name`` defaults to its file name (or trial)."""
         prov = recording.provenance
+        names = SignalNames.of(recording)  # units too: a "name [unit]" column gives its unit
         alt = None
         if "altitude_dev_ft" in recording.channels:
             dev = np.asarray(recording.channels["altitude_dev_ft"], dtype=float)
@@ -150,10 +151,10 @@ class RecordingFacts:
         return cls(name=name or _short_name(prov.file) or prov.trial or "recording", file=prov.file,
                    pilot=prov.pilot, trial=prov.trial, format=prov.fmt, n_samples=recording.n_samples,
                    rate_hz=recording.rate_hz, duration_s=recording.duration,
-                   input_unit=recording.input_unit, output_unit=recording.output_unit,
+                   input_unit=names.input_unit, output_unit=names.output_unit,
                    input_min=float(np.min(recording.u)), input_max=float(np.max(recording.u)),
                    output_min=float(np.min(recording.y)), output_max=float(np.max(recording.y)),
-                   notes=tuple(prov.notes), altitude_dev_min_ft=alt, signals=SignalNames.of(recording))
+                   notes=tuple(prov.notes), altitude_dev_min_ft=alt, signals=names)
 
     def renamed(self, name: str) -> RecordingFacts:
         """The same facts under another name (to tell recordings with one file name apart)."""

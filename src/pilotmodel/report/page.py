@@ -299,8 +299,8 @@ def _selection_bode(c: ReportContent, sel: ModelSelection) -> Figure:
             "and each compared structure's fitted model with its exact delay.",)
         alt = "Bode plot: measured frequency response and the compared models"
     else:
-        cap = (f"Each compared structure's fitted model {names.pair} with its exact delay. No measured "
-               "points: the recordings have no multisine forcing (as in the paper's step trials).",)
+        cap = (f"Each compared structure's fitted model {names.pair} with its exact delay (no measured "
+               "points: see the note below).",)
         alt = "Bode plot of the compared models"
     return _png(canvas, "compare_bode", cap, alt)
 
