@@ -71,14 +71,19 @@ def test_biquad_sign_is_derived_not_free_when_a3_is_set() -> None:
     assert signs == {int(np.sign(num[1] - num[0] * DEN[1]))}
 
 
-@pytest.mark.parametrize("gains", [(-1.0, -0.5, 2.0), (-1.0, 5.0), (0.37, -1.0), (-3.3, -1.0)])
+@pytest.mark.parametrize("gains", [(-1.0, -0.5, 2.0), (-1.0, 5.0), (0.37, -1.0), (-3.3, -1.0),
+                                   (-1.0, -1.0, 0.05), (-1.0, 25.0), (0.97,), (40.0,)])
 def test_weighted_summer_against_nodal_analysis(gains: tuple[float, ...]) -> None:
     nodes = tuple(f"i{k}" for k in range(len(gains)))
-    st = weighted_summer(SynthesisSpec(), "w", tuple(zip(nodes, gains, strict=True)), "y", "test")
+    spec = SynthesisSpec()
+    st = weighted_summer(spec, "w", tuple(zip(nodes, gains, strict=True)), "y", "test")
+    assert all(spec.r_min <= e.value <= spec.r_max for e in st.elements if e.kind == "R")
     s = np.array([1j])
     for k, g in enumerate(gains):
         h = mna_response(stage_elements(st), s, {n: float(n == nodes[k]) for n in nodes}, "y")
-        assert h[0].real == pytest.approx(g, rel=2e-3), (gains, k)
+        # within 0.2 % where a series pair may be built; a gain resistor near r_min has no pair in range
+        # and the E96 lattice leaves up to ~0.3 % (measured 0.26 % at a gain of 25, 0.29 % at 40)
+        assert h[0].real == pytest.approx(g, rel=2e-3 if abs(g) < 10 else 4e-3), (gains, k)
 
 
 MODELS = {

@@ -67,8 +67,8 @@ def test_levels_against_scipy_on_each_nodes_transfer(name: str) -> None:
 @pytest.mark.parametrize("name", ["precision", "complex-zeros"])
 def test_cascade_sections_peak_at_one_level(name: str) -> None:
     """Equal maximum levels: every biquad's output peaks at the larger of the input's and the output's
-    peak; the gain stage sets what is left, so its noise gain is 1 + (its output's peak over its
-    input's)."""
+    peak; the gain stage sets what is left (g = its output's peak over its input's), so its noise
+    gain is 1 + g (inverting) or max(1, g) (non-inverting)."""
     r = realize(MODELS[name], SynthesisSpec(topology="cascade"), recording=REC, verification=NO_SPICE)
     d = r.design
     sig = node_signals(d, REC.t, REC.u)
@@ -82,7 +82,8 @@ def test_cascade_sections_peak_at_one_level(name: str) -> None:
     assert gain_stage.kind == "summer"
     (gain_row,) = [row for row in r.analysis.swing.rows if row.stage == "sum"]
     ratio = float(np.max(np.abs(sig["f"])) / np.max(np.abs(sig[gain_stage.inputs[0]])))
-    assert gain_row.noise_gain == pytest.approx(1.0 + ratio, rel=0.01)
+    inverting = "Ri0" in gain_stage.values()  # else the + input: a follower or a non-inverting gain
+    assert gain_row.noise_gain == pytest.approx(1.0 + ratio if inverting else max(1.0, ratio), rel=0.01)
     assert gain_row.noise_gain < 3.0  # the lead-lag's gain follows its capacitor ratios: within 2x
 
 

@@ -161,11 +161,13 @@ def inverter(spec: SynthesisSpec, src: str, dst: str) -> Stage:
 
 
 def _parts(spec: SynthesisSpec, ideal: float) -> tuple[float, ...]:
-    """One standard value for ``ideal``, or a series pair when one misses it by more than 0.2 %."""
+    """One standard value for ``ideal``, or a series pair (both parts in the resistor range) when one
+    misses it by more than 0.2 %."""
     one = snap(ideal, spec.series)
     if spec.series_pairs and abs(one / ideal - 1.0) > _PAIR_THRESHOLD:
         a, b = _pair_array(np.array([ideal]), spec.series)
-        if abs((a[0] + b[0]) / ideal - 1.0) < abs(one / ideal - 1.0):
+        in_range = all(spec.r_min <= x <= spec.r_max for x in (a[0], b[0]))
+        if in_range and abs((a[0] + b[0]) / ideal - 1.0) < abs(one / ideal - 1.0):
             return float(a[0]), float(b[0])
     return (one,)
 
@@ -178,8 +180,9 @@ def weighted_summer(
     Negative gains go to the inverting input (Ri_i = Rf/|g_i|), at most one positive gain to
     the + input: through a divider Rp/Rpg when it is below the noise gain 1 + sum |g_i|, else
     straight (Rp only) with Rg from the summing node to ground raising the noise gain to it.
-    Rf is the series value in the resistor range that keeps every input resistor in range and
-    closest to the unit resistor.
+    Rf is the series value in the resistor range that keeps every resistor in range, snaps them
+    best (to 0.01 %) and is closest to the unit resistor; a resistor one standard value misses by
+    more than 0.2 % is built as a series pair.
 
     Examples
     --------
@@ -195,22 +198,30 @@ def weighted_summer(
     neg = [abs(g) for _, g in terms if g < 0]
     lo, hi = spec.r_min, spec.r_max
     u = spec.unit_resistor
+    noise = 1.0 + sum(neg)
+    extra = [gp - noise for _, gp in pos if gp > noise * (1.0 + 1e-9)]  # Rf/Rg for a large + gain
     cands = [r for r in series_values(spec.series, lo, hi)
-             if all(lo <= r / g <= hi for g in neg)] or [snap(u, spec.series)]
-    rf = min(cands, key=lambda r: abs(math.log(r / u)))
+             if all(lo <= r / g <= hi for g in neg + extra)] or [snap(u, spec.series)]
+
+    def miss(r: float) -> float:  # the worst snapping error of the resistors Rf sets
+        return max((abs(snap(r / g, spec.series) * g / r - 1.0) for g in neg + extra), default=0.0)
+
+    rf = min(cands, key=lambda r: (round(miss(r), 4), abs(math.log(r / u))))
     els: list[Element] = []
     for i, (_, g) in enumerate(terms):
         if g < 0:
             els += feedback(f"Ri{i}", (f"in{i}", "n"), _parts(spec, rf / abs(g)), rf / abs(g))
-    noise = 1.0 + sum(neg)
     plus = "0"
     if pos:
         (j, gp), = pos
         plus = "p"
         if gp <= noise * (1.0 - 1e-9):
-            k = gp / noise  # divider Rpg/(Rp + Rpg)
-            els += feedback(f"Rp{j}", (f"in{j}", "p"), _parts(spec, u), u)
-            rpg = u * k / (1.0 - k)
+            k = gp / noise  # divider Rpg/(Rp + Rpg), both in the resistor range
+            rp = u
+            rpg = rp * k / (1.0 - k)
+            scale = lo / rpg if rpg < lo else (hi / rpg if rpg > hi else 1.0)
+            rp, rpg = min(max(rp * scale, lo), hi), rpg * scale
+            els += feedback(f"Rp{j}", (f"in{j}", "p"), _parts(spec, rp), rp)
             els += feedback("Rpg", ("p", "0"), _parts(spec, rpg), rpg)
         else:
             els.append(element(f"Rp{j}", (f"in{j}", "p"), value=snap(u, spec.series)))

@@ -9,13 +9,14 @@ over makes a first-order lag or lead-lag.  The zeros are shared out by
 zeros than the sections hold (two per biquad, one left-half-plane zero in the first-order
 section) are refused.  Order and gains: with the circuit's input, by measured peak (see
 :class:`CascadeTopology`); the gain that is left, measured on the snapped part values of every
-section, is set by an inverting gain stage at the end.  Signs follow from the sections (the
-biquad derives its own, the lead-lag inverts, the gain stage inverts) and the dispatcher adds
-an inverter when their product and the delay chain's disagree.
+section, is set by a gain stage at the end.  Signs follow from the sections (the biquad
+derives its own, the lead-lag inverts); the gain stage reads the chain on its inverting or
+non-inverting input, whichever gives the sign the delay chain needs, so no inverter is added.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -28,10 +29,10 @@ from ...errors import RealizabilityError
 from ...model import TransferModel
 from ...signals import Recording
 from ..references import transfer_output
-from ..sections import Sign, sign_of, times
+from ..sections import Sign
 from ..sections.biquad import TowThomasBiquad
 from ..sections.leadlag import LeadLag
-from ..sections.summing import buffer, summer
+from ..sections.summing import buffer, weighted_summer
 from ..spec import SynthesisSpec, TopologyName
 from ..stages import Stage, chain_transfer
 from ..swing import decimated, noise_gain, stage_signals
@@ -180,9 +181,9 @@ class CascadeTopology:
     ) -> FilterBuild:
         """See :class:`~pilotmodel.circuits.topologies.Topology`.
 
-        The one free sign: a biquad without a zero (A3 = 0) reads either low-pass output, so
-        when the chain would otherwise come out with the unwanted sign, the first such biquad
-        reads the other one (the same parts) and the dispatcher needs no inverter.
+        The sign is free: the gain stage at the end takes its input on the inverting or the
+        non-inverting side (:func:`~pilotmodel.circuits.sections.summing.weighted_summer`), so the
+        chain always gives ``want`` and the dispatcher needs no inverter.
         """
         r = as_rational(target)
         gain, factors = factor_sections(r.num, r.den)
@@ -190,18 +191,19 @@ class CascadeTopology:
         orders = [factors]
         if tu is not None and 1 < len(factors) <= MAX_ORDERED_SECTIONS:
             orders = [[factors[i] for i in perm] for perm in itertools.permutations(range(len(factors)))]
-        best: _Chain | None = None
+        if len(orders) == 1:
+            return self._chain(orders[0], spec, gain, want=want, drive=tu).build
+        # rank the orders on single standard parts (the series-pair search is most of a build's
+        # cost and moves a level by well under 1 %), then build the best one with the spec's parts
+        quick = dataclasses.replace(spec, series_pairs=False)
+        best: tuple[_Chain, list[tuple[_Poly, _Poly]]] | None = None
         for fs in orders:
-            chain = self._chain(fs, spec, gain, flip=None, drive=tu)
-            if chain.build.sign != want:
-                free = [i for i, (nn, dd) in enumerate(fs) if dd.size == 3 and nn.size == 1]
-                if free:
-                    chain = self._chain(fs, spec, gain, flip=free[0], drive=tu)
-            if best is None or chain.peak < best.peak * 0.98 or (
-                    chain.peak <= best.peak * 1.02 and chain.noise < best.noise - 1e-9):
-                best = chain
+            chain = self._chain(fs, quick, gain, want=want, drive=tu)
+            if best is None or chain.peak < best[0].peak * 0.98 or (
+                    chain.peak <= best[0].peak * 1.02 and chain.noise < best[0].noise - 1e-9):
+                best = (chain, fs)
         assert best is not None
-        return best.build
+        return self._chain(best[1], spec, gain, want=want, drive=tu).build
 
     @staticmethod
     def _levels(factors: list[tuple[_Poly, _Poly]], gain: float,
@@ -218,7 +220,7 @@ class CascadeTopology:
 
     @staticmethod
     def _chain(
-        factors: list[tuple[_Poly, _Poly]], spec: SynthesisSpec, gain: float, *, flip: int | None,
+        factors: list[tuple[_Poly, _Poly]], spec: SynthesisSpec, gain: float, *, want: Sign,
         drive: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
     ) -> _Chain:
         wanted = CascadeTopology._levels(factors, gain, drive) if drive is not None else None
@@ -233,7 +235,7 @@ class CascadeTopology:
             else:  # static: biquads as factored, a lag at unity DC gain, a lead-lag at z/p
                 c = float(dd[-1] / nn[-1]) if dd.size == 2 and nn.size == 1 else 1.0
             if dd.size == 3:
-                section = TowThomasBiquad(want=-1 if flip == i - 1 else 1).build(
+                section = TowThomasBiquad().build(
                     spec, nn * c, dd, label=f"s{i}", src=node, dst=dst)
                 notes += list(section.notes)
             else:
@@ -246,17 +248,14 @@ class CascadeTopology:
             realized_lead *= float(rn[0]) / float(nn[0])
             stages += new
             node = dst
-        g = gain / realized_lead
-        sign: Sign
-        if abs(abs(g) - 1.0) <= 1e-9:
+        g = want * gain / realized_lead  # node f carries want * F
+        if abs(g - 1.0) <= 1e-9:
             stages.append(buffer("sum", node, FILTER_NODE, purpose="buffer"))
-            sign = sign_of(g)
         else:
-            stages.append(
-                summer(spec, "sum", (node,), abs(g), FILTER_NODE, "inverting gain stage (total gain)")
-            )
-            sign = times(-1, sign_of(g))
-        build = FilterBuild(stages=tuple(stages), sign=sign, notes=tuple(notes))
+            side = "inverting" if g < 0 else "non-inverting"
+            stages.append(weighted_summer(spec, "sum", ((node, g),), FILTER_NODE,
+                                          f"gain stage ({side}): the total gain and the sign"))
+        build = FilterBuild(stages=tuple(stages), sign=want, notes=tuple(notes))
         if drive is None:
             return _Chain(build=build, peak=math.inf, noise=math.inf)
         sig = stage_signals(build.stages, "in", *drive)
