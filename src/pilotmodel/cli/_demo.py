@@ -18,7 +18,8 @@ def register(sub: Any) -> None:
         "demo",
         help="run the whole chain: JSBSim tests -> fit -> state space -> circuit -> ngspice -> report",
         description="Fly pilot response tests in JSBSim (the paper's protocol, the paper's pilot as the "
-                    "hidden truth, remnant on), identify the pilot from the recordings, check the "
+                    "hidden truth, remnant on), identify the pilot from the recordings, compare the "
+                    "paper's two model forms (fitted to all trials but the last, validated on it), check the "
                     "state-space realization, synthesize the ARC circuit with E-series parts, verify it in "
                     "ngspice with a macromodel op-amp, and write DIR/report.html and DIR/results.json.",
     )
