@@ -22,7 +22,7 @@ from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structu
 from ..signals import Recording
 from ._general import _Problem
 from ._prep import prepare
-from .fit import WEAK_BIC, choose, fit
+from .fit import WEAK_BIC, choose, fit_for_table
 from .frf import FRF, measure_frf, median_error_db
 from .result import FitResult
 from .spec import FitSpec
@@ -178,7 +178,7 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
     failed: list[str] = []
     for i, n in enumerate(names):
         try:
-            res = fit(recs, spec.for_structure(n))
+            res = fit_for_table(recs, spec.for_structure(n))   # the table itself names the preferred one
         except (ConvergenceError, np.linalg.LinAlgError) as exc:
             failed.append(f"{n} ({exc})")
             continue
@@ -199,8 +199,8 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
     else:
         low = min(rows, key=lambda r: r.bic)
         reason = (f"BIC within {WEAK_BIC:g} of the lowest ({low.structure!r}, {best.bic - top:.2f} lower): "
-                  f"weak evidence, so the structure with fewer parameters ({best.result.n_params} against "
-                  f"{low.result.n_params}) or the more specific one is kept")
+                  f"weak evidence, so the structure with fewer parameters ({len(best.result.names)} against "
+                  f"{len(low.result.names)}) or the more specific one is kept")
     if best.vaf_validation is not None:
         top_v = max(r.vaf_validation for r in rows if r.vaf_validation is not None)
         reason += f"; validation VAF {best.vaf_validation:.2f} % (best {top_v:.2f} %)"

@@ -449,7 +449,14 @@ def choose(results: Sequence[Any]) -> Any:
     pref = {n: i for i, n in enumerate(TIE_ORDER)}
     top = min(r.bic for r in results)
     tied = [r for r in results if r.bic - top < WEAK_BIC]
-    return min(tied, key=lambda r: (r.n_params, pref.get(r.structure, len(pref))))
+    return min(tied, key=lambda r: (_structure_size(r), pref.get(r.structure, len(pref))))
+
+
+def _structure_size(r: Any) -> int:
+    """The structure's own parameter count (not the noise model's coefficients, which
+    ``n_params`` also counts with the default estimator)."""
+    names = getattr(getattr(r, "result", r), "names", None)
+    return len(names) if names else int(r.n_params)
 
 
 def _suggest(recs: list[Recording], spec: FitSpec, res: FitResult, scale: tuple[float, float]) -> FitResult:
@@ -514,6 +521,15 @@ def fit_local(recordings: Recording | Sequence[Recording], start: PilotParams,
     best, how, _ = _noise_refine(preps, lay, bounds, best, sspec)
     return _finish(recs, preps, spec, lay, bounds, best, f"local refinement ({best.nfev} evaluations){how}",
                    None, scale=scale)
+
+
+def fit_for_table(recordings: Recording | Sequence[Recording], spec: FitSpec) -> FitResult:
+    """:func:`fit` of one structure without the boundary suggestion of the ``paper`` fit (which
+    fits other structures to name the one the data prefer): for tables that fit them all anyway."""
+    if spec.structure == "auto":
+        raise ParameterError("fit_for_table fits one named structure, got 'auto'")
+    recs = _as_list(recordings)
+    return _fit_one(recs, spec, None, _scales(recs))
 
 
 def fit_trials(recordings: Sequence[Recording], spec: FitSpec | None = None) -> tuple[FitResult, ...]:
