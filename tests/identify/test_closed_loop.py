@@ -92,7 +92,7 @@ def test_loop_input_is_the_noise_free_loop():
 
 def test_pem_on_the_linear_loop_recovers_the_pilot():
     rec, _ = _loop(0.05, 3)
-    res = fit_closed_loop(rec)
+    res = fit_closed_loop(rec, method="pem")
     assert "closed-loop PEM" in res.method and res.spec.noise == "ar"
     truth = PILOT.to_dict()
     for k in ("K", "tau"):
@@ -139,7 +139,7 @@ def test_cli_fit_uses_the_external_signal_of_experiment_recordings(tmp_path):
     csv = str(out / "p01_trial01.csv")
     auto = json.loads(subprocess.run([*run, "fit", csv, "--json"], capture_output=True, text=True,
                                      timeout=300).stdout)
-    assert auto["method"].startswith("closed-loop PEM")
+    assert auto["method"].startswith("closed-loop ML")
     assert abs(auto["K"] - 0.7333) < 0.05 * 0.7333 and abs(auto["tau"] - 0.66667) < 0.03
     direct = json.loads(subprocess.run([*run, "fit", csv, "--json", "--direct"], capture_output=True,
                                        text=True, timeout=300).stdout)

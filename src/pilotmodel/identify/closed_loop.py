@@ -56,7 +56,10 @@ from .spec import FitSpec
 __all__ = ["DEFAULT_EXTERNAL", "LoopModel", "external_columns", "fit_closed_loop", "fit_recordings",
            "loop_input", "loop_model", "projected_input"]
 
-Method = Literal["auto", "pem", "projection", "loop"]
+Method = Literal["auto", "ml", "pem", "projection", "loop"]
+
+#: Re-flown loops of the closed-loop bootstrap (method "ml").
+BOOTSTRAP_DRAWS = 60
 
 #: External-signal columns looked for when none is named: the drop protocol's events, then a
 #: tracking task's forcing functions.
@@ -306,8 +309,8 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
     recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
     if not recs:
         raise ParameterError("fit_closed_loop needs at least one recording, got none")
-    if method not in ("auto", "pem", "projection", "loop"):
-        raise ParameterError(f"method must be 'auto', 'pem', 'projection' or 'loop', got {method!r}")
+    if method not in ("auto", "ml", "pem", "projection", "loop"):
+        raise ParameterError(f"method must be 'auto', 'ml', 'pem', 'projection' or 'loop', got {method!r}")
     cols = []
     for r in recs:
         c = external_columns(r, external_col)
@@ -321,7 +324,14 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
             raise DataError(f"{r.provenance.file or 'recording'}: the external signal ({', '.join(c)}) never "
                             "changes: nothing from outside excites the loop, closed-loop data are not "
                             "informative about the pilot")
-    if method in ("auto", "pem"):
+    if method == "auto":
+        events = all(len(c) == 1 and _line_bins(np.asarray(r.channels[c[0]], dtype=float)) is None
+                     for r, c in zip(recs, cols, strict=True))
+        method = "ml" if spec.structure == "paper" and events and not spec.fixed else "pem"
+    if method == "ml":
+        return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
+                       seed=spec.seed if spec.seed is not None else 0)
+    if method == "pem":
         res = fit(recs, spec.replace(noise="ar"))
         note = (f"closed loop: direct prediction-error fit (AR model of the remnant) on the loop excited by "
                 f"the external signal {', '.join(cols[0])}")
@@ -363,6 +373,65 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
             f"model of the loop (order {max(lm.order for lm in loops.values())}, simulation error "
             f"{100 * worst:.2g} %), {done} round(s); then the pilot fitted from it")
     return dc_replace(res, method=f"two-stage (loop model); {res.method}", warnings=(*res.warnings, note))
+
+
+def _fit_ml(recs: list[Recording], spec: FitSpec, columns: list[str], *, draws: int,
+            seed: int) -> FitResult:
+    """Method "ml": the closed-loop maximum likelihood with the closed-loop bootstrap's intervals."""
+    from ..model import PilotParams
+    from .closed_loop_ml import NAMES, bootstrap_intervals, fit_paper_ml
+    from .metrics import fit_metrics
+    from .result import RecordingFit, metrics
+
+    if spec.structure != "paper":
+        raise ParameterError(f"method 'ml' fits the 'paper' structure only, got {spec.structure!r}")
+    dt = recs[0].dt
+    for r in recs[1:]:
+        if abs(r.dt - dt) > 1e-9 * dt:
+            raise DataError(f"{r.provenance.file or 'recording'}: method 'ml' needs one sampling step for "
+                            f"every recording ({r.dt:g} s against {dt:g} s)")
+    est = fit_paper_ml([(np.asarray(r.u, float), np.asarray(r.y, float)) for r in recs], dt)
+    loops = [loop_model(r, c) for r, c in zip(recs, columns, strict=True)]
+    ci, D, fails = bootstrap_intervals(est, [(np.asarray(r.channels[c], float), r.n_samples)
+                                            for r, c in zip(recs, columns, strict=True)],
+                                       loops, dt, draws=draws, seed=seed)
+    v = est.values
+    params = PilotParams(K=v["K"], T1=v["T1"], T2=v["T2"], T3=v["T3"], tau=v["tau"])
+    per = []
+    for r, res_r in zip(recs, est.residuals, strict=True):
+        y = np.asarray(r.y, dtype=np.float64)
+        ym = y - res_r
+        fp, vaf_r, rmse_r = metrics(y, ym)
+        per.append(RecordingFit(file=r.provenance.file or "", n_samples=r.n_samples, output_offset=0.0,
+                                input_offset=0.0, initial_output=0.0, initial_slope=0.0, fit_percent=fp,
+                                vaf=vaf_r, rmse=rmse_r, y_model=ym, residuals=res_r))
+    n_ar = est.ar.size - 1
+    k_all = 5 + n_ar
+    fm = fit_metrics([np.asarray(r.y, np.float64) for r in recs], est.residuals,
+                     cost=float(sum(x @ x for x in est.residuals)), n_eff=est.n_samples, n_params=k_all,
+                     innovations=[(est.sigma2, est.n_samples)])
+    cov = np.cov(D.T)
+    std = {k: float(np.sqrt(cov[i, i])) for i, k in enumerate(NAMES)}
+    ci95 = {k: (min(lo, v[k]), max(hi, v[k])) for k, (lo, hi) in ci.items()}
+    note = (f"closed loop: maximum likelihood (AR({n_ar}) remnant) with intervals from {D.shape[0]} re-flown "
+            f"loops (the aircraft identified from the output to the input, order "
+            f"{max(lm.order for lm in loops)}, simulation error "
+            f"{100 * max(lm.rel_error for lm in loops):.2g} %; "
+            f"the external signal {', '.join(dict.fromkeys(columns))})")
+    warns = [note]
+    if abs(v["T1"] - v["T2"]) < 1e-3 * max(v["T1"], 1e-9):
+        warns.insert(0, f"T1 ~ T2 ({v['T1']:.4g} s): the two lags are not told apart (their sum is)")
+    boot = {"kind": "closed-loop parametric", "draws": int(D.shape[0]), "failures": int(fails),
+            "seed": int(seed), "interval": "percentile"}
+    return FitResult(params=params, std=std, ci95=ci95, fit_percent=fm.fit_percent, vaf=fm.vaf, rmse=fm.rmse,
+                     aic=fm.aic, bic=fm.bic, n_samples=int(sum(r.n_samples for r in recs)),
+                     warnings=tuple(warns), recordings=tuple(per), cov=cov, spec=spec.replace(noise="ar"),
+                     cost=est.cost, n_params=k_all,
+                     noise={"model": "AR", "ar_order": [n_ar] * len(recs),
+                            "ar_coefficients": [est.ar[1:].tolist()] * len(recs),
+                            "innovation_variance": [est.sigma2] * len(recs), "covariance": "bootstrap"},
+                     method="closed-loop ML with a closed-loop bootstrap", bootstrap=boot, structure="paper",
+                     loglik=fm.loglik)
 
 
 def fit_recordings(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
