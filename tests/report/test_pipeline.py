@@ -73,6 +73,10 @@ def test_results_hold_the_fitted_parameters_within_tolerance(report_dir: tuple[P
         entry = results["fit"]["params"][k]
         assert entry["std"] >= 0 and entry["ci95"][0] <= entry["value"] <= entry["ci95"][1]
     assert len(results["trials"]["rows"]) == 3
+    # step trials: no multisine forcing, so the default comparison is the paper's two forms, without a
+    # measured frequency response
+    sel = results["model_selection"]
+    assert [r["structure"] for r in sel["rows"]] == ["paper", "coeffs"] and sel["frf"] is None
     assert results["state_space"]["max_abs_diff"] < 1e-9 * results["state_space"]["peak_output"] + 1e-12
 
 

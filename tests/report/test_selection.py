@@ -148,6 +148,16 @@ def test_step_trials_draw_the_models_only_and_say_why() -> None:
     assert check_report(rep.html, rep.results) == []
 
 
+def test_multisine_recordings_add_the_precision_model_by_default() -> None:
+    from pilotmodel.report.pipeline import DEFAULT_STRUCTURES, MULTISINE_STRUCTURES, default_structures
+
+    t, e, u = _multisine()
+    assert default_structures([Recording(t=t, u=e, y=u)]) == MULTISINE_STRUCTURES
+    assert "precision" in MULTISINE_STRUCTURES and "precision" not in DEFAULT_STRUCTURES
+    step = np.where(t > 2.0, 1.0, 0.0)
+    assert default_structures([Recording(t=t, u=step, y=simulate(TRUE, t, step).y)]) == DEFAULT_STRUCTURES
+
+
 def test_no_structures_no_section_and_bad_names_refused() -> None:
     from pilotmodel.errors import ParameterError
 

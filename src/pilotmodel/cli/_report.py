@@ -51,7 +51,8 @@ def register(sub: Any) -> None:
     add_fit_options(p, seed_flag="--bootstrap-seed")
     p.add_argument("--no-trials", action="store_true", help="skip the per-trial fits")
     p.add_argument("--structures", default=None, metavar="a,b,...|all|none",
-                   help="model structures of the model-selection section (default: paper,coeffs; "
+                   help="model structures of the model-selection section (default: paper,coeffs, "
+                        "and precision where the recordings have multisine forcing; "
                         f"all: {','.join(STRUCTURES)}; none: no such section)")
     p.add_argument("--validate", nargs="+", default=[], metavar="REC",
                    help="validation recordings for the model-selection table (not used in any fit)")
@@ -75,12 +76,10 @@ def run(args: argparse.Namespace) -> int:
     from ..report.pipeline import ReportSpec, make_report, write_report
 
     spice = args.spice or args.monte_carlo > 0
-    structures = _structures(args.structures)
-    kw: dict[str, Any] = {} if structures is None else {"structures": structures}
     spec = ReportSpec(realize=args.realize or spice, spice=spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
                       per_trial=not args.no_trials, title=args.title, fit_spec=spec_from_args(args),
-                      forcing=args.forcing_col, **kw)
+                      forcing=args.forcing_col, structures=_structures(args.structures))
     model = read_model(args.model) if args.model else None
     recs = read_recordings(args, args.recordings)
     val = read_recordings(args, args.validate)

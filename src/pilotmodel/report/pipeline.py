@@ -31,6 +31,7 @@ from ..signals import Recording
 from ..simulation import simulate, verify
 from . import circuit_stage
 from .facts import (
+    MIN_FRF_POINTS,
     RECOVERY_TOLERANCE,
     DelayTable,
     FitFacts,
@@ -45,8 +46,8 @@ from .facts import (
 from .html import Page, render_page
 from .page import ReportContent, build_page
 
-__all__ = ["DEFAULT_STRUCTURES", "RECOVERY_TOLERANCE", "Report", "ReportFiles", "ReportSpec", "make_report",
-           "write_report"]
+__all__ = ["DEFAULT_STRUCTURES", "MULTISINE_STRUCTURES", "RECOVERY_TOLERANCE", "Report", "ReportFiles",
+           "ReportSpec", "default_structures", "make_report", "write_report"]
 
 
 #: The structures a report compares by default: the paper's time-constant form (real lags) and its
@@ -54,6 +55,10 @@ __all__ = ["DEFAULT_STRUCTURES", "RECOVERY_TOLERANCE", "Report", "ReportFiles", 
 #: (``ReportSpec(structures=STRUCTURE_NAMES)``, ``pilotmodel report --structures all``) where the
 #: data may want a neuromuscular resonance.
 DEFAULT_STRUCTURES: tuple[str, ...] = ("paper", "coeffs")
+
+#: The default where the recordings carry multisine forcing (tracking data): the paper's two forms and
+#: McRuer's precision model with neuromuscular dynamics, which a measured resonance asks for.
+MULTISINE_STRUCTURES: tuple[str, ...] = ("paper", "coeffs", "precision")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -84,8 +89,10 @@ class ReportSpec:
     structures : tuple of str
         Model structures of the model-selection section (:func:`pilotmodel.identify.compare.compare`:
         parameters with intervals, log-likelihood, AIC, BIC, VAF, the miss of the measured
-        frequency response, the choice, a Bode figure); default :data:`DEFAULT_STRUCTURES`, the
-        paper's two forms; ``()``: no such section.  Only for a fitted model.
+        frequency response, the choice, a Bode figure); ``()``: no such section.  Only for a
+        fitted model.  None (default): :func:`default_structures` of the recordings, the
+        paper's two forms (:data:`DEFAULT_STRUCTURES`), and the precision model too where the
+        recordings carry multisine forcing (:data:`MULTISINE_STRUCTURES`).
     forcing : str, optional
         Forcing channel for the measured frequency response (default: the input's line spectrum).
     title : str
@@ -109,16 +116,16 @@ class ReportSpec:
     delay_orders: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
     delay_target_percent: float = 5.0
     circuit_window_s: float | None = None
-    structures: tuple[str, ...] = DEFAULT_STRUCTURES
+    structures: tuple[str, ...] | None = None
     forcing: str | None = None
     title: str = "Pilot model report"
 
     def __post_init__(self) -> None:
         if isinstance(self.structures, str):
             raise ParameterError(f"structures must be a tuple of names, got the string {self.structures!r}")
-        for name in self.structures:
+        for name in self.structures or ():
             get_structure(name)  # one line naming the known structures
-        if len(set(self.structures)) != len(self.structures):
+        if self.structures is not None and len(set(self.structures)) != len(self.structures):
             raise ParameterError(f"structures names a structure twice: {list(self.structures)!r}")
         if self.circuit_window_s is not None and not self.circuit_window_s > 0:
             raise ParameterError(f"circuit_window_s must be > 0 s, got {self.circuit_window_s!r}")
@@ -249,6 +256,33 @@ def _trial_fits(recordings: Sequence[Recording], spec: ReportSpec, names: Sequen
     return Trials.of(results, names)
 
 
+def default_structures(recordings: Sequence[Recording], forcing: str | None = None) -> tuple[str, ...]:
+    """The structures a report compares when none are named.
+
+    :data:`MULTISINE_STRUCTURES` where the recordings carry multisine forcing (a measured
+    frequency response at :data:`~pilotmodel.report.facts.MIN_FRF_POINTS` frequencies or more),
+    else :data:`DEFAULT_STRUCTURES`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.signals import Recording
+    >>> t = np.arange(1024) * 0.04
+    >>> e = sum(np.sin(2 * np.pi * k * t / 40.96) for k in (3, 7, 17, 31))
+    >>> default_structures([Recording(t=t, u=e, y=0.5 * e)])
+    ('paper', 'coeffs', 'precision')
+    >>> default_structures([Recording(t=t, u=np.where(t > 1.0, 1.0, 0.0), y=np.zeros(1024))])
+    ('paper', 'coeffs')
+    """
+    from ..identify.frf import measure_frf
+
+    try:
+        frf = measure_frf(list(recordings), forcing=forcing)
+    except DataError:
+        return DEFAULT_STRUCTURES
+    return MULTISINE_STRUCTURES if frf.omega.size >= MIN_FRF_POINTS else DEFAULT_STRUCTURES
+
+
 def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Sequence[RecordingFacts],
                      spec: ReportSpec, validate: tuple[Recording, ...], compare_on: Sequence[int] | None,
                      say: _Stages) -> ModelSelection:
@@ -265,9 +299,10 @@ def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Seq
     if compare_on is not None and not validate:
         validate = tuple(recs[i] for i in range(len(recs)) if i not in ident)
         val_names = [names[i] for i in range(len(recs)) if i not in ident]
-    structures = ", ".join(spec.structures)
-    say(f"model selection: {structures} fitted to {len(ident)} recording(s)")
-    cmp = compare([recs[i] for i in ident], validate=validate, structures=spec.structures,
+    chosen = spec.structures if spec.structures is not None else default_structures(
+        [recs[i] for i in ident], spec.forcing)
+    say(f"model selection: {', '.join(chosen)} fitted to {len(ident)} recording(s)")
+    cmp = compare([recs[i] for i in ident], validate=validate, structures=chosen,
                   spec=spec.fit_spec, forcing=spec.forcing,
                   progress=lambda done, total, message="": say(f"model selection: {message} fitted "
                                                                 f"({done}/{total})"))
@@ -363,7 +398,7 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
         stages.append("per-trial fits")
 
     selection = None
-    if spec.structures and fit_result is not None:
+    if spec.structures != () and fit_result is not None:
         t0 = time.perf_counter()
         selection = _model_selection(recs, names, facts, spec, tuple(validate), compare_on, say)
         timings["compare_s"] = time.perf_counter() - t0
