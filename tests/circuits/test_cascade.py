@@ -18,6 +18,7 @@ from pilotmodel.circuits import (
     OpAmpModel,
     SynthesisSpec,
     VerificationSpec,
+    default_input,
     realize,
     realized,
     synthesize,
@@ -59,11 +60,14 @@ def test_sections_multiply_back_to_the_model(name: str) -> None:
     np.testing.assert_allclose(np.trim_zeros(num, "f"), m.num, rtol=1e-9, atol=1e-9 * np.max(np.abs(m.num)))
 
 
+@pytest.mark.parametrize("drive", [False, True], ids=["static-order", "order-by-peak"])
 @pytest.mark.parametrize("name", sorted(MODELS))
-def test_cascade_realizes_the_model(name: str) -> None:
+def test_cascade_realizes_the_model(name: str, drive: bool) -> None:
     m = MODELS[name]
-    d = synthesize(m, SynthesisSpec(topology="cascade", delay_order=2))
-    assert realized(d).response_deviation < 0.01
+    rec = default_input(m) if drive else None
+    d = synthesize(m, SynthesisSpec(topology="cascade", delay_order=2), drive=rec)
+    # snapped E96/E24 values with series pairs: measured 1.5e-4 .. 2.3e-3
+    assert realized(d).response_deviation < 0.005
     # nodal analysis of the part list (ideal op-amps): +F(s) P(s), the sign derived, not searched
     w0 = float(abs(np.asarray(d.target.den)[-1]) ** (1 / (len(d.target.den) - 1)))
     s = 1j * w0 * np.logspace(-1.5, 1.5, 13)

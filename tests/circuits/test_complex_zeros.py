@@ -72,7 +72,7 @@ def test_biquad_sign_is_derived_not_free_when_a3_is_set() -> None:
 
 
 @pytest.mark.parametrize("gains", [(-1.0, -0.5, 2.0), (-1.0, 5.0), (0.37, -1.0), (-3.3, -1.0),
-                                   (-1.0, -1.0, 0.05), (-1.0, 25.0), (0.97,), (40.0,)])
+                                   (-1.0, -1.0, 0.05), (-1.0, 25.0), (0.97,), (40.0,), (0.9999,), (1.02,)])
 def test_weighted_summer_against_nodal_analysis(gains: tuple[float, ...]) -> None:
     nodes = tuple(f"i{k}" for k in range(len(gains)))
     spec = SynthesisSpec()

@@ -160,6 +160,11 @@ def inverter(spec: SynthesisSpec, src: str, dst: str) -> Stage:
     )
 
 
+#: Largest divider ratio Rpg/(Rp + Rpg) a weighted summer builds (Rpg/Rp <= 30: both parts in range
+#: with room for a series pair); a + gain closer to the noise gain raises the noise gain instead.
+_K_MAX = 30.0 / 31.0
+
+
 def _parts(spec: SynthesisSpec, ideal: float) -> tuple[float, ...]:
     """One standard value for ``ideal``, or a series pair (both parts in the resistor range) when one
     misses it by more than 0.2 %."""
@@ -215,19 +220,24 @@ def weighted_summer(
     if pos:
         (j, gp), = pos
         plus = "p"
-        if gp <= noise * (1.0 - 1e-9):
-            k = gp / noise  # divider Rpg/(Rp + Rpg), both in the resistor range
+        rg = rf / (gp - noise) if gp > noise else math.inf
+        if gp <= noise * _K_MAX:  # a divider k = gp/noise on the + input
+            k = gp / noise
+        elif lo <= rg <= hi:  # Rg raises the noise gain to gp, the + input taken straight
+            k = 1.0
+        else:  # gp within a few % of the noise gain: Rg raises it to 2 gp, a divider k = 1/2
+            rg, k = rf / (2.0 * gp - noise), 0.5
+        if k < 1.0:
             rp = u
-            rpg = rp * k / (1.0 - k)
+            rpg = rp * k / (1.0 - k)  # divider Rpg/(Rp + Rpg), both in the resistor range
             scale = lo / rpg if rpg < lo else (hi / rpg if rpg > hi else 1.0)
             rp, rpg = min(max(rp * scale, lo), hi), rpg * scale
             els += feedback(f"Rp{j}", (f"in{j}", "p"), _parts(spec, rp), rp)
             els += feedback("Rpg", ("p", "0"), _parts(spec, rpg), rpg)
         else:
             els.append(element(f"Rp{j}", (f"in{j}", "p"), value=snap(u, spec.series)))
-            if gp > noise * (1.0 + 1e-9):
-                rg = rf / (gp - noise)
-                els += feedback("Rg", ("n", "0"), _parts(spec, rg), rg)
+        if math.isfinite(rg):
+            els += feedback("Rg", ("n", "0"), _parts(spec, rg), rg)
     els += [element("Rf", ("n", "out"), value=rf), opamp("U1", (plus, "n", "out"))]
     return Stage(label=label, kind="summer", inputs=tuple(n for n, _ in terms), outputs={"out": dst},
                  elements=tuple(els), purpose=purpose)
