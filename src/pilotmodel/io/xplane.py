@@ -226,7 +226,10 @@ def read_xplane(path: str | os.PathLike[str], spec: ReadSpec | None = None, *,
     full = spec.with_columns(time_col=tc, input_col=ic, output_col=oc)
     full = replace(full, input_unit=spec.input_unit or in_unit,
                    output_unit=spec.output_unit or out_unit or "ratio")
-    return build_recording(cols, full, fmt="xplane", channel_names=names, input_transform=to_deviation)
+    rec = build_recording(cols, full, fmt="xplane", channel_names=names, input_transform=to_deviation)
+    # the signals' names: an altitude made a deviation is the paper's stimulus; the default output the yoke
+    return rec.replace(input_name="altitude deviation" if deviation else in_key,
+                       output_name="yoke" if spec.output_col is None else oc)
 
 
 def _cell(x: float, width: int, decimals: int) -> str:
