@@ -1,38 +1,36 @@
-"""Closed-loop identification with the recorded external signal: direct PEM or two stages.
+"""Closed-loop identification with the recorded external signal: maximum likelihood, direct PEM, two stages.
 
 When the pilot closes the loop, the remnant moves the aircraft, so the pilot's input is
 correlated with the noise on its output and a direct output-error fit (a fixed, white noise
 model) is biased (Forssell & Ljung, "Closed-loop identification revisited", Automatica 35(7),
 1999).  A signal from outside the loop (the instructor's altitude events; a tracking task's
-target and disturbance) is not moved by the remnant.  Three ways to use it are implemented:
+target and disturbance) is not moved by the remnant.  The methods:
 
-* ``"pem"`` — the direct prediction-error method: the output error filtered by an AR model of
-  the remnant, refined on the prediction errors (``FitSpec(noise="ar")``).  Consistent in closed
-  loop when the noise model holds the remnant's spectrum and the external signal makes the data
-  informative (Forssell & Ljung 1999); the external signal is checked to excite the loop.  Here
-  it is also the maximum-likelihood estimate: the pilot's input depends only on past outputs, so
-  the likelihood of the outputs given the input is that of the whole record.
+* ``"ml"`` (the default for the paper's structure with events): the closed-loop maximum
+  likelihood of :mod:`pilotmodel.identify.closed_loop_ml` — the prediction-error fit with an AR
+  model of the remnant, which is the likelihood of the whole record because the pilot's input
+  depends on its output only through the (noise-free) aircraft — with intervals from a
+  parametric bootstrap *in closed loop*: the aircraft identified from the pilot's output to its
+  input (``loop_model``, an open-loop noise-free problem), the loop re-flown with the external
+  signal and new remnant drawn from the fitted AR model, every replicate refitted by the same
+  global search.  The external signal is what makes the re-flown loops the experiment's.
+* ``"pem"`` — the direct prediction-error fit of :func:`~pilotmodel.identify.fit`
+  (``FitSpec(noise="ar")``, any structure; intervals from the curvature); the default for the
+  other structures and for multisine forcing.
 * ``"projection"`` — two stages for multisine forcing on whole periods of the record: the
-  input's DFT kept at the forcing bins (the part the external signals explain, free of remnant;
-  Forssell & Ljung, IEEE TAC 45(11), 2000), then the pilot fitted from it (Van den Hof &
-  Schrama, Automatica 29(6), 1993).  No noise model is needed.
-* ``"loop"`` — two stages for events (``u = c r + w``): ``c`` read at the input's jump with
-  the event, ``w``, the aircraft's response to the pilot's output (driven by the remnant but with
-  no noise of its own), fitted by an output-error model (Steiglitz-McBride iterations), and the
-  input ``u_hat = c r + P[G u_hat]`` the loop would have had without remnant, iterated with the
-  pilot estimate G; then the pilot fitted from ``u_hat``.
+  input's DFT kept at the forcing bins (Forssell & Ljung, IEEE TAC 45(11), 2000), then the pilot
+  fitted from it (Van den Hof & Schrama, Automatica 29(6), 1993).  No noise model is needed.
+* ``"loop"`` — two stages for events (``u = c r + w``): the input ``u_hat`` the loop would have
+  had without remnant, iterated with the pilot estimate; then the pilot fitted from ``u_hat``.
 
-Chosen by measurement (BENCHMARKS.md, Closed loop), on JSBSim trials of the paper's protocol:
-the two-stage fit of one altitude drop throws away the excitation that the remnant itself puts
-into the loop; even with the exact noise-free input (computed with the true pilot) its median
-errors at remnant 0.05 were T1 -25 %, T2 +37 %, T3 -14 % over 8 trials, worse than the direct
-fits.  The direct PEM uses all of the input's power; on 40 independent trials per level it
-halved the delay's median absolute error against the output-error fit (4.7 against 8.5 ms at
-remnant 0.05, 6.9 against 14.1 ms at 0.1), with medians of K, T1, T2, T3 as close to the truth,
-so ``"auto"`` uses it for events and for multisines alike.  Neither fit holds every median
-within 10 % at remnant 0.2, nor the 92-98 % coverage band everywhere (see the benchmark).  The
-two-stage fits stay available (they need no model of the remnant, which matters when its
-spectrum is not AR).
+Chosen by measurement (BENCHMARKS.md, Closed loop) on JSBSim trials of the paper's protocol, 40
+independent trials per remnant level: one altitude drop per trial, and the remnant's share of
+the input's variance is small, so what limits the fit is the information of one drop, not the
+feedback.  The two-stage fits keep only the drop's excitation and measured worse than the direct
+fits (instrumental variables built from the event would rest on the same drop-driven part of the
+input; not tried); the maximum likelihood uses all of it.  Its intervals from the curvature covered
+the delay in 70-80 % of trials at remnant 0.1-0.2 (the lag-delay ridge is not quadratic over
+one drop's interval); the re-flown loops' percentile intervals are the ones kept.
 """
 
 from __future__ import annotations
@@ -252,7 +250,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
                     external_col: str | Sequence[str] | None = None, method: Method = "auto",
                     structure: str | None = None, iterations: int = 4,
                     progress: Callable[[int, int], None] | None = None) -> FitResult:
-    """Fit the pilot from closed-loop recordings with their external signal (two stages).
+    """Fit the pilot from closed-loop recordings with their external signal.
 
     Parameters
     ----------
@@ -263,11 +261,13 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
     external_col : str or sequence of str, optional
         The external signal's column(s) (comma-separated); default: ``event_ft``, else
         ``target`` and ``disturbance`` (see :data:`DEFAULT_EXTERNAL`).
-    method : {"auto", "pem", "projection", "loop"}
-        "pem": the direct prediction-error fit (``noise="ar"``: the output error filtered by an AR
-        model of the remnant, refined on the prediction errors), the external signal checked to
+    method : {"auto", "ml", "pem", "projection", "loop"}
+        "ml": the closed-loop maximum likelihood with the closed-loop bootstrap's intervals
+        (paper structure, events; ``spec.bootstrap`` draws, default :data:`BOOTSTRAP_DRAWS`);
+        "pem": the direct prediction-error fit (``noise="ar"``), the external signal checked to
         excite the loop; "projection" and "loop": the two-stage fits of the module notes.
-        "auto" (default): "pem" (the most accurate in the benchmark, for events and multisines).
+        "auto" (default): "ml" for the paper structure with events (no fixed parameters), else
+        "pem".
     structure : str, optional
         Overrides ``spec.structure``.
     iterations : int
