@@ -153,3 +153,24 @@ def test_complex_zero_models_in_ngspice_within_one_percent(name: str) -> None:
     tts = {st.label: st for st in r.design.stages if st.kind == "tow_thomas"}
     assert any(st.label[:-3] in tts and tts[st.label[:-3]].inputs[0] in st.inputs
                for st in r.design.stages if st.kind == "summer")
+
+
+@pytest.mark.ngspice
+def test_cli_realizes_complex_zeros_from_num_den(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from ..conftest import run_cli
+
+    m = MODELS["lead-notch"]
+    model = tmp_path / "model.json"
+    model.write_text(json.dumps({"num": [float(x) for x in m.num], "den": [float(x) for x in m.den],
+                                 "tau": m.tau}))
+    r = run_cli(["realize", model, "--out", tmp_path / "o", "--topology", "cascade", "--spice", "--json",
+                 "--no-ac", "--input", DATA / "circuits" / "recording.csv"], cwd=tmp_path)
+    assert r.rc == 0, r.err
+    s = json.loads(r.out)
+    assert s["spice"]["nrmse_vs_rational"] <= 0.01
+    assert s["target"]["has_real_poles"] is False and s["swing"]["within_swing"] is True
+    rows = s["swing"]["opamps"]
+    assert len(rows) == s["n_opamps"] and all(row["spice_peak_v"] is not None for row in rows)
+    assert (tmp_path / "o" / "schematic.svg").stat().st_size > 0

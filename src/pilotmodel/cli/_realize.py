@@ -51,6 +51,35 @@ def _seed(text: str) -> int:
     return v
 
 
+def _read_model(path: str) -> Any:
+    """The model file: any structure the model reader knows, or a plain ``num``/``den``/``tau`` object."""
+    from ..errors import FileFormatError
+    from ..io import read_transfer_model
+
+    try:
+        return read_transfer_model(path)
+    except FileFormatError as exc:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (OSError, ValueError, RecursionError):
+            raise exc from None
+        if not (isinstance(data, dict) and "structure" not in data and {"num", "den"} <= set(data)):
+            raise
+        num, den, tau = data["num"], data["den"], data.get("tau", 0.0)
+        ok = all(isinstance(v, list) and v and all(isinstance(x, int | float) and not isinstance(x, bool)
+                                                  for x in v) for v in (num, den))
+        if not ok or not isinstance(tau, int | float) or isinstance(tau, bool):
+            raise FileFormatError(f"{path}: num and den must be non-empty lists of numbers and tau a number, "
+                                  f"got num={num!r:.60}, den={den!r:.60}, tau={tau!r:.20}") from None
+        import numpy as np
+
+        from ..circuits.target import RationalModel
+
+        return RationalModel(num=np.array(num, dtype=np.float64), den=np.array(den, dtype=np.float64),
+                             tau=float(tau))
+
+
 def register(sub: Any) -> None:
     """Add the ``realize`` subcommand."""
     p = sub.add_parser(
@@ -64,7 +93,8 @@ def register(sub: Any) -> None:
     p.add_argument(
         "model",
         metavar="MODEL.json",
-        help="model JSON (K,T1,T2,T3,tau or A1..A4,tau; any other structure with --topology cascade)",
+        help="model JSON (K,T1,T2,T3,tau or A1..A4,tau; any other structure, or num/den/tau, with "
+        "--topology cascade)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument(
@@ -165,9 +195,9 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Realize the model and write the folder."""
     check_files(args.model, args.input)
-    from ..io import ReadSpec, read_csv, read_recording, read_transfer_model
+    from ..io import ReadSpec, read_csv, read_recording
 
-    model = read_transfer_model(args.model)  # before the circuits' imports: a bad file is refused at once
+    model = _read_model(args.model)  # before the circuits' imports: a bad file is refused at once
     import numpy as np
 
     from ..circuits import (
