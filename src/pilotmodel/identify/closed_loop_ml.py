@@ -40,7 +40,8 @@ from scipy.signal import lfilter
 from ..errors import ConvergenceError, DataError
 from ._kernel import separated, split_delay
 
-__all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response", "reflown_loop"]
+__all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response", "reflown_loop",
+           "wald_covariance"]
 
 NAMES = ("K", "T1", "T2", "T3", "tau")
 
@@ -390,6 +391,23 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
     ``recs``: (r, n_samples) per record (the external signal); ``loops``: the identified loop per
     record.  The remnant is drawn from the fitted AR model (Gaussian innovations of the fitted
     variance, stationary start).  Returns ``(ci, draws_matrix, failures)``.
+
+    Examples
+    --------
+    A loop with no feedback (``P = 0``) and an input that is the external signal itself:
+
+    >>> import pilotmodel as pm
+    >>> class L:
+    ...     c, b, a = 1.0, np.array([0.0, 0.0]), np.array([1.0, 0.0])
+    >>> t = np.arange(1500) * 0.02
+    >>> r = np.where(t > 2.0, 1.0, 0.0) + np.where(t > 15.0, -1.0, 0.0)
+    >>> p = pm.PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> e = np.random.default_rng(2).standard_normal(1500)
+    >>> y = pm.simulate(p, t, r).y + lfilter([0.005], [1.0, -0.8], e)
+    >>> est = fit_paper_ml([(r, y)], 0.02)
+    >>> ci, D, fails = bootstrap_intervals(est, [(r, 1500)], [L], 0.02, draws=20)
+    >>> D.shape, fails, bool(ci["tau"][0] < 0.66667 < ci["tau"][1])
+    ((20, 5), 0, True)
     """
     th = est.values
     rng = np.random.default_rng(seed)
@@ -435,7 +453,23 @@ def _full_residual(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], 
 def wald_covariance(est: PaperML, data: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
                     dt: float) -> NDArray[np.float64]:
     """Covariance of (K, T1, T2, T3, tau) from the Gauss-Newton information at the estimate
-    (central differences of the innovations; the AR coefficients estimated alongside)."""
+    (central differences of the innovations; the AR coefficients estimated alongside).
+
+    For comparison only: over one altitude drop these Wald intervals cover the delay too rarely
+    (see BENCHMARKS.md, closed loop); :func:`bootstrap_intervals` gives the fit's intervals.
+
+    Examples
+    --------
+    >>> import pilotmodel as pm
+    >>> t = np.arange(3000) * 0.02
+    >>> u = np.sin(0.5 * t) + np.sin(2.1 * t)
+    >>> p = pm.PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
+    >>> y = pm.simulate(p, t, u).y + 0.01 * np.random.default_rng(0).standard_normal(3000)
+    >>> est = fit_paper_ml([(u, y)], 0.02)
+    >>> sd = np.sqrt(np.diag(wald_covariance(est, [(u, y)], 0.02)))
+    >>> bool(abs(est.values["tau"] - 0.66667) < 3 * sd[4] < 0.02)
+    True
+    """
     p = est.ar.size - 1
     th = np.r_[est.theta(), est.ar[1:]]
     steps = np.r_[1e-5 * np.maximum(np.abs(th[:5]), 1e-3), np.full(p, 1e-5)]
