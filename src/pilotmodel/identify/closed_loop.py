@@ -330,7 +330,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         method = "ml" if spec.structure == "paper" and events and not spec.fixed else "pem"
     if method == "ml":
         return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
-                       seed=spec.seed if spec.seed is not None else 0)
+                       seed=spec.seed if spec.seed is not None else 0, progress=progress)
     if method == "pem":
         res = fit(recs, spec.replace(noise="ar"))
         note = (f"closed loop: direct prediction-error fit (AR model of the remnant) on the loop excited by "
@@ -376,7 +376,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
 
 
 def _fit_ml(recs: list[Recording], spec: FitSpec, columns: list[str], *, draws: int,
-            seed: int) -> FitResult:
+            seed: int, progress: Callable[[int, int], None] | None = None) -> FitResult:
     """Method "ml": the closed-loop maximum likelihood with the closed-loop bootstrap's intervals."""
     from ..model import PilotParams
     from .closed_loop_ml import NAMES, bootstrap_intervals, fit_paper_ml
@@ -394,7 +394,7 @@ def _fit_ml(recs: list[Recording], spec: FitSpec, columns: list[str], *, draws: 
     loops = [loop_model(r, c) for r, c in zip(recs, columns, strict=True)]
     ci, D, fails = bootstrap_intervals(est, [(np.asarray(r.channels[c], float), r.n_samples)
                                             for r, c in zip(recs, columns, strict=True)],
-                                       loops, dt, draws=draws, seed=seed)
+                                       loops, dt, draws=draws, seed=seed, progress=progress)
     v = est.values
     params = PilotParams(K=v["K"], T1=v["T1"], T2=v["T2"], T3=v["T3"], tau=v["tau"])
     per = []
