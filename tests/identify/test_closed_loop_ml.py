@@ -164,3 +164,17 @@ def test_bootstrap_spread_matches_the_spread_over_independent_loops():
     assert fails == 0 and D.shape == (30, 5)
     ratio = float(np.std(D[:, 4]) / np.std(taus))
     assert 0.4 < ratio < 2.5
+
+
+def test_auto_falls_back_to_the_direct_pem_when_the_loop_cannot_be_identified():
+    # the external signal changes but the input does not jump with it: no loop model, so the
+    # default says so and fits by the direct prediction-error method instead
+    t = np.arange(1500) * 0.02
+    u = np.sin(0.8 * t) + 0.5 * np.sin(2.3 * t)
+    e = np.random.default_rng(5).standard_normal(t.size)
+    y = simulate(PILOT, t, u).y + lfilter([0.01], [1.0, -0.8], e)
+    rec = Recording(t=t, u=u, y=y, channels={"event_ft": np.where(t > 5.0, -100.0, 0.0)})
+    res = fit_closed_loop(rec)
+    assert res.method.startswith("closed-loop PEM")
+    assert any("maximum likelihood was not possible" in w for w in res.warnings)
+    assert res.params.tau == pytest.approx(PILOT.tau, abs=0.03)

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
 from scipy.signal import lfilter
 
-from ..errors import DataError, ParameterError
+from ..errors import ConvergenceError, DataError, ParameterError
 from ..signals import Recording
 from .fit import fit
 from .result import FitResult
@@ -324,17 +324,24 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
             raise DataError(f"{r.provenance.file or 'recording'}: the external signal ({', '.join(c)}) never "
                             "changes: nothing from outside excites the loop, closed-loop data are not "
                             "informative about the pilot")
+    fallback = ""
     if method == "auto":
         events = all(len(c) == 1 and _line_bins(np.asarray(r.channels[c[0]], dtype=float)) is None
                      for r, c in zip(recs, cols, strict=True))
-        method = "ml" if spec.structure == "paper" and events and not spec.fixed else "pem"
+        if spec.structure == "paper" and events and not spec.fixed:
+            try:
+                return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
+                               seed=spec.seed, progress=progress)
+            except (DataError, ConvergenceError) as exc:
+                fallback = f"; the closed-loop maximum likelihood was not possible ({exc})"
+        method = "pem"
     if method == "ml":
         return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
-                       seed=spec.seed if spec.seed is not None else 0, progress=progress)
+                       seed=spec.seed, progress=progress)
     if method == "pem":
         res = fit(recs, spec.replace(noise="ar"))
         note = (f"closed loop: direct prediction-error fit (AR model of the remnant) on the loop excited by "
-                f"the external signal {', '.join(cols[0])}")
+                f"the external signal {', '.join(cols[0])}{fallback}")
         return dc_replace(res, method=f"closed-loop PEM; {res.method}", warnings=(*res.warnings, note))
     kinds = []
     for r, c in zip(recs, cols, strict=True):
