@@ -81,7 +81,7 @@ def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[s
     # the grid only seeds the refinement (which spans the full bounds): it covers the usual
     # ranges (omega_nm 2-40 rad/s, zeta_nm 0.05-1.5, TI 0.05-10 s) unless the bounds are narrower
     if name in ("gain-nm", "lead-nm"):
-        return [ax("omega_nm", dens / 3, floor=2.0, ceil=40.0), ax("zeta_nm", 4.0, floor=0.05, ceil=1.5)]
+        return [ax("omega_nm", dens / 2, floor=2.0, ceil=40.0), ax("zeta_nm", 4.0, floor=0.05, ceil=1.5)]
     if name == "precision":
         return [ax("TI", 2.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 4, floor=2.0, ceil=40.0),
                 ax("zeta_nm", 3.0, floor=0.05, ceil=1.5)]
@@ -394,6 +394,16 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         sl = slice(i0, i0 + GRID_CHUNK)
         rss[sl], coef[sl] = _grid_cost_batch(recs, dens[sl], m)
     rss = np.where(np.isfinite(rss), rss, np.inf)
+    if "TL" in bounds and "TL" not in fixed and m == 2 and name != "coeffs":
+        # the eliminated numerator must be a lead the bounds allow: in closed loop a negative
+        # "lead" with no delay mimics the inverse controlled element (u/e at the remnant's
+        # frequencies) and would take every seed
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tl = coef[..., 1] / coef[..., 0]
+        lo_tl, hi_tl = bounds["TL"]
+        ok = (tl >= lo_tl) & (tl <= hi_tl)
+        if np.any(ok & np.isfinite(rss)):
+            rss = np.where(ok, rss, np.inf)
     # seeds: minima of the delay profile (best denominator per delay), then of the profile over
     # the first axis (best delay and other axes per value): distinct basins of both kinds
     picks: list[tuple[int, int]] = []
