@@ -12,7 +12,6 @@ from pilotmodel.identify import FitSpec, fit
 from pilotmodel.identify.closed_loop import fit_closed_loop, loop_model
 from pilotmodel.identify.closed_loop_ml import (
     _grid_costs,
-    _lag_blocks,
     _Problem,
     bootstrap_intervals,
     fit_paper_ml,
@@ -67,10 +66,16 @@ def _loop(remnant: float, seed: int, *, n: int, dt: float, corner_hz: float, eve
 
 
 def test_lag_blocks_equal_the_augmented_exponential():
-    for T, h in ((0.7, 0.02), (0.05, 0.02), (3.0, 0.0137), (1e3, 0.02)):
+    from scipy.linalg import expm
+
+    from pilotmodel.simulation.discretize import lag_blocks
+
+    for T, h in ((0.7, 0.02), (0.05, 0.02), (3.0, 0.0137), (1e3, 0.02), (0.02, 0.5)):
+        # the augmented exponential of [[a h, b h, 0], [0, 0, 1], [0, 0, 0]] (independent of the closed form)
+        E = expm(np.array([[-h / T, h / T, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]))
+        assert lag_blocks(T, h) == pytest.approx((E[0, 0], E[0, 1], E[0, 2]), rel=1e-12, abs=1e-15)
         b = hold_blocks([[-1.0 / T]], [[1.0 / T]], h)
-        got = _lag_blocks(T, h)
-        assert got == pytest.approx((b.Phi[0, 0], b.G0[0, 0], b.G1[0, 0]), rel=1e-9, abs=1e-15)
+        assert lag_blocks(T, h) == pytest.approx((b.Phi[0, 0], b.G0[0, 0], b.G1[0, 0]), rel=1e-15)
 
 
 def test_paper_response_equals_lsim_of_the_model():

@@ -38,6 +38,7 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from ..errors import ConvergenceError, DataError
+from ..simulation.discretize import lag_blocks
 from ._kernel import separated, split_delay
 
 __all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response", "reflown_loop",
@@ -46,21 +47,10 @@ __all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_
 NAMES = ("K", "T1", "T2", "T3", "tau")
 
 
-def _lag_blocks(T: float, h: float) -> tuple[float, float, float]:
-    """(Phi, G0, G1) of 1/(T s + 1) over a step h for an input linear over the step: the
-    closed form of :func:`pilotmodel.simulation.discretize.hold_blocks` for one state
-    (equal to it to rounding; a scalar version because the fit calls it thousands of times)."""
-    x = h / T
-    phi = math.exp(-x)
-    one_m = -math.expm1(-x)
-    g1 = 1.0 - one_m / x if x > 1e-6 else x / 2.0 - x * x / 6.0
-    return phi, one_m, g1
-
-
 def _delayed_lag(u: NDArray[np.float64], T: float, dt: float, shift: int, theta: float
                  ) -> NDArray[np.float64]:
     """Response of 1/(T s + 1) to the piecewise-linear ``u`` from rest, read at ``t_n - tau``."""
-    phi, g0, g1 = _lag_blocks(T, dt)
+    phi, g0, g1 = lag_blocks(T, dt)
     n = u.size
     x = lfilter([g1, g0 - g1], [1.0, -phi], u, zi=[-g1 * u[0]])[0]
     out = np.zeros(n)
@@ -69,7 +59,7 @@ def _delayed_lag(u: NDArray[np.float64], T: float, dt: float, shift: int, theta:
     if theta == 0.0:
         out[shift:] = x[: n - shift]
         return out
-    ph, om, w = _lag_blocks(T, theta)
+    ph, om, w = lag_blocks(T, theta)
     w *= theta / dt
     m = n - shift
     out[shift:] = ph * x[:m] + om * u[:m] + w * (u[1:m + 1] - u[:m])
@@ -203,7 +193,7 @@ def _grid_costs(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt:
         n = u.size
         rows = []
         for T in (a, b):
-            phi, g0, g1 = _lag_blocks(T, dt)
+            phi, g0, g1 = lag_blocks(T, dt)
             x = lfilter([g1, g0 - g1], [1.0, -phi], u, zi=[-g1 * u[0]])[0]
             Z = np.zeros((taus.size, n))
             for i, tau in enumerate(taus):
@@ -214,7 +204,7 @@ def _grid_costs(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt:
                 if theta == 0.0:
                     Z[i, shift:] = x[:m]
                 else:
-                    ph, om, w = _lag_blocks(T, theta)
+                    ph, om, w = lag_blocks(T, theta)
                     w *= theta / dt
                     Z[i, shift:] = ph * x[:m] + om * u[:m] + w * (u[1:m + 1] - u[:m])
             rows.append(Z)

@@ -60,6 +60,7 @@ __all__ = [
     "discretize",
     "hold_blocks",
     "initial_state",
+    "lag_blocks",
     "split_delay",
     "step_matrices",
     "step_states",
@@ -144,13 +145,9 @@ def hold_blocks(A: ArrayLike, B: ArrayLike, h: float) -> Blocks:
     return Blocks(Phi=E[:n, :n], G0=E[:n, n:n + m], G1=E[:n, n + m:])
 
 
-def _scalar_blocks(z: float, bh: float) -> Blocks:
-    """The blocks of ``x' = a x + b u`` in closed form, with ``z = a h`` and ``bh = b h``.
-
-    ``Phi = e^z``, ``G0 = bh (e^z - 1)/z``, ``G1 = bh (e^z - 1 - z)/z^2`` (the scalar case of the
-    augmented exponential; series near ``z = 0``, where the closed forms cancel).  The fits call
-    this for every first-order lag they try, where it is ~100x cheaper than a 3x3 ``expm``.
-    """
+def _scalar_gains(z: float) -> tuple[float, float]:
+    """``(e^z - 1)/z`` and ``(e^z - 1 - z)/z^2``, with their series near ``z = 0`` (where the closed
+    forms cancel): the scalar case of the augmented exponential."""
     if abs(z) < 1e-2:  # Taylor series to z^5: relative error below 3e-15
         g0 = 1.0 + z * (1 / 2 + z * (1 / 6 + z * (1 / 24 + z * (1 / 120 + z / 720))))
         g1 = 1 / 2 + z * (1 / 6 + z * (1 / 24 + z * (1 / 120 + z * (1 / 720 + z / 5040))))
@@ -158,7 +155,35 @@ def _scalar_blocks(z: float, bh: float) -> Blocks:
         em1 = math.expm1(z)
         g0 = em1 / z
         g1 = (em1 - z) / (z * z)
+    return g0, g1
+
+
+def _scalar_blocks(z: float, bh: float) -> Blocks:
+    """The blocks of ``x' = a x + b u`` in closed form, with ``z = a h`` and ``bh = b h``.
+
+    ``Phi = e^z``, ``G0 = bh (e^z - 1)/z``, ``G1 = bh (e^z - 1 - z)/z^2``.  The fits call this for
+    every first-order lag they try, where it is ~100x cheaper than a 3x3 ``expm``.
+    """
+    g0, g1 = _scalar_gains(z)
     return Blocks(Phi=np.array([[math.exp(z)]]), G0=np.array([[bh * g0]]), G1=np.array([[bh * g1]]))
+
+
+def lag_blocks(T: float, h: float) -> tuple[float, float, float]:
+    """``(Phi, G0, G1)`` of the lag ``1/(T s + 1)`` over a step ``h``, as plain floats.
+
+    The same numbers as :func:`hold_blocks` of ``x' = (u - x)/T`` (its closed form, without the
+    arrays), for code that steps many lags one at a time.
+
+    Examples
+    --------
+    >>> phi, g0, g1 = lag_blocks(2.0, 0.5)
+    >>> b = hold_blocks([[-0.5]], [[0.5]], 0.5)
+    >>> bool(np.allclose([phi, g0, g1], [b.Phi[0, 0], b.G0[0, 0], b.G1[0, 0]], rtol=1e-15))
+    True
+    """
+    z = -h / T
+    g0, g1 = _scalar_gains(z)
+    return math.exp(z), -z * g0, -z * g1
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
