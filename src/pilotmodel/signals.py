@@ -179,9 +179,24 @@ class Recording:
                                            ("session", p.session), ("trial", p.trial)) if v)]
         return html_block("Recording", html_table(rows, header=("", "value", "unit")), notes=p.notes)
 
-    def replace(self, **changes: Any) -> Recording:
-        """Return a copy with the given fields changed (the original is untouched)."""
-        return replace(self, **changes)
+    def replace(self, *, t: NDArray[np.float64] | None = None, u: NDArray[np.float64] | None = None,
+                y: NDArray[np.float64] | None = None, input_unit: str | None = None,
+                output_unit: str | None = None, input_name: str | None = None,
+                output_name: str | None = None, channels: Mapping[str, NDArray[np.float64]] | None = None,
+                provenance: Provenance | None = None) -> Recording:
+        """Return a copy with the given fields changed (validated again; the original is untouched).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rec = Recording(t=np.arange(3) * 0.1, u=np.zeros(3), y=np.ones(3), input_name="e")
+        >>> rec.replace(y=2 * rec.y, output_name="u").y.tolist(), rec.y.tolist()
+        ([2.0, 2.0, 2.0], [1.0, 1.0, 1.0])
+        """
+        given: dict[str, Any] = {"t": t, "u": u, "y": y, "input_unit": input_unit, "output_unit": output_unit,
+                                 "input_name": input_name, "output_name": output_name,
+                                 "channels": channels, "provenance": provenance}
+        return replace(self, **{k: v for k, v in given.items() if v is not None})
 
     def window(self, start: float, stop: float) -> Recording:
         """Return the samples with ``start <= t <= stop`` (seconds)."""

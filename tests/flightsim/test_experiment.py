@@ -3,6 +3,7 @@ reproducibility and the failure paths.  JSBSim runs here (installed by the Makef
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -43,7 +44,7 @@ def test_trimmed_aircraft_holds_altitude_without_pilot() -> None:
 
 def test_no_pilot_trial_holds_altitude_until_the_drop() -> None:
     """Same through run_trial: before the drop (t < 5 s) the pilot sees ~0 and the aircraft stays put."""
-    tr = run_trial(QUIET.replace(event_time_s=29.0), PAPER)
+    tr = run_trial(dataclasses.replace(QUIET, event_time_s=29.0), PAPER)
     dev = tr.recording.channels["altitude_dev_ft"]
     assert np.max(np.abs(dev[tr.recording.t < 29.0])) < 1.0
 
@@ -51,7 +52,7 @@ def test_no_pilot_trial_holds_altitude_until_the_drop() -> None:
 @pytest.mark.parametrize("remnant", [0.0, 0.05])
 def test_paper_pilot_returns_within_10_ft_in_20_s(remnant: float) -> None:
     """The issue: the paper's pilot plus attitude damping is back within 10 ft within 20 s of the drop."""
-    tr = run_trial(QUIET.replace(remnant=remnant), PAPER)
+    tr = run_trial(dataclasses.replace(QUIET, remnant=remnant), PAPER)
     rec = tr.recording
     dev = rec.channels["altitude_dev_ft"]
     assert -101.5 < dev.min() < -98.5                  # the 100 ft drop (remnant moves it ~1 ft)
@@ -61,7 +62,7 @@ def test_paper_pilot_returns_within_10_ft_in_20_s(remnant: float) -> None:
 
 
 def test_recording_layout_and_signs() -> None:
-    tr = run_trial(QUIET.replace(sensor_noise_ft=0.0), PAPER)
+    tr = run_trial(dataclasses.replace(QUIET, sensor_noise_ft=0.0), PAPER)
     rec = tr.recording
     assert tuple(rec.channels) == CHANNELS
     assert rec.n_samples == 1501 and rec.dt == pytest.approx(0.02)
@@ -80,7 +81,7 @@ def test_recording_layout_and_signs() -> None:
 def test_online_pilot_equals_offline_exact_response() -> None:
     """What the pilot did in the loop is exactly F applied to the recorded input (sensor noise on,
     remnant off): the recording is consistent with the exact model to rounding (1e-9 of the peak)."""
-    tr = run_trial(QUIET.replace(sensor_noise_ft=3.0), PAPER)
+    tr = run_trial(dataclasses.replace(QUIET, sensor_noise_ft=3.0), PAPER)
     rec = tr.recording
     ref = simulate(PAPER, rec.t, rec.u).y
     assert np.max(np.abs(rec.y - ref)) <= 1e-9 * np.max(np.abs(ref))
@@ -90,7 +91,7 @@ def test_online_pilot_equals_offline_exact_response() -> None:
 
 
 def test_remnant_is_what_separates_yoke_from_model() -> None:
-    tr = run_trial(QUIET.replace(remnant=0.05, remnant_cutoff_hz=1.0), PAPER)
+    tr = run_trial(dataclasses.replace(QUIET, remnant=0.05, remnant_cutoff_hz=1.0), PAPER)
     rec = tr.recording
     rem = rec.y - simulate(PAPER, rec.t, rec.u).y
     assert np.sqrt(np.mean(rem * rem)) == pytest.approx(tr.remnant_rms, rel=1e-6)
@@ -109,7 +110,7 @@ def test_seeded_runs_are_bit_identical_and_trials_independent() -> None:
     # a trial run on its own equals the same trial inside the campaign
     alone = run_trial(spec, PAPER, trial_index=2)
     assert np.array_equal(alone.recording.y, a.trials[1].recording.y)
-    other = run_trial(spec.replace(seed=12), PAPER, trial_index=2)
+    other = run_trial(dataclasses.replace(spec, seed=12), PAPER, trial_index=2)
     assert not np.array_equal(other.recording.y, alone.recording.y)
     assert not np.array_equal(a.trials[0].recording.y, a.trials[1].recording.y)
 
@@ -131,7 +132,8 @@ def test_campaign_pilots_drift_truth_and_progress() -> None:
 
 
 def test_further_events_and_positive_drop() -> None:
-    spec = QUIET.replace(drop_ft=60.0, further_events=(AltitudeEvent(time_s=18.0, delta_ft=-40.0),))
+    spec = dataclasses.replace(QUIET, drop_ft=60.0,
+                               further_events=(AltitudeEvent(time_s=18.0, delta_ft=-40.0),))
     tr = run_trial(spec, PAPER)
     dev = tr.recording.channels["altitude_dev_ft"]
     t = tr.recording.t
@@ -143,7 +145,7 @@ def test_further_events_and_positive_drop() -> None:
 
 
 def test_yoke_limit_clips_and_is_counted() -> None:
-    tr = run_trial(QUIET.replace(yoke_limit=0.6), PAPER)
+    tr = run_trial(dataclasses.replace(QUIET, yoke_limit=0.6), PAPER)
     assert tr.n_clipped > 0
     assert np.max(np.abs(tr.recording.y)) == pytest.approx(0.6)
 
@@ -151,14 +153,14 @@ def test_yoke_limit_clips_and_is_counted() -> None:
 def test_unknown_aircraft() -> None:
     assert "c172p" in available_aircraft() and "c152" not in available_aircraft()
     with pytest.raises(ParameterError, match=r"'c152'.*not one of"):
-        run_trial(QUIET.replace(aircraft="c152"), PAPER)
+        run_trial(dataclasses.replace(QUIET, aircraft="c152"), PAPER)
     with pytest.raises(ParameterError, match="not one of"):
-        run_trial(QUIET.replace(aircraft="../c172p"), PAPER)
+        run_trial(dataclasses.replace(QUIET, aircraft="../c172p"), PAPER)
 
 
 def test_trim_failure_is_reported_with_jsbsims_reason(capfd: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(ConvergenceError, match=r"trim failed for aircraft 'pa28'.*udot"):
-        run_trial(QUIET.replace(aircraft="pa28"), PAPER)
+        run_trial(dataclasses.replace(QUIET, aircraft="pa28"), PAPER)
     out, _ = capfd.readouterr()
     assert out == ""                                  # JSBSim's messages do not leak to stdout
 
@@ -169,7 +171,7 @@ def test_diverging_loop_is_stopped() -> None:
     with pytest.raises(ConvergenceError, match="diverged"):
         run_trial(spec, PAPER)
     with pytest.raises(ConvergenceError, match="ground"):
-        run_trial(spec.replace(abort_deviation_ft=None), PAPER)
+        run_trial(dataclasses.replace(spec, abort_deviation_ft=None), PAPER)
 
 
 def test_no_stray_files_and_clean_stdout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -177,7 +179,7 @@ def test_no_stray_files_and_clean_stdout(tmp_path: Path, monkeypatch: pytest.Mon
     """c172x defines an <output> writing JSBout172B.csv; nothing may land in the working folder."""
     monkeypatch.chdir(tmp_path)
     run_trial(ExperimentSpec(aircraft="c172x", remnant=0.0, duration_s=3.0, event_time_s=1.0), PAPER)
-    run_trial(QUIET.replace(duration_s=3.0, event_time_s=1.0), PAPER)
+    run_trial(dataclasses.replace(QUIET, duration_s=3.0, event_time_s=1.0), PAPER)
     assert os.listdir(tmp_path) == []
     out, _ = capfd.readouterr()
     assert out == ""

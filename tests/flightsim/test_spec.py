@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -49,9 +50,9 @@ def test_bad_settings_name_the_parameter(kw: dict[str, object], name: str) -> No
 
 def test_replace_revalidates() -> None:
     s = ExperimentSpec()
-    assert s.replace(n_trials=2).n_trials == 2
+    assert dataclasses.replace(s, n_trials=2).n_trials == 2
     with pytest.raises(ParameterError, match="n_trials"):
-        s.replace(n_trials=-1)
+        dataclasses.replace(s, n_trials=-1)
 
 
 def test_drift_learning_and_fatigue() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -110,7 +111,7 @@ def test_deterministic_by_seed():
                         remnant_fraction=0.2)
     a = run_tracking(spec).trials[0].recording
     b = run_tracking(spec).trials[0].recording
-    c = run_tracking(spec.replace(seed=4)).trials[0].recording
+    c = run_tracking(dataclasses.replace(spec, seed=4)).trials[0].recording
     assert np.array_equal(a.y, b.y) and np.array_equal(a.channels["target"], b.channels["target"])
     assert not np.array_equal(a.y, c.y)
 

@@ -11,7 +11,7 @@ noise, repetitions, learning or fatigue) is an explicit, documented field.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -351,10 +351,6 @@ class ExperimentSpec:
     def sample_of(self, time_s: float) -> int:
         """The recording sample nearest to ``time_s``."""
         return round(time_s * self.rate_hz)
-
-    def replace(self, **changes: Any) -> ExperimentSpec:
-        """Return a copy with some fields changed (validated again)."""
-        return replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
         """The settings as a JSON-ready dict (derived rates and limits included)."""

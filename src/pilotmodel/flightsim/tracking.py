@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -316,10 +316,6 @@ class TrackingSpec:
     def bins(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """(target bins, disturbance bins) of the window."""
         return interleaved_bins(self.n_window, self.dt, n_sines=self.n_sines, w_lo=self.w_lo, w_hi=self.w_hi)
-
-    def replace(self, **changes: Any) -> TrackingSpec:
-        """A copy with some fields changed (validated again)."""
-        return replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings, derived values included."""
