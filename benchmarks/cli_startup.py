@@ -141,6 +141,42 @@ def measure(repeat: int, before: str | None = None) -> dict[str, dict[str, float
     return {name: {"best_s": min(v), "median_s": statistics.median(v)} for name, v in times.items()}
 
 
+#: The margin itself, measured in one process: ``import scipy.signal``, then the whole fit command
+#: (parsing, imports, reading, fitting, the JSON); the time after the import is printed.  Two
+#: separate processes' best times carry the noise of two imports of scipy.signal (on a loaded
+#: machine its best and median differ by a second); this figure carries none of it.
+MARGIN_PROBE = """
+import contextlib, io, sys, time
+import scipy.signal
+t0 = time.perf_counter()
+from pilotmodel.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    rc = main(sys.argv[1:])
+print(time.perf_counter() - t0, rc)
+"""
+MARGIN = "fit after import scipy.signal, one process"
+
+
+def measure_margin(repeat: int, before: str | None = None) -> dict[str, dict[str, float]]:
+    """Best and median of the in-process margin (see :data:`MARGIN_PROBE`), round-robin."""
+    envs = {MARGIN: None} | ({BEFORE + MARGIN: dict(os.environ, PYTHONPATH=str(Path(before).resolve()))}
+                             if before else {})
+    times: dict[str, list[float]] = {name: [] for name in envs}
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = Path(tmp) / "rec60.csv"
+        _recording(rec)
+        cmd = [sys.executable, "-c", MARGIN_PROBE, "fit", str(rec), "--json", "--quiet"]
+        for k in range(repeat + 1):  # the first round warms the caches
+            for name, env in envs.items():
+                proc = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=600, env=env)
+                out = proc.stdout.split()
+                if proc.returncode != 0 or len(out) != 2 or out[1] != "0":
+                    raise SystemExit(f"margin probe failed: {proc.stderr[-2000:]}")
+                if k:
+                    times[name].append(float(out[0]))
+    return {name: {"best_s": min(v), "median_s": statistics.median(v)} for name, v in times.items()}
+
+
 def verdict(res: dict[str, dict[str, float]]) -> dict[str, object]:
     """Ratios to ``import numpy`` and the fit's margin over ``import scipy.signal``, with pass/fail."""
     base = res["import numpy"]["best_s"]
@@ -179,9 +215,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_compile:
         compile_bytecode(args.before)
     res = measure(max(1, args.repeat), args.before)
+    margin = measure_margin(max(1, args.repeat), args.before)
     v = verdict(res)
     if args.json:
-        print(json.dumps({"times": res, **v, "repeat": args.repeat, "python": sys.version.split()[0],
+        print(json.dumps({"times": res, "in_process_margin": margin, **v, "repeat": args.repeat,
+                          "python": sys.version.split()[0],
                           "compiled": not args.no_compile,
                           "dont_write_bytecode": bool(os.environ.get("PYTHONDONTWRITEBYTECODE")),
                           "cpus": os.cpu_count(), "load": os.getloadavg()[0]}, indent=2))
@@ -204,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{'met' if v['fit_ok'] else 'MISSED'}")
     if "before_fit_minus_import_scipy_signal_s" in v:
         print(f"before: fit - import scipy.signal {v['before_fit_minus_import_scipy_signal_s']:+.3f} s best")
+    for name, r in margin.items():
+        print(f"{name}: +{r['best_s']:.3f} s best, +{r['median_s']:.3f} s median")
     return 0 if v["ratios_ok"] and v["fit_ok"] else 1
 
 
