@@ -29,6 +29,7 @@ from pilotmodel.delay import (
 )
 from pilotmodel.errors import ParameterError
 from pilotmodel.model import PilotCoeffs, step_response
+from pilotmodel.signals import Recording
 from tests.conftest import PAPER_COEFFS as PAPER
 
 
@@ -94,7 +95,7 @@ def test_cascade_of_second_order_sections() -> None:
 def test_recording_error_is_reported() -> None:
     t = np.arange(0.0, 20.0, 0.02)
     u = np.where(t > 1.0, 1.0, 0.0) * np.minimum(1.0, (t - 1.0).clip(0) / 0.5)
-    row = delay_error(PAPER, pade_approximation(PAPER.tau, 2), recording_t=t, recording_u=u)
+    row = delay_error(PAPER, pade_approximation(PAPER.tau, 2), recording=Recording(t=t, u=u, y=0 * u))
     assert row.recording_rms is not None and 0 < row.recording_rms < row.step_rms * 2
     assert row.recording_range is not None and row.recording_range == pytest.approx(1.0716, rel=0.05)
 

@@ -43,6 +43,7 @@ from .allpass import (
 )
 from .errors import ParameterError
 from .model import TransferModel
+from .signals import Recording
 from .simulation import simulate
 from .simulation.series import series_state_space, simulate_factors
 
@@ -178,8 +179,7 @@ def step_window(model: TransferModel) -> NDArray[np.float64]:
 
 def delay_error(model: TransferModel, approx: DelayApproximation, *,
                 omega: ArrayLike = (1.0, 2.0, 5.0),
-                recording_t: ArrayLike | None = None,
-                recording_u: ArrayLike | None = None) -> DelayErrorRow:
+                recording: Recording | None = None) -> DelayErrorRow:
     """Error figures of ``approx`` for ``model``: phase error and time-domain error.
 
     Parameters
@@ -190,9 +190,9 @@ def delay_error(model: TransferModel, approx: DelayApproximation, *,
         For ``model.tau``.
     omega : array_like
         Frequencies for the phase error, rad/s.
-    recording_t, recording_u : array_like, optional
-        A recorded input (uniform t, s): the error of the whole model's response
-        to it is added (piecewise-linear input, at rest before ``t[0]``).
+    recording : Recording, optional
+        A recorded input: the error of the whole model's response to its ``u`` is added
+        (piecewise-linear input, at rest before ``t[0]``).
 
     Returns
     -------
@@ -214,9 +214,8 @@ def delay_error(model: TransferModel, approx: DelayApproximation, *,
     y_exact = simulate(c, t, one).y
     e = simulate_factors(factors, t, one) - y_exact
     rec_max = rec_rms = rec_range = None
-    if recording_t is not None and recording_u is not None:
-        rt = np.asarray(recording_t, dtype=np.float64)
-        ru = np.asarray(recording_u, dtype=np.float64)
+    if recording is not None:
+        rt, ru = recording.t, recording.u
         yr = simulate(c, rt, ru).y
         er = simulate_factors(factors, rt, ru) - yr
         rec_max = float(np.max(np.abs(er)))
@@ -248,8 +247,7 @@ class DelayChoice:
 
 def delay_error_table(model: TransferModel, orders: ArrayLike = (1, 2, 3, 4, 5, 6, 8), *,
                       kind: DelayKind = "pade", omega: ArrayLike = (1.0, 2.0, 5.0),
-                      recording_t: ArrayLike | None = None,
-                      recording_u: ArrayLike | None = None) -> tuple[DelayErrorRow, ...]:
+                      recording: Recording | None = None) -> tuple[DelayErrorRow, ...]:
     """:func:`delay_error` for each order (``kind="cascade"``: the even orders only).
 
     For a delay below :data:`~pilotmodel.allpass.TAU_NEGLIGIBLE` (or 0) every row is the
@@ -269,14 +267,13 @@ def delay_error_table(model: TransferModel, orders: ArrayLike = (1, 2, 3, 4, 5, 
         if kind == "cascade" and n % 2:
             continue
         rows.append(delay_error(model, approximation(tau, n, kind=kind), omega=omega,
-                                recording_t=recording_t, recording_u=recording_u))
+                                recording=recording))
     return tuple(rows)
 
 
 def choose_delay(model: TransferModel, *, order: int | None = None, target: float = 0.05,
                  kind: DelayKind = "pade", max_order: int = 10, omega: ArrayLike = (1.0, 2.0, 5.0),
-                 recording_t: ArrayLike | None = None,
-                 recording_u: ArrayLike | None = None) -> DelayChoice:
+                 recording: Recording | None = None) -> DelayChoice:
     """Pick the delay approximation: the given ``order``, or the lowest meeting ``target``.
 
     Parameters
@@ -314,20 +311,20 @@ def choose_delay(model: TransferModel, *, order: int | None = None, target: floa
     tau = _tau(c)
     if tau == 0.0:
         approx = identity(c.tau)
-        row = delay_error(c, approx, omega=omega, recording_t=recording_t, recording_u=recording_u)
+        row = delay_error(c, approx, omega=omega, recording=recording)
         why = ("tau = 0: no delay to approximate" if c.tau == 0.0 else
                f"tau = {c.tau:.3g} s is below {TAU_NEGLIGIBLE:g} s: no delay to approximate")
         return DelayChoice(approximation=approx, row=row, table=(row,), target=target, reason=why)
     if order is not None:
         approx = approximation(tau, order, kind=kind)
-        row = delay_error(c, approx, omega=omega, recording_t=recording_t, recording_u=recording_u)
+        row = delay_error(c, approx, omega=omega, recording=recording)
         return DelayChoice(approximation=approx, row=row, table=(row,), target=None,
                            reason=f"order {order} given by the user")
     rows: list[DelayErrorRow] = []
     step = 2 if kind == "cascade" else 1
     for n in range(step, max(int(max_order), step) + 1, step):
         approx = approximation(tau, n, kind=kind)
-        row = delay_error(c, approx, omega=omega, recording_t=recording_t, recording_u=recording_u)
+        row = delay_error(c, approx, omega=omega, recording=recording)
         rows.append(row)
         if row.step_rms_rel <= target:
             return DelayChoice(approximation=approx, row=row, table=tuple(rows), target=target,

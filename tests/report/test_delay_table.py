@@ -10,13 +10,14 @@ import pytest
 
 from pilotmodel.errors import ParameterError
 from pilotmodel.report.facts import DelayTable
+from pilotmodel.signals import Recording
 from tests.conftest import PAPER_PARAMS as PAPER
 
 
 def test_table_matches_python_control() -> None:
     t = np.arange(0.0, 30.0, 0.02)
     u = np.where(t > 1.0, 1.0, 0.0) * np.exp(-np.clip(t - 1.0, 0.0, None) / 5.0)
-    tab = DelayTable.of(PAPER, orders=(2, 4), t=t, u=u).to_dict()
+    tab = DelayTable.of(PAPER, orders=(2, 4), recording=Recording(t=t, u=u, y=0 * u)).to_dict()
     c = PAPER.to_coeffs()
     model = control.tf(c.num, c.den)
     w0 = np.sqrt(c.A2)

@@ -592,7 +592,7 @@ def realize(
     t, u = rec.t, rec.u
     stage("choosing the delay approximation")
     choice = choose_delay(
-        c, order=spec.delay_order, target=spec.delay_error, kind=spec.delay_kind, recording_t=t, recording_u=u
+        c, order=spec.delay_order, target=spec.delay_error, kind=spec.delay_kind, recording=rec
     )
     stage(
         f"synthesizing ({spec.topology}, delay {choice.approximation.kind} "
@@ -670,7 +670,7 @@ def realize(
         analysis=DesignAnalysis(
             delay=choice,
             delay_table=delay_error_table(
-                c, orders=tuple(range(1, 9)), kind=spec.delay_kind, recording_t=t, recording_u=u
+                c, orders=tuple(range(1, 9)), kind=spec.delay_kind, recording=rec
             )
             if c.tau > 0
             else (),

@@ -555,9 +555,8 @@ class DelayTable:
 
     @classmethod
     def of(cls, model: PilotModel, *, orders: Sequence[int] = (1, 2, 3, 4, 5, 6),
-           t: NDArray[np.float64] | None = None, u: NDArray[np.float64] | None = None,
-           target_percent: float = 5.0) -> DelayTable:
-        """The table of ``model`` for Padé ``orders`` (>= 1), on a recording ``t``, ``u`` when given.
+           recording: Recording | None = None, target_percent: float = 5.0) -> DelayTable:
+        """The table of ``model`` for Padé ``orders`` (>= 1), on ``recording``'s input when given.
 
         Examples
         --------
@@ -571,10 +570,8 @@ class DelayTable:
             raise ParameterError(f"orders must be integers >= 1, got {list(orders)!r}")
         c = model.to_coeffs()
         omega0 = math.sqrt(c.A2)
-        tt = None if t is None else np.asarray(t, dtype=float)
-        uu = None if u is None else np.asarray(u, dtype=float)
         rows = delay.delay_error_table(model, [int(n) for n in orders], omega=(omega0, 2.0 * omega0),
-                                       recording_t=tt, recording_u=uu)
+                                       recording=recording)
         choice = delay.choose_delay(model, target=target_percent / 100.0)
         return cls(rows=rows, omega0=omega0, target_percent=float(target_percent), choice=choice)
 

@@ -410,7 +410,7 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     stages.append("state-space verification")
 
     say("delay-approximation table")
-    table = DelayTable.of(model, orders=spec.delay_orders, t=first.t, u=first.u,
+    table = DelayTable.of(model, orders=spec.delay_orders, recording=first,
                           target_percent=spec.delay_target_percent)
 
     circuit: circuit_stage.CircuitOutcome | None = None
