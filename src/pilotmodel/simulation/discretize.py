@@ -386,6 +386,14 @@ def initial_state(A: ArrayLike, B: ArrayLike, u0: ArrayLike, *, initial: Initial
     return np.asarray(np.multiply.outer(u, xss))
 
 
+def _leading_zeros_off(p: ArrayLike) -> NDArray[np.float64]:
+    """The coefficients (1-D float) without their leading zeros: ``np.trim_zeros(p, "f")``, which
+    costs ~50 us a call in numpy 2 (the fits realize thousands of candidate models)."""
+    a = np.atleast_1d(np.asarray(p, dtype=np.float64))
+    nz = np.flatnonzero(a)
+    return a[nz[0]:] if nz.size else a[:0]
+
+
 def tf2ss(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                    NDArray[np.float64], NDArray[np.float64]]:
     """Controllable-canonical realization ``(A, B, C, D)`` of a proper num/den (descending powers).
@@ -396,8 +404,8 @@ def tf2ss(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[
     >>> A.tolist(), C.tolist(), D.tolist()
     ([[-3.0, -2.0], [1.0, 0.0]], [[1.0, 2.0]], [[0.0]])
     """
-    dd = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
-    nn = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    dd = _leading_zeros_off(den)
+    nn = _leading_zeros_off(num)
     if dd.size == 0 or dd[0] == 0.0:
         raise ParameterError("den must have a non-zero leading coefficient")
     if nn.size == 0:
