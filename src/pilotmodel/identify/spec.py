@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from enum import Enum
+from typing import Any, Literal
 
 from .._validate import as_float
 from ..errors import ParameterError
@@ -17,6 +18,17 @@ __all__ = ["DEFAULT_BOUNDS", "NOISE_MODELS", "PARAM_NAMES", "STRUCTURE_CHOICES",
 STRUCTURE_CHOICES = (*STRUCTURE_NAMES, "auto")
 #: The noise models of the fit.
 NOISE_MODELS = ("ar", "sandwich", "white")
+NoiseModel = Literal["ar", "sandwich", "white"]
+FitInitial = Literal["estimate", "rest"]
+
+
+class _Keep(Enum):
+    """The "leave this option as it is" default of :meth:`FitSpec.replace`."""
+
+    KEEP = 0
+
+
+_KEEP = _Keep.KEEP
 
 
 class FrozenMap(Mapping[str, Any]):
@@ -125,10 +137,10 @@ class FitSpec:
     fixed: Mapping[str, float] = field(default_factory=dict)
     structure: str = "paper"
     offsets: bool = True
-    initial: str = "estimate"
+    initial: FitInitial = "estimate"
     bootstrap: int = 0
     seed: int = 0
-    noise: str = "sandwich"
+    noise: NoiseModel = "sandwich"
     grid_per_decade: int = 12
     tau_step: float | None = None
     max_starts: int = 3
@@ -228,9 +240,26 @@ class FitSpec:
         own = DEFAULT_BOUNDS if self.structure == "paper" else {n: PARAMETERS[n].bounds for n in self.names}
         return {k: v for k, v in self.bounds.items() if v != own.get(k)}
 
-    def replace(self, **changes: Any) -> FitSpec:
-        """Return a copy with some options changed (a new ``structure`` keeps only the bounds
-        that were given explicitly)."""
+    def replace(self, *, bounds: Mapping[str, tuple[float, float]] | _Keep = _KEEP,
+                fixed: Mapping[str, float] | _Keep = _KEEP, structure: str | _Keep = _KEEP,
+                offsets: bool | _Keep = _KEEP, initial: FitInitial | _Keep = _KEEP,
+                bootstrap: int | _Keep = _KEEP, seed: int | _Keep = _KEEP, noise: NoiseModel | _Keep = _KEEP,
+                grid_per_decade: int | _Keep = _KEEP, tau_step: float | _Keep | None = _KEEP,
+                max_starts: int | _Keep = _KEEP) -> FitSpec:
+        """Return a copy with some options changed, validated again (a new ``structure`` keeps only
+        the bounds that were given explicitly).
+
+        Examples
+        --------
+        >>> spec = FitSpec(noise="white").replace(structure="precision", bootstrap=20)
+        >>> spec.structure, spec.bootstrap, spec.noise
+        ('precision', 20, 'white')
+        """
+        given: dict[str, Any] = {
+            "bounds": bounds, "fixed": fixed, "structure": structure, "offsets": offsets,
+            "initial": initial, "bootstrap": bootstrap, "seed": seed, "noise": noise,
+            "grid_per_decade": grid_per_decade, "tau_step": tau_step, "max_starts": max_starts}
+        changes = {k: v for k, v in given.items() if v is not _KEEP}
         if "structure" in changes and "bounds" not in changes and changes["structure"] != self.structure:
             changes["bounds"] = self._explicit_bounds()
         return replace(self, **changes)
