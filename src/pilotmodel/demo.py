@@ -176,8 +176,10 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
         events = (AltitudeEvent(time_s=spec.trial_seconds / 2.0 + 2.0, delta_ft=spec.second_disturbance_ft),)
     xspec = ExperimentSpec(n_trials=int(spec.trials), duration_s=spec.trial_seconds, remnant=spec.remnant,
                            seed=int(spec.seed), further_events=events)
-    experiment = run_experiment(xspec, spec.pilot,
-                                progress=lambda done, total: say(f"flight test {done}/{total} flown"))
+    def flown(done: int, total: int | None, message: str = "") -> None:
+        say(f"flight test {done}/{total} flown")
+
+    experiment = run_experiment(xspec, spec.pilot, progress=flown)
     stage_s["flight_tests_s"] = time.perf_counter() - t0
     rec_dir = out / "recordings"
     paths = []

@@ -118,7 +118,7 @@ def test_seeded_runs_are_bit_identical_and_trials_independent() -> None:
 def test_campaign_pilots_drift_truth_and_progress() -> None:
     spec = ExperimentSpec(n_trials=3, n_pilots=2, duration_s=12.0, drift=ParamDrift(tau_s=-0.05), seed=3)
     seen: list[tuple[int, int]] = []
-    exp = run_experiment(spec, PAPER, progress=lambda d, n: seen.append((d, n)))
+    exp = run_experiment(spec, PAPER, progress=lambda d, n, message="": seen.append((d, n)))
     assert seen == [(i, 6) for i in range(1, 7)]
     assert [t.name for t in exp.trials] == [f"p0{p}_trial0{i}" for p in (1, 2) for i in (1, 2, 3)]
     truth = exp.truth()

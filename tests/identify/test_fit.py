@@ -128,7 +128,7 @@ def test_coloured_noise_intervals_are_wider_and_honest() -> None:
 def test_bootstrap_intervals() -> None:
     rec = make_recording(PAPER, kind="double", fs=30, duration=30, snr_db=25, seed=9)
     calls: list[int] = []
-    res = fit(rec, FitSpec(bootstrap=25, seed=1), progress=lambda d, n: calls.append(d))
+    res = fit(rec, FitSpec(bootstrap=25, seed=1), progress=lambda d, n, message="": calls.append(d))
     assert calls[-1] == 25 and res.bootstrap is not None and res.bootstrap["draws"] >= 20
     for k in TOL:
         lo, hi = res.ci95[k]

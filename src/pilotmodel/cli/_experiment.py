@@ -184,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--out {out} exists and is not a folder")
     total = spec.n_pilots * spec.n_trials
     bar = TerminalProgress("experiment", force=True, quiet=args.quiet)
-    exp = run_experiment(spec, pilot, progress=lambda done, _total: bar(done, total))
+    exp = run_experiment(spec, pilot, progress=lambda done, _total, message="": bar(done, total))
     files = write_experiment(exp, out)
     rows = []
     for t in exp.trials:

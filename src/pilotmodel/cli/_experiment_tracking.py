@@ -113,7 +113,7 @@ def run_tracking_task(args: argparse.Namespace) -> int:
     from ..flightsim.tracking import run_tracking
 
     show = TerminalProgress("experiment", force=True, quiet=args.quiet)
-    exp = run_tracking(spec, pilot, progress=lambda done, total: show(done, total, "runs"))
+    exp = run_tracking(spec, pilot, progress=lambda done, total, message="": show(done, total, "runs"))
     files = write_tracking(exp, out)
     rows: list[dict[str, Any]] = [
             {"name": t.name, "remnant_fraction": t.remnant_fraction, "remnant_scale": t.remnant_scale,

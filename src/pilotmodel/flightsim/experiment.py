@@ -23,7 +23,6 @@ The recording's ``u`` is exactly the sequence the pilot model received and its
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +31,7 @@ import numpy as np
 from .._version import __version__
 from ..errors import ConvergenceError, ParameterError
 from ..model import PilotParams
+from ..progress import Progress
 from ..signals import Provenance, Recording
 from ._jsbsim import Aircraft, TrimPoint, jsbsim_version
 from .online_pilot import OnlinePilot, colored_noise
@@ -179,7 +179,7 @@ def pilot_population(spec: ExperimentSpec, pilot: PilotParams) -> tuple[PilotPar
 
 
 def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
-                   progress: Callable[[int, int], None] | None = None) -> Experiment:
+                   progress: Progress | None = None) -> Experiment:
     """Fly the whole campaign: ``n_pilots`` pilots × ``n_trials`` trials.
 
     Parameters
@@ -189,7 +189,8 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     pilot : PilotParams
         The nominal pilot (pilot 1).
     progress : callable, optional
-        Called as ``progress(done, total)`` after each trial.
+        A :class:`~pilotmodel.progress.Progress`, called as ``progress(done, total, message)``
+        after each trial.
 
     Returns
     -------
@@ -230,7 +231,7 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     for pid, ti, params in plan:
         trials.append(run_trial(spec, params, pilot_id=pid, trial_index=ti))
         if progress is not None:
-            progress(len(trials), total)
+            progress(len(trials), total, "trials flown")
     return Experiment(spec=spec, pilot=pilot, trials=tuple(trials))
 
 

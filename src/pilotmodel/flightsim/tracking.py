@@ -27,7 +27,6 @@ next output is known in advance when ``tau > dt``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
@@ -37,6 +36,7 @@ from numpy.typing import NDArray
 from .._validate import as_float, check_nonnegative, check_positive
 from .._version import __version__
 from ..errors import ConvergenceError, DataError, ParameterError
+from ..progress import Progress
 from ..signals import Provenance, Recording
 from ..simulation.discretize import delayed_readout, split_delay, step_matrices, tf2ss
 from ._jsbsim import Aircraft, TrimPoint, jsbsim_version
@@ -401,7 +401,7 @@ class TrackingExperiment:
 
 
 def run_tracking(spec: TrackingSpec, pilot: Any | None = None, *,
-                 progress: Callable[[int, int], None] | None = None) -> TrackingExperiment:
+                 progress: Progress | None = None) -> TrackingExperiment:
     """Fly every run of the tracking task.
 
     Parameters
@@ -410,7 +410,7 @@ def run_tracking(spec: TrackingSpec, pilot: Any | None = None, *,
     pilot : object with ``num``, ``den``, ``tau``, optional
         Default :func:`default_tracking_pilot` for ``spec.track``.
     progress : callable, optional
-        ``progress(done, total)`` after each run.
+        A :class:`~pilotmodel.progress.Progress`: ``progress(done, total, message)`` after each run.
 
     Examples
     --------
@@ -427,7 +427,7 @@ def run_tracking(spec: TrackingSpec, pilot: Any | None = None, *,
     for i in range(1, spec.n_trials + 1):
         trials.append(run_tracking_trial(spec, p, trial_index=i))
         if progress is not None:
-            progress(i, spec.n_trials)
+            progress(i, spec.n_trials, "runs flown")
     return TrackingExperiment(spec=spec, pilot=p, trials=tuple(trials))
 
 

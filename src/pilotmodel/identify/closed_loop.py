@@ -36,7 +36,7 @@ one drop's interval); the re-flown loops' percentile intervals are the ones kept
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import replace as dc_replace
 from typing import Literal
 
@@ -46,6 +46,7 @@ from scipy.linalg import solve_triangular
 from scipy.signal import lfilter
 
 from ..errors import ConvergenceError, DataError, ParameterError
+from ..progress import Progress
 from ..signals import Recording
 from .fit import fit
 from .result import FitResult
@@ -249,7 +250,7 @@ def _with_input(rec: Recording, u: NDArray[np.float64]) -> Recording:
 def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
                     external_col: str | Sequence[str] | None = None, method: Method = "auto",
                     structure: str | None = None, iterations: int = 4,
-                    progress: Callable[[int, int], None] | None = None) -> FitResult:
+                    progress: Progress | None = None) -> FitResult:
     """Fit the pilot from closed-loop recordings with their external signal.
 
     Parameters
@@ -273,7 +274,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
     iterations : int
         Most stage-1/stage-2 rounds of the loop method (it stops when the estimate settles).
     progress : callable, optional
-        ``progress(done, total)`` after each round.
+        ``progress(done, total, message)`` after each round.
 
     Returns
     -------
@@ -372,7 +373,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         res = new
         done = it + 1
         if progress is not None:
-            progress(done, iterations)
+            progress(done, iterations, "closed-loop rounds")
         if change < 1e-3:
             break
     worst = max(lm.rel_error for lm in loops.values())
@@ -383,7 +384,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
 
 
 def _fit_ml(recs: list[Recording], spec: FitSpec, columns: list[str], *, draws: int,
-            seed: int, progress: Callable[[int, int], None] | None = None) -> FitResult:
+            seed: int, progress: Progress | None = None) -> FitResult:
     """Method "ml": the closed-loop maximum likelihood with the closed-loop bootstrap's intervals."""
     from ..model import PilotParams
     from .closed_loop_ml import NAMES, bootstrap_intervals, fit_paper_ml
@@ -443,7 +444,7 @@ def _fit_ml(recs: list[Recording], spec: FitSpec, columns: list[str], *, draws: 
 
 def fit_recordings(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
                    external_col: str | Sequence[str] | None = None, closed_loop: bool | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> FitResult:
+                   progress: Progress | None = None) -> FitResult:
     """The fit ``pilotmodel fit`` runs: closed loop when the recordings carry an external signal.
 
     ``closed_loop=None`` (default): :func:`fit_closed_loop` when every recording has the named

@@ -28,7 +28,7 @@ factorizes into the prediction errors of ``y`` given the past, whatever ``P`` is
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -38,6 +38,7 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from ..errors import ConvergenceError, DataError
+from ..progress import Progress
 from ..simulation.discretize import lag_blocks
 from ._kernel import separated, split_delay
 
@@ -375,13 +376,13 @@ def reflown_loop(values: dict[str, float], loop: LoopLike, r: NDArray[np.float64
 def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], int]],
                         loops: Sequence[LoopLike], dt: float, *, draws: int = 100, seed: int = 0,
                         ar_order: int = 1, level: float = 0.95,
-                        progress: Callable[[int, int], None] | None = None
+                        progress: Progress | None = None
                         ) -> tuple[dict[str, tuple[float, float]], NDArray[np.float64], int]:
     """Percentile intervals from re-flying the loop ``F_hat``-``P_hat`` with new remnant.
 
     ``recs``: (r, n_samples) per record (the external signal); ``loops``: the identified loop per
     record.  The remnant is drawn from the fitted AR model (Gaussian innovations of the fitted
-    variance, stationary start).  ``progress(done, draws)`` after each refit.  Returns
+    variance, stationary start).  ``progress(done, draws, message)`` after each refit.  Returns
     ``(ci, draws_matrix, failures)``.
 
     Examples
@@ -421,7 +422,7 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
             continue
         finally:
             if progress is not None:
-                progress(j + 1, draws)
+                progress(j + 1, draws, "re-flown loops refitted")
         out.append(b.theta())
     D = np.array(out)
     if D.shape[0] < max(10, draws // 2):

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, DataError, PilotModelError
 from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structure
+from ..progress import Progress
 from ..signals import Recording
 from ._general import _Problem
 from ._prep import prepare
@@ -144,7 +145,7 @@ def validation_vaf(model: Any, recordings: Sequence[Recording], spec: FitSpec | 
 
 def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[Recording] = (),
             structures: Sequence[str] | None = None, spec: FitSpec | None = None,
-            forcing: str | None = None, progress: Any = None) -> Comparison:
+            forcing: str | None = None, progress: Progress | None = None) -> Comparison:
     """Fit every structure (or those named) and tabulate them; the lowest BIC is chosen.
 
     Parameters

@@ -15,7 +15,7 @@ threshold of the best) widen the intervals to cover them (``_rivals``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -24,6 +24,7 @@ from scipy.signal import lfilter
 
 from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotParams
+from ..progress import Progress
 from ..signals import Recording
 from ._assemble import snap_delay
 from ._general import COARSE_TOL, POLISH_TOL, _coarse
@@ -37,7 +38,6 @@ from .spec import FitSpec
 
 __all__ = ["fit", "fit_local", "fit_trials"]
 
-ProgressFn = Callable[[int, int], None]
 
 
 def _as_list(recordings: Recording | Sequence[Recording]) -> list[Recording]:
@@ -277,7 +277,7 @@ def _cost(preps: list[Prepared], lay: Layout, x: NDArray[np.float64],
 
 
 def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
-        structure: str | None = None, progress: ProgressFn | None = None) -> FitResult:
+        structure: str | None = None, progress: Progress | None = None) -> FitResult:
     """Fit a model structure (default ``paper``: ``K (T3 s + 1)/((T1 s + 1)(T2 s + 1)) e^(-tau s)``).
 
     Several recordings (of one pilot) share the structure's parameters; each has its own offsets
@@ -297,7 +297,8 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
         ``lead-nm`` or ``auto`` (every structure; the lowest BIC chosen, the table of all in
         ``FitResult.comparison``).
     progress : callable, optional
-        ``progress(done, total)`` after each bootstrap draw (each structure with ``auto``).
+        A :class:`~pilotmodel.progress.Progress`: ``progress(done, total, message)`` after each
+        bootstrap draw (each structure with ``auto``).
 
     Returns
     -------
@@ -345,14 +346,14 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     return res
 
 
-def _fit_one(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
+def _fit_one(recs: list[Recording], spec: FitSpec, progress: Progress | None,
              scale: tuple[float, float]) -> FitResult:
     if spec.structure == "paper":
         return _fit_paper(recs, spec, progress, scale)
     return _fit_general(recs, spec, scale)
 
 
-def _fit_paper(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
+def _fit_paper(recs: list[Recording], spec: FitSpec, progress: Progress | None,
                scale: tuple[float, float]) -> FitResult:
     sspec = _scaled_spec(spec, scale[1] / scale[0])
     preps = _prepare_all(recs, sspec, scale)
@@ -398,7 +399,7 @@ def _row(res: FitResult) -> dict[str, object]:
             "warnings": len(res.warnings)}
 
 
-def _fit_auto(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
+def _fit_auto(recs: list[Recording], spec: FitSpec, progress: Progress | None,
               scale: tuple[float, float]) -> FitResult:
     """Every structure fitted; the lowest BIC chosen; the table of all in ``comparison``."""
     from dataclasses import replace as dc_replace
@@ -412,7 +413,7 @@ def _fit_auto(recs: list[Recording], spec: FitSpec, progress: ProgressFn | None,
         except (ConvergenceError, np.linalg.LinAlgError) as exc:
             failed.append(f"{name}: {exc}")
         if progress is not None:
-            progress(i + 1, len(STRUCTURE_NAMES))
+            progress(i + 1, len(STRUCTURE_NAMES), f"{name} fitted")
     if not results:
         raise ConvergenceError("no structure could be fitted: " + "; ".join(failed))
     best = choose(results)
@@ -652,7 +653,7 @@ def _rivals(best: Refined, rivals: Sequence[Refined], lay: Layout, spec: FitSpec
 
 def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: Layout,
             bounds: dict[str, tuple[float, float]], best: Refined, method: str,
-            progress: ProgressFn | None, rivals: Sequence[Refined] = (),
+            progress: Progress | None, rivals: Sequence[Refined] = (),
             scale: tuple[float, float] = (1.0, 1.0)) -> FitResult:
     """Assemble the result; ``preps``, ``bounds`` and ``best`` are on the normalized data
     (input / su, output / sy), everything reported is in the data's own units."""
@@ -806,7 +807,7 @@ def _identifiability(params: PilotParams, std: dict[str, float], cov: NDArray[np
 
 
 def _bootstrap(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float, float]],
-               best: Refined, models: list[ARModel], spec: FitSpec, progress: ProgressFn | None
+               best: Refined, models: list[ARModel], spec: FitSpec, progress: Progress | None
                ) -> tuple[dict[str, object], dict[str, float], dict[str, tuple[float, float]]]:
     rng = np.random.default_rng(spec.seed)
     N_max = max(p.n for p in preps)
@@ -835,7 +836,7 @@ def _bootstrap(preps: list[Prepared], lay: Layout, bounds: dict[str, tuple[float
             th["T1"], th["T2"] = th["T2"], th["T1"]
         draws.append([th[k] for k in NAMES])
         if progress is not None:
-            progress(b + 1, spec.bootstrap)
+            progress(b + 1, spec.bootstrap, "bootstrap refits")
     arr = np.array(draws) if draws else np.zeros((0, 5))
     if arr.shape[0] < 2:
         raise ConvergenceError(f"bootstrap: only {arr.shape[0]} of {spec.bootstrap} refits succeeded")
