@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import io
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,11 +17,10 @@ import pytest
 
 from pilotmodel import simulate
 from pilotmodel.cli import main
-from pilotmodel.cli._batch import _Display
 from pilotmodel.io import write_csv
 from pilotmodel.progress import NullProgress, Progress, TerminalProgress
 from pilotmodel.signals import Recording
-from pilotmodel.studies.batch_driver import BatchProgress
+from pilotmodel.studies.batch_driver import run_batch
 from tests.conftest import PAPER_PARAMS
 
 
@@ -91,21 +92,29 @@ def test_both_implement_the_protocol() -> None:
     assert isinstance(NullProgress(), Progress)
 
 
-def test_batch_events_become_lines_with_done_and_total(capsys: pytest.CaptureFixture[str]) -> None:
-    show = _Display(quiet=False)
-    show(BatchProgress(kind="start", total=2, skipped=1))
-    show(BatchProgress(kind="row", done=1, total=2, file="/d/a.csv", status="ok"))
-    show(BatchProgress(kind="row", done=2, total=2, file="/d/b.csv", status="error"))
-    show(BatchProgress(kind="stage", stage="joint", total=1, text="joint fits of 1 pilot(s)"))
-    cap = capsys.readouterr()
-    lines = cap.err.splitlines()
-    assert cap.out == ""
-    assert lines[:2] == ["batch: 1 recording(s) already in the table, skipped", "batch: 2 to fit"]
-    assert " 1/2 " in lines[2] and lines[2].endswith("a.csv")
-    assert " 2/2 " in lines[3] and lines[3].endswith("b.csv (error)")
-    assert lines[4] == "joint: joint fits of 1 pilot(s)"
-    _Display(quiet=True)(BatchProgress(kind="start", total=2))
-    assert capsys.readouterr().err == ""
+def test_a_batch_reports_through_the_protocol(tmp_path: Path) -> None:
+    (tmp_path / "p01_trial01.csv").write_text("time,input,output\n")  # empty: an error row
+    (tmp_path / "p01_trial02.csv").write_text("time,input,output\n")
+    seen: list[tuple[int, int | None, str]] = []
+    run_batch(tmp_path, out=tmp_path / "results.csv", workers=1, handle_signals=False,
+              progress=lambda done, total, message="": seen.append((done, total, message)))
+    assert seen == [(0, None, "2 to fit"), (1, 2, "p01_trial01.csv (error)"),
+                    (2, 2, "p01_trial02.csv (error)")]
+    seen.clear()
+    (tmp_path / "p02_trial01.csv").write_text("time,input,output\n")
+    run_batch(tmp_path, out=tmp_path / "results.csv", workers=1, handle_signals=False,
+              progress=lambda done, total, message="": seen.append((done, total, message)))
+    assert seen[:2] == [(0, None, "2 recording(s) already in the table, skipped"), (0, None, "1 to fit")]
+
+
+def test_the_batch_command_shows_the_reports_on_stderr_only(tmp_path: Path) -> None:
+    (tmp_path / "p01_trial01.csv").write_text("time,input,output\n")
+    r = subprocess.run([sys.executable, "-m", "pilotmodel", "batch", str(tmp_path), "--out",
+                        str(tmp_path / "r.csv"), "--workers", "1", "--json"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 1, r.stderr  # one error row
+    assert "batch: 1 to fit" in r.stderr and "p01_trial01.csv (error)" in r.stderr
+    assert json.loads(r.stdout)["n_error"] == 1  # stdout holds the JSON alone
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from pilotmodel.cli import main
 from pilotmodel.errors import ParameterError
 from pilotmodel.io import read_recording, write_xplane
 from pilotmodel.signals import Recording
-from pilotmodel.studies.batch_driver import BatchProgress, lock_path, run_batch
+from pilotmodel.studies.batch_driver import lock_path, run_batch
 from pilotmodel.studies.local_pool import StopFlag
 from pilotmodel.studies.store import read_results
 from pilotmodel.studies.synthetic import SyntheticStudy
@@ -67,8 +67,8 @@ def test_stopped_midway_and_rerun_equals_one_clean_run(study_copy: Path, clean_r
     out = study_copy.parent / "results.csv"
     stop = StopFlag()
 
-    def progress(ev: BatchProgress) -> None:
-        if ev.kind == "row" and ev.done >= 5:
+    def progress(done: int, total: int | None, message: str = "") -> None:
+        if total is not None and done >= 5:  # the fifth row
             stop.set("test stop")
 
     first = run_batch(study_copy, out=out, workers=2, progress=progress, stop=stop, handle_signals=False)

@@ -3,16 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ._common import print_json
 from ._fit import add_fit_options, spec_from_args
-
-if TYPE_CHECKING:
-    from ..progress import TerminalProgress
-    from ..studies.batch_driver import BatchProgress
 
 __all__ = ["register"]
 
@@ -82,32 +77,9 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-class _Display:
-    """Turns the batch's progress events into the shared progress bar on stderr."""
-
-    def __init__(self, quiet: bool) -> None:
-        self.quiet = quiet
-        self.bar: TerminalProgress | None = None
-        self.total = 0
-
-    def __call__(self, ev: BatchProgress) -> None:
-        from ..progress import TerminalProgress
-
-        if ev.kind == "start":
-            self.bar, self.total = TerminalProgress("batch", force=True, quiet=self.quiet), ev.total
-            if ev.skipped:
-                self.bar(0, None, f"{ev.skipped} recording(s) already in the table, skipped")
-            self.bar(0, None, f"{ev.total} to fit")
-        elif ev.kind == "stage":
-            self.bar, self.total = TerminalProgress(ev.stage, force=True, quiet=self.quiet), ev.total
-            self.bar(0, None, ev.text)
-        elif ev.kind == "row" and self.bar is not None:
-            note = os.path.basename(ev.file) + ("" if ev.status == "ok" else f" ({ev.status})")
-            self.bar(ev.done, self.total, note)
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the batch and report."""
+    from ..progress import TerminalProgress
     from ..studies.batch_driver import run_batch
     from ..studies.fit_task import BatchSpec
 
@@ -117,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     res = run_batch(args.source, out=args.out, pattern=args.pattern, manifest=args.manifest, spec=spec,
                     workers=args.workers, scheduler=args.scheduler, ship_data=args.ship_data,
                     joint=args.joint, fmt=args.fmt, retry_errors=args.retry_errors,
-                    progress=_Display(args.quiet))
+                    progress=TerminalProgress("batch", force=True, quiet=args.quiet))
     if args.json:
         print_json(res.to_dict())
     if res.interrupted:

@@ -12,7 +12,7 @@
 """
 
 from .analysis import analyze
-from .batch_driver import BatchProgress, BatchResult, joint_path, run_batch
+from .batch_driver import BatchResult, joint_path, run_batch
 from .discovery import FilePattern, StudyItem, discover, find_files, read_manifest
 from .fit_task import BatchSpec
 from .local_pool import StopFlag
@@ -25,7 +25,6 @@ from .table import COLUMNS, PARAMS, ResultsTable
 __all__ = [
     "COLUMNS",
     "PARAMS",
-    "BatchProgress",
     "BatchResult",
     "BatchSpec",
     "FilePattern",

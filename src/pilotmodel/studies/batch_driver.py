@@ -18,6 +18,7 @@ from typing import Any
 
 from .._display import html_block, html_table
 from ..errors import ParameterError
+from ..progress import Progress, as_progress
 from .dask_backend import check_scheduler_address, run_dask
 from .discovery import StudyItem, discover
 from .fit_task import BatchSpec, BatchTask, error_row, joint_key, run_task
@@ -26,35 +27,7 @@ from .parquet import journal_path
 from .shipping import run_shipped_task, ship_task
 from .store import ResultsStore, open_store, output_format
 
-__all__ = ["BatchProgress", "BatchResult", "joint_path", "lock_path", "run_batch"]
-
-
-@dataclass(frozen=True, kw_only=True, slots=True)
-class BatchProgress:
-    """A progress event handed to the caller's ``progress`` callback.
-
-    ``kind`` is "start" (``total`` tasks to run, ``skipped`` already done), "row" (one more task
-    done; ``file`` and ``status`` of its row) or "stage" (``text`` says what starts now).
-
-    Examples
-    --------
-    >>> events = []
-    >>> def progress(event):
-    ...     if event.kind == "row":
-    ...         events.append((event.done, event.total, event.status))
-    >>> progress(BatchProgress(kind="row", done=1, total=3, file="a.csv", status="ok"))
-    >>> events
-    [(1, 3, 'ok')]
-    """
-
-    kind: str
-    stage: str = "trials"
-    done: int = 0
-    total: int = 0
-    skipped: int = 0
-    file: str = ""
-    status: str = ""
-    text: str = ""
+__all__ = ["BatchResult", "joint_path", "lock_path", "run_batch"]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -167,7 +140,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
               pattern: str | None = None, manifest: str | os.PathLike[str] | None = None,
               spec: BatchSpec | None = None, workers: int | None = None, scheduler: str | None = None,
               joint: bool = False, fmt: str | None = None, retry_errors: bool = False,
-              progress: Callable[[BatchProgress], None] | None = None, stop: StopFlag | None = None,
+              progress: Progress | None = None, stop: StopFlag | None = None,
               handle_signals: bool = True, ship_data: bool = False) -> BatchResult:
     """Fit every recording of a study into the results table ``out``, resuming where it stopped.
 
@@ -195,7 +168,9 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
     retry_errors : bool
         Drop the table's error rows first, so those files are tried again.
     progress : callable, optional
-        Called with a :class:`BatchProgress` on start, after each row and at each stage.
+        A :class:`~pilotmodel.progress.Progress`: ``progress(0, None, text)`` on start (what is to
+        fit, what was already done) and at the joint stage, ``progress(done, total, file)`` after
+        each row (the file's name, with the row's status unless "ok").
     stop : StopFlag, optional
         Set it (from another thread) to stop the batch early.
     handle_signals : bool
@@ -231,7 +206,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
     exclude = [out_p, journal_path(out_p), jpath, journal_path(jpath), lock_path(out_p)]
     items = discover(source, pattern=pattern, manifest=manifest, exclude=exclude)
     stop = stop or StopFlag()
-    emit = progress or (lambda ev: None)
+    emit = as_progress(progress)
 
     lock = _take_lock(out_p)
     try:
@@ -250,7 +225,9 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
         todo = [i for i in items if i.file not in done_files]
         n_skipped = len(items) - len(todo)
         tasks = [BatchTask(items=(i,), spec=spec) for i in todo]
-        emit(BatchProgress(kind="start", total=len(tasks), skipped=n_skipped))
+        if n_skipped:
+            emit(0, None, f"{n_skipped} recording(s) already in the table, skipped")
+        emit(0, None, f"{len(tasks)} to fit")
         count = 0
 
         def on_rows(rows: list[dict[str, Any]], stage: str = "trials") -> None:
@@ -260,8 +237,9 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
             store_.append(rows)
             for r in rows:
                 count += 1
-                emit(BatchProgress(kind="row", stage=stage, done=count, total=len(tasks),
-                                   file=str(r["file"]), status=str(r["status"])))
+                status = str(r["status"])
+                note = "" if status == "ok" else f" ({status})"
+                emit(count, len(tasks), os.path.basename(str(r["file"])) + note)
 
         t0 = time.perf_counter()
         with stop_on_signals(stop) if handle_signals else contextlib.nullcontext(stop):
@@ -271,8 +249,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
             if joint and not stop.requested:
                 jstore = open_store(jpath, fmt=kind)
                 jtasks = _joint_tasks(items, store.rows, jstore, spec)
-                emit(BatchProgress(kind="stage", stage="joint", total=len(jtasks),
-                                   text=f"joint fits of {len(jtasks)} pilot(s)"))
+                emit(0, None, f"joint fits of {len(jtasks)} pilot(s)")
                 count = 0
                 tasks = jtasks
                 jout = _run(jtasks, workers=n_workers, scheduler=scheduler, stop=stop,
