@@ -12,7 +12,7 @@ from typing import Any, NoReturn
 from .._json import dumps, to_jsonable
 from ..errors import FileFormatError
 
-__all__ = ["OneLineParser", "check_files", "print_json", "to_jsonable"]
+__all__ = ["OneLineParser", "check_files", "json_text", "print_json", "to_jsonable"]
 
 
 def check_files(*paths: str | os.PathLike[str] | None) -> None:
@@ -39,6 +39,11 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see --help)\n")
+
+
+def json_text(obj: Any) -> str:
+    """``obj`` as indented JSON text with a final newline, for a file (the one serializer)."""
+    return dumps(obj, indent=2) + "\n"
 
 
 def print_json(obj: Any) -> None:

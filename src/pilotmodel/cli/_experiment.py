@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ._common import print_json, to_jsonable
+from ._common import json_text, print_json
 from ._experiment_tracking import add_tracking_options, run_tracking_task
 
 if TYPE_CHECKING:
@@ -69,7 +68,7 @@ def write_experiment(experiment: Experiment, out_dir: str | os.PathLike[str]) ->
                                 "pilot-model units (_elev,yoke1); the CSV 'input' is "
                                 f"(reference - altitude)/{experiment.spec.input_scale_ft:g} ft")
         truth_path = out / "truth.json"
-        atomic_write_text(truth_path, json.dumps(to_jsonable(truth), indent=2) + "\n")
+        atomic_write_text(truth_path, json_text(truth))
         written.append(truth_path)
     except BaseException:
         for p in written:

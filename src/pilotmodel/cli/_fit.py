@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._files import atomic_write_text
 from ..errors import ParameterError
-from ._common import check_files, print_json, to_jsonable
+from ._common import check_files, json_text, print_json
 
 if TYPE_CHECKING:
     from ..identify import FitResult, FitSpec
@@ -172,7 +171,7 @@ def _read(args: argparse.Namespace) -> list[Recording]:
 def _model_json(res: FitResult) -> str:
     data = res.to_dict()
     data["files"] = [r.file for r in res.recordings]
-    return json.dumps(to_jsonable(data), indent=2) + "\n"
+    return json_text(data)
 
 
 def run(args: argparse.Namespace) -> int:
