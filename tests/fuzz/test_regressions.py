@@ -184,3 +184,17 @@ def test_experiment_settings_out_of_range(tmp_path: Path, extra: list[str], need
     v = run(["experiment", "--duration=8", "--rate=20", "--quiet", "--out", str(out), "--trials=1", *extra])
     _refused(v, needle)
     assert v.seconds < 20 and not out.exists()  # refused before flying
+
+
+# -- Monte Carlo size -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("command", ["report", "realize"])
+@pytest.mark.parametrize("runs", ["10001", "1000000", "2147483648"])
+def test_monte_carlo_beyond_its_bound_is_refused_at_once(tmp_path: Path, command: str, runs: str) -> None:
+    # found by the CLI fuzzer: `report --monte-carlo=1000000` ran for hours (a million SPICE draws)
+    rec = _step_csv(tmp_path)
+    argv = ([command, str(rec), "--no-trials", "--quiet"] if command == "report"
+            else [command, str(_model(tmp_path, "m")), "--input", str(rec)])
+    v = run([*argv, "--out", str(tmp_path / "out"), f"--monte-carlo={runs}"], bound_s=20.0)
+    _refused(v, "Monte Carlo" if command == "realize" else "--monte-carlo", "10000", runs)
+    assert not (tmp_path / "out").exists()

@@ -19,6 +19,7 @@ from .opamps import MODEL_KINDS, ModelKind
 __all__ = [
     "DELAY_KINDS",
     "MAX_DELAY_ORDER",
+    "MAX_MONTE_CARLO_RUNS",
     "SECOND_ORDER_TOPOLOGIES",
     "TOPOLOGIES",
     "DelayKind",
@@ -228,6 +229,11 @@ class VerificationSpec:
         object.__setattr__(self, "bias_threshold", _positive("bias_threshold", self.bias_threshold))
 
 
+#: The most Monte Carlo draws a run takes: at 10,000 the standard error of a yield figure is at
+#: most 0.5 percentage points; a million draws of SPICE runs would take hours, not a figure more.
+MAX_MONTE_CARLO_RUNS = 10_000
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class MonteCarloSpec:
     """Options of the Monte Carlo over the part tolerances.
@@ -235,7 +241,7 @@ class MonteCarloSpec:
     Parameters
     ----------
     runs : int
-        Number of draws, >= 1 (200 or more for a yield figure).
+        Number of draws, 1 to :data:`MAX_MONTE_CARLO_RUNS` (200 or more for a yield figure).
     limit : float
         Yield limit on the NRMSE against the rational-delay model (fraction of range).
     seed : int or None
@@ -273,6 +279,9 @@ class MonteCarloSpec:
                 what = "number of Monte Carlo runs" if name == "runs" else f"Monte Carlo {name}"
                 raise ParameterError(f"{what} must be an integer >= 1, got {v!r}")
             object.__setattr__(self, name, int(v))
+        if self.runs > MAX_MONTE_CARLO_RUNS:
+            raise ParameterError(f"number of Monte Carlo runs must be <= {MAX_MONTE_CARLO_RUNS} (a yield "
+                                 f"figure's standard error is below 0.5 points there), got {self.runs}")
         seed = self.seed
         if seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:

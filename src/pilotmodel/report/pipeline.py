@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from .._files import atomic_write_bytes, atomic_write_text
 from .._json import dumps
 from .._version import __version__
+from ..circuits.spec import MAX_MONTE_CARLO_RUNS
 from ..errors import DataError, ParameterError
 from ..identify import FitResult, FitSpec, fit
 from ..model import PilotModel, get_structure
@@ -131,6 +132,9 @@ class ReportSpec:
             raise ParameterError(f"circuit_window_s must be > 0 s, got {self.circuit_window_s!r}")
         if isinstance(self.monte_carlo, bool) or int(self.monte_carlo) < 0:
             raise ParameterError(f"monte_carlo must be an integer >= 0, got {self.monte_carlo!r}")
+        if int(self.monte_carlo) > MAX_MONTE_CARLO_RUNS:
+            raise ParameterError(f"--monte-carlo must be <= {MAX_MONTE_CARLO_RUNS} runs (a yield figure's "
+                                 f"standard error is below 0.5 points there), got {self.monte_carlo}")
         if self.monte_carlo and not self.spice:
             raise ParameterError("monte_carlo needs spice=True (the Monte Carlo runs are SPICE runs)")
 
