@@ -1,7 +1,7 @@
 """The repository stands alone: no tracked file reads or names anything outside it.
 
 A user's clone has no team folder beside it, so a test, a benchmark or a document that points
-at ``../shared``, an absolute machine path or the team's private reference notes breaks (or
+at that folder, an absolute machine path or the team's private reference notes breaks (or
 misleads) there.  Nor do the sources cite the team's issue numbers: they say what was meant.
 CI also runs the whole suite from a copy of the clone in an empty temporary folder (``.ci/run``).
 """
@@ -22,9 +22,9 @@ SELF = "tests/test_standalone.py"  # the one file that spells the patterns (left
 _SHARED = "sha" + "red"
 LEAVING = re.compile(
     "|".join([
-        r"\.\./" + _SHARED,                                     # ../shared beside the clone
+        r"\.\./" + _SHARED,                                     # the team folder beside the clone
         r"/wo" + r"rk/",                                        # the team machine's absolute paths
-        r"(?<![\w.-])" + _SHARED + r"/(?:acceptance|reference)",  # shared/acceptance, shared/reference
+        r"(?<![\w.-])" + _SHARED + r"/(?:acceptance|reference)",  # its acceptance and reference folders
         r"[\"']" + _SHARED + r"[\"']\s*[/,)]",                  # Path(...) / "shared" / ...
         r"\b(?:simulation|data-formats|circuits|identification|real-pilots|digital-export|xplane)"
         + r"\.md\b",                                             # the team's reference notes
