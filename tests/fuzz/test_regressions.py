@@ -198,3 +198,14 @@ def test_monte_carlo_beyond_its_bound_is_refused_at_once(tmp_path: Path, command
     v = run([*argv, "--out", str(tmp_path / "out"), f"--monte-carlo={runs}"], bound_s=20.0)
     _refused(v, "Monte Carlo" if command == "realize" else "--monte-carlo", "10000", runs)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["fit", "report"])
+def test_run_of_a_text_recording_is_refused(tmp_path: Path, command: str) -> None:
+    # --run picks a run of a .mat file's samples x runs variables; a CSV has one run, so it is an error,
+    # not an option silently ignored
+    rec = _step_csv(tmp_path)
+    extra = ["--no-trials", "--quiet"] if command == "report" else []
+    v = run([command, str(rec), *extra, "--out", str(tmp_path / "out"), "--run", "3"])
+    _refused(v, "--run", "csv", "3")
+    assert not (tmp_path / "out").exists()
