@@ -155,8 +155,8 @@ def read_recordings(args: argparse.Namespace, paths: list[str]) -> list[Recordin
         if fmt == "mat":
             recs += [read_mat(path, spec, run=run)] if run is not None else read_mat_runs(path, spec)
         elif run is not None:
-            raise ParameterError(f"--run picks one run of a .mat file's samples x runs variables; {path} is a "
-                                 f"{fmt} recording (one run), got --run {run}")
+            raise ParameterError(f"--run picks one run of a .mat file's samples x runs variables; {path} "
+                                 f"is a {fmt} recording (one run), got --run {run}")
         else:
             recs.append(read_recording(path, spec, fmt=args.format))
     return recs
