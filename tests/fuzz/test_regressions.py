@@ -209,3 +209,17 @@ def test_run_of_a_text_recording_is_refused(tmp_path: Path, command: str) -> Non
     v = run([command, str(rec), *extra, "--out", str(tmp_path / "out"), "--run", "3"])
     _refused(v, "--run", "csv", "3")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("model", "needle"), [
+    ({"num": [1.0], "den": [0.0, 0.0], "tau": 0.1}, "den=[0.0, 0.0]"),
+    ({"num": [1.0, 2.0, 3.0, 4.0], "den": [1.0, 2.0], "tau": 0.1}, "proper"),
+    ({"num": [1.0], "den": [1.0, 1.0], "tau": -1.0}, "-1.0"),
+])
+def test_plain_transfer_model_file_errors_name_the_file(tmp_path: Path, model: dict[str, object],
+                                                        needle: str) -> None:
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(model))
+    v = run(["realize", str(path), "--topology", "cascade", "--out", str(tmp_path / "out")])
+    _refused(v, str(path), needle)
+    assert not (tmp_path / "out").exists()

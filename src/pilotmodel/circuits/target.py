@@ -38,7 +38,9 @@ class RationalModel:
         n = np.trim_zeros(np.atleast_1d(np.asarray(self.num, dtype=np.float64)), "f")
         d = np.trim_zeros(np.atleast_1d(np.asarray(self.den, dtype=np.float64)), "f")
         if d.size == 0 or not (np.all(np.isfinite(n)) and np.all(np.isfinite(d))):
-            raise RealizabilityError("the model's num and den must be finite with a non-zero denominator")
+            raise RealizabilityError(f"the model's num and den must be finite with a non-zero denominator, "
+                                     f"got num={np.asarray(self.num).tolist()!r:.60}, "
+                                     f"den={np.asarray(self.den).tolist()!r:.60}")
         if not (math.isfinite(self.tau) and self.tau >= 0):
             raise RealizabilityError(f"the model's tau must be finite and >= 0, got {self.tau!r}")
         n, d = (n if n.size else np.zeros(1)) / d[0], d / d[0]

@@ -75,9 +75,17 @@ def _read_model(path: str) -> Any:
         import numpy as np
 
         from ..circuits.target import RationalModel
+        from ..errors import RealizabilityError
 
-        return RationalModel(num=np.array(num, dtype=np.float64), den=np.array(den, dtype=np.float64),
-                             tau=float(tau))
+        try:
+            model = RationalModel(num=np.array(num, dtype=np.float64), den=np.array(den, dtype=np.float64),
+                                  tau=float(tau))
+        except RealizabilityError as err:
+            raise FileFormatError(f"{path}: {err}") from None
+        if model.num.size > model.den.size:
+            raise FileFormatError(f"{path}: the model must be proper (numerator degree <= denominator "
+                                  f"degree), got {model.num.size - 1} > {model.den.size - 1}") from None
+        return model
 
 
 def register(sub: Any) -> None:
