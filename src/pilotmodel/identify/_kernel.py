@@ -8,8 +8,8 @@ so the output is linear in two lag responses, each one ``lfilter`` call.  Each l
 simulated exactly for a piecewise-linear input (first-order hold): over a step h,
 ``x[k+1] = Phi x[k] + G0 u[k] + G1 (u[k+1] - u[k])`` with ``Phi = exp(-h/T)``, ``G0 = 1 - Phi``,
 ``G1 = 1 - T (1 - Phi)/h``: Van Loan's augmented-exponential blocks (IEEE TAC 23(3), 1978) from
-:func:`pilotmodel.simulation.discretize.hold_blocks`, the project's one discretization, from
-rest at ``t[0]``.  The delay is exact too: an integer shift plus a partial step ``theta``
+:func:`pilotmodel.simulation.discretize.lag_blocks` (the closed form ``hold_blocks`` uses, the
+project's one discretization), from rest at ``t[0]``.  The delay is exact too: an integer shift plus a partial step ``theta``
 from the same blocks with h = theta (the delay commutes with the LTI model).
 """
 
@@ -21,24 +21,18 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import lfilter
 
-from ..simulation.discretize import hold_blocks
+from ..simulation.discretize import lag_blocks
 
-__all__ = ["delayed_lag", "free_basis", "lag_response", "lag_responses", "split_delay"]
+__all__ = ["delayed_lag", "delayed_lag_at", "free_basis", "lag_response", "lag_responses", "split_delay"]
 
 #: Below this relative separation the two lags are evaluated at Tm (1 ± SEP) (a central
 #: divided difference: error O(SEP^2) relative, free of cancellation).
 SEP = 1e-4
 
 
-def _blocks(T: float, h: float) -> tuple[float, float, float]:
-    """(Phi, G0, G1) of the lag 1/(T s + 1) over a step h (augmented matrix exponential)."""
-    b = hold_blocks([[-1.0 / T]], [[1.0 / T]], h)
-    return float(b.Phi[0, 0]), float(b.G0[0, 0]), float(b.G1[0, 0])
-
-
 def _coeffs(T: float, h: float) -> tuple[float, float, float]:
     """(phi, g_prev, g_next) of the FOH step x' = phi x + g_prev u[k] + g_next u[k+1]."""
-    phi, g0, g1 = _blocks(T, h)
+    phi, g0, g1 = lag_blocks(T, h)
     return phi, g0 - g1, g1
 
 
@@ -81,6 +75,12 @@ def delayed_lag(x: NDArray[np.float64], v: NDArray[np.float64], T: float, dt: fl
     Exact for the piecewise-linear input: a partial step of length theta from each sample.
     """
     s, theta = split_delay(tau, dt)
+    return delayed_lag_at(x, v, T, dt, s, theta)
+
+
+def delayed_lag_at(x: NDArray[np.float64], v: NDArray[np.float64], T: float, dt: float, s: int,
+                   theta: float) -> NDArray[np.float64]:
+    """:func:`delayed_lag` for a delay already split by :func:`split_delay` into ``(s, theta)``."""
     n = x.size
     out = np.zeros(n)
     if s >= n:
@@ -88,7 +88,7 @@ def delayed_lag(x: NDArray[np.float64], v: NDArray[np.float64], T: float, dt: fl
     if theta == 0.0:
         out[s:] = x[: n - s]
         return out
-    phi, one_m, g1 = _blocks(T, theta)
+    phi, one_m, g1 = lag_blocks(T, theta)
     r = theta / dt
     # over the partial step the input rises by r (u[j+1] - u[j]): its ramp response is r G1
     w = r * g1

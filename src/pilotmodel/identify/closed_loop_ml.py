@@ -39,8 +39,7 @@ from scipy.signal import lfilter
 
 from ..errors import ConvergenceError, DataError
 from ..progress import Progress
-from ..simulation.discretize import lag_blocks
-from ._kernel import separated, split_delay
+from ._kernel import delayed_lag_at, lag_response, separated, split_delay
 
 __all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response", "reflown_loop",
            "wald_covariance"]
@@ -51,20 +50,7 @@ NAMES = ("K", "T1", "T2", "T3", "tau")
 def _delayed_lag(u: NDArray[np.float64], T: float, dt: float, shift: int, theta: float
                  ) -> NDArray[np.float64]:
     """Response of 1/(T s + 1) to the piecewise-linear ``u`` from rest, read at ``t_n - tau``."""
-    phi, g0, g1 = lag_blocks(T, dt)
-    n = u.size
-    x = lfilter([g1, g0 - g1], [1.0, -phi], u, zi=[-g1 * u[0]])[0]
-    out = np.zeros(n)
-    if shift >= n:
-        return out
-    if theta == 0.0:
-        out[shift:] = x[: n - shift]
-        return out
-    ph, om, w = lag_blocks(T, theta)
-    w *= theta / dt
-    m = n - shift
-    out[shift:] = ph * x[:m] + om * u[:m] + w * (u[1:m + 1] - u[:m])
-    return out
+    return delayed_lag_at(lag_response(T, u, dt), u, T, dt, shift, theta)
 
 
 def paper_response(u: NDArray[np.float64], dt: float, T1: float, T2: float, tau: float
@@ -194,20 +180,10 @@ def _grid_costs(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt:
         n = u.size
         rows = []
         for T in (a, b):
-            phi, g0, g1 = lag_blocks(T, dt)
-            x = lfilter([g1, g0 - g1], [1.0, -phi], u, zi=[-g1 * u[0]])[0]
+            x = lag_response(T, u, dt)
             Z = np.zeros((taus.size, n))
             for i, tau in enumerate(taus):
-                shift, theta = split_delay(float(tau), dt)
-                if shift >= n:
-                    continue
-                m = n - shift
-                if theta == 0.0:
-                    Z[i, shift:] = x[:m]
-                else:
-                    ph, om, w = lag_blocks(T, theta)
-                    w *= theta / dt
-                    Z[i, shift:] = ph * x[:m] + om * u[:m] + w * (u[1:m + 1] - u[:m])
+                Z[i] = delayed_lag_at(x, u, T, dt, *split_delay(float(tau), dt))
             rows.append(Z)
         p = ar.size - 1
         W = [R[:, p:].copy() for R in rows]
