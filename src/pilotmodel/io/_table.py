@@ -481,11 +481,11 @@ def build_recording(cols: Columns, spec: ReadSpec, *, fmt: str, default_time: st
     if input_transform is not None:
         u = input_transform(t, u, notes)
     # the signals' names as the file calls them (a transformed input, X-Plane's altitude made a
-    # deviation, is no longer the column it was read from: left unnamed)
+    # deviation, is no longer the column it was read from: left unnamed; the output never is)
     return Recording(
         t=t, u=u, y=y, input_unit=spec.input_unit, output_unit=spec.output_unit, channels=chans,
         input_name=uk if input_transform is None else "",
-        output_name=(yk or "") if input_transform is None else "",
+        output_name=yk or "",
         provenance=Provenance(file=cols.where, pilot=spec.pilot, session=spec.session,
                               trial=spec.trial, fmt=fmt, notes=tuple(notes)),
     )
