@@ -111,8 +111,8 @@ class SignalNames:
         >>> n.input, n.output, n.paper_protocol
         ('altitude deviation', 'yoke', True)
         """
-        in_name, in_unit = split_unit(_attr(recording, "input_name"))
-        out_name, out_unit = split_unit(_attr(recording, "output_name"))
+        in_name, in_unit = split_unit(recording.input_name)
+        out_name, out_unit = split_unit(recording.output_name)
         paper = _is_paper_protocol(recording)
         if paper:
             in_name = in_name if in_name.lower() not in GENERIC_NAMES else "altitude deviation"
@@ -139,11 +139,6 @@ class SignalNames:
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
         return {"input_name": self.input, "output_name": self.output, "paper_protocol": self.paper_protocol}
-
-
-def _attr(recording: Recording, name: str) -> str:
-    value = getattr(recording, name, "")
-    return value if isinstance(value, str) else ""
 
 
 def _label(name: str, unit: str) -> str:
