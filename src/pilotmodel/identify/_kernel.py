@@ -9,8 +9,9 @@ simulated exactly for a piecewise-linear input (first-order hold): over a step h
 ``x[k+1] = Phi x[k] + G0 u[k] + G1 (u[k+1] - u[k])`` with ``Phi = exp(-h/T)``, ``G0 = 1 - Phi``,
 ``G1 = 1 - T (1 - Phi)/h``: Van Loan's augmented-exponential blocks (IEEE TAC 23(3), 1978) from
 :func:`pilotmodel.simulation.discretize.lag_blocks` (the closed form ``hold_blocks`` uses, the
-project's one discretization), from rest at ``t[0]``.  The delay is exact too: an integer shift plus a partial step ``theta``
-from the same blocks with h = theta (the delay commutes with the LTI model).
+project's one discretization), from rest at ``t[0]``.  The delay is exact too: an integer shift
+plus a partial step ``theta`` from the same blocks with h = theta (the delay commutes with the LTI
+model).
 """
 
 from __future__ import annotations
