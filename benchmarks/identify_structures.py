@@ -68,6 +68,8 @@ RANGES = {
     "coeffs": {"K": (1.0, 2.0), "TL": (0.1, 0.5), "omega0": (3.0, 12.0), "zeta": (0.3, 1.5),
                "tau": (0.15, 0.35)},
 }
+#: Every structure's ranges (``--structures`` narrows RANGES, not what can be drawn).
+ALL_RANGES = dict(RANGES)
 GENERIC = {"precision": {"K": 1.0, "TL": 1.0, "TI": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.1},
            "gain-nm": {"K": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.1},
            "lead-nm": {"K": 1.0, "TL": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.1},
@@ -80,7 +82,7 @@ SAME = {"lead-nm": {"lead-nm", "coeffs"}, "coeffs": {"lead-nm", "coeffs", "paper
 
 
 def draw(name: str, rng: np.random.Generator) -> object:
-    vals = {k: float(rng.uniform(*r)) for k, r in RANGES[name].items()}
+    vals = {k: float(rng.uniform(*r)) for k, r in ALL_RANGES[name].items()}
     if name == "coeffs":   # drawn as gain, lead, pole frequency and damping
         w0, z, K, TL = vals.pop("omega0"), vals.pop("zeta"), vals.pop("K"), vals.pop("TL")
         vals.update(A1=2 * z * w0, A2=w0 * w0, A3=K * TL * w0 * w0, A4=K * w0 * w0)
@@ -188,6 +190,17 @@ def frequency_selection(args: argparse.Namespace, rng: np.random.Generator) -> i
     return 0
 
 
+#: Remnant levels of the run (set by main; the closed-loop comparison subset is sized from it).
+RANGES_LEVELS: list[float] = [0.1, 0.3, 0.5]
+COMPARISON = [2]
+
+
+def _cl_row(res, tv: dict, seconds: float) -> dict:
+    cover = {k: bool(res.ci95[k][0] <= tv[k] <= res.ci95[k][1]) for k in res.names}
+    return {"method": res.method.split(";")[0], "est": res.values, "std": dict(res.std),
+            "ci95": {k: list(v) for k, v in res.ci95.items()}, "cover": cover, "t_fit": seconds}
+
+
 def one_case(task: tuple) -> dict:
     """One case: (kind, structure, remnant, case, seed, with auto, with peers)."""
     kind, name, level, c, seed, with_auto, with_peers = task
@@ -206,8 +219,25 @@ def one_case(task: tuple) -> dict:
     frf = measure_frf(rec, forcing="ft")
     z = (np.abs(frf.H - h_true) ** 2 / frf.var).tolist()
     row = {"kind": kind, "structure": name, "remnant": level, "case": c, "truth": dict(tv), "est": res.values,
+           "std": dict(res.std), "ci95": {k: list(v) for k, v in res.ci95.items()},
            "global": bool(res.cost <= ref * (1 + 1e-6)), "cost": res.cost, "cost_truth_start": ref,
            "cover": cover, "t_fit": t_fit, "frf_z": z, "median_db": median_error_db(frf, res.params)}
+    if kind == "closed":
+        # what `pilotmodel fit` runs on this recording (it carries the forcing column 'ft'); its
+        # global optimum checked on the stage-2 recording it fits (the projected input)
+        from pilotmodel.identify.closed_loop import fit_closed_loop, fit_recordings, projected_input
+        t0 = time.perf_counter()
+        cl = fit_recordings(rec, spec.replace(structure=name))
+        t_cl = time.perf_counter() - t0
+        row["cl"] = _cl_row(cl, tv, t_cl)
+        stage = rec.replace(u=projected_input(rec, ["ft"]))
+        row["cl"]["global"] = bool(cl.cost <= cost_at_truth(stage, truth, spec) * (1 + 1e-6)) \
+            if cl.method.startswith("two-stage (projection)") else None
+        if with_peers or c < COMPARISON[0] * len(RANGES_LEVELS):   # the other method, on a subset
+            other = "pem" if cl.method.startswith("two-stage") else "projection"
+            t0 = time.perf_counter()
+            alt = fit_closed_loop(rec, spec.replace(structure=name), method=other)
+            row["cl_" + other] = _cl_row(alt, tv, time.perf_counter() - t0)
     if with_auto:
         t0 = time.perf_counter()
         auto = fit(rec, spec, structure="auto")
@@ -258,6 +288,52 @@ def report(rows: list[dict], levels: list[float], kinds: list[str]) -> None:
             if rr:
                 per = {k: _pct([r["cover"][k] for r in rr]) for k in rr[0]["cover"]}
                 print(f"  coverage per parameter, {name}: " + ", ".join(f"{k} {v}" for k, v in per.items()))
+        if kind == "closed":
+            closed_estimators(rows, levels)
+
+
+def _bias(rr: list[dict], key: str, k: str) -> float:
+    """Median signed error of parameter k, % of the truth."""
+    return float(np.median([100 * (r[key]["est"][k] - r["truth"][k]) / abs(r["truth"][k]) for r in rr]))
+
+
+def closed_loop_table(rows: list[dict], levels: list[float], key: str, title: str) -> None:
+    rows = [r for r in rows if r["kind"] == "closed" and key in r]
+    if not rows:
+        return
+    meth = sorted({r[key]["method"] for r in rows})
+    print(f"\nclosed loop, {title} ({', '.join(meth)})")
+    print("structure  remnant  cases  global     coverage  median fit s  direct fit's coverage, same cases")
+    for name in RANGES:
+        for level in [*levels, None]:
+            rr = [r for r in rows if r["structure"] == name and (level is None or r["remnant"] == level)]
+            if not rr:
+                continue
+            cov = [v for r in rr for v in r[key]["cover"].values()]
+            dcov = [v for r in rr for v in r["cover"].values()]
+            g = [r[key]["global"] for r in rr if r[key].get("global") is not None]
+            lab = "all" if level is None else f"{level:.1f}"
+            gs = f"{sum(g):4d}/{len(g):<4d}" if g else "   –     "
+            print(f"{name:9s}  {lab:>7s}  {len(rr):5d}  {gs} {_pct(cov)}  "
+                  f"{np.median([r[key]['t_fit'] for r in rr]):8.2f}      {_pct(dcov)}")
+    for name in RANGES:
+        rr = [r for r in rows if r["structure"] == name]
+        if rr:
+            ks = list(rr[0][key]["cover"])
+            cv = ", ".join(f"{k} {_pct([r[key]['cover'][k] for r in rr])}" for k in ks)
+            print(f"  {name}: coverage " + cv
+                  + "; median signed error " + ", ".join(f"{k} {_bias(rr, key, k):+.1f} %" for k in ks)
+                  + " (direct fit: " + ", ".join(f"{k} {_bias(rr, 'est_row', k):+.1f} %" for k in ks) + ")")
+
+
+def closed_estimators(rows: list[dict], levels: list[float]) -> None:
+    for r in rows:
+        r["est_row"] = {"est": r["est"]}
+    closed_loop_table(rows, levels, "cl", "what `pilotmodel fit` runs (the recording carries 'ft')")
+    closed_loop_table(rows, levels, "cl_pem", "the direct prediction-error fit, on a subset")
+    closed_loop_table(rows, levels, "cl_projection", "the two-stage projection, on a subset")
+    for r in rows:
+        r.pop("est_row", None)
 
 
 def main() -> int:
@@ -272,9 +348,13 @@ def main() -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--compare-repeat", type=int, default=3)
+    ap.add_argument("--comparison-cases", type=int, default=2,
+                    help="closed-loop cases per structure and level that also run the other method")
     ap.add_argument("--frequency-only", action="store_true",
                     help="only the frequency-domain selection: fit_frf(structure='auto') on the measured FRF")
     args = ap.parse_args()
+    RANGES_LEVELS[:] = args.levels
+    COMPARISON[0] = args.comparison_cases
     limit_blas_threads(1)
     rng = np.random.default_rng(args.seed)
     if args.frequency_only:
@@ -284,20 +364,27 @@ def main() -> int:
     t_start = time.perf_counter()
     # timing first, alone: compare of all structures on one 81.92 s, 100 Hz recording, in-process
     rec, _ = tracking_recording(draw("precision", np.random.default_rng(7)), remnant=0.2, seed=7)
-    compare(rec, forcing="ft")                       # warm-up (imports, caches)
-    t_cmp, c_cmp = [], []
+    if args.compare_repeat:
+        compare(rec, forcing="ft")                   # warm-up (imports, caches)
+    t_cmp, c_cmp = [math.nan], [math.nan]
+    if args.compare_repeat:
+        t_cmp, c_cmp = [], []
+    chosen, t_peer = None, math.nan
     for _ in range(args.compare_repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         cmp = compare(rec, forcing="ft")
         t_cmp.append(time.perf_counter() - t0)
         c_cmp.append(time.process_time() - c0)
+        chosen = cmp.chosen
     load_cmp = os.getloadavg()[0]
-    t0 = time.perf_counter()
-    lsim_peer(rec, "precision")
-    t_peer = time.perf_counter() - t0
-    print(f"compare of {len(cmp.rows)} structures on one 8192-sample recording: best {min(t_cmp):.2f} s wall "
-          f"(runs {', '.join(f'{t:.2f}' for t in t_cmp)}; CPU {min(c_cmp):.2f} s), chose {cmp.chosen}; one "
-          f"least_squares+lsim precision fit {t_peer:.2f} s; load {load_cmp:.1f}", flush=True)
+    if args.compare_repeat:
+        t0 = time.perf_counter()
+        lsim_peer(rec, "precision")
+        t_peer = time.perf_counter() - t0
+        runs = ", ".join(f"{t:.2f}" for t in t_cmp)
+        print(f"compare of {len(cmp.rows)} structures on one 8192-sample recording: best {min(t_cmp):.2f} s "
+              f"wall (runs {runs}; CPU {min(c_cmp):.2f} s), chose {chosen}; one "
+              f"least_squares+lsim precision fit {t_peer:.2f} s; load {load_cmp:.1f}", flush=True)
     tasks = []
     for kind, n in (("closed", args.cases), ("open", args.open)):
         for name in RANGES:
@@ -338,7 +425,7 @@ def main() -> int:
           f"run {min(loads):.1f}-{max(loads):.1f}")
     if args.json:
         summary = {"cases": len(rows), "wall_s": wall, "compare_s": t_cmp, "compare_cpu_s": c_cmp,
-                   "compare_chosen": cmp.chosen, "lsim_peer_precision_s": t_peer, "load_compare": load_cmp,
+                   "compare_chosen": chosen, "lsim_peer_precision_s": t_peer, "load_compare": load_cmp,
                    "loads": loads}
         Path(args.json).write_text(json.dumps({"summary": summary, "rows": rows}, indent=1, default=float))
     return 0

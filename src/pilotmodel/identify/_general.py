@@ -737,18 +737,20 @@ def _refine(prob: _Problem, x0: NDArray[np.float64], lo: NDArray[np.float64], hi
 
 def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
                   bounds: Mapping[str, tuple[float, float]], fixed: Mapping[str, float],
-                  taus: NDArray[np.float64], noise: str, per_decade: int = 12, max_starts: int = 3
-                  ) -> GeneralFit:
+                  taus: NDArray[np.float64], noise: str, per_decade: int = 12, max_starts: int = 3,
+                  starts: Sequence[Mapping[str, float]] = ()) -> GeneralFit:
     """Global grid + refinement of ``structure`` on ``preps`` (see the module docstring).
 
     ``noise``: "ar" refines again on the prediction errors of an AR model of the residuals (when
-    they are coloured); "sandwich"/"white" keep output error.
+    they are coloured); "sandwich"/"white" keep output error.  ``starts``: further start values
+    (every parameter of the structure, normalized data), refined beside the grid's seeds.
     """
     st = get_structure(structure)
     free = tuple(k for k in st.names if k not in fixed)
     lo = np.array([bounds[k][0] for k in free], dtype=float)
     hi = np.array([bounds[k][1] for k in free], dtype=float)
     seeds, n_grid = _grid(preps, st, bounds, fixed, taus, per_decade, max_starts)
+    seeds += [_Seed(values={k: float(v[k]) for k in st.names}, rss=math.nan) for v in starts]
     prob = _Problem(preps, st, free, fixed, None)
     best: tuple[NDArray[np.float64], float, bool, int, str] | None = None
     tried: list[NDArray[np.float64]] = []
@@ -832,12 +834,38 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
 
 
 def wald(values: Mapping[str, float], std: Mapping[str, float]) -> dict[str, tuple[float, float]]:
-    """95 % Wald intervals, clipped at 0 for parameters that cannot be negative."""
+    """95 % intervals: the Wald interval, widened to the one from the log of the parameter.
+
+    For a parameter that cannot be negative (time constants, frequencies, dampings, A1, A2) and
+    for a gain whose Wald interval excludes 0, the interval is the hull of ``v -+ z s`` and of the
+    delta-method interval of ``ln |v|`` mapped back, ``v exp(-+ z s/|v|)``; the delay and
+    gains of uncertain sign keep the Wald interval.  Clipped at 0 for parameters that cannot be
+    negative.
+
+    Why: on multisine data the information comes from a few lines, and the estimates of such
+    parameters are skewed towards large values with a standard error that grows with the
+    estimate (a resonance's frequency and damping, a coefficient A2 = omega0^2).  The interval
+    in the log is the first-order one of that parametrization; the hull is never narrower than
+    the Wald interval.  Measured on open-loop multisine tracking (30 pilots per structure,
+    remnant 10-50 %): coverage of all parameters together precision 90.0 -> 93.3 %, lead-nm
+    91.3 -> 93.3 %, coeffs 80.7 -> 84.0 %, paper 90.7 -> 92.0 % (BENCHMARKS.md, model structures).
+
+    Examples
+    --------
+    >>> ci = wald({"omega_nm": 10.0, "tau": 0.2, "K": 0.1}, {"omega_nm": 2.0, "tau": 0.01, "K": 1.0})
+    >>> [round(x, 3) for x in ci["omega_nm"]], [round(x, 3) for x in ci["tau"]], ci["K"][0] < 0
+    ([6.08, 14.799], [0.18, 0.22], True)
+    """
     out = {}
     for k, v in values.items():
         s = std.get(k, 0.0)
         lo, hi = v - Z_95 * s, v + Z_95 * s
-        if PARAMETERS[k].rule != "any":
+        rule = PARAMETERS[k].rule
+        a = abs(v)
+        if s > 0 and a > 0 and k != "tau" and (rule == "positive" or a > Z_95 * s):
+            g = math.exp(min(Z_95 * s / a, 700.0))
+            lo, hi = (min(lo, a / g), max(hi, a * g)) if v > 0 else (min(lo, -a * g), max(hi, -a / g))
+        if rule != "any":
             lo = max(lo, 0.0)
         out[k] = (lo, hi)
     return out

@@ -16,10 +16,13 @@ target and disturbance) is not moved by the remnant.  The methods:
   global search.  The external signal is what makes the re-flown loops the experiment's.
 * ``"pem"`` — the direct prediction-error fit of :func:`~pilotmodel.identify.fit`
   (``FitSpec(noise="ar")``, any structure; intervals from the curvature); the default for the
-  other structures and for multisine forcing.
+  other structures with events.
 * ``"projection"`` — two stages for multisine forcing on whole periods of the record: the
   input's DFT kept at the forcing bins (Forssell & Ljung, IEEE TAC 45(11), 2000), then the pilot
   fitted from it (Van den Hof & Schrama, Automatica 29(6), 1993).  No noise model is needed.
+  Its intervals come from the remnant's spectrum at the forcing lines
+  (:func:`projection_covariance`), not from the stage-2 residuals, which away from the lines are
+  the remnant through the loop's sensitivity.  The default for multisine forcing.
 * ``"loop"`` — two stages for events (``u = c r + w``): the input ``u_hat`` the loop would have
   had without remnant, iterated with the pilot estimate; then the pilot fitted from ``u_hat``.
 
@@ -31,6 +34,17 @@ fits (instrumental variables built from the event would rest on the same drop-dr
 input; not tried); the maximum likelihood uses all of it.  Its intervals from the curvature covered
 the delay in 70-80 % of trials at remnant 0.1-0.2 (the lag-delay ridge is not quadratic over
 one drop's interval); the re-flown loops' percentile intervals are the ones kept.
+
+For multisine forcing (a tracking task's target or disturbance on whole periods) the choice was
+measured on exact periodic tracking recordings with a K/s element, the remnant fed back through
+the loop (BENCHMARKS.md, model structures on multisine tracking): there all the remnant the loop
+feeds back into the pilot's input lies off the forcing lines, and the projection removes it; the
+direct fits keep it.  The direct output-error fit is biased there (lead-nm pilots: K -14 %, delay
++4 %, coverage 72-77 %), and so is the direct prediction-error fit when its AR noise model is
+taken from the biased output-error residuals (lead-nm zeta_nm covered in 7 of 30 draws of one
+pilot, coeffs 60 % over 15 pilots); the projection's estimates were unbiased within their spread
+and its intervals covered 86-97 % per structure in the same development run, against 60-98 % for
+the direct prediction-error fit.
 """
 
 from __future__ import annotations
@@ -247,6 +261,93 @@ def _with_input(rec: Recording, u: NDArray[np.float64]) -> Recording:
                      provenance=rec.provenance)
 
 
+def projection_covariance(recs: Sequence[Recording], cols: Sequence[Sequence[str]], res: FitResult
+                          ) -> NDArray[np.float64]:
+    """Covariance of the two-stage (projection) estimate, from the remnant at the forcing lines.
+
+    On whole periods the stage-2 output-error fit is the least-squares fit of
+    ``U_k = H(j w_k; theta) E_k + N_k`` at the forcing bins k (the projected input is zero
+    elsewhere), with ``E_k`` the recorded input's DFT and ``N_k`` the pilot's remnant there.  The
+    stage-2 residuals are not that remnant: away from the forcing lines they are the control
+    signal itself, the remnant through the loop's sensitivity ``N/(1 + H Hc)``, so their spectrum
+    is wrong at the lines by ``|1 + H Hc|^2``.  The remnant is ``n = u - H[e]`` at every bin with
+    the recorded (not projected) input; its AR spectrum S gives the sandwich
+    ``A^-1 B A^-1``, ``A = sum_k Re(G_k^H G_k)``, ``B = sum_k (N S(w_k)/2) Re(G_k^H G_k)``,
+    ``G_k = dH/dtheta (j w_k) E_k`` (the delay's column exact, the others by central differences;
+    fixed parameters get zero rows).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pilotmodel.model import get_structure
+    >>> t = np.arange(4096) * 0.01
+    >>> f = sum(np.sin(2 * np.pi * k * t / 40.96 + k) for k in (3, 7, 13, 29, 61, 127))
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
+    >>> from pilotmodel.simulation import simulate
+    >>> n = 0.05 * np.random.default_rng(1).standard_normal(t.size)
+    >>> r = Recording(t=t, u=f, y=np.real(np.fft.irfft(np.fft.rfft(f) * m.freqresp(
+    ...     2 * np.pi * np.arange(2049) / 40.96), 4096)) + n, channels={"ft": f})
+    >>> res = fit_closed_loop(r, structure="gain-nm", method="projection")
+    >>> C = projection_covariance([r], [("ft",)], res)
+    >>> C.shape, bool(np.all(np.diag(C) > 0))
+    ((4, 4), True)
+    """
+    from ..model import get_structure
+    from ._noise import fit_ar
+
+    st = get_structure(res.structure)
+    names = st.names
+    values = dict(res.values)
+    free = [k for k in names if k not in res.spec.fixed]
+    p = len(free)
+    A = np.zeros((p, p))
+    B = np.zeros((p, p))
+    for r, c in zip(recs, cols, strict=True):
+        n = r.n_samples
+        lines: set[int] = set()
+        for x in c:
+            b = _line_bins(np.asarray(r.channels[x], float))
+            lines.update(int(k) for k in (b if b is not None else ()))
+        bins = sorted(lines - {0})
+        E = np.fft.rfft(np.asarray(r.u, float) - float(np.mean(r.u)))
+        U = np.fft.rfft(np.asarray(r.y, float) - float(np.mean(r.y)))
+        w = 2.0 * np.pi * np.arange(E.size) / (n * r.dt)
+        H = st.freqresp(values, w)
+        rem = np.fft.irfft(U - H * E, n)
+        ar = fit_ar(rem)
+        S = ar.spectrum(n)[bins] if n > ar.order else np.full(len(bins), ar.sigma2)
+        wk, Ek = w[bins], E[bins]
+        G = np.empty((len(bins), p), dtype=complex)
+        for j, k in enumerate(free):
+            if k == "tau":
+                G[:, j] = -1j * wk * st.freqresp(values, wk) * Ek
+                continue
+            h = 1e-6 * max(abs(values[k]), 1e-3)
+            up, dn = dict(values), dict(values)
+            up[k] += h
+            dn[k] -= h
+            G[:, j] = (st.freqresp(up, wk) - st.freqresp(dn, wk)) / (2 * h) * Ek
+        GG = np.real(np.conj(G).T @ G)
+        A += GG
+        B += np.real(np.conj(G).T @ ((0.5 * n * S)[:, None] * G))
+    d = np.sqrt(np.maximum(np.diag(A), 1e-300))
+    inv = np.linalg.pinv(A / np.outer(d, d), rcond=1e-13) / np.outer(d, d)
+    cf = inv @ B @ inv
+    cov = np.zeros((len(names), len(names)))
+    idx = [names.index(k) for k in free]
+    cov[np.ix_(idx, idx)] = 0.5 * (cf + cf.T)
+    return cov
+
+
+def _with_covariance(res: FitResult, cov: NDArray[np.float64]) -> FitResult:
+    """``res`` with the covariance ``cov`` (in ``res.names`` order), its std and intervals."""
+    from ._general import wald
+
+    std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(res.names)}
+    noise = {**res.noise, "covariance": "sandwich (remnant at the forcing lines)"}
+    return dc_replace(res, cov=cov, std=std, ci95=wald(res.values, std), noise=noise)
+
+
 def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
                     external_col: str | Sequence[str] | None = None, method: Method = "auto",
                     structure: str | None = None, iterations: int = 4,
@@ -267,8 +368,9 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         (paper structure, events; ``spec.bootstrap`` draws, default :data:`BOOTSTRAP_DRAWS`);
         "pem": the direct prediction-error fit (``noise="ar"``), the external signal checked to
         excite the loop; "projection" and "loop": the two-stage fits of the module notes.
-        "auto" (default): "ml" for the paper structure with events (no fixed parameters), else
-        "pem".
+        "auto" (default): "ml" for the paper structure with events (no fixed parameters),
+        "projection" when every external signal is a multisine on whole periods of its
+        record, else "pem".
     structure : str, optional
         Overrides ``spec.structure``.
     iterations : int
@@ -335,7 +437,9 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
                                seed=spec.seed, progress=progress)
             except (DataError, ConvergenceError) as exc:
                 fallback = f"; the closed-loop maximum likelihood was not possible ({exc})"
-        method = "pem"
+        multisine = all(all(_line_bins(np.asarray(r.channels[x], dtype=float)) is not None for x in c)
+                        for r, c in zip(recs, cols, strict=True))
+        method = "projection" if multisine else "pem"
     if method == "ml":
         return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
                        seed=spec.seed, progress=progress)
@@ -355,7 +459,10 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         stage = [_with_input(r, projected_input(r, c)) for r, c in zip(recs, cols, strict=True)]
         res = fit(stage, spec)
         note = (f"closed loop, two stages: input projected on the forcing bins of {', '.join(cols[0])} "
-                "(stage 1), then the pilot fitted from it")
+                "(stage 1), then the pilot fitted from it; intervals from the remnant's spectrum at the "
+                "forcing lines")
+        if not spec.bootstrap:
+            res = _with_covariance(res, projection_covariance(recs, cols, res))
         return dc_replace(res, method=f"two-stage (projection); {res.method}", warnings=(*res.warnings, note))
     loops = {i: loop_model(r, c[0]) for i, (r, c, k) in enumerate(zip(recs, cols, kinds, strict=True))
              if k == "loop"}

@@ -1,0 +1,102 @@
+"""Honest intervals on multisine tracking data: seeded Monte Carlos of the stated against the
+empirical spread, open loop (the output-error sandwich) and closed loop (the projection's
+covariance from the remnant at the forcing lines), and the 95 % interval's log-scale widening.
+
+Bands: with R draws the empirical standard deviation's ratio to the true one has a relative
+spread of about 1/sqrt(2 (R - 1)); the bands below are about three times that wide.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pilotmodel.identify import FitSpec, fit
+from pilotmodel.identify._general import Z_95, wald
+from pilotmodel.identify.closed_loop import fit_closed_loop, fit_recordings, projection_covariance
+from pilotmodel.model import get_structure
+
+from .tracking import tracking_recording
+
+#: A lead-nm pilot with a light resonance: in closed loop the direct fits are biased on it.
+LEAD = get_structure("lead-nm").model(K=0.954, TL=0.4, omega_nm=11.812, zeta_nm=0.111, tau=0.18)
+#: A gain-nm pilot (the simplest structure; fast fits).
+GAIN = get_structure("gain-nm").model(K=2.562, omega_nm=11.847, zeta_nm=0.384, tau=0.168)
+
+
+def _draws(model, *, seeds, open_loop: bool, fitter):
+    est, sd = [], []
+    for s in seeds:
+        rec, _ = tracking_recording(model, remnant=0.3, seed=s, open_loop=open_loop)
+        res = fitter(rec)
+        est.append([res.values[k] for k in model.structure.names])
+        sd.append([res.std[k] for k in model.structure.names])
+    return np.array(est), np.array(sd)
+
+
+def test_open_loop_sandwich_std_matches_the_spread_of_the_estimates():
+    """Output error with the AR-spectrum sandwich, 16 open-loop draws of one pilot: empirical
+    over stated standard deviation within [0.6, 1.5] for every parameter, and no bias beyond
+    1 standard deviation (a 60-draw run of the same pilot gave ratios 0.93-1.06)."""
+    est, sd = _draws(GAIN, seeds=range(100, 116), open_loop=True,
+                     fitter=lambda r: fit(r, FitSpec(), structure="gain-nm"))
+    truth = np.array([GAIN.values[k] for k in GAIN.structure.names])
+    ratio = est.std(axis=0, ddof=1) / np.median(sd, axis=0)
+    assert np.all((ratio > 0.6) & (ratio < 1.5)), dict(zip(GAIN.structure.names, ratio.round(2), strict=True))
+    bias = (est.mean(axis=0) - truth) / est.std(axis=0, ddof=1)
+    assert np.all(np.abs(bias) < 1.0), bias
+
+
+def test_projection_covariance_is_the_sandwich_in_open_loop():
+    """Without feedback the input has only the forcing lines, so the two-stage fit is the direct
+    one and its frequency-domain covariance must equal the time-domain sandwich (the estimator's
+    own, from its Jacobian): agreement within 5 % per standard deviation."""
+    rec, _ = tracking_recording(LEAD, remnant=0.3, seed=5, open_loop=True)
+    res = fit(rec, FitSpec(), structure="lead-nm")
+    C = projection_covariance([rec], [("ft",)], res)
+    for i, k in enumerate(res.names):
+        assert math.sqrt(C[i, i]) == pytest.approx(res.std[k], rel=0.05), k
+
+
+def test_projection_is_honest_in_closed_loop_where_the_direct_fit_is_biased():
+    """16 closed-loop draws (remnant fed back through K/s): the projection's estimates are
+    unbiased within 0.8 of their spread and their stated std within [0.5, 1.6] of it; the direct
+    output-error fit of the same recordings is biased by more than 1.5 spreads in some parameter
+    (measured: K, zeta_nm and tau by 2-2.7 standard errors)."""
+    seeds = range(300, 316)
+    truth = np.array([LEAD.values[k] for k in LEAD.structure.names])
+    est, sd = _draws(LEAD, seeds=seeds, open_loop=False,
+                     fitter=lambda r: fit_closed_loop(r, FitSpec(), structure="lead-nm", method="projection"))
+    spread = est.std(axis=0, ddof=1)
+    assert np.all(np.abs(est.mean(axis=0) - truth) < 0.8 * spread), (est.mean(axis=0) - truth) / spread
+    ratio = spread / np.median(sd, axis=0)
+    assert np.all((ratio > 0.5) & (ratio < 1.6)), ratio
+    d_est, d_sd = _draws(LEAD, seeds=seeds, open_loop=False,
+                         fitter=lambda r: fit(r, FitSpec(), structure="lead-nm"))
+    z = (np.median(d_est, axis=0) - truth) / np.median(d_sd, axis=0)
+    assert np.max(np.abs(z)) > 1.5, z
+
+
+def test_fit_of_a_multisine_recording_runs_the_projection():
+    rec, _ = tracking_recording(GAIN, remnant=0.2, seed=3)
+    res = fit_recordings(rec, FitSpec(structure="gain-nm"))
+    assert res.method.startswith("two-stage (projection)")
+    assert res.noise["covariance"] == "sandwich (remnant at the forcing lines)"
+    for k in res.names:
+        lo, hi = res.ci95[k]
+        assert lo < res.values[k] < hi
+
+
+def test_interval_is_the_hull_of_the_wald_and_the_log_scale_intervals():
+    v, s = 10.0, 2.0
+    ci = wald({"omega_nm": v, "zeta_nm": 0.1, "tau": 0.2, "K": -3.0, "A3": 0.5},
+              {"omega_nm": s, "zeta_nm": 0.2, "tau": 0.05, "K": 0.5, "A3": 1.0})
+    assert ci["omega_nm"] == pytest.approx((v - Z_95 * s, v * math.exp(Z_95 * s / v)), rel=1e-12)
+    # a damping whose Wald interval would go negative: clipped at 0 below, log-scale above
+    assert ci["zeta_nm"] == pytest.approx((0.0, 0.1 * math.exp(Z_95 * 2.0)), rel=1e-12)
+    assert ci["tau"] == pytest.approx((0.2 - Z_95 * 0.05, 0.2 + Z_95 * 0.05), rel=1e-12)   # the delay: Wald
+    # a negative gain of known sign: widened away from 0; a gain of uncertain sign: Wald
+    assert ci["K"] == pytest.approx((-3.0 * math.exp(Z_95 * 0.5 / 3.0), -3.0 + Z_95 * 0.5), rel=1e-12)
+    assert ci["A3"] == pytest.approx((0.5 - Z_95, 0.5 + Z_95), rel=1e-12)
