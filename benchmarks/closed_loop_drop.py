@@ -14,7 +14,11 @@ Printed: one Markdown row per method and level: median signed error (K, T1, T2, 
 ms), median absolute error, 95 % coverage, seconds per fit; whether the targets hold (median
 within 5 % for K and T3, 10 % for T1 and T2, 10 ms for tau; coverage 92-98 %); and per level the
 excitation: the events per trial and the share of the input's variance that the remnant (not the
-drop) put there, from the loop re-flown without remnant.
+drop) put there, from the loop re-flown without remnant.  Then, per level, the Clopper-Pearson
+95 % bounds of every coverage figure, and the same closed-loop fits with other point estimates
+and intervals read from the same re-flown loops (no refit): the bootstrap's bias correction
+``2 theta_hat - median(theta*)`` with the basic interval ``(2 theta_hat - q_hi, 2 theta_hat - q_lo)``,
+and the bias-corrected (BC) percentile interval.
 
     .venv/bin/python benchmarks/closed_loop_cache.py --cache /tmp/cl_cache --trials 60
     .venv/bin/python benchmarks/closed_loop_drop.py --cache /tmp/cl_cache [--trials 60] [--workers 2]
@@ -49,6 +53,66 @@ def _judge(values: dict[str, float], ci: dict[str, tuple[float, float]]) -> tupl
     return e, [bool(ci[k][0] <= truth[k] <= ci[k][1]) for k in NAMES]
 
 
+def _capture() -> dict:
+    """Keep the closed-loop fit's estimate and re-flown-loop refits (the benchmark's own process: the
+    module's function is wrapped, what it returns is unchanged)."""
+    from pilotmodel.identify import closed_loop_ml
+
+    seen: dict = {}
+    if not hasattr(closed_loop_ml, "_bench_inner"):
+        inner = closed_loop_ml.bootstrap_intervals
+        closed_loop_ml._bench_inner = inner  # type: ignore[attr-defined]
+
+        def wrapped(est, *a, **k):  # type: ignore[no-untyped-def]
+            out = inner(est, *a, **k)
+            closed_loop_ml._bench_seen.update(est=est.theta(), draws=out[1])  # type: ignore[attr-defined]
+            return out
+
+        closed_loop_ml.bootstrap_intervals = wrapped  # type: ignore[assignment]
+    closed_loop_ml._bench_seen = seen  # type: ignore[attr-defined]
+    return seen
+
+
+def variants(est: np.ndarray, D: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Point estimates and 95 % intervals from the same re-flown loops: (values, low, high) per kind."""
+    from scipy.stats import norm
+
+    q_lo, q_hi = np.quantile(D, 0.025, axis=0), np.quantile(D, 0.975, axis=0)
+    out = {"basic": (2 * est - np.median(D, axis=0), 2 * est - q_hi, 2 * est - q_lo)}
+    n = D.shape[0]
+    z0 = norm.ppf(np.clip(np.mean(D < est, axis=0), 1 / (n + 1), n / (n + 1)))
+    a_lo, a_hi = norm.cdf(2 * z0 + norm.ppf(0.025)), norm.cdf(2 * z0 + norm.ppf(0.975))
+    lo = np.array([np.quantile(D[:, j], a_lo[j]) for j in range(D.shape[1])])
+    hi = np.array([np.quantile(D[:, j], a_hi[j]) for j in range(D.shape[1])])
+    out["bc"] = (est, lo, hi)
+    return out
+
+
+def _judge_arrays(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[list[float], list[bool]]:
+    return _judge(dict(zip(NAMES, map(float, v), strict=True)),
+                  {k: (float(a), float(b)) for k, a, b in zip(NAMES, lo, hi, strict=True)})
+
+
+def clopper_pearson(k: int, n: int) -> tuple[float, float]:
+    """Exact 95 % bounds of a proportion k/n."""
+    from scipy.stats import beta
+
+    lo = float(beta.ppf(0.025, k, n - k + 1)) if k > 0 else 0.0
+    hi = float(beta.ppf(0.975, k + 1, n - k)) if k < n else 1.0
+    return lo, hi
+
+
+def median_bounds(x: np.ndarray) -> tuple[float, float]:
+    """Distribution-free 95 % bounds of the median of ``x`` (order statistics, binomial law)."""
+    from scipy.stats import binom
+
+    xs = np.sort(np.asarray(x, dtype=float))
+    n = xs.size
+    j = int(binom.ppf(0.025, n, 0.5))          # P(B < j) <= 0.025 for B ~ Bin(n, 1/2)
+    lo_i = max(j - 1, 0)
+    return float(xs[lo_i]), float(xs[n - 1 - lo_i])
+
+
 def _work(job: tuple[str, float, int, bool]) -> dict:
     from pilotmodel.identify import fit
     from pilotmodel.identify.closed_loop import fit_closed_loop, loop_model
@@ -57,6 +121,7 @@ def _work(job: tuple[str, float, int, bool]) -> dict:
     cache, level, i, pem = job
     rec = load(Path(cache), level, i + 1)[i]
     out: dict = {"i": i}
+    seen = _capture()
     runs = [("direct", lambda: fit(rec)), ("closed", lambda: fit_closed_loop(rec))]
     if pem:
         runs.append(("pem", lambda: fit_closed_loop(rec, method="pem")))
@@ -68,6 +133,10 @@ def _work(job: tuple[str, float, int, bool]) -> dict:
         except Exception as exc:  # a failed fit is counted, not fatal
             out[name] = None
             out[name + "_error"] = f"{type(exc).__name__}: {exc}"
+        if name == "closed" and out[name] is not None and "draws" in seen:
+            for kind, (v, lo, hi) in variants(seen["est"], seen["draws"]).items():
+                out["closed_" + kind] = (*_judge_arrays(v, lo, hi), 0.0)
+            seen.clear()
     # excitation: the input the drop alone gives (true pilot, identified aircraft, no remnant)
     lm = loop_model(rec, "event_ft")
     r = np.asarray(rec.channels["event_ft"], float)
@@ -77,7 +146,7 @@ def _work(job: tuple[str, float, int, bool]) -> dict:
     return out
 
 
-def _row(method: str, level: float, rows: list, sec: float) -> str:
+def _row(method: str, level: float, rows: list, sec: float | None) -> str:
     errs = np.array([r[0] for r in rows]) * SCALE
     cov = np.array([r[1] for r in rows])
     med = np.median(errs, axis=0)
@@ -87,7 +156,8 @@ def _row(method: str, level: float, rows: list, sec: float) -> str:
     ok_cov = bool(np.all((c >= 92) & (c <= 98)))
     return (f"| {method} | {level:g} | {len(errs)} | " + " / ".join(f"{m:+.1f}" for m in med) + " | "
             + " / ".join(f"{m:.1f}" for m in mad) + " | " + " / ".join(f"{x:.1f}" for x in c)
-            + f" | {sec:.2f} | {'yes' if ok_med else 'no'} / {'yes' if ok_cov else 'no'} |")
+            + (f" | {sec:.2f}" if sec is not None else " | same fit")
+            + f" | {'yes' if ok_med else 'no'} / {'yes' if ok_cov else 'no'} |")
 
 
 def main() -> None:
@@ -98,7 +168,10 @@ def main() -> None:
     ap.add_argument("--offset", type=int, default=0, help="skip the first trials of each level")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--pem", action="store_true", help="also the previous closed-loop default (direct PEM)")
+    ap.add_argument("--save", type=Path, default=None, metavar="NPZ",
+                    help="also write every trial's errors and coverage per method (numpy .npz)")
     args = ap.parse_args()
+    saved: dict[str, np.ndarray] = {}
     print("| method | remnant (yoke std) | trials | median signed error K / T1 / T2 / T3 % / tau ms "
           "| median abs error | 95 % coverage K / T1 / T2 / T3 / tau % | CPU s per fit "
           "| targets: median / coverage |")
@@ -119,6 +192,34 @@ def main() -> None:
                 print(_row(label, level, rows, float(np.mean([r[2] for r in rows]))), flush=True)
             if failed:
                 notes.append(f"remnant {level:g}, {label}: {len(failed)} failed ({failed[0]})")
+        for key, label in (("closed_basic", "closed-loop, bootstrap bias-corrected + basic interval"),
+                           ("closed_bc", "closed-loop, BC percentile interval")):
+            rows = [d[key] for d in done if d.get(key) is not None]
+            if rows:
+                print(_row(label, level, rows, None), flush=True)
+        for key in ("direct", "closed"):
+            cov = np.array([d[key][1] for d in done if d.get(key) is not None])
+            err = np.array([d[key][0] for d in done if d.get(key) is not None]) * SCALE
+            if err.size:
+                notes.append(f"remnant {level:g}, {key}: median signed error with its distribution-free 95 % "
+                             "bounds " + " / ".join(f"{np.median(e):+.1f} ({a:+.1f}, {b:+.1f})" for e, (a, b)
+                                                    in zip(err.T, map(median_bounds, err.T), strict=True))
+                             + " (K / T1 / T2 / T3 %, tau ms)")
+            if cov.size:
+                b = [clopper_pearson(int(c), cov.shape[0]) for c in cov.sum(axis=0)]
+                notes.append(f"remnant {level:g}, {key}: coverage " + " / ".join(
+                    f"{int(c)}/{cov.shape[0]} ({100 * lo:.1f}-{100 * hi:.1f} %)"
+                    for c, (lo, hi) in zip(cov.sum(axis=0), b, strict=True))
+                    + " (K / T1 / T2 / T3 / tau, Clopper-Pearson 95 % bounds)")
+        for key in ("direct", "closed", "closed_basic", "closed_bc", "pem"):
+            got = [d for d in done if d.get(key) is not None]
+            if got:
+                saved[f"{level:g}_{key}_trial"] = np.array([d["i"] for d in got])
+                saved[f"{level:g}_{key}_error"] = np.array([d[key][0] for d in got])
+                saved[f"{level:g}_{key}_inside"] = np.array([d[key][1] for d in got])
+                saved[f"{level:g}_{key}_cpu_s"] = np.array([d[key][2] for d in got])
+        if args.save is not None:
+            np.savez(args.save, **saved)
         share = np.array([d["remnant_share"] for d in done])
         ev = sorted({d["events"] for d in done})
         notes.append(f"remnant {level:g}: events per trial {ev}; share of the input variance put there by "

@@ -256,3 +256,30 @@ def test_cli_report_fit_options_and_a_bad_second_file(tmp_path: Path, cli) -> No
     r = cli(["report", good, "--fix", "taux=1", "--out", tmp_path / "c"])
     assert r.rc == 2 and len(r.err.strip().splitlines()) == 1 and "--fix" in r.err
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+
+
+def test_recordings_with_the_external_signal_are_fitted_in_closed_loop_as_pilotmodel_fit_does() -> None:
+    # a linear closed loop with the drop protocol's event column: the report's joint and per-trial
+    # fits are what `pilotmodel fit` runs (fit_recordings: the closed-loop maximum likelihood with the
+    # re-flown loops' intervals); without the column they stay the direct fit
+    from pilotmodel.identify import FitSpec, fit
+    from pilotmodel.identify.closed_loop import fit_recordings
+    from tests.identify.test_closed_loop_ml import PILOT, _loop
+
+    recs = [_loop(0.05, seed, n=1500, dt=0.02, corner_hz=1.6, every_s=15.0)[0] for seed in (3, 4)]
+    fspec = FitSpec(bootstrap=12)
+    rep = make_report(recs, spec=ReportSpec(fit_spec=fspec, structures=()))
+    assert rep.fit is not None and rep.fit.method == "closed-loop ML with a closed-loop bootstrap"
+    same = fit_recordings(recs, fspec)
+    assert rep.fit.values == pytest.approx(same.values, rel=1e-12) and rep.fit.ci95 == same.ci95
+    rows = rep.results["trials"]["rows"]
+    assert len(rows) == 2 and all(any(w.startswith("closed loop: maximum likelihood") for w in r["warnings"])
+                                  for r in rows)
+    truth = PILOT.to_dict()
+    assert rep.fit.params.K == pytest.approx(truth["K"], rel=0.05)
+    assert rep.fit.params.tau == pytest.approx(truth["tau"], abs=0.02)
+    bare = [Recording(t=r.t, u=r.u, y=r.y) for r in recs]
+    rep_bare = make_report(bare, spec=ReportSpec(structures=(), per_trial=False))
+    direct = fit(bare)
+    assert rep_bare.fit is not None and rep_bare.fit.method == direct.method != rep.fit.method
+    assert rep_bare.fit.values == pytest.approx(direct.values, rel=1e-9)

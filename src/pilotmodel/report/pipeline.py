@@ -1,7 +1,9 @@
 """The report pipeline: recordings → model (fitted or given) → checks → page and results.json.
 
 :func:`make_report` runs the stages a report shows — the fit (joint over the
-recordings, and one per trial when there are several), the state-space check
+recordings, and one per trial when there are several; as ``pilotmodel fit`` does it,
+:func:`~pilotmodel.identify.closed_loop.fit_recordings`: the closed-loop fit where the recordings
+carry an external signal such as the drop protocol's events), the state-space check
 of paper Fig. 8, the Padé delay table, and on request the analog circuit with
 its SPICE verification — and returns a :class:`Report`; :func:`write_report`
 writes ``report.html``, ``results.json`` and the PNG copies of the figures
@@ -25,7 +27,8 @@ from .._json import dumps
 from .._version import __version__
 from ..circuits.spec import MAX_MONTE_CARLO_RUNS
 from ..errors import DataError, ParameterError
-from ..identify import FitResult, FitSpec, fit
+from ..identify import FitResult, FitSpec
+from ..identify.closed_loop import fit_recordings
 from ..model import PilotModel, get_structure
 from ..progress import Progress, as_progress
 from ..signals import Recording
@@ -256,7 +259,7 @@ def _trial_fits(recordings: Sequence[Recording], spec: ReportSpec, names: Sequen
     results = []
     for i, (rec, name) in enumerate(zip(recordings, names, strict=True)):
         say(f"fit of trial {i + 1}/{len(recordings)} ({name})")
-        results.append(fit([rec], spec.fit_spec) if spec.fit_spec is not None else fit([rec]))
+        results.append(fit_recordings([rec], spec.fit_spec))
     return Trials.of(results, names)
 
 
@@ -380,7 +383,7 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     if model is None:
         say(f"fitting the model to {len(recs)} recording(s)")
         t0 = time.perf_counter()
-        fit_result = fit(list(recs), spec.fit_spec) if spec.fit_spec is not None else fit(list(recs))
+        fit_result = fit_recordings(list(recs), spec.fit_spec)
         timings["fit_s"] = time.perf_counter() - t0
         model = fit_result.params
         stages.append("identification")
