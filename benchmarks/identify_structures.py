@@ -290,6 +290,19 @@ def report(rows: list[dict], levels: list[float], kinds: list[str]) -> None:
                 print(f"  coverage per parameter, {name}: " + ", ".join(f"{k} {v}" for k, v in per.items()))
         if kind == "closed":
             closed_estimators(rows, levels)
+    print("\nglobal optimum (final cost <= the truth-start refinement's, 1e-6 relative), per structure:")
+    for name in RANGES:
+        mine = [r for r in rows if r["structure"] == name]
+        direct = [r["global"] for r in mine if r["kind"] == "closed"]
+        stage2 = [r["cl"]["global"] for r in mine if r.get("cl", {}).get("global") is not None]
+        opened = [r["global"] for r in mine if r["kind"] == "open"]
+        parts = [f"{lab} {sum(gs)}/{len(gs)}" for lab, gs in (("closed loop, direct fit", direct),
+                                                              ("closed loop, projection's stage 2", stage2),
+                                                              ("open loop", opened)) if gs]
+        allg = direct + stage2 + opened
+        if allg:
+            print(f"  {name}: " + "; ".join(parts) + f"; all {sum(allg)}/{len(allg)} "
+                  f"({100 * np.mean(allg):.1f} %)")
 
 
 def _bias(rr: list[dict], key: str, k: str) -> float:
@@ -341,7 +354,7 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=3, help="closed-loop cases per structure (levels in turn)")
     ap.add_argument("--open", type=int, default=0, help="open-loop cases per structure (levels in turn)")
     ap.add_argument("--levels", type=float, nargs="+", default=[0.1, 0.3, 0.5])
-    ap.add_argument("--auto-every", type=int, default=1, help="auto on every k-th closed-loop case")
+    ap.add_argument("--auto-every", type=int, default=1, help="auto on every k-th closed-loop case (0: none)")
     ap.add_argument("--peers", type=int, default=1, help="closed-loop cases per structure that run the peers")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--structures", nargs="+", default=list(RANGES))
@@ -352,8 +365,14 @@ def main() -> int:
                     help="closed-loop cases per structure and level that also run the other method")
     ap.add_argument("--frequency-only", action="store_true",
                     help="only the frequency-domain selection: fit_frf(structure='auto') on the measured FRF")
+    ap.add_argument("--report-json", default=None, metavar="FILE",
+                    help="print the tables of a run's JSON (complete or partial) and stop")
     args = ap.parse_args()
     RANGES_LEVELS[:] = args.levels
+    if args.report_json:
+        rows = json.loads(Path(args.report_json).read_text())["rows"]
+        report(rows, args.levels, [k for k in ("closed", "open") if any(r["kind"] == k for r in rows)])
+        return 0
     COMPARISON[0] = args.comparison_cases
     limit_blas_threads(1)
     rng = np.random.default_rng(args.seed)
@@ -390,10 +409,12 @@ def main() -> int:
         for name in RANGES:
             for c in range(n):
                 level = args.levels[c % len(args.levels)]
-                with_auto = (kind == "closed" and level <= 0.3 + 1e-9
+                with_auto = (kind == "closed" and level <= 0.3 + 1e-9 and args.auto_every > 0
                              and (c // len(args.levels)) % args.auto_every == 0)
                 with_peers = kind == "closed" and c < args.peers * len(args.levels) and level == 0.3
                 tasks.append((kind, name, level, c, int(rng.integers(1 << 31)), with_auto, with_peers))
+    # interleaved (each case has its own seed): a run stopped early still has every structure
+    tasks = [tasks[i] for i in np.random.default_rng(args.seed + 1).permutation(len(tasks))]
     import multiprocessing as mp
     rows = []
     loads = []
@@ -404,6 +425,9 @@ def main() -> int:
                 loads.append(os.getloadavg()[0])
                 print(f"  {i + 1}/{len(tasks)} cases, {time.perf_counter() - t_start:.0f} s, "
                       f"load {loads[-1]:.1f}", flush=True)
+                if args.json:       # what is done so far (read back with --report-json)
+                    Path(args.json).write_text(json.dumps({"summary": {"partial": True, "loads": loads},
+                                                           "rows": rows}, default=float))
     loads.append(os.getloadavg()[0])
     report(rows, args.levels, [k for k, n in (("closed", args.cases), ("open", args.open)) if n])
     peers = [r for r in rows if "lsim" in r]

@@ -461,7 +461,7 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         note = (f"closed loop, two stages: input projected on the forcing bins of {', '.join(cols[0])} "
                 "(stage 1), then the pilot fitted from it; intervals from the remnant's spectrum at the "
                 "forcing lines")
-        if not spec.bootstrap:
+        if spec.noise == "sandwich" and not spec.bootstrap:   # the default output-error stage 2
             res = _with_covariance(res, projection_covariance(recs, cols, res))
         return dc_replace(res, method=f"two-stage (projection); {res.method}", warnings=(*res.warnings, note))
     loops = {i: loop_model(r, c[0]) for i, (r, c, k) in enumerate(zip(recs, cols, kinds, strict=True))
