@@ -23,7 +23,7 @@ from ..progress import Progress
 from ..signals import Recording
 from ._general import _Problem
 from ._prep import prepare
-from .fit import WEAK_BIC, choose, fit_for_table
+from .fit import WEAK_BIC, choose, fit_for_table, repair_nested
 from .frf import FRF, measure_frf, median_error_db
 from .result import FitResult
 from .spec import FitSpec
@@ -148,6 +148,10 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
             forcing: str | None = None, progress: Progress | None = None) -> Comparison:
     """Fit every structure (or those named) and tabulate them; the lowest BIC is chosen.
 
+    The fits are those of ``fit(structure="auto")``: a structure whose output-error cost ends
+    above that of a structure it contains is refitted from that fit (``identify.fit.repair_nested``),
+    and the choice is ``identify.fit.choose``'s.
+
     Parameters
     ----------
     recordings : Recording or sequence of Recording
@@ -175,19 +179,20 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
         if forcing is not None:
             raise
         frf = None
-    rows = []
+    fits = []
     failed: list[str] = []
     for i, n in enumerate(names):
         try:
-            res = fit_for_table(recs, spec.for_structure(n))   # the table itself names the preferred one
+            fits.append(fit_for_table(recs, spec.for_structure(n)))   # the table names the preferred one
         except (ConvergenceError, np.linalg.LinAlgError) as exc:
             failed.append(f"{n} ({exc})")
-            continue
-        vv = validation_vaf(res.params, validate, spec) if validate else None
-        md = median_error_db(frf, res.params) if frf is not None else None
-        rows.append(ComparisonRow(structure=n, result=res, vaf_validation=vv, median_db=md))
         if progress is not None:
             progress(i + 1, len(names), n)
+    rows = []
+    for res in repair_nested(recs, spec, fits):     # a structure fitting worse than one it contains
+        vv = validation_vaf(res.params, validate, spec) if validate else None
+        md = median_error_db(frf, res.params) if frf is not None else None
+        rows.append(ComparisonRow(structure=res.structure, result=res, vaf_validation=vv, median_db=md))
     if not rows:
         raise PilotModelError("no structure could be fitted: " + "; ".join(failed))
     best = choose(rows)

@@ -295,7 +295,8 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
     structure : str, optional
         Overrides ``spec.structure``: ``paper``, ``coeffs``, ``precision``, ``gain-nm``,
         ``lead-nm`` or ``auto`` (every structure; the lowest BIC chosen, the table of all in
-        ``FitResult.comparison``).
+        ``FitResult.comparison``; a structure whose fit ends above one it contains is refitted
+        from that fit, see ``identify.fit.repair_nested``).
     progress : callable, optional
         A :class:`~pilotmodel.progress.Progress`: ``progress(done, total, message)`` after each
         bootstrap draw (each structure with ``auto``).
@@ -380,16 +381,76 @@ def _taus(spec: FitSpec, bounds: dict[str, tuple[float, float]], preps: list[Pre
     return np.arange(lo, hi + 1e-9 * step, step)
 
 
-def _fit_general(recs: list[Recording], spec: FitSpec, scale: tuple[float, float]) -> FitResult:
+def _fit_general(recs: list[Recording], spec: FitSpec, scale: tuple[float, float],
+                 starts: Sequence[dict[str, float]] = ()) -> FitResult:
     from ._assemble import general_result
     from ._general import fit_structure
-    sspec = _scaled_spec(spec, scale[1] / scale[0])
+    g = scale[1] / scale[0]
+    sspec = _scaled_spec(spec, g)
     preps = _prepare_all(recs, sspec, scale)
     bounds = _bounds_for(sspec, min(r.duration for r in recs))
+    nstarts = [{k: (v / g if k in GAIN_PARAMS else v) for k, v in st.items()} for st in starts]
     gf = fit_structure(preps, sspec.structure, bounds=bounds, fixed=sspec.fixed,
                        taus=_taus(sspec, bounds, preps), noise=sspec.noise,
-                       per_decade=sspec.grid_per_decade, max_starts=sspec.max_starts)
+                       per_decade=sspec.grid_per_decade, max_starts=sspec.max_starts, starts=nstarts)
     return general_result(recs, preps, spec, bounds, gf, scale)
+
+
+#: Structures that contain others: (larger, smaller) pairs, the larger first to be checked.  A
+#: larger structure reproduces the smaller one exactly or at a bound (gain-nm is lead-nm with
+#: TL -> 0 and precision with TL = TI; lead-nm is precision with TI -> 0; gain-nm, lead-nm and
+#: paper are coeffs; paper is precision with a fast double pole for its fast lag, nearly).
+NESTED = (("lead-nm", "gain-nm"), ("precision", "gain-nm"), ("precision", "lead-nm"),
+          ("precision", "paper"), ("coeffs", "gain-nm"), ("coeffs", "lead-nm"), ("coeffs", "paper"))
+
+
+def _embed(big: str, small: FitResult, bounds: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """Start values of structure ``big`` reproducing the fit ``small`` (exactly or nearly)."""
+    v = dict(small.values)
+    if big == "coeffs":
+        num, den = np.asarray(small.num, float), np.asarray(small.den, float)
+        num = np.concatenate([np.zeros(max(0, 2 - num.size)), num])[-2:] / den[0]
+        return {"A1": den[1] / den[0], "A2": den[2] / den[0], "A3": float(num[0]), "A4": float(num[1]),
+                "tau": small.tau}
+    if big == "lead-nm":
+        return dict(v, TL=bounds["TL"][0])
+    if small.structure == "gain-nm":
+        return dict(v, TL=1.0, TI=1.0)
+    if small.structure == "lead-nm":
+        return dict(v, TI=bounds["TI"][0])
+    # paper -> precision: the lead over the slow lag, the fast lag as a critically damped pair
+    hi = bounds["omega_nm"][1]
+    return {"K": v["K"], "TL": v["T3"], "TI": v["T1"], "omega_nm": min(1.0 / max(v["T2"], 1e-9), hi),
+            "zeta_nm": 1.0, "tau": v["tau"]}
+
+
+def repair_nested(recs: list[Recording], spec: FitSpec, results: Sequence[FitResult]) -> list[FitResult]:
+    """Refit a structure whose output-error cost ended above that of a structure it contains.
+
+    At its global optimum a structure fits at least as well as any structure nested in it, so a
+    higher cost means its search missed the basin: it is refitted with the nested fit's
+    parameters as one more start (see :data:`NESTED`), and the better of the two fits kept.
+    Only with output-error fits (``noise`` "sandwich" or "white"), whose costs compare.
+    """
+    out = {r.structure: r for r in results}
+    if spec.noise == "ar":
+        return list(results)
+    scale = _scales(recs)
+    for big, small in NESTED:
+        if big not in out or small not in out or out[big].cost <= out[small].cost * (1 + 1e-6):
+            continue
+        bspec = spec.for_structure(big)
+        try:
+            again = _fit_general(recs, bspec, scale, starts=[_embed(big, out[small], dict(bspec.bounds))])
+        except (ConvergenceError, np.linalg.LinAlgError, ValueError):
+            continue
+        if again.cost < out[big].cost:
+            from dataclasses import replace as dc_replace
+            note = (f"refitted with the {small!r} fit as a start: the global search had ended at a cost "
+                    f"above that fit's ({out[big].cost:.6g} against {out[small].cost:.6g}), which "
+                    f"{big!r} contains")
+            out[big] = dc_replace(again, warnings=(*again.warnings, note))
+    return [out[r.structure] for r in results]
 
 
 def _row(res: FitResult) -> dict[str, object]:
@@ -416,6 +477,7 @@ def _fit_auto(recs: list[Recording], spec: FitSpec, progress: Progress | None,
             progress(i + 1, len(STRUCTURE_NAMES), f"{name} fitted")
     if not results:
         raise ConvergenceError("no structure could be fitted: " + "; ".join(failed))
+    results = repair_nested(recs, spec, results)
     best = choose(results)
     rows = []
     for r in results:
@@ -761,12 +823,9 @@ Z_95 = 1.959963984540054
 
 
 def _wald(params: PilotParams, std: dict[str, float]) -> dict[str, tuple[float, float]]:
-    out = {}
-    for k in NAMES:
-        v = getattr(params, k)
-        lo, hi = v - Z_95 * std[k], v + Z_95 * std[k]
-        out[k] = (lo if k == "K" else max(lo, 0.0), hi)
-    return out
+    # the intervals of every structure (Wald widened to the log-scale one: _general.wald)
+    from ._general import wald
+    return wald({k: float(getattr(params, k)) for k in NAMES}, std)
 
 
 def _identifiability(params: PilotParams, std: dict[str, float], cov: NDArray[np.float64],
