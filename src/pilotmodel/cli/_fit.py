@@ -58,8 +58,9 @@ def register(sub: Any) -> None:
     p.add_argument("--external-col", default=None, metavar="NAME[,NAME]",
                    help="closed loop: the external signal's column(s) (events, target, disturbance); "
                         "default: used automatically when the recording has event_ft or target and "
-                        "disturbance (pilotmodel experiment writes them): a prediction-error fit with "
-                        "an AR remnant model, consistent in closed loop")
+                        "disturbance (pilotmodel experiment writes them): for multisine forcing on whole "
+                        "periods the two-stage fit on the forcing lines, else a prediction-error fit "
+                        "with an AR remnant model (for the paper's drops its maximum likelihood)")
     p.add_argument("--direct", action="store_true",
                    help="fit directly (output error) even when the recording carries an external signal")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
