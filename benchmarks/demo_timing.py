@@ -12,6 +12,7 @@ Run: .venv/bin/python benchmarks/demo_timing.py
 from __future__ import annotations
 
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +27,12 @@ from pilotmodel.signals import Provenance, Recording
 from pilotmodel.simulation import simulate
 
 TARGET_S = 180.0
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (ngspice), user + system."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _recordings() -> list[Recording]:
@@ -46,9 +53,9 @@ def main() -> None:
     limit_blas_threads(1)  # the process is ours: one BLAS thread for small-matrix work (pilotmodel._blas)
     print(f"# pilotmodel demo / report timing ({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f})\n")
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         outcome = run_demo(Path(tmp) / "demo", DemoSpec())
-        demo_s = time.perf_counter() - t0
+        demo_s, demo_cpu = time.perf_counter() - t0, _cpu() - c0
         st = outcome.stage_s
         rows = [("flight tests (JSBSim, 3 × 60 s)", st.get("flight_tests_s")),
                 ("joint fit (3 recordings)", st.get("fit_s")),
@@ -58,7 +65,8 @@ def main() -> None:
         print("| demo stage | wall s |\n|---|---:|")
         for name, sec in rows:
             print(f"| {name} | {sec:.1f} |" if sec is not None else f"| {name} | — |")
-        print(f"\ndemo: {demo_s:.1f} s = {demo_s / TARGET_S:.2f} × the 3-minute target; "
+        print(f"\ndemo: {demo_s:.1f} s = {demo_s / TARGET_S:.2f} × the 3-minute target "
+              f"({demo_cpu:.1f} s of CPU with ngspice's; remnant {DemoSpec().remnant:g}); "
               f"recovery within tolerance: {outcome.within_tolerance}; errors "
               + ", ".join(f"{k} {v:+.3f}" for k, v in outcome.errors.items()))
         recs = _recordings()

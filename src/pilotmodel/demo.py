@@ -25,6 +25,7 @@ from ._files import atomic_write_text
 from ._json import dumps
 from .errors import ParameterError
 from .flightsim import AltitudeEvent, ExperimentSpec, run_experiment
+from .flightsim.spec import REMNANT
 from .io import write_csv
 from .model import PilotParams
 from .progress import Progress, as_progress
@@ -51,11 +52,11 @@ class DemoSpec:
     seed : int
         Seed of the flight tests (remnant); equal seeds give identical recordings.
     remnant : float
-        Pilot remnant (yoke units, RMS; coloured, the flight simulator's default 1 Hz corner).
-        The default 0.02 is a tenth of the yoke's RMS in these tests.  The remnant acts inside
-        the pilot-aircraft loop, so it biases an output-error fit of closed-loop data: with
-        0.05 we measured T1 up to +50 % off on 3 trials of 40 s (seed 1), with 0.02 and the
-        second disturbance within a tolerance's 0.7 on ten seeds.
+        Pilot remnant (yoke units, RMS; coloured, the flight simulator's default 1.6 Hz corner);
+        default the flight simulator's own, :data:`pilotmodel.flightsim.spec.REMNANT` (0.05).
+        The remnant acts inside the pilot-aircraft loop; the recordings carry the instructor's
+        altitude events, so the report fits them in closed loop (maximum likelihood with the
+        re-flown loops' 95 % intervals, as ``pilotmodel fit`` does).
     second_disturbance_ft : float
         A further altitude change (ft) half-way through each trial (0: none), which excites
         the pilot a second time, as in the identification issue's recordings.
@@ -70,7 +71,7 @@ class DemoSpec:
     trials: int = 3
     quick: bool = False
     seed: int = 1
-    remnant: float = 0.02
+    remnant: float = REMNANT
     second_disturbance_ft: float = 60.0
     duration_s: float | None = None
     monte_carlo: int | None = None
@@ -116,6 +117,11 @@ class DemoOutcome:
         Recovery errors: relative for K…T3, seconds for tau.
     within_tolerance : bool
         Every error within the identification tolerances.
+    ci95 : dict
+        The fit's 95 % interval of each parameter (``(low, high)``).
+    truth_inside_ci95 : dict
+        Whether each interval holds the hidden truth (what an honest estimate promises: a
+        95 % interval misses the truth in one test in twenty).
     run_s : float
         Wall time of the demo, s.
     stage_s : dict
@@ -128,6 +134,8 @@ class DemoOutcome:
     recovered: dict[str, float]
     errors: dict[str, float]
     within_tolerance: bool
+    ci95: dict[str, tuple[float, float]]
+    truth_inside_ci95: dict[str, bool]
     run_s: float
     stage_s: dict[str, float]
 
@@ -226,6 +234,9 @@ def run_demo(out_dir: str | os.PathLike[str], spec: DemoSpec | None = None, *,
     assert content is not None and content.recovery is not None and content.params is not None
     recovered = {k: float(getattr(content.params, k)) for k in PARAM_NAMES}
     errors = {k: float(content.recovery.errors[k]) for k in PARAM_NAMES}
+    assert report.fit is not None
+    ci95 = {k: (float(report.fit.ci95[k][0]), float(report.fit.ci95[k][1])) for k in PARAM_NAMES}
+    inside = {k: bool(ci95[k][0] <= truth[k] <= ci95[k][1]) for k in PARAM_NAMES}
     return DemoOutcome(files=files, recordings=tuple(paths), truth=truth, recovered=recovered, errors=errors,
-                       within_tolerance=content.recovery.within_tolerance,
-                       run_s=time.perf_counter() - t_start, stage_s=stage_s)
+                       within_tolerance=content.recovery.within_tolerance, ci95=ci95,
+                       truth_inside_ci95=inside, run_s=time.perf_counter() - t_start, stage_s=stage_s)

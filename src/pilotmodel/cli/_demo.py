@@ -57,21 +57,27 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json({"report": str(outcome.files.html), "results": str(outcome.files.results),
                     "truth": outcome.truth, "recovered": outcome.recovered, "errors": outcome.errors,
-                    "within_tolerance": outcome.within_tolerance, "run_s": wall,
+                    "within_tolerance": outcome.within_tolerance, "ci95": outcome.ci95,
+                    "truth_inside_ci95": outcome.truth_inside_ci95, "run_s": wall,
                     "setup_s": args.setup_seconds, "stages_s": outcome.stage_s})
         return 0
     print(f"report: {outcome.files.html.resolve()}")
     print(f"results: {outcome.files.results.resolve()}")
     print("recovered parameters against the hidden truth (the paper's pilot):")
-    print(f"  {'':9} {'truth':>9} {'recovered':>10} {'error':>9}")
+    print(f"  {'':9} {'truth':>9} {'recovered':>10} {'error':>9}  95 % interval")
     for k in PARAM_NAMES:
         unit = parameter_unit(k)
         name = f"{k} ({unit})" if unit else k
         err = outcome.errors[k]
         err_text = f"{err:+.3f} s" if k == "tau" else f"{100 * err:+.1f} %"
-        print(f"  {name:9} {outcome.truth[k]:9.4g} {outcome.recovered[k]:10.4g} {err_text:>9}")
+        lo, hi = outcome.ci95[k]
+        print(f"  {name:9} {outcome.truth[k]:9.4g} {outcome.recovered[k]:10.4g} {err_text:>9}  "
+              f"[{lo:.4g}, {hi:.4g}]")
     verdict = "all within" if outcome.within_tolerance else "NOT all within"
     print(f"  {verdict} the identification tolerances (K 10 %, T1 15 %, T2 25 %, T3 15 %, tau 0.03 s)")
+    missed = [k for k in PARAM_NAMES if not outcome.truth_inside_ci95[k]]
+    print("  the truth is inside every 95 % interval" if not missed else
+          f"  the truth is outside the 95 % interval of {', '.join(missed)} (each misses in one test in 20)")
     if args.setup_seconds is not None:
         print(f"set-up time: {args.setup_seconds:.1f} s")
     print(f"run time: {wall:.1f} s")

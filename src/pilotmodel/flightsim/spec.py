@@ -21,7 +21,12 @@ from ..errors import ParameterError
 from ..model import PilotParams
 
 __all__ = ["MAX_DELAY_DRIFT_S", "MAX_DURATION_S", "MAX_PILOT_SPREAD", "MAX_RELATIVE_DRIFT",
-           "MAX_SENSOR_NOISE_FT", "MAX_TOTAL_SAMPLES", "AltitudeEvent", "ExperimentSpec", "ParamDrift"]
+           "MAX_SENSOR_NOISE_FT", "MAX_TOTAL_SAMPLES", "REMNANT", "AltitudeEvent", "ExperimentSpec",
+           "ParamDrift"]
+
+#: The pilot remnant of a test when none is set: standard deviation of the coloured noise on the
+#: yoke, yoke units (about a fifth of the yoke's RMS in the demo's 30 s trials).
+REMNANT = 0.05
 
 #: The longest trial, s (an hour: the test's trials last about a minute).
 MAX_DURATION_S = 3600.0
@@ -227,7 +232,7 @@ class ExperimentSpec:
     yoke_gain: float = 0.2
     yoke_limit: float | None = None
     pitch_gain_per_deg: float = 0.01
-    remnant: float = 0.05
+    remnant: float = REMNANT
     remnant_cutoff_hz: float | None = 1.6
     sensor_noise_ft: float = 0.0
     n_trials: int = 5

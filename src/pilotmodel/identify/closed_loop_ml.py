@@ -22,7 +22,13 @@ factorizes into the prediction errors of ``y`` given the past, whatever ``P`` is
   are not; the re-flown loop reproduces the feedback that correlates input and remnant, so
   the spread of the refits is the estimator's own (Efron & Tibshirani, *An Introduction to the
   Bootstrap*, 1993, ch. 6 and 13).  Percentile intervals of the refits (invariant under the
-  parametrization).
+  parametrization).  Measured on the development trials of BENCHMARKS.md (closed loop) and
+  kept over the two corrections the same refits allow: the bootstrap's bias correction
+  ``2 theta_hat - median(theta*)`` with the basic interval covered T2 in 36-62 % at remnant
+  0.1-0.2 (the refits' spread about the estimate is skewed by the T1 = T2 boundary, so its
+  mirror image misses), and moved T1's median the wrong way (the re-flown loops' bias at the
+  estimate is not the estimator's bias at the truth along the lag ridges); the bias-corrected
+  (BC) percentile interval covered T1 in 87 % at 0.1 and T2 in 75 % at 0.2.
 """
 
 from __future__ import annotations
