@@ -53,7 +53,7 @@ class DemoSpec:
         Seed of the flight tests (remnant); equal seeds give identical recordings.
     remnant : float
         Pilot remnant (yoke units, RMS; coloured, the flight simulator's default 1.6 Hz corner);
-        default the flight simulator's own, :data:`pilotmodel.flightsim.spec.REMNANT` (0.05).
+        default the flight simulator's own, ``pilotmodel.flightsim.spec.REMNANT`` (0.05).
         The remnant acts inside the pilot-aircraft loop; the recordings carry the instructor's
         altitude events, so the report fits them in closed loop (maximum likelihood with the
         re-flown loops' 95 % intervals, as ``pilotmodel fit`` does).
