@@ -231,8 +231,18 @@ def one_case(task: tuple) -> dict:
         t_cl = time.perf_counter() - t0
         row["cl"] = _cl_row(cl, tv, t_cl)
         stage = rec.replace(u=projected_input(rec, ["ft"]))
-        row["cl"]["global"] = bool(cl.cost <= cost_at_truth(stage, truth, spec) * (1 + 1e-6)) \
-            if cl.method.startswith("two-stage (projection)") else None
+        row["cl"]["global"] = None
+        if cl.method.startswith("two-stage (projection)"):
+            # the stage-2 search (its cost against the truth-start's) and the line fit (its
+            # criterion against a refinement from the truth with the same weights)
+            s2 = float(cl.noise.get("stage2_cost", cl.cost))
+            ok = s2 <= cost_at_truth(stage, truth, spec) * (1 + 1e-6)
+            if "line_criterion" in cl.noise:
+                from pilotmodel.identify.closed_loop import indirect_line_fit
+                _, _, crit_t = indirect_line_fit([rec], [("ft",)], name, dict(tv),
+                                                 weights_at=dict(cl.noise["stage2_values"]))
+                ok = ok and cl.noise["line_criterion"] <= crit_t * (1 + 1e-6)
+            row["cl"]["global"] = bool(ok)
         if with_peers or c < COMPARISON[0] * len(RANGES_LEVELS):   # the other method, on a subset
             other = "pem" if cl.method.startswith("two-stage") else "projection"
             t0 = time.perf_counter()

@@ -15,10 +15,15 @@ import pytest
 
 from pilotmodel.identify import FitSpec, fit
 from pilotmodel.identify._general import Z_95, wald
-from pilotmodel.identify.closed_loop import fit_closed_loop, fit_recordings, projection_covariance
+from pilotmodel.identify.closed_loop import (
+    _loop_at_lines,
+    fit_closed_loop,
+    fit_recordings,
+    projection_covariance,
+)
 from pilotmodel.model import get_structure
 
-from .tracking import tracking_recording
+from .tracking import BINS, tracking_recording
 
 #: A lead-nm pilot with a light resonance: in closed loop the direct fits are biased on it.
 LEAD = get_structure("lead-nm").model(K=0.954, TL=0.4, omega_nm=11.812, zeta_nm=0.111, tau=0.18)
@@ -61,16 +66,16 @@ def test_projection_covariance_is_the_sandwich_in_open_loop():
 
 
 def test_projection_is_honest_in_closed_loop_where_the_direct_fit_is_biased():
-    """16 closed-loop draws (remnant fed back through K/s): the projection's estimates are
-    unbiased within 0.8 of their spread and their stated std within [0.5, 1.6] of it; the direct
-    output-error fit of the same recordings is biased by more than 1.5 spreads in some parameter
-    (measured: K, zeta_nm and tau by 2-2.7 standard errors)."""
+    """16 closed-loop draws (remnant fed back through K/s): the two-stage fit with the indirect
+    fit at the lines is unbiased within 0.6 of its spread and its stated std within [0.5, 1.6] of
+    it; the direct output-error fit of the same recordings is biased by more than 1.5 spreads in
+    some parameter (measured: K, zeta_nm and tau by 2-2.7 standard errors)."""
     seeds = range(300, 316)
     truth = np.array([LEAD.values[k] for k in LEAD.structure.names])
     est, sd = _draws(LEAD, seeds=seeds, open_loop=False,
                      fitter=lambda r: fit_closed_loop(r, FitSpec(), structure="lead-nm", method="projection"))
     spread = est.std(axis=0, ddof=1)
-    assert np.all(np.abs(est.mean(axis=0) - truth) < 0.8 * spread), (est.mean(axis=0) - truth) / spread
+    assert np.all(np.abs(est.mean(axis=0) - truth) < 0.6 * spread), (est.mean(axis=0) - truth) / spread
     ratio = spread / np.median(sd, axis=0)
     assert np.all((ratio > 0.5) & (ratio < 1.6)), ratio
     d_est, d_sd = _draws(LEAD, seeds=seeds, open_loop=False,
@@ -83,7 +88,7 @@ def test_fit_of_a_multisine_recording_runs_the_projection():
     rec, _ = tracking_recording(GAIN, remnant=0.2, seed=3)
     res = fit_recordings(rec, FitSpec(structure="gain-nm"))
     assert res.method.startswith("two-stage (projection)")
-    assert res.noise["covariance"] == "sandwich (remnant at the forcing lines)"
+    assert res.noise["covariance"] == "indirect fit at the forcing lines"
     for k in res.names:
         lo, hi = res.ci95[k]
         assert lo < res.values[k] < hi
@@ -100,3 +105,31 @@ def test_interval_is_the_hull_of_the_wald_and_the_log_scale_intervals():
     # a negative gain of known sign: widened away from 0; a gain of uncertain sign: Wald
     assert ci["K"] == pytest.approx((-3.0 * math.exp(Z_95 * 0.5 / 3.0), -3.0 + Z_95 * 0.5), rel=1e-12)
     assert ci["A3"] == pytest.approx((0.5 - Z_95, 0.5 + Z_95), rel=1e-12)
+
+
+def test_the_loop_is_read_off_the_bins_without_forcing():
+    """The controlled element K/s (Kc = 1.5) at the forcing lines, from -E/U at the other bins:
+    exact in the simulation (only the remnant moves the loop there), a power law fitted exactly."""
+    rec, _ = tracking_recording(GAIN, remnant=0.3, seed=8, Kc=1.5)
+    n = rec.n_samples
+    E, U = np.fft.rfft(rec.u), np.fft.rfft(rec.y)
+    w = 2 * np.pi * np.arange(E.size) / (n * rec.dt)
+    Hc = _loop_at_lines(E, U, w, list(BINS))
+    assert Hc == pytest.approx(1.5 / (1j * w[BINS]), rel=1e-6)
+
+
+def test_indirect_fit_moves_the_projection_towards_the_truth_at_high_remnant():
+    """At 50 % remnant the lines' input carries the fed-back remnant, which pulls the projection's
+    gain down (its stage-2 estimate is kept in the result): the indirect fit raises K towards the
+    truth in at least 10 of 12 draws, and its median error is the smaller (measured on these
+    draws: median K error -28 % for the stage-2 fit, -17 % for the indirect fit, raised in 11 of 12;
+    the gain of this pilot is poorly determined, spread 22 %)."""
+    k_ind, k_proj = [], []
+    for s in range(400, 412):
+        rec, _ = tracking_recording(LEAD, remnant=0.5, seed=s)
+        res = fit_closed_loop(rec, FitSpec(), structure="lead-nm", method="projection")
+        k_ind.append(res.values["K"] / LEAD.values["K"] - 1)
+        k_proj.append(res.noise["stage2_values"]["K"] / LEAD.values["K"] - 1)
+    up = sum(a > b for a, b in zip(k_ind, k_proj, strict=True))
+    assert up >= 10, (k_ind, k_proj)
+    assert abs(np.median(k_ind)) < abs(np.median(k_proj)) - 0.05, (np.median(k_ind), np.median(k_proj))

@@ -20,9 +20,15 @@ target and disturbance) is not moved by the remnant.  The methods:
 * ``"projection"`` — two stages for multisine forcing on whole periods of the record: the
   input's DFT kept at the forcing bins (Forssell & Ljung, IEEE TAC 45(11), 2000), then the pilot
   fitted from it (Van den Hof & Schrama, Automatica 29(6), 1993).  No noise model is needed.
-  Its intervals come from the remnant's spectrum at the forcing lines
-  (:func:`projection_covariance`), not from the stage-2 residuals, which away from the lines are
-  the remnant through the loop's sensitivity.  The default for multisine forcing.
+  With the default output-error stage 2 a third stage follows, the indirect fit at the forcing
+  lines (:func:`indirect_line_fit`): the input kept at the lines still carries the remnant that
+  the loop fed back there, ``-Hc N/(1 + H Hc)``, which pulls a fit at few lines (where the loop
+  gain is high the gain comes out low and the lead high); the residual divided by the loop's
+  return difference, ``(U - H E)/(1 + H Hc) = U - T Ft``, has only the external forcing in its
+  regressor.  The loop ``Hc`` is read off the bins without forcing, where only the remnant moves
+  it (``-E/U``).  Intervals from that fit's Jacobian with the remnant's spectrum at the lines
+  (the stage-2 residuals would not do: away from the lines they are the remnant through the
+  loop's sensitivity).  The default for multisine forcing.
 * ``"loop"`` — two stages for events (``u = c r + w``): the input ``u_hat`` the loop would have
   had without remnant, iterated with the pilot estimate; then the pilot fitted from ``u_hat``.
 
@@ -37,14 +43,15 @@ one drop's interval); the re-flown loops' percentile intervals are the ones kept
 
 For multisine forcing (a tracking task's target or disturbance on whole periods) the choice was
 measured on exact periodic tracking recordings with a K/s element, the remnant fed back through
-the loop (BENCHMARKS.md, model structures on multisine tracking): there all the remnant the loop
-feeds back into the pilot's input lies off the forcing lines, and the projection removes it; the
-direct fits keep it.  The direct output-error fit is biased there (lead-nm pilots: K -14 %, delay
-+4 %, coverage 72-77 %), and so is the direct prediction-error fit when its AR noise model is
-taken from the biased output-error residuals (lead-nm zeta_nm covered in 7 of 30 draws of one
-pilot, coeffs 60 % over 15 pilots); the projection's estimates were unbiased within their spread
-and its intervals covered 86-97 % per structure in the same development run, against 60-98 % for
-the direct prediction-error fit.
+the loop (BENCHMARKS.md, model structures on multisine tracking): the remnant the loop feeds back
+into the pilot's input lies mostly off the forcing lines, and the projection removes it; the
+direct fits keep it.  The direct output-error fit is biased there (lead-nm pilots: K -16 %, delay
++4 %, coverage 73 %), and so is the direct prediction-error fit when its AR noise model is taken
+from the biased output-error residuals (lead-nm zeta_nm covered in 7 of 30 draws of one pilot,
+coeffs 60 % over 15 pilots).  The projection alone still lost gain with the remnant (lead-nm K
+-2.5 / -9.8 / -12.7 % at remnant 10 / 30 / 50 %, 100 pilots): the part fed back at the lines.
+The indirect third stage removed it in development (one lead-nm pilot at 50 %, 20 draws: K -21 %
+-> -2 %, lead +29 % -> +6 %, delay +2.0 -> +0.2 %, empirical/stated spread 0.8-1.1).
 """
 
 from __future__ import annotations
@@ -339,6 +346,134 @@ def projection_covariance(recs: Sequence[Recording], cols: Sequence[Sequence[str
     return cov
 
 
+def _loop_at_lines(E: NDArray[np.complex128], U: NDArray[np.complex128], w: NDArray[np.float64],
+                   bins: Sequence[int], half: int = 3) -> NDArray[np.complex128]:
+    """The loop from the pilot's output to minus its input, ``Hc = -E/U``, at the forcing lines,
+    read off the neighbouring bins without forcing (only the remnant moves the loop there, so
+    the ratio is the loop's own response), log-log linear through ``half`` bins on either side."""
+    lines = set(bins)
+    out = np.empty(len(bins), dtype=complex)
+    for j, k in enumerate(bins):
+        nb = [b for b in range(max(1, k - half), min(U.size - 1, k + half) + 1)
+              if b not in lines and abs(U[b]) > 0.0]
+        if len(nb) < 2:
+            raise DataError("the loop's response next to a forcing line cannot be read (too few bins "
+                            "without forcing)")
+        r = -E[nb] / U[nb]
+        X = np.column_stack([np.ones(len(nb)), np.log(w[nb])])
+        mag = np.linalg.lstsq(X, np.log(np.abs(r)), rcond=None)[0]
+        ph = np.linalg.lstsq(X, np.unwrap(np.angle(r)), rcond=None)[0]
+        lw = math.log(w[k])
+        out[j] = np.exp(mag[0] + mag[1] * lw + 1j * (ph[0] + ph[1] * lw))
+    return out
+
+
+def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], structure: str,
+                      start: dict[str, float], *, fixed: dict[str, float] | None = None,
+                      bounds: dict[str, tuple[float, float]] | None = None,
+                      weights_at: dict[str, float] | None = None
+                      ) -> tuple[dict[str, float], NDArray[np.float64], float]:
+    """Stage 3 for multisine forcing: the indirect fit at the forcing lines.
+
+    The direct residual at a line, ``U_k - H E_k``, has the remnant ``N_k`` in its regressor
+    too (``E_k`` carries ``-Hc N_k/(1 + H Hc)``), which biases a fit at few lines where the
+    loop gain is high (the low lines: the gain low, the lead high).  Divided by the loop's
+    return difference it is ``U_k - T Ft_k`` with ``T = H/(1 + H Hc)`` and the forcing ``Ft``
+    outside the loop: no remnant in the regressor.  ``Hc`` is read off the bins without forcing
+    (:func:`_loop_at_lines`); the criterion
+    ``sum_k |(U_k - H E_k)/(1 + H Hc_k)|^2 / (|S0_k|^2 S(w_k))`` with the sensitivity ``S0`` and the
+    remnant spectrum ``S`` (AR model of ``u - H[e]``) fixed at ``start``; its covariance
+    ``(N/2) (J'J)^-1``.  Returns (values, covariance in the structure's order, criterion).
+    ``weights_at``: the values at which ``S0`` and ``S`` are taken (default ``start``), so that
+    refinements from other starts minimize the same criterion.
+    """
+    from scipy.optimize import least_squares
+
+    from ..model import PARAMETERS, get_structure
+    from ._noise import fit_ar
+
+    st = get_structure(structure)
+    names = st.names
+    fixed = dict(fixed or {})
+    free = [k for k in names if k not in fixed]
+    data = []
+    for r, c in zip(recs, cols, strict=True):
+        n = r.n_samples
+        lines: set[int] = set()
+        for x in c:
+            b = _line_bins(np.asarray(r.channels[x], float))
+            lines.update(int(k) for k in (b if b is not None else ()))
+        bins = sorted(lines - {0})
+        E = np.fft.rfft(np.asarray(r.u, float) - float(np.mean(r.u)))
+        U = np.fft.rfft(np.asarray(r.y, float) - float(np.mean(r.y)))
+        w = np.asarray(2.0 * np.pi * np.arange(E.size) / (n * r.dt), dtype=np.float64)
+        Hc = _loop_at_lines(E, U, w, bins)
+        H0 = st.freqresp(weights_at or start, w)
+        ar = fit_ar(np.fft.irfft(U - H0 * E, n))
+        S = ar.spectrum(n)[bins] if n > ar.order else np.full(len(bins), ar.sigma2)
+        ret0 = 1.0 + H0[bins] * Hc
+        data.append((w[bins], E[bins], U[bins], Hc, np.abs(ret0) / np.sqrt(0.5 * n * S)))
+
+    def resid(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        v = dict(start, **fixed, **dict(zip(free, map(float, x), strict=True)))
+        parts = []
+        for wk, Ek, Uk, Hc, wt in data:
+            H = st.freqresp(v, wk)
+            rr = (Uk - H * Ek) / (1.0 + H * Hc) * wt
+            parts += [rr.real, rr.imag]
+        return np.concatenate(parts)
+
+    bnd = dict(bounds or {})
+    lo = np.array([bnd.get(k, PARAMETERS[k].bounds)[0] for k in free], dtype=float)
+    hi = np.array([bnd.get(k, PARAMETERS[k].bounds)[1] for k in free], dtype=float)
+    x0 = np.clip(np.array([start[k] for k in free], dtype=float), lo, hi)
+    sol = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", method="trf")
+    J = sol.jac
+    d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-300))
+    cf = np.linalg.pinv((J / d).T @ (J / d), rcond=1e-13) / np.outer(d, d)
+    cov = np.zeros((len(names), len(names)))
+    idx = [names.index(k) for k in free]
+    cov[np.ix_(idx, idx)] = 0.5 * (cf + cf.T)
+    values = dict(start, **fixed, **dict(zip(free, map(float, sol.x), strict=True)))
+    return {k: values[k] for k in names}, cov, float(sol.fun @ sol.fun)
+
+
+def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Recording],
+                   values: dict[str, float], cov: NDArray[np.float64], crit: float) -> FitResult:
+    """``res`` (the stage-2 fit) with the indirect line fit's estimate: model outputs, residuals and
+    metrics of the new model on the stage-2 input (periodic, so its steady state bin by bin)."""
+    from ..model import get_structure
+    from ._general import wald
+    from ._noise import fit_ar
+    from .metrics import fit_metrics
+    from .result import metrics
+
+    st = get_structure(res.structure)
+    per = []
+    ys, rs, innov = [], [], []
+    for r, sr, old in zip(recs, stage, res.recordings, strict=True):
+        n = r.n_samples
+        y = np.asarray(r.y, float)
+        V = np.fft.rfft(np.asarray(sr.u, float) - float(np.mean(sr.u)))
+        H = st.freqresp(values, 2.0 * np.pi * np.arange(V.size) / (n * r.dt))
+        ym = np.fft.irfft(H * V, n) + float(np.mean(y))
+        fp, vaf, rmse = metrics(y, ym)
+        per.append(dc_replace(old, fit_percent=fp, vaf=vaf, rmse=rmse, y_model=ym, residuals=y - ym,
+                              initial_output=float(ym[0]), output_offset=float(np.mean(y))))
+        ys.append(y)
+        rs.append(y - ym)
+        innov.append((fit_ar(y - ym).sigma2, n))
+    fm = fit_metrics(ys, rs, cost=float(sum(x @ x for x in rs)), n_eff=sum(y.size for y in ys),
+                     n_params=res.n_params, innovations=innov)
+    std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(res.names)}
+    noise = {**res.noise, "covariance": "indirect fit at the forcing lines", "line_criterion": crit,
+             "stage2_values": dict(res.values), "stage2_cost": res.cost}
+    return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=wald(values, std),
+                      noise=noise, recordings=tuple(per), fit_percent=fm.fit_percent, vaf=fm.vaf,
+                      rmse=fm.rmse, aic=fm.aic, bic=fm.bic, loglik=fm.loglik,
+                      cost=float(sum(x @ x for x in rs)))
+
+
 def _with_covariance(res: FitResult, cov: NDArray[np.float64]) -> FitResult:
     """``res`` with the covariance ``cov`` (in ``res.names`` order), its std and intervals."""
     from ._general import wald
@@ -459,10 +594,17 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         stage = [_with_input(r, projected_input(r, c)) for r, c in zip(recs, cols, strict=True)]
         res = fit(stage, spec)
         note = (f"closed loop, two stages: input projected on the forcing bins of {', '.join(cols[0])} "
-                "(stage 1), then the pilot fitted from it; intervals from the remnant's spectrum at the "
-                "forcing lines")
+                "(stage 1), then the pilot fitted from it")
         if spec.noise == "sandwich" and not spec.bootstrap:   # the default output-error stage 2
-            res = _with_covariance(res, projection_covariance(recs, cols, res))
+            try:
+                b = {k: v for k, v in res.spec.for_structure(res.structure).bounds.items()}
+                vals, cov, crit = indirect_line_fit(recs, cols, res.structure, dict(res.values),
+                                                    fixed=dict(res.spec.fixed), bounds=b)
+                res = _with_line_fit(res, recs, stage, vals, cov, crit)
+                note += "; then the indirect fit at the forcing lines (the loop read off the other bins)"
+            except (DataError, ValueError, np.linalg.LinAlgError) as exc:
+                res = _with_covariance(res, projection_covariance(recs, cols, res))
+                note += f"; the indirect fit at the lines was not possible ({exc})"
         return dc_replace(res, method=f"two-stage (projection); {res.method}", warnings=(*res.warnings, note))
     loops = {i: loop_model(r, c[0]) for i, (r, c, k) in enumerate(zip(recs, cols, kinds, strict=True))
              if k == "loop"}
