@@ -90,3 +90,19 @@ def test_choose_keeps_the_fewer_parameters_within_weak_evidence() -> None:
     assert choose(weak).structure == "gain-nm"
     clear = [*rows, SimpleNamespace(structure="coeffs", bic=1628.69 - 2.5, n_params=11, names=("x",) * 5)]
     assert choose(clear).structure == "coeffs"
+
+
+@pytest.mark.parametrize(("name", "order"), [("precision", 3), ("gain-nm", 2), ("paper", 2)])
+def test_bic_charges_ln_n_for_every_parameter_but_the_initial_state(gain_recording, name: str, order: int
+                                                                    ) -> None:  # type: ignore[no-untyped-def]
+    """BIC = -2 loglik + (k - k0) ln N, k0 = the initial state's coefficients (the denominator's
+    order: their information does not grow with the record); AIC keeps 2 k.  Before, k0 was
+    charged too, and precision (order 3) paid ln N more than every order-2 structure: on seed
+    9001 of BENCHMARKS.md's structure selection, auto missed 12 of 36 precision pilots (9 taken
+    for paper); recomputed from the same fits without that charge, 5."""
+    import math
+    res = fit(gain_recording, structure=name)
+    n = res.n_samples
+    assert res.noise["model"] == "white"                         # output error: N_eff = N
+    np.testing.assert_allclose(res.aic, -2 * res.loglik + 2 * res.n_params, rtol=1e-12)
+    np.testing.assert_allclose(res.bic, -2 * res.loglik + (res.n_params - order) * math.log(n), rtol=1e-12)

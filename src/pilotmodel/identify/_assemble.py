@@ -101,8 +101,10 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
     if spec.noise == "sandwich":   # the likelihood of the residuals under their AR model
         innov = [(m.sigma2, p.n) for m, p in zip(gf.leftover, preps, strict=True)]
         k_all += sum(m.order for m in gf.leftover)
+    n_init = sum(nu.size - (1 if p.offsets else 0) for nu, p in zip(gf.nuisance, preps, strict=True)
+                 if p.estimate_initial)     # the initial state's coefficients: not charged in the BIC
     fm = fit_metrics([p.y for p in preps], list(gf.residuals), cost=gf.cost, n_eff=gf.n_eff,
-                     n_params=k_all, y_scale=sy, innovations=innov)
+                     n_params=k_all, y_scale=sy, innovations=innov, n_transient=n_init)
     warnings: list[str] = []
     if not gf.converged:
         warnings.append(f"the refinement stopped before converging ({gf.message})")

@@ -785,8 +785,9 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
     if spec.noise == "sandwich":   # the likelihood of the residuals under their AR model
         innov = [(m.sigma2, n) for m, n in zip(models, best.blocks, strict=True)]
         k_all += sum(m.order for m in models)
+    n_init = sum(2 for p in preps if p.estimate_initial)   # c1, c2: not charged in the BIC (metrics)
     fm = fit_metrics([p.y for p in preps], [rf.residuals / sy for rf in per], cost=best.cost,
-                     n_eff=N_eff, n_params=k_all, y_scale=sy, innovations=innov)
+                     n_eff=N_eff, n_params=k_all, y_scale=sy, innovations=innov, n_transient=n_init)
     ubounds = dict(bounds)
     ubounds["K"] = (bounds["K"][0] * g, bounds["K"][1] * g)
     warnings += _identifiability(params, std, cov, ci95, lay, ubounds, spec)

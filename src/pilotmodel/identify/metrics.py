@@ -32,8 +32,13 @@ class FitMetrics:
         preferred for fitting the remnant's slow colour (model selection would otherwise count
         every correlated sample as new evidence).
     aic, bic : float
-        ``-2 loglik + 2 k`` and ``-2 loglik + k ln N_eff``; k counts every estimated parameter
-        (the noise model's coefficients included).
+        ``-2 loglik + 2 k`` and ``-2 loglik + (k - k_0) ln N_eff``; k counts every estimated
+        parameter (the noise model's coefficients included); k_0 of them, the initial state's
+        coefficients, are not charged ln N_eff: their information does not grow with the record
+        (the free response decays), so the Laplace approximation the BIC stands for gives them a
+        term that stays bounded as N grows, not ``(1/2) ln N`` each.  Without this a structure of
+        higher order paid ln N for every extra initial-state coefficient, and precision pilots were
+        taken for the paper structure (BENCHMARKS.md, structure selection).
     fit_percent : float
         NRMSE fit ``100 (1 - ||y - yhat|| / ||y - mean y||)`` over all recordings, %.
     vaf : float
@@ -66,13 +71,14 @@ def gaussian_loglik(cost: float, n_eff: int) -> float:
 
 def fit_metrics(ys: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[np.float64]], *,
                 cost: float, n_eff: int, n_params: int, y_scale: float = 1.0,
-                innovations: Sequence[tuple[float, int]] | None = None) -> FitMetrics:
+                innovations: Sequence[tuple[float, int]] | None = None, n_transient: int = 0) -> FitMetrics:
     """All metrics of a fit: outputs ``ys`` and output-error ``residuals`` per recording.
 
     ``ys``, ``residuals`` and ``cost`` may be of the output divided by ``y_scale`` (the fit's
     normalized data, where squares cannot overflow); the metrics are those of the output itself.
     ``innovations``: per recording (innovation variance, samples) of an AR model of the
     residuals; the log-likelihood is then theirs (``n_params`` must count the AR coefficients).
+    ``n_transient``: how many of ``n_params`` are initial-state coefficients (not charged in the BIC).
 
     Examples
     --------
@@ -94,6 +100,6 @@ def fit_metrics(ys: Sequence[NDArray[np.float64]], residuals: Sequence[NDArray[n
             - n_eff * math.log(y_scale)
     else:
         ll = gaussian_loglik(cost, n_eff) - n_eff * math.log(y_scale)
-    bic = -2.0 * ll + n_params * math.log(max(n_eff, 1))
+    bic = -2.0 * ll + (n_params - n_transient) * math.log(max(n_eff, 1))
     return FitMetrics(loglik=ll, aic=-2.0 * ll + 2 * n_params, bic=bic, fit_percent=fitp, vaf=vaf,
                       rmse=rmse, n_params=n_params, n_eff=n_eff)
