@@ -116,6 +116,9 @@ def test_the_loop_is_read_off_the_bins_without_forcing():
     w = 2 * np.pi * np.arange(E.size) / (n * rec.dt)
     Hc = _loop_at_lines(E, U, w, list(BINS))
     assert Hc == pytest.approx(1.5 / (1j * w[BINS]), rel=1e-6)
+    # dense lines (a target and a disturbance on interleaved bins): the neighbourhood widens
+    dense = sorted({int(b) for k in BINS for b in (k - 1, k, k + 1)})
+    assert _loop_at_lines(E, U, w, dense) == pytest.approx(1.5 / (1j * w[dense]), rel=1e-6)
 
 
 def test_indirect_fit_moves_the_projection_towards_the_truth_at_high_remnant():

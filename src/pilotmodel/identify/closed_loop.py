@@ -350,12 +350,17 @@ def _loop_at_lines(E: NDArray[np.complex128], U: NDArray[np.complex128], w: NDAr
                    bins: Sequence[int], half: int = 3) -> NDArray[np.complex128]:
     """The loop from the pilot's output to minus its input, ``Hc = -E/U``, at the forcing lines,
     read off the neighbouring bins without forcing (only the remnant moves the loop there, so
-    the ratio is the loop's own response), log-log linear through ``half`` bins on either side."""
+    the ratio is the loop's own response), log-log linear through ``half`` bins on either side
+    (more where the lines are dense, until there are at least 4 such bins)."""
     lines = set(bins)
     out = np.empty(len(bins), dtype=complex)
     for j, k in enumerate(bins):
-        nb = [b for b in range(max(1, k - half), min(U.size - 1, k + half) + 1)
-              if b not in lines and abs(U[b]) > 0.0]
+        nb: list[int] = []
+        for h in range(half, 4 * half + 1):
+            nb = [b for b in range(max(1, k - h), min(U.size - 1, k + h) + 1)
+                  if b not in lines and abs(U[b]) > 0.0]
+            if len(nb) >= 4:
+                break
         if len(nb) < 2:
             raise DataError("the loop's response next to a forcing line cannot be read (too few bins "
                             "without forcing)")
