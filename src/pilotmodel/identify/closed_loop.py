@@ -45,13 +45,15 @@ For multisine forcing (a tracking task's target or disturbance on whole periods)
 measured on exact periodic tracking recordings with a K/s element, the remnant fed back through
 the loop (BENCHMARKS.md, model structures on multisine tracking): the remnant the loop feeds back
 into the pilot's input lies mostly off the forcing lines, and the projection removes it; the
-direct fits keep it.  The direct output-error fit is biased there (lead-nm pilots: K -16 %, delay
-+4 %, coverage 73 %), and so is the direct prediction-error fit when its AR noise model is taken
-from the biased output-error residuals (lead-nm zeta_nm covered in 7 of 30 draws of one pilot,
-coeffs 60 % over 15 pilots).  The projection alone still lost gain with the remnant (lead-nm K
--2.5 / -9.8 / -12.7 % at remnant 10 / 30 / 50 %, 100 pilots): the part fed back at the lines.
-The indirect third stage removed it in development (one lead-nm pilot at 50 %, 20 draws: K -21 %
--> -2 %, lead +29 % -> +6 %, delay +2.0 -> +0.2 %, empirical/stated spread 0.8-1.1).
+direct fits keep it.  The direct output-error fit is biased there (200 lead-nm pilots: K -13.6 %,
+delay +3.5 %, coverage 73.9 %; coeffs 54.7 %), and so is the direct prediction-error fit when its
+AR noise model is taken from the biased output-error residuals (lead-nm zeta_nm covered in 7 of 30
+draws of one pilot, coeffs 57 % over 6 pilots).  The projection alone still lost gain with the
+remnant (lead-nm K -2.5 / -9.8 / -12.7 % at remnant 10 / 30 / 50 %): the part fed back at the
+lines.  With the indirect third stage, 200 pilots per structure: coverage precision 93.7 %,
+gain-nm 95.4 %, lead-nm 93.4 % (K +0.6 %), paper 95.8 %, coeffs 87.2 %.  The line fit is local
+(from the stage-2 estimate): in 37 of 1000 cases a refinement from the truth reached a lower
+criterion (paper and coeffs, near T1 = T2 or a bound).
 """
 
 from __future__ import annotations
