@@ -76,7 +76,7 @@ from .result import FitResult
 from .spec import FitSpec
 
 __all__ = ["DEFAULT_EXTERNAL", "LoopModel", "external_columns", "fit_closed_loop", "fit_recordings",
-           "loop_input", "loop_model", "projected_input"]
+           "indirect_line_fit", "loop_input", "loop_model", "projected_input", "projection_covariance"]
 
 Method = Literal["auto", "ml", "pem", "projection", "loop"]
 
@@ -390,9 +390,51 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     (:func:`_loop_at_lines`); the criterion
     ``sum_k |(U_k - H E_k)/(1 + H Hc_k)|^2 / (|S0_k|^2 S(w_k))`` with the sensitivity ``S0`` and the
     remnant spectrum ``S`` (AR model of ``u - H[e]``) fixed at ``start``; its covariance
-    ``(N/2) (J'J)^-1``.  Returns (values, covariance in the structure's order, criterion).
-    ``weights_at``: the values at which ``S0`` and ``S`` are taken (default ``start``), so that
-    refinements from other starts minimize the same criterion.
+    ``(N/2) (J'J)^-1``.
+
+    Parameters
+    ----------
+    recs : sequence of Recording
+        Closed-loop recordings on whole periods of the forcing.
+    cols : sequence of sequence of str
+        Each recording's external-signal columns (multisines; their DFT bins are the lines).
+    structure : str
+        The structure fitted.
+    start : dict of str to float
+        Start values (the stage-2 estimate), every parameter of the structure.
+    fixed : dict of str to float, optional
+        Parameters held at their values.
+    bounds : dict of str to (float, float), optional
+        Bounds (default: the parameter table's).
+    weights_at : dict of str to float, optional
+        The values at which ``S0`` and ``S`` are taken (default ``start``), so that refinements
+        from other starts minimize the same criterion.
+
+    Returns
+    -------
+    values : dict of str to float
+    cov : ndarray
+        Covariance in the structure's parameter order (zero rows for fixed parameters).
+    criterion : float
+        The weighted sum of squares at ``values``.
+
+    Examples
+    --------
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=11.0, zeta_nm=0.3, tau=0.2)
+    >>> n, dt, lines = 4096, 0.01, np.array([3, 7, 13, 29, 61, 127])
+    >>> w = 2 * np.pi * np.arange(n // 2 + 1) / (n * dt); s = 1j * w; s[0] = 1e-12j
+    >>> rng = np.random.default_rng(2)
+    >>> Ft = np.zeros(w.size, complex); Ft[lines] = n / 2 * np.exp(1j * rng.uniform(0, 6, lines.size))
+    >>> N = 0.05 * n ** 0.5 * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size)); N[0] = 0
+    >>> H, Hc = m.freqresp(w), 1 / s
+    >>> E, U = (Ft - Hc * N) / (1 + H * Hc), (H * Ft + N) / (1 + H * Hc)
+    >>> r = Recording(t=dt * np.arange(n), u=np.fft.irfft(E, n), y=np.fft.irfft(U, n),
+    ...               channels={"ft": np.fft.irfft(Ft, n)})
+    >>> v, C, crit = indirect_line_fit([r], [("ft",)], "gain-nm", dict(K=1.5, omega_nm=9.0, zeta_nm=0.4,
+    ...                                                                    tau=0.15))
+    >>> round(v["K"], 1), round(v["tau"], 2), C.shape
+    (2.0, 0.2, (4, 4))
     """
     from scipy.optimize import least_squares
 
