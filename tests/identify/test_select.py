@@ -80,7 +80,9 @@ def test_choose_keeps_the_fewer_parameters_within_weak_evidence() -> None:
     """The time-domain BIC of one development case (benchmarks/identify_selection.py, seed 2028,
     a paper pilot with T3 = 0.424 s on T1 = 0.430 s at 30 % remnant: its response at the forcing
     bins is within a chi-square of 0.009 of gain-nm's, so the data cannot tell them apart):
-    gain-nm has the lowest BIC and is kept.  A larger structure 1.5 below gain-nm would not win
+    gain-nm has the lowest BIC and is kept (BIC of commit 7d2254d; precision's is ln N = 9.0
+    lower since the initial state is not charged, 1643.4, still not the lowest).  A larger
+    structure 1.5 below gain-nm would not win
     (weak evidence, more parameters); 2.5 below, it would."""
     case = (("paper", 1635.51, 11, 5), ("coeffs", 1672.82, 11, 5), ("precision", 1652.39, 13, 6),
             ("gain-nm", 1628.69, 10, 4), ("lead-nm", 1636.16, 11, 5))
