@@ -93,9 +93,10 @@ class FitResult(Generic[M]):
     rmse : float
         Root mean square of the residuals (output unit).
     aic, bic : float
-        Gaussian log-likelihood criteria, ``-2 loglik + 2k`` and ``-2 loglik + k ln N``,
+        Gaussian log-likelihood criteria, ``-2 loglik + 2k`` and ``-2 loglik + (k - k0) ln N``,
         k counting every estimated parameter (offsets, initial states and AR noise
-        coefficients included); computed in :mod:`pilotmodel.identify.metrics`.
+        coefficients included), k0 the initial state's coefficients (not charged ln N: their
+        information does not grow with N); computed in :mod:`pilotmodel.identify.metrics`.
     n_samples : int
         Samples used, all recordings together.
     warnings : tuple of str
