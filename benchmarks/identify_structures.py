@@ -218,10 +218,14 @@ def one_case(task: tuple) -> dict:
     cover = {k: bool(res.ci95[k][0] <= tv[k] <= res.ci95[k][1]) for k in res.names}
     frf = measure_frf(rec, forcing="ft")
     z = (np.abs(frf.H - h_true) ** 2 / frf.var).tolist()
+    # the FRF's own stated 95 % circle (F-based for an estimated variance)
+    r95 = getattr(frf, "circle95", np.sqrt(-math.log(0.05) * frf.var))
+    frf_in = (np.abs(frf.H - h_true) <= r95).tolist()
     row = {"kind": kind, "structure": name, "remnant": level, "case": c, "truth": dict(tv), "est": res.values,
            "std": dict(res.std), "ci95": {k: list(v) for k, v in res.ci95.items()},
            "global": bool(res.cost <= ref * (1 + 1e-6)), "cost": res.cost, "cost_truth_start": ref,
-           "cover": cover, "t_fit": t_fit, "frf_z": z, "median_db": median_error_db(frf, res.params)}
+           "cover": cover, "t_fit": t_fit, "frf_z": z, "frf_in": frf_in,
+           "median_db": median_error_db(frf, res.params)}
     if kind == "closed":
         # what `pilotmodel fit` runs on this recording (it carries the forcing column 'ft'); its
         # global optimum checked on the stage-2 recording it fits (the projected input)
@@ -240,7 +244,8 @@ def one_case(task: tuple) -> dict:
             if "line_criterion" in cl.noise:
                 from pilotmodel.identify.closed_loop import indirect_line_fit
                 _, _, crit_t = indirect_line_fit([rec], [("ft",)], name, dict(tv),
-                                                 weights_at=dict(cl.noise["stage2_values"]))
+                                                 weights_at=dict(cl.noise["stage2_values"]),
+                                                 search=False)
                 ok = ok and cl.noise["line_criterion"] <= crit_t * (1 + 1e-6)
             row["cl"]["global"] = bool(ok)
         if with_peers or c < COMPARISON[0] * len(RANGES_LEVELS):   # the other method, on a subset
@@ -285,13 +290,14 @@ def report(rows: list[dict], levels: list[float], kinds: list[str]) -> None:
                     continue
                 cov = [v for r in rr for v in r["cover"].values()]
                 z = np.concatenate([r["frf_z"] for r in rr])
+                zin = np.concatenate([r.get("frf_in", np.asarray(r["frf_z"]) <= -math.log(0.05)) for r in rr])
                 auto = [r["auto_ok"] for r in rr if "auto_ok" in r]
                 fda = [r["fd_auto_ok"] for r in rr if "fd_auto_ok" in r]
                 lab = "all" if level is None else f"{level:.1f}"
                 print(f"{name:9s}  {lab:>7s}  {len(rr):5d}  {sum(r['global'] for r in rr):4d}/{len(rr):<4d} "
                       f"{_pct(cov)}  {(f'{sum(auto)}/{len(auto)}' if auto else '-'):>8s}  "
                       f"{(f'{sum(fda)}/{len(fda)}' if fda else '-'):>8s}  {z.mean():9.2f}  "
-                      f"{100 * np.mean(z <= -math.log(0.05)):9.1f} %  "
+                      f"{100 * np.mean(zin):9.1f} %  "
                       f"{np.median([r['t_fit'] for r in rr]):8.2f}")
         for name in RANGES:
             rr = [r for r in rows if r["kind"] == kind and r["structure"] == name]

@@ -11,7 +11,13 @@ Several runs are averaged through their cross-spectra with the forcing signal (o
 forcing signal is given): ``H = sum_r U_r F_r* / sum_r E_r F_r*``.  The variance of each point
 comes from the remnant at the neighbouring, non-excited bins, ``N(j) = U(j) - H(w_j) E(j)``
 with H interpolated between forcing bins: ``var H(k) = S_NN(k) sum_r |F_r(k)|^2 /
-|sum_r E_r(k) F_r(k)*|^2``.
+|sum_r E_r(k) F_r(k)*|^2``.  Two corrections make it honest (see :func:`measure_frf`): the
+interpolated H carries the line's own error, which in closed loop shrinks the neighbours'
+residual exactly when the line's error is large (a factor ``1 + 2 c^2 + 6 c^4``), and the level
+is an average of ``nu`` real squares (``nu = 2 x neighbours x runs``), so it is scaled by
+``nu/(nu - 2)``: ``E[1/var] = 1/E|H_hat - H|^2``, the right inverse-variance weight.  The
+points' ``|H_hat - H|^2 / var`` then follow ``(nu - 2)/nu F(2, nu)`` (mean 1), which gives the
+95 % circle (:attr:`FRF.circle95`).
 
 :func:`fit_frf` fits model structures to the measured points: weighted complex least squares
 (weights 1/var), the numerator eliminated linearly on a grid of the denominator and the delay
@@ -51,7 +57,8 @@ class FRF:
     H : ndarray of complex
         The estimate ``U/E`` at each frequency (averaged over runs).
     var : ndarray
-        Its variance ``E|H_hat - H|^2`` (complex), from the remnant at neighbouring bins.
+        Its variance ``E|H_hat - H|^2`` (complex), from the remnant at neighbouring bins
+        (scaled so that ``1/var`` is an unbiased weight; see :func:`measure_frf`).
     n_runs : int
         Runs (recordings) averaged.
     bins : ndarray of int
@@ -60,6 +67,8 @@ class FRF:
         Where the frequencies came from (a forcing column or the input's line spectrum).
     input_name, output_name : str
         The signals' names (input: the pilot's input, e.g. the tracking error).
+    dof : int
+        Real degrees of freedom ``nu`` of each variance estimate (0: the variance is known).
 
     Examples
     --------
@@ -68,6 +77,8 @@ class FRF:
     ...         bins=np.array([13]))
     >>> round(float(f.mag_db[0]), 3), round(float(f.mag_db_std[0]), 3)
     (6.021, 0.614)
+    >>> round(float(f.circle95[0]), 4), round(float(FRF(**{**f.to_fields(), "dof": 16}).circle95[0]), 4)
+    (0.3462, 0.3566)
     """
 
     omega: NDArray[np.float64]
@@ -78,6 +89,23 @@ class FRF:
     source: str = ""
     input_name: str = "input"
     output_name: str = "output"
+    dof: int = 0
+
+    def to_fields(self) -> dict[str, Any]:
+        """The constructor's keyword arguments (for a modified copy)."""
+        return {k: getattr(self, k) for k in self.__slots__}
+
+    @property
+    def circle95(self) -> NDArray[np.float64]:
+        """Radius of the 95 % circle around each point, ``sqrt(q var)``.
+
+        With a known variance ``|H_hat - H|^2 / var`` is ``chi2_2 / 2``, ``q = -ln 0.05``; with one
+        estimated from ``nu`` real squares and scaled by ``nu/(nu - 2)`` it is
+        ``(nu - 2)/nu F(2, nu)``, whose 95 % point is ``q = (nu - 2)/2 (0.05^(-2/nu) - 1)``.
+        """
+        nu = self.dof
+        q = -math.log(0.05) if nu <= 2 else (nu - 2) / 2.0 * (0.05 ** (-2.0 / nu) - 1.0)
+        return np.asarray(np.sqrt(q * self.var))
 
     @property
     def mag_db(self) -> NDArray[np.float64]:
@@ -104,7 +132,8 @@ class FRF:
         return {"omega": self.omega.tolist(), "mag_db": self.mag_db.tolist(),
                 "phase_deg": self.phase_deg.tolist(), "re": self.H.real.tolist(), "im": self.H.imag.tolist(),
                 "mag_db_std": self.mag_db_std.tolist(), "phase_deg_std": self.phase_deg_std.tolist(),
-                "var": self.var.tolist(), "n_runs": self.n_runs, "bins": self.bins.tolist(),
+                "var": self.var.tolist(), "circle95": self.circle95.tolist(), "dof": self.dof,
+                "n_runs": self.n_runs, "bins": self.bins.tolist(),
                 "source": self.source, "input": self.input_name, "output": self.output_name}
 
     def summary(self) -> str:
@@ -155,6 +184,21 @@ def measure_frf(recordings: Recording | Sequence[Recording], *, forcing: str | N
         lines give the frequencies; default: the lines of the input's own spectrum.
     neighbours : int
         Non-excited bins on each side used for the remnant level at a forcing bin.
+
+    Notes
+    -----
+    The remnant level at forcing bin k is ``S = mean_j |U(j) - H_i(j) E(j)|^2`` over its 2
+    x ``neighbours`` non-excited neighbours j (all runs).  ``H_i(j)`` interpolates the estimates,
+    with weight ``w_j`` on line k's own ``H_hat(k) = H + eps``.  In closed loop E(j) is the
+    remnant fed back, so the residual is ``N(j) (1 - w_j eps E(j)/N(j))``: it is correlated with
+    the line's error, and ``|H_hat - H|^2 / var`` is inflated by ``E[|n|^2/|1 - c n|^2] = 1 + 2 c^2
+    + 6 c^4 + ...`` (n standard complex normal) with ``c^2 = mean_j w_j^2 mean_r |E_r(j)|^2 x
+    sum_r |F_r(k)|^2 / |sum_r E_r(k) F_r(k)*|^2``, the neighbours' input power against the
+    line's; the variance carries the first two terms.  The level is an average of
+    ``nu = 2 x (neighbours used) x runs`` real squares: ``var`` is scaled by ``nu/(nu - 2)``
+    (``E[1/chi2_nu] = 1/(nu - 2)``), so that ``1/var`` is an unbiased weight and
+    ``|H_hat - H|^2/var`` has mean 1 (distribution ``(nu - 2)/nu F(2, nu)``; ``nu`` is stored
+    as ``dof``).  In open loop E(j) is zero, ``c = 0``.
     input_name, output_name : str
         The signals' names for tables and plots (e.g. the recording's column names; default
         "input", "output").
@@ -219,7 +263,11 @@ def measure_frf(recordings: Recording | Sequence[Recording], *, forcing: str | N
     for U, E in zip(Us, Es, strict=True):
         SNN += np.abs(U - Hi * E) ** 2
     SNN /= len(recs)
+    EE = np.sum([np.abs(E) ** 2 for E in Es], axis=0) / len(recs)
+    lb = np.log(bins)
+    unit = np.eye(bins.size)
     var = np.empty(bins.size)
+    nus = np.empty(bins.size, dtype=np.int64)
     for i, k in enumerate(bins):
         nb: list[int] = []
         step = 1
@@ -231,10 +279,15 @@ def measure_frf(recordings: Recording | Sequence[Recording], *, forcing: str | N
         level = float(np.mean(SNN[nb])) if nb else float("nan")
         # H_hat - H = sum_r N_r F_r* / sum_r E_r F_r*: variance S_NN sum_r |F_r|^2 / |sum_r E_r F_r*|^2
         # (with F = E when no forcing column is given: S_NN / sum_r |E_r|^2)
-        var[i] = level * float(Sff[k]) / float(np.abs(Sef[k]) ** 2)
+        g = float(Sff[k]) / float(np.abs(Sef[k]) ** 2)
+        c2 = float(np.mean(np.interp(logk[nb], lb, unit[i]) ** 2 * EE[nb]) * g) if nb else 0.0
+        nu = 2 * len(nb) * len(recs)
+        nus[i] = nu
+        var[i] = level * (1.0 + 2.0 * c2 + 6.0 * c2 * c2) * g * (nu / (nu - 2.0) if nu > 2 else 1.0)
     omega = np.asarray(2.0 * np.pi * bins / (n * dt), dtype=np.float64)
     return FRF(omega=omega, H=np.asarray(H, dtype=np.complex128), var=np.asarray(var), n_runs=len(recs),
-               bins=bins, source=src, input_name=input_name or "input", output_name=output_name or "output")
+               bins=bins, source=src, input_name=input_name or "input", output_name=output_name or "output",
+               dof=int(nus.min()))
 
 
 def median_error_db(frf: FRF, model: Any) -> float:
