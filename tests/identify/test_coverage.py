@@ -19,6 +19,7 @@ from pilotmodel.identify.closed_loop import (
     _loop_at_lines,
     fit_closed_loop,
     fit_recordings,
+    indirect_line_fit,
     projection_covariance,
 )
 from pilotmodel.model import get_structure
@@ -136,3 +137,28 @@ def test_indirect_fit_moves_the_projection_towards_the_truth_at_high_remnant():
     up = sum(a > b for a, b in zip(k_ind, k_proj, strict=True))
     assert up >= 10, (k_ind, k_proj)
     assert abs(np.median(k_ind)) < abs(np.median(k_proj)) - 0.05, (np.median(k_ind), np.median(k_proj))
+
+
+def test_indirect_line_fit_is_global_where_its_stage_2_start_is_in_another_basin():
+    """A closed-loop benchmark case (lead-nm, 10 % remnant) whose stage-2 estimate (kept here as
+    the start: a light resonance at 9.3 rad/s with a 0.81 s delay) lies in another basin of the
+    line criterion: refined from it alone the line fit ends 3.3 times above the refinement from
+    the truth under the same weights; with its search (delay offsets, the grid's local minima) it
+    reaches that criterion within 1e-6 relative, near the true delay and resonance."""
+    truth = {"K": 1.9356270727941287, "TL": 0.2739470229509021, "omega_nm": 13.663983735357377,
+             "zeta_nm": 0.1560584186714823, "tau": 0.25725965892736724}
+    stage2 = {"K": 0.15151679786808336, "TL": 0.2403107522327459, "omega_nm": 9.286895681073656,
+              "zeta_nm": 0.020000000000000004, "tau": 0.8058230008006919}
+    rec, _ = tracking_recording(get_structure("lead-nm").model(truth), remnant=0.1, seed=687286880)
+    bounds = dict(FitSpec().for_structure("lead-nm").bounds)
+
+    def line_fit(start, **kw):
+        return indirect_line_fit([rec], [("ft",)], "lead-nm", start, bounds=bounds, weights_at=stage2, **kw)
+
+    _, _, at_truth = line_fit(truth, search=False)
+    _, _, local = line_fit(stage2, search=False)
+    assert local > 2.0 * at_truth, (local, at_truth)
+    v, C, crit = line_fit(stage2)
+    assert crit <= at_truth * (1 + 1e-6), (crit, at_truth)
+    assert abs(v["tau"] - truth["tau"]) < 0.03 and abs(v["omega_nm"] / truth["omega_nm"] - 1) < 0.1, v
+    assert np.all(np.isfinite(C)) and np.all(np.diag(C) > 0)

@@ -61,7 +61,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import replace as dc_replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -375,10 +375,15 @@ def _loop_at_lines(E: NDArray[np.complex128], U: NDArray[np.complex128], w: NDAr
     return out
 
 
+#: Function evaluations of the short refinements of :func:`indirect_line_fit`'s other starts.
+_SHORT_NFEV = 8
+
+
 def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], structure: str,
                       start: dict[str, float], *, fixed: dict[str, float] | None = None,
                       bounds: dict[str, tuple[float, float]] | None = None,
-                      weights_at: dict[str, float] | None = None
+                      weights_at: dict[str, float] | None = None, search: bool = True,
+                      n_seeds: int = 12, keep: int = 1
                       ) -> tuple[dict[str, float], NDArray[np.float64], float]:
     """Stage 3 for multisine forcing: the indirect fit at the forcing lines.
 
@@ -391,6 +396,13 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     ``sum_k |(U_k - H E_k)/(1 + H Hc_k)|^2 / (|S0_k|^2 S(w_k))`` with the sensitivity ``S0`` and the
     remnant spectrum ``S`` (AR model of ``u - H[e]``) fixed at ``start``; its covariance
     ``(N/2) (J'J)^-1``.
+
+    Global over its own basins (``search``): the refinement runs from ``start`` to convergence,
+    and briefly from ``start`` with the delay moved by +-0.05 s and from the best local minima of a
+    grid (:func:`_line_seeds`: denominators x delays, the numerator by linear least squares, the
+    return difference frozen at ``weights_at``), the best of these then to convergence; the lowest
+    criterion is kept (the refinement from the stage-2 estimate alone ended above the one from the
+    truth in about 4 % of the closed-loop benchmark cases: other basins in the delay and the poles).
 
     Parameters
     ----------
@@ -409,6 +421,14 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     weights_at : dict of str to float, optional
         The values at which ``S0`` and ``S`` are taken (default ``start``), so that refinements
         from other starts minimize the same criterion.
+    search : bool, optional
+        Refine from the grid's seeds and the delay offsets too (default); ``False``: from
+        ``start`` only (a reference refinement from given values).
+    n_seeds : int, optional
+        The grid's local minima used as starts (best first).
+    keep : int, optional
+        How many of the other starts, after a short refinement (a few function evaluations),
+        are refined to convergence (the lowest criteria).
 
     Returns
     -------
@@ -446,6 +466,7 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     fixed = dict(fixed or {})
     free = [k for k in names if k not in fixed]
     data = []
+    sig: list[NDArray[np.float64]] = []
     for r, c in zip(recs, cols, strict=True):
         n = r.n_samples
         lines: set[int] = set()
@@ -462,6 +483,7 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
         S = ar.spectrum(n)[bins] if n > ar.order else np.full(len(bins), ar.sigma2)
         ret0 = 1.0 + H0[bins] * Hc
         data.append((w[bins], E[bins], U[bins], Hc, np.abs(ret0) / np.sqrt(0.5 * n * S)))
+        sig.append(np.sqrt(0.5 * n * S))
 
     def resid(x: NDArray[np.float64]) -> NDArray[np.float64]:
         v = dict(start, **fixed, **dict(zip(free, map(float, x), strict=True)))
@@ -475,8 +497,40 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     bnd = dict(bounds or {})
     lo = np.array([bnd.get(k, PARAMETERS[k].bounds)[0] for k in free], dtype=float)
     hi = np.array([bnd.get(k, PARAMETERS[k].bounds)[1] for k in free], dtype=float)
-    x0 = np.clip(np.array([start[k] for k in free], dtype=float), lo, hi)
-    sol = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", method="trf")
+    starts = [dict(start)]
+    if search:
+        tb = bnd.get("tau", PARAMETERS["tau"].bounds)
+        if "tau" not in fixed:
+            starts += [dict(start, tau=min(max(start["tau"] + dt, tb[0]), tb[1])) for dt in (-0.05, 0.05)]
+        wk = np.concatenate([d[0] for d in data])
+        starts += _line_seeds(structure, wk, np.concatenate([d[1] for d in data]),
+                              np.concatenate([d[2] for d in data]), np.concatenate(sig),
+                              {k: bnd.get(k, PARAMETERS[k].bounds) for k in names}, fixed, n_seeds)
+    # the start refined to convergence (the stage-2 estimate: never worse than from it alone); every
+    # other start a few iterations (a start wandering along a flat valley stops there), the best
+    # ``keep`` of them then to convergence; the lowest criterion wins
+    def refine(x0: NDArray[np.float64], nfev: int | None) -> Any:
+        x0 = np.clip(np.where(np.isfinite(x0), x0, 1.0), lo, hi)
+        try:
+            r = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=nfev)
+        except (ValueError, FloatingPointError, ZeroDivisionError):
+            return None
+        return r if np.all(np.isfinite(r.fun)) else None
+
+    def crit_of(r: Any) -> float:
+        return math.inf if r is None else float(r.fun @ r.fun)
+
+    xs = [np.clip(np.where(np.isfinite(x), x, 1.0), lo, hi)
+          for x in (np.array([s0[k] for k in free], dtype=float) for s0 in starts)]
+    sol = refine(xs[0], None)
+    short = sorted((refine(x, _SHORT_NFEV) for x in xs[1:]), key=crit_of)[:keep]
+    for cand in short:
+        if cand is not None:
+            full = refine(cand.x, None)
+            if crit_of(full) < crit_of(sol):
+                sol = full
+    if sol is None:
+        raise ValueError("the indirect fit at the lines found no finite criterion from any start")
     J = sol.jac
     d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-300))
     cf = np.linalg.pinv((J / d).T @ (J / d), rcond=1e-13) / np.outer(d, d)
@@ -485,6 +539,79 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     cov[np.ix_(idx, idx)] = 0.5 * (cf + cf.T)
     values = dict(start, **fixed, **dict(zip(free, map(float, sol.x), strict=True)))
     return {k: values[k] for k in names}, cov, float(sol.fun @ sol.fun)
+
+
+def _line_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128],
+                U: NDArray[np.complex128], sig: NDArray[np.float64],
+                bounds: dict[str, tuple[float, float]], fixed: dict[str, float], n_seeds: int = 12,
+                per_decade: int = 12, tau_step: float = 0.01) -> list[dict[str, float]]:
+    """Start values for :func:`indirect_line_fit` from a grid at the lines: denominators (the
+    structure's grid axes, ``paper`` its two lags) x delays, the numerator by weighted linear least
+    squares of ``sum_k |U_k - H E_k|^2 / sig_k^2`` (the line criterion with its return difference
+    frozen at the weights' model); the ``n_seeds`` best local minima of the lattice of
+    denominators x delays."""
+    from ..model import get_structure
+    from ._general import _axes, _den, _n_num, _values
+
+    st = get_structure(structure)
+    s = 1j * w
+    if structure == "paper":
+        axes = [(k, np.array([fixed[k]]) if k in fixed else np.geomspace(*bounds[k], 13))
+                for k in ("T1", "T2")]
+        m = 2
+    else:
+        axes = _axes(structure, bounds, fixed, per_decade)
+        m = _n_num(structure)
+    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
+    grid = [dict(zip([k for k, _ in axes], map(float, row), strict=True))
+            for row in np.stack([x.ravel() for x in mesh], axis=-1)]
+    if structure == "paper":
+        dens = [np.polymul([g["T1"], 1.0], [g["T2"], 1.0]) for g in grid]
+    else:
+        dens = [_den(structure, g) for g in grid]
+    tlo, thi = bounds["tau"]
+    taus = (np.array([fixed["tau"]]) if "tau" in fixed
+            else np.arange(max(tlo, 0.0), min(thi, 1.0) + 1e-9, tau_step))
+    D = np.stack([np.polyval(d, s) for d in dens])                                  # (G, K)
+    basis = (s[None, :, None] ** np.arange(m)[None, None, :]) / D[:, :, None]      # (G, K, m)
+    ph = np.exp(-np.outer(taus, s))                                                # (T, K)
+    b = np.concatenate([(U / sig).real, (U / sig).imag])
+    cost = np.empty((len(dens), taus.size))
+    coef = np.empty((len(dens), taus.size, m))
+    step = max(1, int(2e6 // (taus.size * w.size * m)))       # denominators per batch (memory)
+    for g0 in range(0, len(dens), step):
+        A = basis[g0:g0 + step, None] * (ph * (E / sig))[None, :, :, None]         # (g, T, K, m)
+        Ar = np.concatenate([A.real, A.imag], axis=2)
+        G = np.einsum("gtki,gtkj->gtij", Ar, Ar)
+        rhs = np.einsum("gtki,k->gti", Ar, b)
+        dg = np.sqrt(np.maximum(np.einsum("gtii->gti", G), 1e-300))
+        Gn = G / dg[..., :, None] / dg[..., None, :] + 1e-12 * np.eye(m)
+        c = np.linalg.solve(Gn, (rhs / dg)[..., None])[..., 0] / dg
+        coef[g0:g0 + step] = c
+        cost[g0:g0 + step] = float(b @ b) - np.einsum("gti,gti->gt", rhs, c)
+    # the local minima of the lattice (denominator axes x delay), best first
+    lat = cost.reshape(*[a.size for _, a in axes], taus.size)
+    loc = np.ones(lat.shape, dtype=bool)
+    for ax in range(lat.ndim):
+        pad = np.pad(lat, [(1, 1) if i == ax else (0, 0) for i in range(lat.ndim)], constant_values=np.inf)
+        sl = [slice(None)] * lat.ndim
+        sl[ax] = slice(0, -2)
+        loc &= lat <= pad[tuple(sl)]
+        sl[ax] = slice(2, None)
+        loc &= lat <= pad[tuple(sl)]
+    flat = np.flatnonzero(loc.ravel())
+    out = []
+    for f in flat[np.argsort(lat.ravel()[flat])][:n_seeds]:
+        gi, ti = divmod(int(f), taus.size)
+        c = coef[gi, ti]
+        if structure == "paper":
+            v = {"K": float(c[0]), **grid[gi], "T3": float(c[1] / c[0]) if c[0] else 1.0}
+        else:
+            v = _values(structure, grid[gi], np.asarray(c))
+        v["tau"] = float(taus[ti])
+        v.update(fixed)
+        out.append({k: float(v[k]) for k in st.names})
+    return out
 
 
 def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Recording],
