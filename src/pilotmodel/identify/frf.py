@@ -512,7 +512,12 @@ def fit_frf(frf: FRF, spec: FitSpec | None = None, *, structure: str | None = No
 
     Weighted complex least squares ``sum_k |H_hat(k) - H(j w_k; theta)|^2 / var_k`` (frequency-domain
     maximum likelihood for the points' complex-Gaussian errors); global over the denominator and
-    the delay (numerator linear), then refined.  With ``auto`` the lowest BIC is chosen.
+    the delay (numerator linear), then refined.  With ``auto`` the lowest BIC is chosen:
+    ``loglik = -sum_k |r_k|^2/var_k - sum_k ln(pi var_k)``, ``BIC = -2 loglik + k ln(2K)``, the
+    variances taken as known.  They are estimated (``frf.dof`` real degrees of freedom each), but
+    scaled by ``nu/(nu - 2)`` so that ``1/var_k`` is an unbiased weight (see
+    :func:`measure_frf`); the Student-t likelihood of points with an estimated variance is not
+    used.
 
     Examples
     --------
