@@ -9,16 +9,18 @@ exact regressors (:mod:`._basis`) shifted by the delay: tail sums for the regres
 themselves, FFT correlations with the output and the modes.  The delay makes the cost
 multimodal in tau; the grid sees every basin.  The denominators are evaluated as a stack
 (:func:`_grid_cost_batch`), on every q-th sample where the recording is finely sampled
-(:data:`GRID_STEP`).  Step 2: the best grid points of the distinct delay and frequency basins
-seed a bounded refinement of the structure's parameters with the nuisance terms projected out
-at every evaluation (variable projection), the model output ``sum_i c_i s^i/D e^(-tau s) [v]``
-from the exact delayed regressors of the denominator (:mod:`._basis`: the project's
-discretization, the fractional delay read by a partial step, as
-:func:`pilotmodel.simulation.simulate_tf` does); the numerator's columns of the Jacobian are
-closed-form, the denominator's and the delay's differences (Kaufman's projected form during the
-steps).  The seeds are refined first on the coarse samples, then the best basins on every
-sample.  Step 3: covariance from the projected Jacobian (central differences), sandwich form
-under an AR model of the residuals.
+(:data:`GRID_STEP`). Step 2: the best grid points of the distinct delay and frequency basins,
+and the best few local minima of the whole grid (:data:`EXTRA_SEEDS`), seed a bounded refinement
+of the structure's parameters with the nuisance terms projected out at every evaluation
+(variable projection), the model output ``sum_i c_i s^i/D e^(-tau s) [v]`` from the exact
+delayed regressors of the denominator (:mod:`._basis`: the project's discretization, the
+fractional delay read by a partial step, as :func:`pilotmodel.simulation.simulate_tf` does); the
+numerator's columns of the Jacobian are closed-form, the denominator's and the delay's
+differences (Kaufman's projected form during the steps). The seeds are refined first on the
+coarse samples, then the best basins on every sample; the best is refined again on central
+differences when a bounded Gauss-Newton step on them still predicts a gain (a flat valley along
+a bound, :data:`FINAL_GAIN`). Step 3: covariance from the projected Jacobian (central
+differences), sandwich form under an AR model of the residuals.
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
-from scipy.optimize import least_squares
+from scipy.ndimage import minimum_filter
+from scipy.optimize import least_squares, lsq_linear
 from scipy.signal import lfilter
 
 from ..errors import ConvergenceError
@@ -428,6 +431,23 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         idx = int(i1) * (pts.shape[0] // first) + rest
         if (idx, k) not in picks and prof1[i1] <= 2.0 * max(top, 1e-300):
             picks.append((idx, k))
+    if EXTRA_SEEDS:
+        # further seeds: the best local minima of the whole grid (every axis and the delay), so a
+        # basin that neither profile shows (a resonance at another frequency and delay within a
+        # fraction of a percent of the best, as at a high remnant) is refined too
+        cube = rss.reshape(*mesh[0].shape, shifts.size)
+        low = np.flatnonzero((cube == minimum_filter(cube, size=3, mode="constant", cval=np.inf)).ravel()
+                             & np.isfinite(rss.ravel()))
+        low = low[np.argsort(rss.ravel()[low])]
+        added = 0
+        cut = top * (1.0 + EXTRA_WITHIN / sum(p.n for p in preps))
+        for at in low.tolist():
+            if added == EXTRA_SEEDS or rss.ravel()[at] > cut:
+                break
+            idx, k = divmod(at, shifts.size)
+            if (idx, k) not in picks:
+                picks.append((idx, k))
+                added += 1
     seeds = []
     for idx, k in picks:
         gv = dict(zip(names, map(float, pts[idx]), strict=True))
@@ -712,22 +732,35 @@ def _clip_start(vals: dict[str, float], free: tuple[str, ...], lo: NDArray[np.fl
     return x
 
 
+#: Local minima of the whole grid seeded beside those of the delay and first-axis profiles.
+EXTRA_SEEDS = 4
+
+#: ... those whose grid cost is within this many noise variances of the best grid point's.
+EXTRA_WITHIN = 60.0
+
 #: Coarse-stage optima within this many noise variances of the best are refined on every sample.
-POLISH_WITHIN = 4.0
+POLISH_WITHIN = 8.0
 
 #: ... at most this many.
-POLISH_MAX = 2
+POLISH_MAX = 4
 
 #: Tolerances (scipy's ftol = xtol = gtol) of the coarse stage and of the refinement on every
 #: sample (from a start a few Gauss-Newton steps from its optimum).
 COARSE_TOL = 1e-4
 POLISH_TOL = 1e-8
 
+#: The best refinement is refined again on central differences (at most FINAL_NFEV evaluations)
+#: when a bounded Gauss-Newton step from it predicts a decrease of more than FINAL_GAIN of the cost.
+FINAL_POLISH = True
+FINAL_NFEV = 30
+FINAL_GAIN = 1e-7
+
 
 def _refine(prob: _Problem, x0: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
-            max_nfev: int = 200, tol: float = 1e-10) -> tuple[NDArray[np.float64], float, bool, int, str]:
+            max_nfev: int = 200, tol: float = 1e-10, central: bool = False
+            ) -> tuple[NDArray[np.float64], float, bool, int, str]:
     def jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return prob.jac(x, prob.residuals(x), lo, hi, central=False)
+        return prob.jac(x, prob.residuals(x), lo, hi, central=central)
 
     sol = least_squares(prob.residuals, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
                         ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
@@ -789,6 +822,25 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
         tried.append(res[0])
         if best is None or res[1] < best[1]:
             best = res
+    j_best: NDArray[np.float64] | None = None
+    if best is not None and FINAL_POLISH and free:
+        # the refinement can stop on its step size in a flat valley along a bound (a time
+        # constant at its limit, a resonance running to its frequency bound) where the
+        # forward-difference, Kaufman-form steps crawl: the central-difference Jacobian (needed
+        # for the covariance anyway) predicts what a bounded Gauss-Newton step still gains, and
+        # a few steps on it finish the valley when that is more than FINAL_GAIN of the cost
+        r_b = prob.residuals(best[0])
+        j_best = prob.jac(best[0], r_b, lo, hi)
+        step = lsq_linear(j_best, -r_b, bounds=(lo - best[0], hi - best[0]), tol=1e-10).x
+        rn = r_b + j_best @ step
+        if float(r_b @ r_b - rn @ rn) > FINAL_GAIN * best[1]:
+            try:
+                fin = _refine(prob, best[0], lo, hi, max_nfev=FINAL_NFEV, central=True)
+            except (ValueError, np.linalg.LinAlgError):
+                fin = best
+            if fin[1] < best[1]:
+                best = (fin[0], fin[1], fin[2], best[3] + fin[3], fin[4])
+                j_best = None
     if best is not None:
         best = (best[0], best[1], best[2], best[3] + nfev0, best[4])
     if best is None:
@@ -804,7 +856,7 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
             best = min(cand, key=lambda c: c[1])
     xb = best[0]
     r_obj, parts = prob.solve(xb)
-    J = prob.jac(xb, r_obj, lo, hi)
+    J = j_best if j_best is not None and whiten is None else prob.jac(xb, r_obj, lo, hi)
     blocks, at = [], 0
     sizes = [p.n - (0 if whiten is None else whiten[i].size) for i, p in enumerate(preps)]
     for n in sizes:

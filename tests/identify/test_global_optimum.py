@@ -1,0 +1,60 @@
+"""The grid-and-refinement fit finds the global optimum on recordings where it once did not.
+
+Two seeded multisine tracking recordings of the structures benchmark (81.92 s at 100 Hz, closed
+loop) on which the fit used to end above the cost of a refinement started at the true pilot:
+
+- ``coeffs`` at 10 % remnant ended 0.35 % above it, in a basin with a negative numerator zero:
+  the true basin was a local minimum of the whole grid that neither the delay profile nor the
+  first-axis profile showed, so it was never seeded;
+- ``precision`` at 50 % remnant ended 1.1e-5 above it, its lag TI on its 10 s bound and its
+  resonance running towards the 50 rad/s bound: the forward-difference steps stopped on their
+  size in that flat valley.
+
+The oracle is the benchmark's: a bounded refinement from the truth (output error, the same
+projected problem), the fit's cost at most that cost times (1 + 1e-6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pilotmodel.identify import FitSpec, fit
+from pilotmodel.identify._general import _Problem, _refine
+from pilotmodel.identify._prep import prepare
+from pilotmodel.model import get_structure
+
+from .tracking import tracking_recording
+
+#: (structure, remnant share, recording seed, true parameters): cases of the structures benchmark
+#: (seed 2026, closed loop, cases 138 and 152 of their structure).
+CASES = [
+    ("coeffs", 0.1, 673846416,
+     {"A1": 10.457169693613258, "A2": 25.01165346795781, "A3": 8.21185271194002,
+      "A4": 44.99797398992881, "tau": 0.34868599680943496}),
+    ("precision", 0.5, 243909408,
+     {"K": 1.8383238124108539, "TL": 0.39661352146696727, "TI": 1.3115780605540666,
+      "omega_nm": 10.215163912144194, "zeta_nm": 0.3069166919928229, "tau": 0.19248929471588097}),
+]
+
+
+def truth_start_cost(rec, name: str, values: dict[str, float], spec: FitSpec) -> float:
+    """Output-error cost of a bounded refinement started at the true parameters."""
+    st = get_structure(name)
+    bounds = dict(spec.for_structure(name).bounds)
+    bounds["tau"] = (bounds["tau"][0], min(bounds["tau"][1], 0.9 * rec.duration))
+    lo = np.array([bounds[k][0] for k in st.names])
+    hi = np.array([bounds[k][1] for k in st.names])
+    prob = _Problem([prepare(rec, offsets=True, estimate_initial=True)], st, st.names, {}, None)
+    return _refine(prob, np.array([values[k] for k in st.names]), lo, hi)[1]
+
+
+@pytest.mark.parametrize(("name", "remnant", "seed", "values"), CASES, ids=[c[0] for c in CASES])
+def test_fit_reaches_the_truth_start_cost(name: str, remnant: float, seed: int,
+                                          values: dict[str, float]) -> None:
+    pilot = get_structure(name).model(values).to_pilot()
+    rec, _ = tracking_recording(pilot, remnant=remnant, seed=seed)
+    spec = FitSpec()
+    res = fit(rec, spec, structure=name)
+    ref = truth_start_cost(rec, name, values, spec)
+    assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)
