@@ -162,3 +162,30 @@ def test_indirect_line_fit_is_global_where_its_stage_2_start_is_in_another_basin
     assert crit <= at_truth * (1 + 1e-6), (crit, at_truth)
     assert abs(v["tau"] - truth["tau"]) < 0.03 and abs(v["omega_nm"] / truth["omega_nm"] - 1) < 0.1, v
     assert np.all(np.isfinite(C)) and np.all(np.diag(C) > 0)
+
+
+def test_indirect_line_fit_reports_the_paper_lags_in_order():
+    """A paper case (10 % remnant) whose stage-2 estimate sits on the T1 = T2 fold: from it alone
+    the line fit ends 5.8 % above the truth-start refinement; with its search it reaches that
+    criterion (1e-6 relative), and since the model is symmetric in the lags, whichever pair a
+    start ends on, the estimate is reported with T1 the larger lag (as the direct fit does), its
+    covariance permuted with it (T1's variance the one of the larger lag)."""
+    truth = {"K": 1.2369024731559735, "T1": 1.2551246731795422, "T2": 0.09223484035488705,
+             "T3": 0.1753309092679496, "tau": 0.17876670902166755}
+    stage2 = {"K": 1.159200069280598, "T1": 0.8722849274043102, "T2": 0.8720601584261584,
+              "T3": 0.6190421577688828, "tau": 0.10566431952828681}
+    rec, _ = tracking_recording(get_structure("paper").model(truth), remnant=0.1, seed=1050390603)
+    bounds = dict(FitSpec().for_structure("paper").bounds)
+
+    def line_fit(start, **kw):
+        return indirect_line_fit([rec], [("ft",)], "paper", start, bounds=bounds, weights_at=stage2, **kw)
+
+    _, _, at_truth = line_fit(truth, search=False)
+    assert line_fit(stage2, search=False)[2] > 1.03 * at_truth
+    v, C, crit = line_fit(stage2)
+    assert crit <= at_truth * (1 + 1e-6), (crit, at_truth)
+    assert v["T1"] >= v["T2"] and abs(v["T1"] / truth["T1"] - 1) < 0.2, v
+    # the swapped start ends on the swapped pair: reported in order, the same criterion and variances
+    w, Cw, crit_w = line_fit(dict(v, T1=v["T2"], T2=v["T1"]), search=False)
+    assert w["T1"] == pytest.approx(v["T1"], rel=1e-4) and crit_w == pytest.approx(crit, rel=1e-6)
+    assert np.diag(Cw) == pytest.approx(np.diag(C), rel=1e-3)

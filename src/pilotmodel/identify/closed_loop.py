@@ -538,6 +538,14 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     idx = [names.index(k) for k in free]
     cov[np.ix_(idx, idx)] = 0.5 * (cf + cf.T)
     values = dict(start, **fixed, **dict(zip(free, map(float, sol.x), strict=True)))
+    if structure == "paper" and "T1" not in fixed and "T2" not in fixed and values["T1"] < values["T2"]:
+        # the model is symmetric in its two lags: the other starts may end on the swapped pair;
+        # the estimate is reported as the direct fit reports it (T1 the larger lag)
+        values["T1"], values["T2"] = values["T2"], values["T1"]
+        i, j = names.index("T1"), names.index("T2")
+        perm = list(range(len(names)))
+        perm[i], perm[j] = j, i
+        cov = cov[np.ix_(perm, perm)]
     return {k: values[k] for k in names}, cov, float(sol.fun @ sol.fun)
 
 
