@@ -36,8 +36,10 @@ Chosen by measurement (BENCHMARKS.md, Closed loop) on JSBSim trials of the paper
 independent trials per remnant level: one altitude drop per trial, and the remnant's share of
 the input's variance is small, so what limits the fit is the information of one drop, not the
 feedback.  The two-stage fits keep only the drop's excitation and measured worse than the direct
-fits (instrumental variables built from the event would rest on the same drop-driven part of the
-input; not tried); the maximum likelihood uses all of it.  Its intervals from the curvature covered
+fits; instrumental variables built from the event (two-stage least squares) were measured too: at
+remnant 0.1 less precise than the maximum likelihood (T1's median absolute error 37 % against
+23 %, the delay's 15 ms against 7.6 ms), at 0.2 as biased as the direct fit (T1 -32 %, T2 +27 %).
+The maximum likelihood uses all of the record.  Its intervals from the curvature covered
 the delay in 70-80 % of trials at remnant 0.1-0.2 (the lag-delay ridge is not quadratic over
 one drop's interval); the re-flown loops' percentile intervals are the ones kept.
 
@@ -50,10 +52,11 @@ delay +3.5 %, coverage 73.9 %; coeffs 54.7 %), and so is the direct prediction-e
 AR noise model is taken from the biased output-error residuals (lead-nm zeta_nm covered in 7 of 30
 draws of one pilot, coeffs 57 % over 6 pilots).  The projection alone still lost gain with the
 remnant (lead-nm K -2.5 / -9.8 / -12.7 % at remnant 10 / 30 / 50 %): the part fed back at the
-lines.  With the indirect third stage, 200 pilots per structure: coverage precision 93.7 %,
-gain-nm 95.4 %, lead-nm 93.4 % (K +0.6 %), paper 95.8 %, coeffs 87.2 %.  The line fit is local
-(from the stage-2 estimate): in 37 of 1000 cases a refinement from the truth reached a lower
-criterion (paper and coeffs, near T1 = T2 or a bound).
+lines.  With the indirect third stage, 200 pilots per structure: coverage precision 93.6 %,
+gain-nm 95.4 %, lead-nm 95.1 % (K +0.6 %), paper 93.8 %, coeffs 88.0 %.  The line fit has a
+search of its own (the stage-2 start, the delay moved by -+0.05 s, the best local minima of a grid
+at the lines): on those 1000 cases it reaches the criterion of a refinement started at the truth
+in all but the 8 cases whose stage-2 search already missed (without the search: 37 more).
 """
 
 from __future__ import annotations
