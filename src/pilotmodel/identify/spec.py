@@ -124,7 +124,8 @@ class FitSpec:
     tau_step : float, optional
         Step of the delay grid, s (default: one sample, at least 0.01 s).
     max_starts : int
-        Most local refinements started from the best grid points of distinct delay basins.
+        Most local refinements started from the best grid points of distinct delay basins (the
+        general fit adds the best few local minima of the whole grid on top of these).
 
     Examples
     --------
