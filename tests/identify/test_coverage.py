@@ -139,6 +139,18 @@ def test_indirect_fit_moves_the_projection_towards_the_truth_at_high_remnant():
     assert abs(np.median(k_ind)) < abs(np.median(k_proj)) - 0.05, (np.median(k_ind), np.median(k_proj))
 
 
+def _line_fitter(structure, truth, stage2, *, seed):
+    """The line fit on a closed-loop tracking recording of ``truth`` (10 % remnant, ``seed``), from
+    any start, with the structure's default bounds and its weights taken at ``stage2``."""
+    rec, _ = tracking_recording(get_structure(structure).model(truth), remnant=0.1, seed=seed)
+    bounds = dict(FitSpec().for_structure(structure).bounds)
+
+    def line_fit(start, **kw):
+        return indirect_line_fit([rec], [("ft",)], structure, start, bounds=bounds, weights_at=stage2, **kw)
+
+    return line_fit
+
+
 def test_indirect_line_fit_is_global_where_its_stage_2_start_is_in_another_basin():
     """A closed-loop benchmark case (lead-nm, 10 % remnant) whose stage-2 estimate (kept here as
     the start: a light resonance at 9.3 rad/s with a 0.81 s delay) lies in another basin of the
@@ -149,12 +161,7 @@ def test_indirect_line_fit_is_global_where_its_stage_2_start_is_in_another_basin
              "zeta_nm": 0.1560584186714823, "tau": 0.25725965892736724}
     stage2 = {"K": 0.15151679786808336, "TL": 0.2403107522327459, "omega_nm": 9.286895681073656,
               "zeta_nm": 0.020000000000000004, "tau": 0.8058230008006919}
-    rec, _ = tracking_recording(get_structure("lead-nm").model(truth), remnant=0.1, seed=687286880)
-    bounds = dict(FitSpec().for_structure("lead-nm").bounds)
-
-    def line_fit(start, **kw):
-        return indirect_line_fit([rec], [("ft",)], "lead-nm", start, bounds=bounds, weights_at=stage2, **kw)
-
+    line_fit = _line_fitter("lead-nm", truth, stage2, seed=687286880)
     _, _, at_truth = line_fit(truth, search=False)
     _, _, local = line_fit(stage2, search=False)
     assert local > 2.0 * at_truth, (local, at_truth)
@@ -174,12 +181,7 @@ def test_indirect_line_fit_reports_the_paper_lags_in_order():
              "T3": 0.1753309092679496, "tau": 0.17876670902166755}
     stage2 = {"K": 1.159200069280598, "T1": 0.8722849274043102, "T2": 0.8720601584261584,
               "T3": 0.6190421577688828, "tau": 0.10566431952828681}
-    rec, _ = tracking_recording(get_structure("paper").model(truth), remnant=0.1, seed=1050390603)
-    bounds = dict(FitSpec().for_structure("paper").bounds)
-
-    def line_fit(start, **kw):
-        return indirect_line_fit([rec], [("ft",)], "paper", start, bounds=bounds, weights_at=stage2, **kw)
-
+    line_fit = _line_fitter("paper", truth, stage2, seed=1050390603)
     _, _, at_truth = line_fit(truth, search=False)
     assert line_fit(stage2, search=False)[2] > 1.03 * at_truth
     v, C, crit = line_fit(stage2)

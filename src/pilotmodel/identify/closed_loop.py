@@ -62,7 +62,7 @@ in all but the 8 cases whose stage-2 search already missed (without the search: 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace as dc_replace
 from typing import Any, Literal
 
@@ -273,6 +273,28 @@ def _with_input(rec: Recording, u: NDArray[np.float64]) -> Recording:
                      provenance=rec.provenance)
 
 
+def _line_spectra(r: Recording, cols: Sequence[str], st: Any, values: Mapping[str, float]
+                  ) -> tuple[list[int], NDArray[np.float64], NDArray[np.complex128], NDArray[np.complex128],
+                             NDArray[np.float64]]:
+    """One recording's forcing lines (DFT bins of the columns ``cols``, DC left out), the bins'
+    frequencies, the DFTs of the input and output (means removed), and the spectrum at the lines
+    of the AR model of the remnant ``u - H[e]`` with ``H`` the structure ``st`` at ``values``."""
+    from ._noise import fit_ar
+
+    n = r.n_samples
+    lines: set[int] = set()
+    for x in cols:
+        b = _line_bins(np.asarray(r.channels[x], float))
+        lines.update(int(k) for k in (b if b is not None else ()))
+    bins = sorted(lines - {0})
+    E = np.fft.rfft(np.asarray(r.u, float) - float(np.mean(r.u)))
+    U = np.fft.rfft(np.asarray(r.y, float) - float(np.mean(r.y)))
+    w = np.asarray(2.0 * np.pi * np.arange(E.size) / (n * r.dt), dtype=np.float64)
+    ar = fit_ar(np.fft.irfft(U - st.freqresp(values, w) * E, n))
+    S = ar.spectrum(n)[bins] if n > ar.order else np.full(len(bins), ar.sigma2)
+    return bins, w, E, U, np.asarray(S, dtype=np.float64)
+
+
 def projection_covariance(recs: Sequence[Recording], cols: Sequence[Sequence[str]], res: FitResult
                           ) -> NDArray[np.float64]:
     """Covariance of the two-stage (projection) estimate, from the remnant at the forcing lines.
@@ -305,7 +327,6 @@ def projection_covariance(recs: Sequence[Recording], cols: Sequence[Sequence[str
     ((4, 4), True)
     """
     from ..model import get_structure
-    from ._noise import fit_ar
 
     st = get_structure(res.structure)
     names = st.names
@@ -316,18 +337,7 @@ def projection_covariance(recs: Sequence[Recording], cols: Sequence[Sequence[str
     B = np.zeros((p, p))
     for r, c in zip(recs, cols, strict=True):
         n = r.n_samples
-        lines: set[int] = set()
-        for x in c:
-            b = _line_bins(np.asarray(r.channels[x], float))
-            lines.update(int(k) for k in (b if b is not None else ()))
-        bins = sorted(lines - {0})
-        E = np.fft.rfft(np.asarray(r.u, float) - float(np.mean(r.u)))
-        U = np.fft.rfft(np.asarray(r.y, float) - float(np.mean(r.y)))
-        w = 2.0 * np.pi * np.arange(E.size) / (n * r.dt)
-        H = st.freqresp(values, w)
-        rem = np.fft.irfft(U - H * E, n)
-        ar = fit_ar(rem)
-        S = ar.spectrum(n)[bins] if n > ar.order else np.full(len(bins), ar.sigma2)
+        bins, w, E, _, S = _line_spectra(r, c, st, values)
         wk, Ek = w[bins], E[bins]
         G = np.empty((len(bins), p), dtype=complex)
         for j, k in enumerate(free):
@@ -462,7 +472,6 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     from scipy.optimize import least_squares
 
     from ..model import PARAMETERS, get_structure
-    from ._noise import fit_ar
 
     st = get_structure(structure)
     names = st.names
@@ -472,19 +481,10 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     sig: list[NDArray[np.float64]] = []
     for r, c in zip(recs, cols, strict=True):
         n = r.n_samples
-        lines: set[int] = set()
-        for x in c:
-            b = _line_bins(np.asarray(r.channels[x], float))
-            lines.update(int(k) for k in (b if b is not None else ()))
-        bins = sorted(lines - {0})
-        E = np.fft.rfft(np.asarray(r.u, float) - float(np.mean(r.u)))
-        U = np.fft.rfft(np.asarray(r.y, float) - float(np.mean(r.y)))
-        w = np.asarray(2.0 * np.pi * np.arange(E.size) / (n * r.dt), dtype=np.float64)
+        at = weights_at or start
+        bins, w, E, U, S = _line_spectra(r, c, st, at)
         Hc = _loop_at_lines(E, U, w, bins)
-        H0 = st.freqresp(weights_at or start, w)
-        ar = fit_ar(np.fft.irfft(U - H0 * E, n))
-        S = ar.spectrum(n)[bins] if n > ar.order else np.full(len(bins), ar.sigma2)
-        ret0 = 1.0 + H0[bins] * Hc
+        ret0 = 1.0 + st.freqresp(at, w[bins]) * Hc
         data.append((w[bins], E[bins], U[bins], Hc, np.abs(ret0) / np.sqrt(0.5 * n * S)))
         sig.append(np.sqrt(0.5 * n * S))
 
