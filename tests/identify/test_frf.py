@@ -9,6 +9,7 @@ real squares, ``z`` is ``(nu - 2)/nu F(2, nu)``: an unscaled estimate would give
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -57,7 +58,7 @@ def test_circle_is_the_scaled_f_quantile() -> None:
             bins=np.array([3, 5]), dof=16)
     q = stats.f.ppf(0.95, 2, 16) * 14 / 16
     np.testing.assert_allclose(f.circle95, np.sqrt(q * f.var), rtol=1e-12)
-    known = FRF(**{**f.to_fields(), "dof": 0})
+    known = dataclasses.replace(f, dof=0)
     np.testing.assert_allclose(known.circle95, np.sqrt(stats.chi2.ppf(0.95, 2) / 2 * f.var), rtol=1e-12)
 
 

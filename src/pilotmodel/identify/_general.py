@@ -751,7 +751,6 @@ POLISH_TOL = 1e-8
 
 #: The best refinement is refined again on central differences (at most FINAL_NFEV evaluations)
 #: when a bounded Gauss-Newton step from it predicts a decrease of more than FINAL_GAIN of the cost.
-FINAL_POLISH = True
 FINAL_NFEV = 30
 FINAL_GAIN = 1e-7
 
@@ -823,7 +822,7 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
         if best is None or res[1] < best[1]:
             best = res
     j_best: NDArray[np.float64] | None = None
-    if best is not None and FINAL_POLISH and free:
+    if best is not None and free:
         # the refinement can stop on its step size in a flat valley along a bound (a time
         # constant at its limit, a resonance running to its frequency bound) where the
         # forward-difference, Kaufman-form steps crawl: the central-difference Jacobian (needed

@@ -77,7 +77,8 @@ class FRF:
     ...         bins=np.array([13]))
     >>> round(float(f.mag_db[0]), 3), round(float(f.mag_db_std[0]), 3)
     (6.021, 0.614)
-    >>> round(float(f.circle95[0]), 4), round(float(FRF(**{**f.to_fields(), "dof": 16}).circle95[0]), 4)
+    >>> from dataclasses import replace
+    >>> round(float(f.circle95[0]), 4), round(float(replace(f, dof=16).circle95[0]), 4)
     (0.3462, 0.3566)
     """
 
@@ -90,10 +91,6 @@ class FRF:
     input_name: str = "input"
     output_name: str = "output"
     dof: int = 0
-
-    def to_fields(self) -> dict[str, Any]:
-        """The constructor's keyword arguments (for a modified copy)."""
-        return {k: getattr(self, k) for k in self.__slots__}
 
     @property
     def circle95(self) -> NDArray[np.float64]:
