@@ -638,6 +638,7 @@ def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Re
     st = get_structure(res.structure)
     per = []
     ys, rs, innov = [], [], []
+    n_ar = 0
     for r, sr, old in zip(recs, stage, res.recordings, strict=True):
         n = r.n_samples
         y = np.asarray(r.y, float)
@@ -649,15 +650,20 @@ def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Re
                               initial_output=float(ym[0]), output_offset=float(np.mean(y))))
         ys.append(y)
         rs.append(y - ym)
-        innov.append((fit_ar(y - ym).sigma2, n))
+        ar = fit_ar(y - ym)
+        innov.append((ar.sigma2, n))
+        n_ar += ar.order
+    # the line model's own parameters: the structure's free ones, one output offset per recording and
+    # the residuals' AR orders; it has no initial state (periodic steady state), so nothing goes uncharged
+    k_line = sum(k not in res.spec.fixed for k in res.names) + len(recs) + n_ar
     fm = fit_metrics(ys, rs, cost=float(sum(x @ x for x in rs)), n_eff=sum(y.size for y in ys),
-                     n_params=res.n_params, innovations=innov)
+                     n_params=k_line, innovations=innov)
     std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(res.names)}
     noise = {**res.noise, "covariance": "indirect fit at the forcing lines", "line_criterion": crit,
              "stage2_values": dict(res.values), "stage2_cost": res.cost}
     return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=wald(values, std),
                       noise=noise, recordings=tuple(per), fit_percent=fm.fit_percent, vaf=fm.vaf,
-                      rmse=fm.rmse, aic=fm.aic, bic=fm.bic, loglik=fm.loglik,
+                      rmse=fm.rmse, aic=fm.aic, bic=fm.bic, loglik=fm.loglik, n_params=k_line,
                       cost=float(sum(x @ x for x in rs)))
 
 
