@@ -8,7 +8,13 @@ loop) on which the fit used to end above the cost of a refinement started at the
   first-axis profile showed, so it was never seeded;
 - ``precision`` at 50 % remnant ended 1.1e-5 above it, its lag TI on its 10 s bound and its
   resonance running towards the 50 rad/s bound: the forward-difference steps stopped on their
-  size in that flat valley.
+  size in that flat valley;
+- ``precision`` at 50 % remnant (TI 2.34 s, omega_nm 13.2 rad/s) ended 0.58 % above it on a
+  spurious light resonance (omega_nm 40.9 rad/s, zeta_nm on its bound), and at 10 % remnant (TI
+  2.47 s, omega_nm 13.1 rad/s) 5.0 % above it with TI and zeta_nm on their bounds: the true basin
+  lay between the grid's TI points (2 per decade) and omega_nm points (3 per decade), where the
+  eliminated lead came out negative or the cost high; the grid now has 3 TI and 6 omega_nm points
+  per decade.
 
 The oracle is the benchmark's: a bounded refinement from the truth (output error, the same
 projected problem), the fit's cost at most that cost times (1 + 1e-6).
@@ -27,7 +33,8 @@ from pilotmodel.model import get_structure
 from .tracking import tracking_recording
 
 #: (structure, remnant share, recording seed, true parameters): cases of the structures benchmark
-#: (seed 2026, closed loop, cases 138 and 152 of their structure).
+#: (seed 2026, closed loop, cases 138 and 152 of their structure; seed 2026 precision case 110; seed
+#: 2028 with ``--cases 60 --open 30 --structures precision coeffs``, precision case 6).
 CASES = [
     ("coeffs", 0.1, 673846416,
      {"A1": 10.457169693613258, "A2": 25.01165346795781, "A3": 8.21185271194002,
@@ -35,6 +42,12 @@ CASES = [
     ("precision", 0.5, 243909408,
      {"K": 1.8383238124108539, "TL": 0.39661352146696727, "TI": 1.3115780605540666,
       "omega_nm": 10.215163912144194, "zeta_nm": 0.3069166919928229, "tau": 0.19248929471588097}),
+    ("precision", 0.5, 630699122,
+     {"K": 1.9478975163955052, "TL": 0.3069300768694578, "TI": 2.34205761960665,
+      "omega_nm": 13.232227946727523, "zeta_nm": 0.4064949242941863, "tau": 0.15368623353732927}),
+    ("precision", 0.1, 1066296436,
+     {"K": 1.2449708793078504, "TL": 0.3343656479926203, "TI": 2.473578028829474,
+      "omega_nm": 13.147504064291983, "zeta_nm": 0.453450450266467, "tau": 0.3085223484190056}),
 ]
 
 
@@ -49,7 +62,8 @@ def truth_start_cost(rec, name: str, values: dict[str, float], spec: FitSpec) ->
     return _refine(prob, np.array([values[k] for k in st.names]), lo, hi)[1]
 
 
-@pytest.mark.parametrize(("name", "remnant", "seed", "values"), CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize(("name", "remnant", "seed", "values"), CASES,
+                         ids=["coeffs-138", "precision-152", "precision-110", "precision-2028-6"])
 def test_fit_reaches_the_truth_start_cost(name: str, remnant: float, seed: int,
                                           values: dict[str, float]) -> None:
     pilot = get_structure(name).model(values).to_pilot()

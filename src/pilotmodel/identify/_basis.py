@@ -11,6 +11,8 @@ coefficients.  The free response of the state at t0 is spanned by ``e' Phi^k e_j
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
@@ -18,7 +20,7 @@ from scipy import signal
 from ..simulation.discretize import discretize, hold_blocks, split_delay, step_states, tf2ss
 
 __all__ = ["basis_responses", "delayed_basis", "delayed_from_states", "discrete_system", "free_modes",
-           "free_modes_fast", "modes_with_recursion", "state_filters", "state_responses"]
+           "free_modes_fast", "modes_with_recursion", "stack_states", "state_filters", "state_responses"]
 
 
 def discrete_system(den: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], ...]:
@@ -215,10 +217,13 @@ def state_responses(den: NDArray[np.float64], v: NDArray[np.float64], dt: float,
 
 def delayed_from_states(den: NDArray[np.float64], X: NDArray[np.float64], v: NDArray[np.float64],
                         dt: float, m: int, tau: float,
-                        realization: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-                        ) -> NDArray[np.float64]:
+                        realization: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+                        stacked: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """Rows ``s^i/D(s) e^(-tau s) [v]`` (i < m) from the states of :func:`state_responses`
-    (the partial step of a fractional delay as in :func:`delayed_basis`)."""
+    (the partial step of a fractional delay as in :func:`delayed_basis`).
+
+    ``stacked``: :func:`stack_states` of ``X`` and ``v``, when the caller keeps it for several
+    delays (the partial step is then one matrix product)."""
     den = np.asarray(den, dtype=np.float64)
     n = den.size - 1
     N = v.size
@@ -235,9 +240,24 @@ def delayed_from_states(den: NDArray[np.float64], X: NDArray[np.float64], v: NDA
     part = hold_blocks(A, B, sp.theta)
     r = sp.theta / dt
     pg0, pg1 = part.G0[rows, 0], part.G1[rows, 0]
+    if stacked is not None:
+        coef = np.concatenate([part.Phi[rows], (pg0 - r * pg1)[:, None], (r * pg1)[:, None]], axis=1)
+        out[:, sp.shift:] = (coef / den[0]) @ stacked[:, :k]
+        return out
     out[:, sp.shift:] = (part.Phi[rows] @ X[:, :k] + np.outer(pg0 - r * pg1, v[:k])
                          + np.outer(r * pg1, v[1:k + 1])) / den[0]
     return out
+
+
+def stack_states(X: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``[X; v; v[1:]]`` (the last column of the shifted input 0): the rows that the partial step
+    of :func:`delayed_from_states` combines."""
+    S = np.empty((X.shape[0] + 2, v.size))
+    S[:-2] = X
+    S[-2] = v
+    S[-1, :-1] = v[1:]
+    S[-1, -1] = 0.0
+    return S
 
 
 def free_modes_fast(Phi: NDArray[np.float64], n_samples: int, a: NDArray[np.float64] | None = None
@@ -260,3 +280,58 @@ def free_modes_fast(Phi: NDArray[np.float64], n_samples: int, a: NDArray[np.floa
     peak = np.max(np.abs(R), axis=1)
     peak[peak == 0] = 1.0
     return np.asarray(R / peak[:, None])
+
+
+#: Padé [13/13] coefficients of the scaling-and-squaring exponential (Higham, SIAM J. Matrix
+#: Anal. Appl. 26(4), 2005), and the 1-norm up to which it needs no scaling.
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def _expm_stack(M: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``e^M`` for a stack of small matrices (D, k, k): Padé [13/13] with one scaling for the
+    stack (the largest 1-norm's), as stacked products; the algorithm of ``scipy.linalg.expm``
+    without its per-matrix Python loop."""
+    b = _PADE13
+    k = M.shape[-1]
+    nrm = float(np.max(np.abs(M).sum(axis=-2))) if M.size else 0.0
+    s = max(0, math.ceil(math.log2(nrm / _THETA13))) if nrm > _THETA13 else 0
+    A = M / (2.0 ** s)
+    eye = np.eye(k)
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * eye)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
+    E = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        E = E @ E
+    return np.asarray(E)
+
+
+def discrete_systems(dens: NDArray[np.float64], dt: float
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`discrete_system` for a stack of denominators of one degree (D, n + 1) at once:
+    (Phi (D, n, n), G (D, n), Gb (D, n)).
+
+    The same blocks as :func:`pilotmodel.simulation.discretize.discretize` of ``tf2ss([1], den)``
+    with a first-order hold (Van Loan's augmented exponential ``[[A h, B h, 0], [0, 0, 1], [0, 0,
+    0]]``), its exponential evaluated for the stack at once (:func:`_expm_stack`); agrees with it
+    to rounding (tests/identify/test_compare_kernels.py).  For the grid, which seeds the
+    refinement: the refinement itself uses the project's discretization.
+    """
+    dens = np.asarray(dens, dtype=np.float64)
+    D, n1 = dens.shape
+    n = n1 - 1
+    M = np.zeros((D, n + 2, n + 2))
+    M[:, 0, :n] = -dens[:, 1:] / dens[:, :1] * dt
+    M[:, 1:n, : n - 1] += np.eye(n - 1) * dt
+    M[:, 0, n] = dt
+    M[:, n, n + 1] = 1.0
+    E = _expm_stack(M)
+    Phi = np.ascontiguousarray(E[:, :n, :n])
+    G0, G1 = E[:, :n, n], E[:, :n, n + 1]
+    G = np.einsum("dij,dj->di", Phi, G1) + G0 - G1
+    return Phi, G, np.ascontiguousarray(G1)

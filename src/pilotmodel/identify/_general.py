@@ -45,9 +45,11 @@ from ._basis import (
     basis_responses,
     delayed_from_states,
     discrete_system,
+    discrete_systems,
     free_modes,
     free_modes_fast,
     modes_with_recursion,
+    stack_states,
     state_filters,
     state_responses,
 )
@@ -86,7 +88,7 @@ def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[s
     if name in ("gain-nm", "lead-nm"):
         return [ax("omega_nm", dens / 2, floor=2.0, ceil=40.0), ax("zeta_nm", 4.0, floor=0.05, ceil=1.5)]
     if name == "precision":
-        return [ax("TI", 2.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 4, floor=2.0, ceil=40.0),
+        return [ax("TI", 3.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 2, floor=2.0, ceil=40.0),
                 ax("zeta_nm", 3.0, floor=0.05, ceil=1.5)]
     if name == "coeffs":
         a2 = bounds["A2"]
@@ -104,6 +106,18 @@ def _den(name: str, g: Mapping[str, float]) -> NDArray[np.float64]:
     if name == "precision":
         return np.asarray(np.polymul([g["TI"], 1.0], nm), dtype=float)
     return nm
+
+
+def _dens(name: str, names: Sequence[str], pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`_den` of every grid point (rows of ``pts``, columns named ``names``): (P, n + 1)."""
+    col = {k: pts[:, i] for i, k in enumerate(names)}
+    w, z = (col["omega0"], col["zeta"]) if name == "coeffs" else (col["omega_nm"], col["zeta_nm"])
+    b, c = 2.0 * z * w, w * w
+    one = np.ones_like(w)
+    if name == "precision":
+        ti = col["TI"]
+        return np.stack([ti * one, ti * b + one, ti * c + b, c], axis=1)   # (TI s + 1)(s^2 + b s + c)
+    return np.stack([one, b, c], axis=1)
 
 
 def _n_num(name: str) -> int:
@@ -272,12 +286,7 @@ def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
     for rc in recs:
         p = rc.p
         N = p.n
-        Phi = np.empty((D, n, n))
-        Gv = np.empty((D, n))
-        Gb = np.empty((D, n))
-        for d in range(D):
-            sysd = discrete_system(dens[d], p.dt)
-            Phi[d], Gv[d], Gb[d] = sysd[0], sysd[1][:, 0], sysd[2][:, 0]
+        Phi, Gv, Gb = discrete_systems(dens, p.dt)
         a = _charpoly(Phi)
         # state numerators (Faddeev-LeVerrier, stacked): Bn[d, j, k + 1] = (M_k G)_j
         Bn = np.zeros((D, n, n + 1))
@@ -286,24 +295,39 @@ def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
             Bn[:, :, k + 1] = w
             w = np.einsum("dij,dj->di", Phi, w) + a[:, k + 1:k + 2] * Gv
         rows = [n - 1 - i for i in range(m)]
-        Z = np.empty((D, m, N))
-        M = np.empty((D, n, N))
-        x0 = np.zeros((n, N))
+        # one recursion per denominator: w = v / a(z) and, for the free modes, the impulse
+        # response h of 1/a(z); every regressor is then a short FIR of w or of h
+        Wv = np.empty((D, N))
+        Hh = np.empty((D, N)) if p.estimate_initial else None
+        drive = np.zeros((2, N))
+        drive[0] = p.v
+        drive[1, 0] = 1.0
         for d in range(D):
-            wv = lfilter([1.0], a[d], p.v)
-            sh = np.zeros((n + 1, N))
-            for i in range(n + 1):
-                sh[i, i:] = wv[: N - i]
-            Z[d] = (Bn[d, rows] @ sh + np.outer(Gb[d, rows], p.v)) / dens[d, 0]
-            if p.estimate_initial:
-                # e' Phi^k e_j, k = 0..N-1: the homogeneous recursion of a from its first n values
-                first = np.empty((n, n))
-                P = np.eye(n)
-                for k in range(n):
-                    first[:, k] = P[n - 1]
-                    P = P @ Phi[d]
-                x0[:, :n] = np.array([np.convolve(a[d], first[j])[:n] for j in range(n)])
-                M[d] = lfilter([1.0], a[d], x0, axis=-1)
+            if Hh is not None:
+                Wv[d], Hh[d] = lfilter([1.0], a[d], drive, axis=-1)
+            else:
+                Wv[d] = lfilter([1.0], a[d], p.v)
+        SH = np.zeros((D, n + 1, N))
+        for i in range(n + 1):
+            SH[:, i, i:] = Wv[:, : N - i]
+        Z = (Bn[:, rows] @ SH + Gb[:, rows, None] * p.v) / dens[:, 0, None, None]
+        M = np.empty((D, n, N))
+        if Hh is not None:
+            # e' Phi^k e_j, k = 0..N-1: the homogeneous recursion of a from its first n values,
+            # x0 = (a * first)[:n], i.e. sum_i x0[j, i] h[k - i]
+            first = np.empty((D, n, n))
+            P = np.broadcast_to(np.eye(n), (D, n, n)).copy()
+            for k in range(n):
+                first[:, :, k] = P[:, n - 1, :]
+                P = P @ Phi
+            X0 = np.zeros((D, n, n))
+            for i in range(n):
+                for q in range(i + 1):
+                    X0[:, :, i] += a[:, q, None] * first[:, :, i - q]
+            SHh = np.zeros((D, n, N))
+            for i in range(n):
+                SHh[:, i, i:] = Hh[:, : N - i]
+            M = X0 @ SHh
         ZZ = np.moveaxis(_tails(Z[:, :, None, :], Z[:, None, :, :], shifts), -1, 1)  # (D, S, m, m)
         if rc.Wy is not None:
             Zy = (rc.Wy @ Z.reshape(D * m, N).T).reshape(S, D, m).transpose(1, 0, 2)  # (D, S, m)
@@ -328,10 +352,20 @@ def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
             Fs.append(M)
         Ai, gi, yyi = ZZ, Zy, np.full((D, S), rc.yy)
         if Fs:
-            F = np.concatenate(Fs, axis=1)                                           # (D, q, N)
             ZF = np.concatenate(blocks_zf, axis=-1)                                  # (D, S, m, q)
-            FF = F @ np.swapaxes(F, 1, 2)
-            Fy = F @ p.y                                                              # (D, q)
+            if p.offsets and p.estimate_initial:        # F = [ones; M]: its Gram matrix by blocks
+                q = n + 1
+                FF = np.empty((D, q, q))
+                FF[:, 0, 0] = N
+                ms = M.sum(axis=-1)
+                FF[:, 0, 1:] = ms
+                FF[:, 1:, 0] = ms
+                FF[:, 1:, 1:] = M @ np.swapaxes(M, 1, 2)
+                Fy = np.concatenate([np.full((D, 1), float(p.y.sum())), M @ p.y], axis=1)   # (D, q)
+            else:
+                F = np.concatenate(Fs, axis=1)                                       # (D, q, N)
+                FF = F @ np.swapaxes(F, 1, 2)
+                Fy = F @ p.y
             fs = np.sqrt(np.maximum(np.einsum("dii->di", FF), 1e-300))
             q = FF.shape[-1]
             FFn = FF / fs[:, :, None] / fs[:, None, :] + 1e-12 * np.eye(q)
@@ -356,7 +390,7 @@ def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
 GRID_STEP = 0.04
 
 #: Denominators evaluated together by the grid (bounds the memory of the stacked products).
-GRID_CHUNK = 48
+GRID_CHUNK = 24
 
 #: ... and keeps at least this many samples.
 GRID_MIN_SAMPLES = 1024
@@ -392,7 +426,7 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
     names = [k for k, _ in axes]
     rss = np.full((pts.shape[0], shifts.size), np.inf)
     coef = np.zeros((pts.shape[0], shifts.size, m))
-    dens = np.array([_den(name, dict(zip(names, map(float, row), strict=True))) for row in pts])
+    dens = _dens(name, names, pts)
     for i0 in range(0, pts.shape[0], GRID_CHUNK):
         sl = slice(i0, i0 + GRID_CHUNK)
         rss[sl], coef[sl] = _grid_cost_batch(recs, dens[sl], m)
@@ -487,13 +521,14 @@ class _DenPart:
     """What one denominator gives one recording: the exact system, the nuisance regressors and
     an orthonormal basis of their (whitened) span for the projection."""
 
-    __slots__ = ("AB", "Q", "R", "T", "X", "sc", "system")
+    __slots__ = ("AB", "Q", "R", "S", "T", "X", "sc", "system")
 
     def __init__(self, system: tuple[NDArray[np.float64], ...],
                  AB: tuple[NDArray[np.float64], NDArray[np.float64]], X: NDArray[np.float64],
                  R: NDArray[np.float64], Q: NDArray[np.float64] | None, T: NDArray[np.float64] | None,
                  sc: NDArray[np.float64]) -> None:
         self.system, self.AB, self.X, self.R, self.Q, self.T, self.sc = system, AB, X, R, Q, T, sc
+        self.S: NDArray[np.float64] | None = None     # stack_states(X, v), made on first use
 
 
 class _Problem:
@@ -562,6 +597,8 @@ class _Problem:
                 d = np.abs(np.diag(T))
                 if not d.min() > 1e-10 * d.max():       # (nearly) dependent regressors: lstsq
                     Q = T = None
+                else:                                   # the nuisance coefficients: T^-1 Q' tgt
+                    T = solve_triangular(T, np.eye(T.shape[0]))
             hit.append(_DenPart(sysd, (A, B), X, R, Q, T, sc))
         if len(self._dens) >= 32:
             self._dens.clear()
@@ -578,7 +615,8 @@ class _Problem:
             nu = np.linalg.lstsq((Rw / dp.sc[:, None]).T, tgt, rcond=None)[0] / dp.sc
             return tgt - nu @ Rw, nu
         c = dp.Q.T @ tgt
-        nu = solve_triangular(dp.T, c) / dp.sc
+        assert dp.T is not None                  # set with Q (the inverse of the triangular factor)
+        nu = (dp.T @ c) / dp.sc
         return tgt - dp.Q @ c, nu
 
     def _basis(self, x: NDArray[np.float64], num: NDArray[np.float64], den: NDArray[np.float64],
@@ -586,8 +624,11 @@ class _Problem:
         key = x.tobytes()
         if self._last is not None and self._last[0] == key:
             return self._last[1]
-        Zs = [delayed_from_states(den, dp.X, p.v, p.dt, num.size, tau, dp.AB)
-              for p, dp in zip(self.preps, parts, strict=True)]
+        Zs = []
+        for p, dp in zip(self.preps, parts, strict=True):
+            if dp.S is None:
+                dp.S = stack_states(dp.X, p.v)
+            Zs.append(delayed_from_states(den, dp.X, p.v, p.dt, num.size, tau, dp.AB, dp.S))
         self._last = (key, Zs)
         return Zs
 
@@ -692,18 +733,22 @@ class _Problem:
                     nus = self.solve(x)[1]
                     for i, (p, dp, Z) in enumerate(zip(self.preps, parts_d, Zs, strict=True)):
                         same = np.array_equal(du_, den)
+                        Sp = None
                         if same:
-                            Xp, ABp = dp.X, dp.AB
+                            if dp.S is None:
+                                dp.S = stack_states(dp.X, p.v)
+                            Xp, ABp, Sp = dp.X, dp.AB, dp.S
                         else:
                             Ap, Bp, _, _ = tf2ss([1.0], du_)
                             sd = discretize(Ap, Bp, np.eye(Ap.shape[0]), np.zeros((Ap.shape[0], 1)), p.dt)
-                            Xp, ABp = state_responses(du_, p.v, p.dt, (sd.Phi, sd.G, sd.Gb)), (Ap, Bp)
-                        Zp = delayed_from_states(du_, Xp, p.v, p.dt, num.size, tu_, ABp)
+                            fp = state_filters(sd.Phi, sd.G[:, 0])
+                            Xp, ABp = state_responses(du_, p.v, p.dt, (sd.Phi, sd.G, sd.Gb), fp), (Ap, Bp)
+                        Zp = delayed_from_states(du_, Xp, p.v, p.dt, num.size, tu_, ABp, Sp)
                         dy = nu_[::-1] @ Zp - num[::-1] @ Z
                         if p.estimate_initial and not same:   # the free modes move with the poles
                             k0 = 1 if p.offsets else 0
                             nu = nus[i][2][k0:]
-                            dy = dy + nu @ free_modes_fast(sd.Phi, p.n) - nu @ dp.R[k0:]
+                            dy = dy + nu @ free_modes_fast(sd.Phi, p.n, fp[0]) - nu @ dp.R[k0:]
                         cols.append(self._project(i, dp, self._filt(i, -dy / (up[j] - x[j])))[0])
                     J[:, j] = np.concatenate(cols)
                     continue

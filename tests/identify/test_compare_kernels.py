@@ -1,0 +1,92 @@
+"""The fast paths of the general fit give the numbers of their reference paths.
+
+- the grid's stacked discretization (``_basis.discrete_systems``) against the project's
+  discretization (``_basis.discrete_system``, i.e. ``simulation.discretize``), element by element;
+- the grid's stacked cost of every (denominator, whole-sample delay) pair
+  (``_general._grid_cost_batch``) against the one-denominator reference ``_general._grid_cost``,
+  which builds its regressors another way (``basis_responses`` and ``modes_with_recursion``);
+- the delayed regressors from the cached state stack against the plain path and against
+  ``simulate_tf`` (the project's exact simulation with a fractional delay);
+- the grid's denominators built as a stack (``_general._dens``) against ``_general._den``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pilotmodel.identify import _basis, _general
+from pilotmodel.identify._prep import prepare
+from pilotmodel.model import get_structure
+from pilotmodel.simulation import simulate_tf
+from pilotmodel.simulation.discretize import tf2ss
+
+from .tracking import tracking_recording
+
+
+def _precision_dens() -> np.ndarray:
+    return np.array([np.polymul([ti, 1.0], [1.0, 2 * z * w, w * w]) for ti in (0.05, 0.4, 3.5, 10.0)
+                     for w in (2.0, 9.0, 40.0) for z in (0.05, 0.4, 1.5)])
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.04])
+def test_stacked_discretization_matches_the_project_discretization(dt: float) -> None:
+    w, z = np.meshgrid([0.1, 2.0, 9.0, 40.0, 60.0], [0.04, 0.4, 1.5, 6.0])
+    stacks = [_precision_dens(), np.column_stack([np.ones(w.size), 2 * (z * w).ravel(), (w * w).ravel()])]
+    for dd in stacks:
+        Phi, G, Gb = _basis.discrete_systems(dd, dt)
+        for d in range(dd.shape[0]):
+            P0, G0, Gb0 = _basis.discrete_system(dd[d], dt)
+            # 1e-12 of the largest entry: the scaling of the stack is its largest norm's
+            assert np.allclose(Phi[d], P0, rtol=0, atol=1e-12 * np.abs(P0).max())
+            assert np.allclose(G[d], G0[:, 0], rtol=0, atol=1e-12 * np.abs(G0).max())
+            assert np.allclose(Gb[d], Gb0[:, 0], rtol=0, atol=1e-12 * np.abs(Gb0).max())
+
+
+@pytest.fixture(scope="module")
+def coarse_recording():
+    pilot = get_structure("precision").model(K=1.7, TL=0.4, TI=1.5, omega_nm=11.0, zeta_nm=0.3,
+                                             tau=0.2).to_pilot()
+    rec, _ = tracking_recording(pilot, remnant=0.2, seed=3)
+    return rec
+
+
+@pytest.mark.parametrize("initial", [True, False])
+def test_stacked_grid_cost_matches_the_one_denominator_reference(coarse_recording, initial: bool) -> None:
+    p = _general._coarse(prepare(coarse_recording, offsets=True, estimate_initial=initial))
+    shifts = np.arange(0, 30, 3)
+    rc = _general._rec(p, shifts)
+    dens = _precision_dens()
+    rss, coef = _general._grid_cost_batch([rc], dens, 2)
+    for d in range(dens.shape[0]):
+        r0, c0 = _general._grid_cost([rc], dens[d], 2)
+        # the profiled cost is a difference of large inner products (|y|^2 - g'c): agreement to
+        # 1e-9 of |y|^2, and the numerator to 1e-6 relative where it is determined
+        assert np.allclose(rss[d], r0, rtol=0, atol=1e-9 * rc.yy)
+        assert np.allclose(coef[d], c0, rtol=1e-6, atol=1e-9 * np.abs(c0).max())
+
+
+def test_delayed_regressors_from_the_state_stack(coarse_recording) -> None:
+    p = prepare(coarse_recording, offsets=True, estimate_initial=True)
+    den = np.array([1.5, 1.0 + 1.5 * 6.6, 121.0 * 1.5 + 6.6, 121.0])
+    X = _basis.state_responses(den, p.v, p.dt)
+    AB = tf2ss([1.0], den)[:2]
+    S = _basis.stack_states(X, p.v)
+    for tau in (0.0, 0.2, 0.2345, 0.99999):
+        plain = _basis.delayed_from_states(den, X, p.v, p.dt, 2, tau, AB)
+        fast = _basis.delayed_from_states(den, X, p.v, p.dt, 2, tau, AB, S)
+        assert np.allclose(fast, plain, rtol=0, atol=1e-13 * np.abs(plain).max())
+        y = simulate_tf([0.6, 1.0], den, p.t_rel, p.v, tau=tau).y     # 0.6 s + 1 over the den
+        assert np.allclose(0.6 * fast[1] + fast[0], y, rtol=0, atol=1e-11 * np.abs(y).max())
+
+
+@pytest.mark.parametrize("name", ["precision", "gain-nm", "lead-nm", "coeffs"])
+def test_stacked_grid_denominators(name: str) -> None:
+    from pilotmodel.identify.spec import FitSpec
+    bounds = dict(FitSpec().for_structure(name).bounds)
+    axes = _general._axes(name, bounds, {}, 12)
+    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
+    pts = np.stack([x.ravel() for x in mesh], axis=-1)
+    names = [k for k, _ in axes]
+    ref = np.array([_general._den(name, dict(zip(names, map(float, row), strict=True))) for row in pts])
+    assert np.array_equal(_general._dens(name, names, pts), ref)
