@@ -62,7 +62,7 @@ in all but the 8 cases whose stage-2 search already missed (without the search: 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace as dc_replace
 from typing import Any, Literal
 
@@ -79,7 +79,8 @@ from .result import FitResult
 from .spec import FitSpec
 
 __all__ = ["DEFAULT_EXTERNAL", "LoopModel", "external_columns", "fit_closed_loop", "fit_recordings",
-           "indirect_line_fit", "loop_input", "loop_model", "projected_input", "projection_covariance"]
+           "indirect_line_fit", "line_profile", "loop_input", "loop_model", "projected_input",
+           "projection_covariance"]
 
 Method = Literal["auto", "ml", "pem", "projection", "loop"]
 
@@ -396,7 +397,8 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
                       start: dict[str, float], *, fixed: dict[str, float] | None = None,
                       bounds: dict[str, tuple[float, float]] | None = None,
                       weights_at: dict[str, float] | None = None, search: bool = True,
-                      n_seeds: int = 12, keep: int = 1
+                      n_seeds: int = 12, keep: int = 1,
+                      basins: list[tuple[dict[str, float], float]] | None = None
                       ) -> tuple[dict[str, float], NDArray[np.float64], float]:
     """Stage 3 for multisine forcing: the indirect fit at the forcing lines.
 
@@ -442,6 +444,10 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     keep : int, optional
         How many of the other starts, after a short refinement (a few function evaluations),
         are refined to convergence (the lowest criteria).
+    basins : list, optional
+        When given, every start refined to convergence is appended to it as (values, criterion)
+        (at least 3 of the other starts are then refined): the other local minima, for the
+        profile intervals of :func:`line_profile`.
 
     Returns
     -------
@@ -477,26 +483,7 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     names = st.names
     fixed = dict(fixed or {})
     free = [k for k in names if k not in fixed]
-    data = []
-    sig: list[NDArray[np.float64]] = []
-    for r, c in zip(recs, cols, strict=True):
-        n = r.n_samples
-        at = weights_at or start
-        bins, w, E, U, S = _line_spectra(r, c, st, at)
-        Hc = _loop_at_lines(E, U, w, bins)
-        ret0 = 1.0 + st.freqresp(at, w[bins]) * Hc
-        data.append((w[bins], E[bins], U[bins], Hc, np.abs(ret0) / np.sqrt(0.5 * n * S)))
-        sig.append(np.sqrt(0.5 * n * S))
-
-    def resid(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        v = dict(start, **fixed, **dict(zip(free, map(float, x), strict=True)))
-        parts = []
-        for wk, Ek, Uk, Hc, wt in data:
-            H = st.freqresp(v, wk)
-            rr = (Uk - H * Ek) / (1.0 + H * Hc) * wt
-            parts += [rr.real, rr.imag]
-        return np.concatenate(parts)
-
+    data, sig, resid = _line_problem(recs, cols, structure, start, fixed, weights_at)
     bnd = dict(bounds or {})
     lo = np.array([bnd.get(k, PARAMETERS[k].bounds)[0] for k in free], dtype=float)
     hi = np.array([bnd.get(k, PARAMETERS[k].bounds)[1] for k in free], dtype=float)
@@ -526,12 +513,20 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
     xs = [np.clip(np.where(np.isfinite(x), x, 1.0), lo, hi)
           for x in (np.array([s0[k] for k in free], dtype=float) for s0 in starts)]
     sol = refine(xs[0], None)
-    short = sorted((refine(x, _SHORT_NFEV) for x in xs[1:]), key=crit_of)[:keep]
-    for cand in short:
+    short = sorted((refine(x, _SHORT_NFEV) for x in xs[1:]), key=crit_of)[:keep if basins is None
+                                                                            else max(keep, 3)]
+    done = [sol]
+    for j, cand in enumerate(short):
         if cand is not None:
             full = refine(cand.x, None)
-            if crit_of(full) < crit_of(sol):
+            done.append(full)
+            if j < keep and crit_of(full) < crit_of(sol):
                 sol = full
+    if basins is not None:
+        for r in done:
+            if r is not None and math.isfinite(crit_of(r)):
+                basins.append((dict(start, **fixed, **dict(zip(free, map(float, r.x), strict=True))),
+                               crit_of(r)))
     if sol is None:
         raise ValueError("the indirect fit at the lines found no finite criterion from any start")
     J = sol.jac
@@ -550,6 +545,140 @@ def indirect_line_fit(recs: Sequence[Recording], cols: Sequence[Sequence[str]], 
         perm[i], perm[j] = j, i
         cov = cov[np.ix_(perm, perm)]
     return {k: values[k] for k in names}, cov, float(sol.fun @ sol.fun)
+
+
+def _line_problem(recs: Sequence[Recording], cols: Sequence[Sequence[str]], structure: str,
+                  start: Mapping[str, float], fixed: Mapping[str, float],
+                  weights_at: Mapping[str, float] | None
+                  ) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.complex128],
+                                        NDArray[np.complex128], NDArray[np.float64]]],
+                             list[NDArray[np.float64]], Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
+    """The line criterion of :func:`indirect_line_fit`: per recording (lines, input and output DFTs
+    there, the loop, the weights), the remnant's std at the lines, and the weighted residuals as a
+    function of the free parameters (the structure's order, ``fixed`` left out)."""
+    from ..model import get_structure
+
+    st = get_structure(structure)
+    free = [k for k in st.names if k not in fixed]
+    data = []
+    sig: list[NDArray[np.float64]] = []
+    at = dict(weights_at or start)
+    for r, c in zip(recs, cols, strict=True):
+        n = r.n_samples
+        bins, w, E, U, S = _line_spectra(r, c, st, at)
+        Hc = _loop_at_lines(E, U, w, bins)
+        ret0 = 1.0 + st.freqresp(at, w[bins]) * Hc
+        data.append((w[bins], E[bins], U[bins], Hc, np.abs(ret0) / np.sqrt(0.5 * n * S)))
+        sig.append(np.sqrt(0.5 * n * S))
+    base = dict(start, **fixed)
+
+    def resid(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        v = dict(base, **dict(zip(free, map(float, x), strict=True)))
+        parts = []
+        for wk, Ek, Uk, Hc, wt in data:
+            H = st.freqresp(v, wk)
+            rr = (Uk - H * Ek) / (1.0 + H * Hc) * wt
+            parts += [rr.real, rr.imag]
+        return np.concatenate(parts)
+
+    return data, sig, resid
+
+
+def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], structure: str,
+                 values: Mapping[str, float], cov: NDArray[np.float64], *,
+                 weights_at: Mapping[str, float], fixed: Mapping[str, float] | None = None,
+                 bounds: Mapping[str, tuple[float, float]] | None = None,
+                 basins: Sequence[tuple[Mapping[str, float], float]] = ()
+                 ) -> dict[str, tuple[float, float]]:
+    """95 % profile-likelihood intervals of the indirect line fit's estimate.
+
+    The line criterion of :func:`indirect_line_fit` (its weights at ``weights_at``, as in the fit)
+    is a sum of squares with a known scale (the remnant's spectrum at the lines), so ``-2 ln`` of
+    the likelihood ratio of a parameter held at ``t`` is the rise of the criterion minimized over
+    the others, and the interval is where it stays below 3.84
+    (:func:`~pilotmodel.identify._profile.profile_intervals`).  It follows the criterion where it
+    is not quadratic in the parameters: measured on the closed-loop structures benchmark
+    (BENCHMARKS.md, model structures), the coefficients' Wald intervals missed on one side.
+
+    Parameters
+    ----------
+    recs, cols
+        As for :func:`indirect_line_fit`.
+    structure : str
+    values : dict of str to float
+        The line fit's estimate (every parameter).
+    cov : ndarray
+        Its covariance (the structure's order).
+    weights_at : dict of str to float
+        The values the fit's weights were taken at.
+    fixed, bounds : optional
+        As for :func:`indirect_line_fit`.
+    basins : sequence of (dict, float), optional
+        Other local minima of the criterion (values, criterion), as :func:`indirect_line_fit`
+        collects them: those whose criterion is within the threshold of the minimum are in the
+        confidence region too, and each parameter's interval is the hull of the profile
+        intervals from each of them (the region can be disjoint: the delay's and the poles'
+        basins).
+
+    Returns
+    -------
+    dict of str to (float, float)
+        Every parameter's interval (a fixed one: its value twice).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=11.0, zeta_nm=0.3, tau=0.2)
+    >>> n, dt, lines = 4096, 0.01, np.array([3, 7, 13, 29, 61, 127])
+    >>> w = 2 * np.pi * np.arange(n // 2 + 1) / (n * dt); s = 1j * w; s[0] = 1e-12j
+    >>> rng = np.random.default_rng(2)
+    >>> Ft = np.zeros(w.size, complex); Ft[lines] = n / 2 * np.exp(1j * rng.uniform(0, 6, lines.size))
+    >>> N = 0.05 * n ** 0.5 * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size)); N[0] = 0
+    >>> H, Hc = m.freqresp(w), 1 / s
+    >>> E, U = (Ft - Hc * N) / (1 + H * Hc), (H * Ft + N) / (1 + H * Hc)
+    >>> r = Recording(t=dt * np.arange(n), u=np.fft.irfft(E, n), y=np.fft.irfft(U, n),
+    ...               channels={"ft": np.fft.irfft(Ft, n)})
+    >>> st0 = dict(K=1.5, omega_nm=9.0, zeta_nm=0.4, tau=0.15)
+    >>> v, C, _ = indirect_line_fit([r], [("ft",)], "gain-nm", st0)
+    >>> ci = line_profile([r], [("ft",)], "gain-nm", v, C, weights_at=st0)
+    >>> lo, hi = ci["K"]
+    >>> bool(lo < v["K"] < hi), bool(lo < 2.0 < hi)
+    (True, True)
+    """
+    from ..model import PARAMETERS, get_structure
+    from ._profile import profile_intervals
+
+    st = get_structure(structure)
+    names = st.names
+    fixed = dict(fixed or {})
+    free = [k for k in names if k not in fixed]
+    _, _, resid = _line_problem(recs, cols, structure, values, fixed, weights_at)
+    bnd = dict(bounds or {})
+    lo = np.array([bnd.get(k, PARAMETERS[k].bounds)[0] for k in free], dtype=float)
+    hi = np.array([bnd.get(k, PARAMETERS[k].bounds)[1] for k in free], dtype=float)
+    idx = [names.index(k) for k in free]
+    x = np.array([values[k] for k in free], dtype=float)
+    paired = structure == "paper" and {"T1", "T2"} <= set(free)
+    order = [(free.index("T1"), free.index("T2"))] if paired else []
+    cf = np.asarray(cov, float)[np.ix_(idx, idx)]
+    others = [np.array([bv[k] for k in free], dtype=float) for bv, _ in basins]
+    p = profile_intervals(resid, x, lo, hi, cf, order=order, starts=others)
+    lower, upper = p.lower.copy(), p.upper.copy()
+    r0 = resid(x)
+    c0 = float(r0 @ r0)
+    seen = [x]
+    for bv, bc in sorted(basins, key=lambda b: b[1]):
+        xb = np.array([bv[k] for k in free], dtype=float)
+        if bc - c0 > float(p.threshold.max()) or any(
+                np.all(np.abs(xb - z) <= 1e-3 * np.maximum(np.abs(z), 1e-3)) for z in seen):
+            continue
+        seen.append(xb)
+        q = profile_intervals(resid, xb, lo, hi, cf, order=order, c_min=c0, starts=[x, *others])
+        lower, upper = np.minimum(lower, q.lower), np.maximum(upper, q.upper)
+    out = {k: (float(values[k]), float(values[k])) for k in names}
+    for j, k in enumerate(free):
+        out[k] = (float(lower[j]), float(upper[j]))
+    return out
 
 
 def _line_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128],
@@ -626,9 +755,11 @@ def _line_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128
 
 
 def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Recording],
-                   values: dict[str, float], cov: NDArray[np.float64], crit: float) -> FitResult:
+                   values: dict[str, float], cov: NDArray[np.float64], crit: float,
+                   ci95: Mapping[str, tuple[float, float]] | None = None) -> FitResult:
     """``res`` (the stage-2 fit) with the indirect line fit's estimate: model outputs, residuals and
-    metrics of the new model on the stage-2 input (periodic, so its steady state bin by bin)."""
+    metrics of the new model on the stage-2 input (periodic, so its steady state bin by bin); its
+    intervals ``ci95`` (the line criterion's profile), else from ``cov``."""
     from ..model import get_structure
     from ._general import wald
     from ._noise import fit_ar
@@ -660,8 +791,10 @@ def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Re
                      n_params=k_line, innovations=innov)
     std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(res.names)}
     noise = {**res.noise, "covariance": "indirect fit at the forcing lines", "line_criterion": crit,
-             "stage2_values": dict(res.values), "stage2_cost": res.cost}
-    return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=wald(values, std),
+             "stage2_values": dict(res.values), "stage2_cost": res.cost,
+             "intervals": "profile likelihood of the line criterion" if ci95 is not None else "Wald"}
+    ci = dict(ci95) if ci95 is not None else wald(values, std)
+    return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=ci,
                       noise=noise, recordings=tuple(per), fit_percent=fm.fit_percent, vaf=fm.vaf,
                       rmse=fm.rmse, aic=fm.aic, bic=fm.bic, loglik=fm.loglik, n_params=k_line,
                       cost=float(sum(x @ x for x in rs)))
@@ -791,9 +924,12 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
         if spec.noise == "sandwich" and not spec.bootstrap:   # the default output-error stage 2
             try:
                 b = {k: v for k, v in res.spec.for_structure(res.structure).bounds.items()}
+                basins: list[tuple[dict[str, float], float]] = []
                 vals, cov, crit = indirect_line_fit(recs, cols, res.structure, dict(res.values),
-                                                    fixed=dict(res.spec.fixed), bounds=b)
-                res = _with_line_fit(res, recs, stage, vals, cov, crit)
+                                                    fixed=dict(res.spec.fixed), bounds=b, basins=basins)
+                ci = line_profile(recs, cols, res.structure, vals, cov, weights_at=dict(res.values),
+                                  fixed=dict(res.spec.fixed), bounds=b, basins=basins)
+                res = _with_line_fit(res, recs, stage, vals, cov, crit, ci)
                 note += "; then the indirect fit at the forcing lines (the loop read off the other bins)"
             except (DataError, ValueError, np.linalg.LinAlgError) as exc:
                 res = _with_covariance(res, projection_covariance(recs, cols, res))
