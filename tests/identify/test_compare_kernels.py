@@ -90,3 +90,22 @@ def test_stacked_grid_denominators(name: str) -> None:
     names = [k for k, _ in axes]
     ref = np.array([_general._den(name, dict(zip(names, map(float, row), strict=True))) for row in pts])
     assert np.array_equal(_general._dens(name, names, pts), ref)
+
+
+@pytest.mark.parametrize(("offsets", "initial"), [(True, True), (False, True), (False, False), (True, False)])
+def test_paper_lag_columns_match_central_differences(coarse_recording, offsets: bool, initial: bool) -> None:
+    """The paper fit's T1, T2 Jacobian columns in closed form (the lag responses' derivatives in
+    T, exact for the sampled recursion, and the free modes') against central differences of the
+    prediction (step 1e-5 T: truncation error ~1e-10 of the column)."""
+    from pilotmodel.identify import _refine
+    p = prepare(coarse_recording, offsets=offsets, estimate_initial=initial)
+    th = {"K": 1.9, "T1": 0.85, "T2": 0.13, "T3": 0.45, "tau": 0.2345}
+    nu = np.array([0.1, 0.3, -0.2])[: len(p.nuisance_names)]
+    _, J, _ = _refine._jac_block(p, th, nu, ("K", "T1", "T2", "T3", "tau"))
+    for j, k in ((1, "T1"), (2, "T2")):
+        h = 1e-5 * th[k]
+        up, dn = dict(th), dict(th)
+        up[k] += h
+        dn[k] -= h
+        fd = (_refine.predict(p, up, nu) - _refine.predict(p, dn, nu)) / (2 * h)
+        assert np.allclose(J[:, j], fd, rtol=0, atol=1e-8 * np.abs(fd).max())

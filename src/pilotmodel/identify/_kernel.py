@@ -24,7 +24,8 @@ from scipy.signal import lfilter
 
 from ..simulation.discretize import lag_blocks
 
-__all__ = ["delayed_lag", "delayed_lag_at", "free_basis", "lag_response", "lag_responses", "split_delay"]
+__all__ = ["delayed_lag", "delayed_lag_at", "delayed_lag_dT", "free_basis", "lag_response", "lag_response_dT",
+           "lag_responses", "split_delay"]
 
 #: Below this relative separation the two lags are evaluated at Tm (1 ± SEP) (a central
 #: divided difference: error O(SEP^2) relative, free of cancellation).
@@ -137,3 +138,63 @@ def free_basis(t_rel: NDArray[np.float64], T1: float, T2: float) -> NDArray[np.f
     phi = np.where(tiny, 1.0 - xs / 2.0, -np.expm1(-xs) / np.where(tiny, 1.0, xs))
     far = (e1 - np.exp(-t_rel / T2)) / (d if d != 0.0 else 1.0)
     return np.vstack([e1, np.where(near, t_rel * e1 * phi, far)])
+
+
+def _dblocks(T: float, h: float) -> tuple[float, float, float]:
+    """d/dT of :func:`pilotmodel.simulation.discretize.lag_blocks` ``(Phi, G0, G1)`` of the lag
+    ``1/(T s + 1)`` over a step ``h``.
+
+    With ``z = -h/T`` (dz/dT = -z/T): ``Phi = e^z``, ``G0 = 1 - e^z``, ``G1 = -(e^z - 1 - z)/z``,
+    so ``dG1/dz = (e^z - 1 - z e^z)/z^2`` (its series near z = 0, where the closed form cancels).
+    """
+    z = -h / T
+    dz = -z / T
+    ez = math.exp(z)
+    if abs(z) < 1e-2:     # sum_k (1 - k)/k! z^(k-2): relative error below 1e-14
+        q = -0.5 + z * (-1 / 3 + z * (-1 / 8 + z * (-1 / 30 + z * (-1 / 144 + z * (-1 / 840)))))
+    else:
+        q = (math.expm1(z) - z * ez) / (z * z)
+    return ez * dz, -ez * dz, q * dz
+
+
+def lag_response_dT(T: float, v: NDArray[np.float64], dt: float, x: NDArray[np.float64]
+                    ) -> NDArray[np.float64]:
+    """d/dT of :func:`lag_response` (``x``: that response), exact for the sampled recursion.
+
+    Differentiating ``x[k] = Phi x[k-1] + (G0 - G1) v[k-1] + G1 v[k]`` (x[0] = 0 for every T)
+    gives the same recursion driven by ``Phi' x[k-1] + (G0' - G1') v[k-1] + G1' v[k]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> v = np.sin(np.arange(200) * 0.05)
+    >>> x = lag_response(0.7, v, 0.01)
+    >>> fd = (lag_response(0.7 + 1e-6, v, 0.01) - lag_response(0.7 - 1e-6, v, 0.01)) / 2e-6
+    >>> bool(np.allclose(lag_response_dT(0.7, v, 0.01, x), fd, rtol=0, atol=1e-8))
+    True
+    """
+    phi = math.exp(-dt / T)
+    dphi, dg0, dg1 = _dblocks(T, dt)
+    drive = np.empty(v.size)
+    drive[0] = 0.0
+    drive[1:] = dphi * x[:-1] + (dg0 - dg1) * v[:-1] + dg1 * v[1:]
+    return np.asarray(lfilter([1.0], [1.0, -phi], drive))
+
+
+def delayed_lag_dT(x: NDArray[np.float64], dx: NDArray[np.float64], v: NDArray[np.float64], T: float,
+                   dt: float, tau: float) -> NDArray[np.float64]:
+    """d/dT of :func:`delayed_lag` (``x``, ``dx``: the lag state and its derivative in T)."""
+    s, theta = split_delay(tau, dt)
+    n = x.size
+    out = np.zeros(n)
+    if s >= n:
+        return out
+    if theta == 0.0:
+        out[s:] = dx[: n - s]
+        return out
+    phi, _, _ = lag_blocks(T, theta)
+    dphi, _, dg1 = _dblocks(T, theta)
+    r = theta / dt
+    j = np.arange(n - s)
+    out[s:] = phi * dx[j] + dphi * (x[j] - v[j]) + r * dg1 * (v[j + 1] - v[j])
+    return out

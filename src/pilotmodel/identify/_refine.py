@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
-from ._kernel import delayed_input, delayed_lag, lag_response, separated
+from ._kernel import delayed_input, delayed_lag, delayed_lag_dT, lag_response, lag_response_dT, separated
 from ._prep import Prepared
 
 __all__ = ["NAMES", "Layout", "Refined", "evaluate", "refine"]
@@ -64,6 +64,7 @@ class _Memo:
     def __init__(self, p: Prepared, tau: float) -> None:
         self.p, self.tau = p, tau
         self.z: dict[tuple[float, bool], NDArray[np.float64]] = {}
+        self.x: dict[float, NDArray[np.float64]] = {}      # the undelayed lag states of the input
         self.e: dict[float, NDArray[np.float64]] = {}
         self._ones: NDArray[np.float64] | None = None
 
@@ -76,8 +77,29 @@ class _Memo:
                 v = self._ones
             else:
                 v = self.p.v
-            self.z[key] = delayed_lag(lag_response(T, v, self.p.dt), v, T, self.p.dt, self.tau)
+            x = lag_response(T, v, self.p.dt)
+            if not ones:
+                self.x[T] = x
+            self.z[key] = delayed_lag(x, v, T, self.p.dt, self.tau)
         return self.z[key]
+
+    def dlag(self, T: float) -> NDArray[np.float64]:
+        """d/dT of :meth:`lag` (the input's), in closed form (:func:`._kernel.lag_response_dT`)."""
+        self.lag(T)
+        p = self.p
+        x = self.x[T]
+        return delayed_lag_dT(x, lag_response_dT(T, p.v, p.dt, x), p.v, T, p.dt, self.tau)
+
+    def dfree(self, T1: float, T2: float, which: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """d/dT1 (``which`` "T1") or d/dT2 of :meth:`free` (away from its series branch)."""
+        t = self.p.t_rel
+        e1, e2 = self.exp(T1), self.exp(T2)
+        d = 1.0 / T2 - 1.0 / T1
+        f2 = (e1 - e2) / d
+        if which == "T1":
+            de1 = e1 * t / (T1 * T1)
+            return de1, (de1 - f2 / (T1 * T1)) / d
+        return np.zeros(t.size), (f2 / (T2 * T2) - e2 * t / (T2 * T2)) / d
 
     def exp(self, T: float) -> NDArray[np.float64]:
         if T not in self.e:
@@ -150,8 +172,22 @@ def _jac_block(p: Prepared, th: Mapping[str, float], nu: NDArray[np.float64], fr
             vd1 = delayed_input(np.ones(p.n), p.dt, tau)
             dt_ = dt_ + u_off * ((T1s - T3) * (vd1 - w1) / T1s + (T3 - T2s) * (vd1 - w2) / T2s) / den
         cols["tau"] = K * dt_
+    # the lags' columns in closed form (the lag responses' derivatives, the free modes'), except
+    # near the fold T1 = T2 and with an input offset, where central differences take them
+    closed = (u_off is None and T1s == T1 and T2s == T2
+              and not (p.estimate_initial and abs(1.0 / T2 - 1.0 / T1) * p.t_rel[-1] < 1e-3))
+    k0 = 1 if p.offsets else 0
     for name in ("T1", "T2"):
-        if name in free:
+        if name in free and closed:
+            if name == "T1":
+                col = K * (z1 + (T1 - T3) * memo.dlag(T1) - m) / den
+            else:
+                col = K * (m - z2 + (T3 - T2) * memo.dlag(T2)) / den
+            if p.estimate_initial:
+                f1, f2 = memo.dfree(T1, T2, name)
+                col = col + nu[k0] * f1 + nu[k0 + 1] * f2
+            cols[name] = col
+        elif name in free:
             h = 1e-5 * th[name]
             up, dn = dict(th), dict(th)
             up[name] += h
