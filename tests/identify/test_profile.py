@@ -124,3 +124,37 @@ def test_order_keeps_a_symmetric_pair_on_its_side():
     p = profile_intervals(resid, x, lo, hi, cov, order=[(0, 1)])
     assert p.lower[0] >= p.lower[1] - 1e-9       # a's lower end never below b's
     assert p.upper[1] <= p.upper[0] + 1e-9
+
+
+def test_output_error_lines_gain_interval_is_the_sandwich_wald():
+    # H = K e^(-j w tau): the lines' criterion is exactly quadratic in K (tau's optimum does not
+    # depend on K), so K's adjusted profile interval is K_hat -+ 1.96 sqrt(cov_KK) for any cov
+    from pilotmodel.identify._profile import output_error_line_intervals
+
+    t = np.arange(4000) * 0.01
+    u = sum(np.sin(2 * np.pi * k * t / 40.0 + k) for k in (3, 7, 19, 41))
+    rng = np.random.default_rng(4)
+    y = 1.5 * sum(np.sin(2 * np.pi * k * (t - 0.2) / 40.0 + k) for k in (3, 7, 19, 41))
+    y = y + 0.2 * rng.standard_normal(t.size)
+
+    def fr(v, w):
+        return v["K"] * np.exp(-1j * w * v["tau"])
+
+    # the estimate: the lines' least squares (K by its closed form at the best tau of a fine scan)
+    n = t.size
+    bins = np.array([3, 7, 19, 41])
+    E, Y = np.fft.rfft(u)[bins], np.fft.rfft(y)[bins]
+    w = 2 * np.pi * bins / (n * 0.01)
+    taus = np.linspace(0.15, 0.25, 20001)
+    P = np.exp(-1j * np.outer(taus, w)) * E
+    K = np.real(np.einsum("tk,k->t", P.conj(), Y)) / np.einsum("tk,tk->t", P.conj(), P).real
+    j = int(np.argmin(np.sum(np.abs(Y - K[:, None] * P) ** 2, axis=1)))
+    cov = np.array([[4e-4, 1e-6], [1e-6, 2e-6]])
+    ci = output_error_line_intervals([u], [y], [0.01], fr, {"K": float(K[j]), "tau": float(taus[j])},
+                                     ["K", "tau"], cov, np.array([-10.0, 0.0]), np.array([10.0, 1.0]))
+    assert ci is not None
+    assert (ci["K"][1] - ci["K"][0]) / 2 == pytest.approx(norm.ppf(0.975) * 0.02, rel=2e-3)
+    # a record that is not a line spectrum: no profile
+    assert output_error_line_intervals([rng.standard_normal(n)], [y], [0.01], fr, {"K": 1.5, "tau": 0.2},
+                                       ["K", "tau"], cov, np.array([-10.0, 0.0]),
+                                       np.array([10.0, 1.0])) is None

@@ -10,6 +10,7 @@ import numpy as np
 from ..signals import Recording
 from ._general import GeneralFit, wald
 from ._prep import Prepared
+from ._profile import NO_PROFILE_NOTE, output_error_line_intervals
 from .metrics import fit_metrics
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
@@ -75,6 +76,15 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
     std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(names)}
     ci95 = wald(vals, std)
     ubounds = {k: ((lo * g, hi * g) if k in GAIN_PARAMS else (lo, hi)) for k, (lo, hi) in bounds.items()}
+    if (spec.noise in ("sandwich", "white") and gf.free
+            and not any(NO_PROFILE_NOTE in r.provenance.notes for r in recs)):
+        prof = output_error_line_intervals(
+            [np.asarray(r.u, float) for r in recs], [np.asarray(r.y, float) for r in recs],
+            [r.dt for r in recs], st.freqresp, vals, gf.free, cov_free,
+            np.array([ubounds[k][0] for k in gf.free], dtype=float),
+            np.array([ubounds[k][1] for k in gf.free], dtype=float))
+        if prof is not None:   # never narrower than the Wald/log hull (the transient left out)
+            ci95 = {**ci95, **{k: (min(a, ci95[k][0]), max(b, ci95[k][1])) for k, (a, b) in prof.items()}}
     per: list[RecordingFit] = []
     for r, p, res, yhat, nu, fr in zip(recs, preps, gf.residuals, gf.y_model, gf.nuisance,
                                        gf.free_response, strict=True):

@@ -19,9 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ProfileIntervals", "profile_intervals", "profile_threshold"]
+__all__ = ["NO_PROFILE_NOTE", "ProfileIntervals", "line_bins", "output_error_line_intervals",
+           "profile_intervals", "profile_threshold"]
 
 Residuals = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+#: A recording note that tells the output-error fit not to profile its intervals (the two-stage
+#: closed-loop fit's stage-2 input, whose intervals the line fit replaces).
+NO_PROFILE_NOTE = "input projected on the forcing lines: intervals from the line fit"
 
 
 def profile_threshold(level: float = 0.95, dof: int | None = None) -> float:
@@ -306,3 +311,126 @@ def profile_intervals(resid: Residuals, x: NDArray[np.float64], lo: NDArray[np.f
                 upper[i], at_hi[i] = t, hit
     return ProfileIntervals(lower=lower, upper=upper, at_lower=at_lo, at_upper=at_hi, threshold=thrs,
                             refits=refits, lowest=lowest)
+
+
+def line_bins(x: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """The DFT bins of a line spectrum (whole periods of the record), or None if ``x`` is not one.
+
+    Examples
+    --------
+    >>> t = np.arange(1000) * 0.01
+    >>> line_bins(np.sin(2 * np.pi * 3 * t / 10.0) + np.cos(2 * np.pi * 17 * t / 10.0)).tolist()
+    [3, 17]
+    >>> line_bins(np.random.default_rng(0).standard_normal(1000)) is None
+    True
+    """
+    X = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
+    X[0] = 0.0
+    top = float(X.max())
+    if top <= 0.0:
+        return None
+    keep = X > 1e-10 * top
+    if keep.sum() > max(64, X.size // 20) or X[~keep].sum() > 1e-8 * X.sum():
+        return None
+    return np.flatnonzero(keep).astype(np.int64)
+
+
+
+def output_error_line_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[NDArray[np.float64]],
+                                dts: Sequence[float],
+                                freqresp: Callable[[dict[str, float], NDArray[np.float64]],
+                                                   NDArray[np.complex128]],
+                                values: dict[str, float], free: Sequence[str],
+                                cov: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
+                                *, level: float = 0.95) -> dict[str, tuple[float, float]] | None:
+    """Profile intervals of an output-error fit whose inputs are multisines on whole periods.
+
+    On such records the output-error criterion is, up to the transient, the sum over the input's
+    lines of ``|Y_k - H(j w_k) U_k|^2`` (no other bin depends on the model): a criterion on a few
+    complex points, cheap to profile.  Its weights are uniform while the remnant is coloured, so
+    its curvature does not give the variance: each parameter's threshold is scaled by the ratio
+    of its sandwich variance ``cov`` to the criterion's own ``(J'J)^-1`` (the adjusted profile
+    likelihood; for a quadratic criterion the interval is the sandwich's Wald interval).  The
+    profile starts from ``values``, the output-error estimate.
+
+    Parameters
+    ----------
+    us, ys : sequence of ndarray
+        Each record's input and output.
+    dts : sequence of float
+        Their sampling intervals (s).
+    freqresp : callable
+        ``freqresp(values, omega)``: the model's frequency response (delay included).
+    values : dict of str to float
+        The estimate (every parameter).
+    free : sequence of str
+        The free parameters (the order of ``cov``, ``lo``, ``hi``).
+    cov : ndarray
+        The sandwich covariance of the free parameters.
+    lo, hi : ndarray
+        Their bounds.
+    level : float
+        Confidence level.
+
+    Returns
+    -------
+    dict of str to (float, float) or None
+        The free parameters' intervals; None when an input is not a line spectrum or the
+        criterion's curvature is singular.
+
+    Examples
+    --------
+    A gain and delay from a two-line input: the model is linear in the gain, so its interval is
+    the Wald interval of the covariance given (half-width 1.96 x 0.01).
+
+    >>> t = np.arange(2000) * 0.01
+    >>> u = np.sin(2 * np.pi * 3 * t / 20.0) + np.sin(2 * np.pi * 11 * t / 20.0)
+    >>> y = 2 * np.sin(2 * np.pi * 3 * (t - 0.1) / 20.0) + 2 * np.sin(2 * np.pi * 11 * (t - 0.1) / 20.0)
+    >>> fr = lambda v, w: v["K"] * np.exp(-1j * w * v["tau"])
+    >>> ci = output_error_line_intervals([u], [y], [0.01], fr, {"K": 2.0, "tau": 0.1}, ["K", "tau"],
+    ...                                  np.diag([1e-4, 1e-6]), np.array([-10.0, 0.0]), np.array([10.0, 1.0]))
+    >>> round((ci["K"][1] - ci["K"][0]) / 2, 4)
+    0.0196
+    """
+    data: list[tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.complex128]]] = []
+    for u, y, dt in zip(us, ys, dts, strict=True):
+        u = np.asarray(u, dtype=float)
+        bins = line_bins(u)
+        if bins is None:
+            return None
+        n = u.size
+        E = np.fft.rfft(u - np.mean(u))[bins]
+        Y = np.fft.rfft(np.asarray(y, dtype=float) - np.mean(y))[bins]
+        w = np.asarray(2.0 * np.pi * bins / (n * dt), dtype=np.float64)
+        data.append((w, np.asarray(E * math.sqrt(2.0 / n), dtype=np.complex128),
+                     np.asarray(Y * math.sqrt(2.0 / n), dtype=np.complex128)))
+    free = list(free)
+    x = np.array([values[k] for k in free], dtype=float)
+
+    def resid(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        v = dict(values, **dict(zip(free, map(float, z), strict=True)))
+        parts = []
+        for w, E, Y in data:
+            r = Y - freqresp(v, w) * E
+            parts += [r.real, r.imag]
+        return np.concatenate(parts)
+
+    r0 = resid(x)
+    J = np.empty((r0.size, x.size))
+    for j in range(x.size):
+        h = 1e-6 * max(abs(x[j]), 1e-3)
+        up, dn = x.copy(), x.copy()
+        up[j] += h
+        dn[j] -= h
+        J[:, j] = (resid(up) - resid(dn)) / (2 * h)
+    d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-300))
+    try:
+        H = np.linalg.inv((J / d).T @ (J / d)) / np.outer(d, d)
+    except np.linalg.LinAlgError:
+        return None
+    h_ii = np.diag(H)
+    v_s = np.diag(np.asarray(cov, dtype=float))
+    if not (np.all(h_ii > 0) and np.all(np.isfinite(h_ii)) and np.all(v_s > 0)):
+        return None
+    p = profile_intervals(resid, x, lo, hi, H, level=level, ratio=v_s / h_ii)
+    return {k: (float(p.lower[j]), float(p.upper[j])) for j, k in enumerate(free)}

@@ -74,6 +74,8 @@ from scipy.signal import lfilter
 from ..errors import ConvergenceError, DataError, ParameterError
 from ..progress import Progress
 from ..signals import Recording
+from ._profile import NO_PROFILE_NOTE
+from ._profile import line_bins as _line_bins
 from .fit import fit
 from .result import FitResult
 from .spec import FitSpec
@@ -118,19 +120,6 @@ def external_columns(rec: Recording, external_col: str | Sequence[str] | None = 
         if all(n in rec.channels for n in group):
             return group
     return ()
-
-
-def _line_bins(x: NDArray[np.float64]) -> NDArray[np.int64] | None:
-    """The DFT bins of a line spectrum (whole periods of the record), or None if ``x`` is not one."""
-    X = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
-    X[0] = 0.0
-    top = float(X.max())
-    if top <= 0.0:
-        return None
-    keep = X > 1e-10 * top
-    if keep.sum() > max(64, X.size // 20) or X[~keep].sum() > 1e-8 * X.sum():
-        return None
-    return np.flatnonzero(keep).astype(np.int64)
 
 
 def projected_input(rec: Recording, columns: Sequence[str]) -> NDArray[np.float64]:
@@ -269,9 +258,10 @@ def loop_input(rec: Recording, column: str, lm: LoopModel, pilot: object) -> NDA
     return np.asarray(solve_triangular(T, lm.c * r, lower=True, unit_diagonal=True), dtype=np.float64)
 
 
-def _with_input(rec: Recording, u: NDArray[np.float64]) -> Recording:
+def _with_input(rec: Recording, u: NDArray[np.float64], note: str = "") -> Recording:
+    prov = dc_replace(rec.provenance, notes=(*rec.provenance.notes, note)) if note else rec.provenance
     return Recording(t=rec.t, u=u, y=rec.y, input_unit=rec.input_unit, output_unit=rec.output_unit,
-                     provenance=rec.provenance)
+                     provenance=prov)
 
 
 def _line_spectra(r: Recording, cols: Sequence[str], st: Any, values: Mapping[str, float]
@@ -917,11 +907,14 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
                             f"column (events), got {', '.join(c)}")
         kinds.append(kind)
     if all(k == "projection" for k in kinds):
-        stage = [_with_input(r, projected_input(r, c)) for r, c in zip(recs, cols, strict=True)]
+        # the line fit below gives the intervals: the stage-2 fit skips its own profile
+        line_fit = spec.noise == "sandwich" and not spec.bootstrap
+        stage = [_with_input(r, projected_input(r, c), NO_PROFILE_NOTE if line_fit else "")
+                 for r, c in zip(recs, cols, strict=True)]
         res = fit(stage, spec)
         note = (f"closed loop, two stages: input projected on the forcing bins of {', '.join(cols[0])} "
                 "(stage 1), then the pilot fitted from it")
-        if spec.noise == "sandwich" and not spec.bootstrap:   # the default output-error stage 2
+        if line_fit:   # the default output-error stage 2
             try:
                 b = {k: v for k, v in res.spec.for_structure(res.structure).bounds.items()}
                 basins: list[tuple[dict[str, float], float]] = []
