@@ -6,6 +6,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..signals import Recording
 from ._general import GeneralFit, wald
@@ -15,7 +16,7 @@ from .metrics import fit_metrics
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
 
-__all__ = ["general_result", "snap_delay"]
+__all__ = ["general_result", "snap_delay", "widened_at_lines"]
 
 #: Parameters that scale with the gain (output unit per input unit).
 GAIN_PARAMS = ("K", "A3", "A4")
@@ -55,6 +56,77 @@ def _identifiability(st_name: str, values: Mapping[str, float], std: Mapping[str
     return out
 
 
+def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, values: Mapping[str, float],
+                     cov: NDArray[np.float64], free: Sequence[str], ci95: Mapping[str, tuple[float, float]],
+                     bounds: Mapping[str, tuple[float, float]] | None = None
+                     ) -> dict[str, tuple[float, float]]:
+    """``ci95`` of an output-error fit, widened to the profile likelihood at the input's lines.
+
+    When every recording's input is a multisine on whole periods (and the fit is output error:
+    ``spec.noise`` "sandwich" or "white"), each free parameter's interval becomes the hull of
+    ``ci95`` and the sandwich-adjusted profile interval of the criterion at the lines
+    (:func:`~pilotmodel.identify._profile.output_error_line_intervals`); otherwise ``ci95`` as it
+    is.  The hull, not the profile alone, because the lines' criterion leaves the transient out.
+    Measured on the open-loop structures benchmark (BENCHMARKS.md, model structures): the
+    coefficients' Wald/log intervals missed on one side.
+
+    Parameters
+    ----------
+    recs : sequence of Recording
+        The recordings fitted.
+    spec : FitSpec
+    structure : str
+    values : mapping of str to float
+        The estimate (every parameter, the recordings' units).
+    cov : ndarray
+        Its covariance (the structure's order, every parameter).
+    free : sequence of str
+        The free parameters.
+    ci95 : mapping of str to (float, float)
+        The intervals so far.
+    bounds : mapping of str to (float, float), optional
+        Parameter bounds (recordings' units; default: the parameter table's, any gain unbounded).
+
+    Returns
+    -------
+    dict of str to (float, float)
+
+    Examples
+    --------
+    A step trial is not a line spectrum: the intervals stay as they are.
+
+    >>> t = np.arange(500) * 0.01
+    >>> r = Recording(t=t, u=(t > 1).astype(float), y=(t > 1.2).astype(float))
+    >>> widened_at_lines([r], FitSpec(), "gain-nm", {"K": 1.0, "omega_nm": 10.0, "zeta_nm": 0.5, "tau": 0.2},
+    ...                  np.eye(4) * 1e-4, ["K", "tau"], {"K": (0.9, 1.1), "tau": (0.18, 0.22)})["K"]
+    (0.9, 1.1)
+    """
+    from ..model import PARAMETERS, get_structure
+
+    out = dict(ci95)
+    if spec.noise not in ("sandwich", "white") or not free or any(
+            NO_PROFILE_NOTE in r.provenance.notes for r in recs):
+        return out
+    st = get_structure(structure)
+    names = list(st.names)
+    idx = [names.index(k) for k in free]
+
+    def bound(k: str) -> tuple[float, float]:
+        if bounds is not None and k in bounds:
+            return bounds[k]
+        return (-math.inf, math.inf) if k in GAIN_PARAMS else PARAMETERS[k].bounds
+
+    order = [("T1", "T2")] if structure == "paper" else []
+    prof = output_error_line_intervals(
+        [np.asarray(r.u, float) for r in recs], [np.asarray(r.y, float) for r in recs],
+        [r.dt for r in recs], st.freqresp, dict(values), list(free),
+        np.asarray(cov, float)[np.ix_(idx, idx)], np.array([bound(k)[0] for k in free], dtype=float),
+        np.array([bound(k)[1] for k in free], dtype=float), order=order)
+    if prof is not None:
+        out.update({k: (min(a, out[k][0]), max(b, out[k][1])) for k, (a, b) in prof.items()})
+    return out
+
+
 def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: FitSpec,
                    bounds: Mapping[str, tuple[float, float]], gf: GeneralFit,
                    scale: tuple[float, float]) -> FitResult:
@@ -76,15 +148,7 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
     std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(names)}
     ci95 = wald(vals, std)
     ubounds = {k: ((lo * g, hi * g) if k in GAIN_PARAMS else (lo, hi)) for k, (lo, hi) in bounds.items()}
-    if (spec.noise in ("sandwich", "white") and gf.free
-            and not any(NO_PROFILE_NOTE in r.provenance.notes for r in recs)):
-        prof = output_error_line_intervals(
-            [np.asarray(r.u, float) for r in recs], [np.asarray(r.y, float) for r in recs],
-            [r.dt for r in recs], st.freqresp, vals, gf.free, cov_free,
-            np.array([ubounds[k][0] for k in gf.free], dtype=float),
-            np.array([ubounds[k][1] for k in gf.free], dtype=float))
-        if prof is not None:   # never narrower than the Wald/log hull (the transient left out)
-            ci95 = {**ci95, **{k: (min(a, ci95[k][0]), max(b, ci95[k][1])) for k, (a, b) in prof.items()}}
+    ci95 = widened_at_lines(recs, spec, st.name, vals, cov, gf.free, ci95, ubounds)
     per: list[RecordingFit] = []
     for r, p, res, yhat, nu, fr in zip(recs, preps, gf.residuals, gf.y_model, gf.nuisance,
                                        gf.free_response, strict=True):

@@ -342,7 +342,8 @@ def output_error_line_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[
                                                    NDArray[np.complex128]],
                                 values: dict[str, float], free: Sequence[str],
                                 cov: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
-                                *, level: float = 0.95) -> dict[str, tuple[float, float]] | None:
+                                *, level: float = 0.95, order: Sequence[tuple[str, str]] = ()
+                                ) -> dict[str, tuple[float, float]] | None:
     """Profile intervals of an output-error fit whose inputs are multisines on whole periods.
 
     On such records the output-error criterion is, up to the transient, the sum over the input's
@@ -371,6 +372,8 @@ def output_error_line_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[
         Their bounds.
     level : float
         Confidence level.
+    order : sequence of (str, str)
+        Pairs of free parameters ``(a, b)`` with ``a >= b`` by convention (the paper's two lags).
 
     Returns
     -------
@@ -432,5 +435,6 @@ def output_error_line_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[
     v_s = np.diag(np.asarray(cov, dtype=float))
     if not (np.all(h_ii > 0) and np.all(np.isfinite(h_ii)) and np.all(v_s > 0)):
         return None
-    p = profile_intervals(resid, x, lo, hi, H, level=level, ratio=v_s / h_ii)
+    pairs = [(free.index(a), free.index(b)) for a, b in order if a in free and b in free]
+    p = profile_intervals(resid, x, lo, hi, H, level=level, ratio=v_s / h_ii, order=pairs)
     return {k: (float(p.lower[j]), float(p.upper[j])) for j, k in enumerate(free)}
