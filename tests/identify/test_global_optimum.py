@@ -14,7 +14,13 @@ loop) on which the fit used to end above the cost of a refinement started at the
   2.47 s, omega_nm 13.1 rad/s) 5.0 % above it with TI and zeta_nm on their bounds: the true basin
   lay between the grid's TI points (2 per decade) and omega_nm points (3 per decade), where the
   eliminated lead came out negative or the cost high; the grid now has 3 TI and 6 omega_nm points
-  per decade.
+  per decade;
+- ``precision`` on the projected input of a 30 % remnant recording (what the closed-loop
+  two-stage fit refines) ended 1.9e-4 above it at omega_nm 43.6 rad/s with the denser grid (the
+  sparser one happened to seed the true basin): the cost is flat along
+  omega_nm (grid points 18.9, 27.5 and 40 rad/s within 1.5 noise variances), the true basin (18.7
+  rad/s) lies behind a ridge from the best grid point and is no local minimum of the grid; the
+  best point at each frequency within 3 noise variances now seeds a refinement too.
 
 The oracle is the benchmark's: a bounded refinement from the truth (output error, the same
 projected problem), the fit's cost at most that cost times (1 + 1e-6).
@@ -60,6 +66,24 @@ def truth_start_cost(rec, name: str, values: dict[str, float], spec: FitSpec) ->
     hi = np.array([bounds[k][1] for k in st.names])
     prob = _Problem([prepare(rec, offsets=True, estimate_initial=True)], st, st.names, {}, None)
     return _refine(prob, np.array([values[k] for k in st.names]), lo, hi)[1]
+
+
+#: Seed 3102 (``--cases 90 --open 30 --structures precision``), closed-loop case 73, its projected
+#: input (the two-stage fit's stage 2).
+STAGE2 = ("precision", 0.3, 665178744,
+          {"K": 2.0541775534744167, "TL": 0.3815095506750074, "TI": 2.0550156293991364,
+           "omega_nm": 12.66434825468694, "zeta_nm": 0.34259070685638765, "tau": 0.33627184075187655})
+
+
+def test_stage2_fit_reaches_the_truth_start_cost() -> None:
+    from pilotmodel.identify.closed_loop import projected_input
+    name, remnant, seed, values = STAGE2
+    rec, _ = tracking_recording(get_structure(name).model(values).to_pilot(), remnant=remnant, seed=seed)
+    stage = rec.replace(u=projected_input(rec, ["ft"]))
+    spec = FitSpec()
+    res = fit(stage, spec, structure=name)
+    ref = truth_start_cost(stage, name, values, spec)
+    assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)
 
 
 @pytest.mark.parametrize(("name", "remnant", "seed", "values"), CASES,

@@ -10,7 +10,9 @@ themselves, FFT correlations with the output and the modes.  The delay makes the
 multimodal in tau; the grid sees every basin.  The denominators are evaluated as a stack
 (:func:`_grid_cost_batch`), on every q-th sample where the recording is finely sampled
 (:data:`GRID_STEP`). Step 2: the best grid points of the distinct delay and frequency basins,
-and the best few local minima of the whole grid (:data:`EXTRA_SEEDS`), seed a bounded refinement
+the best few local minima of the whole grid (:data:`EXTRA_SEEDS`) and, where the cost is flat
+along the resonance frequency, the best point of a few other frequencies (:data:`FLAT_SEEDS`),
+seed a bounded refinement
 of the structure's parameters with the nuisance terms projected out at every evaluation
 (variable projection), the model output ``sum_i c_i s^i/D e^(-tau s) [v]`` from the exact
 delayed regressors of the denominator (:mod:`._basis`: the project's discretization, the
@@ -89,7 +91,7 @@ def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[s
         return [ax("omega_nm", dens / 2, floor=2.0, ceil=40.0), ax("zeta_nm", 4.0, floor=0.05, ceil=1.5)]
     if name == "precision":
         return [ax("TI", 3.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 2, floor=2.0, ceil=40.0),
-                ax("zeta_nm", 3.0, floor=0.05, ceil=1.5)]
+                ax("zeta_nm", 2.0, floor=0.05, ceil=1.5)]
     if name == "coeffs":
         a2 = bounds["A2"]
         w = _geom(math.sqrt(a2[0]), math.sqrt(a2[1]), dens / 3 * fine, floor=0.1, ceil=60.0)
@@ -482,6 +484,27 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
             if (idx, k) not in picks:
                 picks.append((idx, k))
                 added += 1
+    w_axis = next((i for i, k in enumerate(names) if k in ("omega_nm", "omega0")), None)
+    if FLAT_SEEDS and w_axis is not None and mesh[0].shape[w_axis] > 1:
+        # where the cost is flat along the resonance frequency (within a few noise variances of
+        # the best), the best point at each such frequency seeds a refinement too: separate
+        # basins along omega behind a ridge between two grid points (a high remnant) are not
+        # local minima of the grid, and the best point's refinement goes to one of them only
+        cube = rss.reshape(*mesh[0].shape, shifts.size)
+        by_w = np.moveaxis(cube, w_axis, 0).reshape(cube.shape[w_axis], -1)
+        prof_w = by_w.min(axis=1)
+        cut_w = top * (1.0 + FLAT_WITHIN / sum(p.n for p in preps))
+        added = 0
+        for iw in np.argsort(prof_w).tolist():
+            if added == FLAT_SEEDS or not prof_w[iw] <= cut_w:
+                break
+            sub = np.unravel_index(int(np.argmin(by_w[iw])), np.moveaxis(cube, w_axis, 0).shape[1:])
+            full = (*sub[:w_axis], iw, *sub[w_axis:])
+            idx = int(np.ravel_multi_index(full[:-1], mesh[0].shape))
+            k = int(full[-1])
+            if (idx, k) not in picks:
+                picks.append((idx, k))
+                added += 1
     seeds = []
     for idx, k in picks:
         gv = dict(zip(names, map(float, pts[idx]), strict=True))
@@ -717,7 +740,7 @@ class _Problem:
                 dn[j] = max(x[j] - h, lo[j])
             if fast:
                 nu_, du_, tu_ = self._tf(up)
-                nd_, dd_, td_ = self._tf(dn)
+                nd_, dd_, td_ = (num, den, tau) if dn[j] == x[j] else self._tf(dn)
                 if (tu_ == tau and td_ == tau and np.array_equal(du_, den) and np.array_equal(dd_, den)
                         and nu_.size == num.size and nd_.size == num.size):
                     dc = (nu_[::-1] - nd_[::-1]) / (up[j] - dn[j])
@@ -782,6 +805,11 @@ EXTRA_SEEDS = 4
 
 #: ... those whose grid cost is within this many noise variances of the best grid point's.
 EXTRA_WITHIN = 60.0
+
+#: The best grid points of at most this many other resonance frequencies seed the refinement
+#: when their cost is within FLAT_WITHIN noise variances of the best grid point's.
+FLAT_SEEDS = 2
+FLAT_WITHIN = 3.0
 
 #: Coarse-stage optima within this many noise variances of the best are refined on every sample.
 POLISH_WITHIN = 8.0

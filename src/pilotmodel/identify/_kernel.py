@@ -94,8 +94,8 @@ def delayed_lag_at(x: NDArray[np.float64], v: NDArray[np.float64], T: float, dt:
     r = theta / dt
     # over the partial step the input rises by r (u[j+1] - u[j]): its ramp response is r G1
     w = r * g1
-    j = np.arange(n - s)
-    out[s:] = phi * x[j] + one_m * v[j] + w * (v[j + 1] - v[j])
+    k = n - s
+    out[s:] = phi * x[:k] + one_m * v[:k] + w * (v[1:k + 1] - v[:k])
     return out
 
 
@@ -110,8 +110,8 @@ def delayed_input(v: NDArray[np.float64], dt: float, tau: float) -> NDArray[np.f
         out[s:] = v[: n - s]
         return out
     r = theta / dt
-    j = np.arange(n - s)
-    out[s:] = (1.0 - r) * v[j] + r * v[j + 1]
+    k = n - s
+    out[s:] = (1.0 - r) * v[:k] + r * v[1:k + 1]
     return out
 
 
@@ -195,6 +195,6 @@ def delayed_lag_dT(x: NDArray[np.float64], dx: NDArray[np.float64], v: NDArray[n
     phi, _, _ = lag_blocks(T, theta)
     dphi, _, dg1 = _dblocks(T, theta)
     r = theta / dt
-    j = np.arange(n - s)
-    out[s:] = phi * dx[j] + dphi * (x[j] - v[j]) + r * dg1 * (v[j + 1] - v[j])
+    k = n - s
+    out[s:] = phi * dx[:k] + dphi * (x[:k] - v[:k]) + r * dg1 * (v[1:k + 1] - v[:k])
     return out
