@@ -191,3 +191,21 @@ def test_indirect_line_fit_reports_the_paper_lags_in_order():
     w, Cw, crit_w = line_fit(dict(v, T1=v["T2"], T2=v["T1"]), search=False)
     assert w["T1"] == pytest.approx(v["T1"], rel=1e-4) and crit_w == pytest.approx(crit, rel=1e-6)
     assert np.diag(Cw) == pytest.approx(np.diag(C), rel=1e-3)
+
+
+def test_line_fit_profile_intervals_cover_a_skewed_coeffs_pilot_that_wald_misses():
+    """A closed-loop benchmark case (coeffs, 30 % remnant, a development seed): the line fit's
+    Wald intervals (hull with the log-scale ones) miss A1, A2 and A4 on the high side (the
+    estimate near a pole pair at 2.2 rad/s, the truth at 5.6); the profile likelihood of the line
+    criterion covers the three."""
+    truth = {"A1": 9.077217801512894, "A2": 31.638967770677358, "A3": 5.0210381716445545,
+             "A4": 33.058330279173234, "tau": 0.23813429985942805}
+    rec, _ = tracking_recording(get_structure("coeffs").model(truth), remnant=0.3, seed=868180566)
+    res = fit_recordings(rec, FitSpec(structure="coeffs"))
+    assert res.noise["intervals"] == "profile likelihood of the line criterion"
+    w = wald(res.values, res.std)
+    assert {k for k in res.names if not w[k][0] <= truth[k] <= w[k][1]} >= {"A1", "A2", "A4"}, w
+    assert all(res.ci95[k][0] <= truth[k] <= res.ci95[k][1] for k in ("A1", "A2", "A4")), (res.ci95, truth)
+    # the profile interval still holds the estimate, and is not the Wald interval
+    assert all(res.ci95[k][0] <= res.values[k] <= res.ci95[k][1] for k in res.names)
+    assert abs(res.ci95["A1"][1] - w["A1"][1]) > 0.05 * (w["A1"][1] - w["A1"][0])
