@@ -26,9 +26,10 @@ target and disturbance) is not moved by the remnant.  The methods:
   gain is high the gain comes out low and the lead high); the residual divided by the loop's
   return difference, ``(U - H E)/(1 + H Hc) = U - T Ft``, has only the external forcing in its
   regressor.  The loop ``Hc`` is read off the bins without forcing, where only the remnant moves
-  it (``-E/U``).  Intervals from that fit's Jacobian with the remnant's spectrum at the lines
-  (the stage-2 residuals would not do: away from the lines they are the remnant through the
-  loop's sensitivity).  The default for multisine forcing.
+  it (``-E/U``).  The criterion's scale comes from the remnant's spectrum at the lines (the
+  stage-2 residuals would not do: away from the lines they are the remnant through the loop's
+  sensitivity); its 95 % intervals are profile-likelihood intervals (:func:`line_profile`), its
+  covariance from the Jacobian.  The default for multisine forcing.
 * ``"loop"`` — two stages for events (``u = c r + w``): the input ``u_hat`` the loop would have
   had without remnant, iterated with the pilot estimate; then the pilot fitted from ``u_hat``.
 
