@@ -68,16 +68,22 @@ def truth_start_cost(rec, name: str, values: dict[str, float], spec: FitSpec) ->
     return _refine(prob, np.array([values[k] for k in st.names]), lo, hi)[1]
 
 
-#: Seed 3102 (``--cases 90 --open 30 --structures precision``), closed-loop case 73, its projected
-#: input (the two-stage fit's stage 2).
-STAGE2 = ("precision", 0.3, 665178744,
-          {"K": 2.0541775534744167, "TL": 0.3815095506750074, "TI": 2.0550156293991364,
-           "omega_nm": 12.66434825468694, "zeta_nm": 0.34259070685638765, "tau": 0.33627184075187655})
+#: Projected inputs (the two-stage fit's stage 2): seed 3102 (``--cases 90 --open 30 --structures
+#: precision``) closed-loop case 73, the flat-omega case above; seed 5150 (``--cases 200 --open 40``)
+#: case 110, a light resonance (zeta_nm 0.10 at 10.8 rad/s, between the omega_nm points) that a
+#: grid with 2 zeta_nm points per decade missed (1.2e-3 above) and 3 per decade seeds.
+STAGE2 = [("precision", 0.3, 665178744,
+           {"K": 2.0541775534744167, "TL": 0.3815095506750074, "TI": 2.0550156293991364,
+            "omega_nm": 12.66434825468694, "zeta_nm": 0.34259070685638765, "tau": 0.33627184075187655}),
+          ("precision", 0.5, 772965965,
+           {"K": 1.700683472398555, "TL": 0.4056888313098203, "TI": 2.3220338793550424,
+            "omega_nm": 10.62559068580111, "zeta_nm": 0.18162867354155857, "tau": 0.18567468263165562})]
 
 
-def test_stage2_fit_reaches_the_truth_start_cost() -> None:
+@pytest.mark.parametrize(("name", "remnant", "seed", "values"), STAGE2, ids=["3102-73", "5150-110"])
+def test_stage2_fit_reaches_the_truth_start_cost(name: str, remnant: float, seed: int,
+                                                 values: dict[str, float]) -> None:
     from pilotmodel.identify.closed_loop import projected_input
-    name, remnant, seed, values = STAGE2
     rec, _ = tracking_recording(get_structure(name).model(values).to_pilot(), remnant=remnant, seed=seed)
     stage = rec.replace(u=projected_input(rec, ["ft"]))
     spec = FitSpec()

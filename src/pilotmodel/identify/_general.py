@@ -91,7 +91,7 @@ def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[s
         return [ax("omega_nm", dens / 2, floor=2.0, ceil=40.0), ax("zeta_nm", 4.0, floor=0.05, ceil=1.5)]
     if name == "precision":
         return [ax("TI", 3.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 2, floor=2.0, ceil=40.0),
-                ax("zeta_nm", 2.0, floor=0.05, ceil=1.5)]
+                ax("zeta_nm", 3.0, floor=0.05, ceil=1.5)]
     if name == "coeffs":
         a2 = bounds["A2"]
         w = _geom(math.sqrt(a2[0]), math.sqrt(a2[1]), dens / 3 * fine, floor=0.1, ceil=60.0)
