@@ -18,7 +18,8 @@ drop) put there, from the loop re-flown without remnant.  Then, per level, the C
 95 % bounds of every coverage figure, and the same closed-loop fits with other point estimates
 and intervals read from the same re-flown loops (no refit): the bootstrap's bias correction
 ``2 theta_hat - median(theta*)`` with the basic interval ``(2 theta_hat - q_hi, 2 theta_hat - q_lo)``,
-and the bias-corrected (BC) percentile interval.
+the bias-corrected (BC) percentile interval, and the percentile interval with its ends read at numpy's
+default positions (type 7; the fit reads them at the Weibull positions, type 6).
 
     .venv/bin/python benchmarks/closed_loop_cache.py --cache /tmp/cl_cache --trials 60
     .venv/bin/python benchmarks/closed_loop_drop.py --cache /tmp/cl_cache [--trials 60] [--workers 2]
@@ -85,6 +86,8 @@ def variants(est: np.ndarray, D: np.ndarray) -> dict[str, tuple[np.ndarray, np.n
     lo = np.array([np.quantile(D[:, j], a_lo[j]) for j in range(D.shape[1])])
     hi = np.array([np.quantile(D[:, j], a_hi[j]) for j in range(D.shape[1])])
     out["bc"] = (est, lo, hi)
+    # the percentile interval read as before (numpy's default, type 7: 2.475th of 60 draws), for comparison
+    out["type7"] = (est, np.minimum(q_lo, est), np.maximum(q_hi, est))
     return out
 
 
@@ -193,7 +196,8 @@ def main() -> None:
             if failed:
                 notes.append(f"remnant {level:g}, {label}: {len(failed)} failed ({failed[0]})")
         for key, label in (("closed_basic", "closed-loop, bootstrap bias-corrected + basic interval"),
-                           ("closed_bc", "closed-loop, BC percentile interval")):
+                           ("closed_bc", "closed-loop, BC percentile interval"),
+                           ("closed_type7", "closed-loop, percentile ends read at type 7 (before)")):
             rows = [d[key] for d in done if d.get(key) is not None]
             if rows:
                 print(_row(label, level, rows, None), flush=True)
@@ -211,7 +215,7 @@ def main() -> None:
                     f"{int(c)}/{cov.shape[0]} ({100 * lo:.1f}-{100 * hi:.1f} %)"
                     for c, (lo, hi) in zip(cov.sum(axis=0), b, strict=True))
                     + " (K / T1 / T2 / T3 / tau, Clopper-Pearson 95 % bounds)")
-        for key in ("direct", "closed", "closed_basic", "closed_bc", "pem"):
+        for key in ("direct", "closed", "closed_basic", "closed_bc", "closed_type7", "pem"):
             got = [d for d in done if d.get(key) is not None]
             if got:
                 saved[f"{level:g}_{key}_trial"] = np.array([d["i"] for d in got])

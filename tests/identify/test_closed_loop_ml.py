@@ -183,3 +183,50 @@ def test_auto_falls_back_to_the_direct_pem_when_the_loop_cannot_be_identified():
     assert res.method.startswith("closed-loop PEM")
     assert any("maximum likelihood was not possible" in w for w in res.warnings)
     assert res.params.tau == pytest.approx(PILOT.tau, abs=0.03)
+
+
+def test_percentile_ends_hold_their_tail_share_on_average():
+    from pilotmodel.identify.closed_loop_ml import percentile_interval
+
+    # Uniform refits, F(x) = x: an end's mean is the share of the law beyond it.  The k-th smallest of
+    # B uniform draws has mean k/(B + 1) (order statistics, the oracle), so the Weibull reading of 60
+    # draws (orders 1.525 and 59.475) has means 0.025 and 0.975 exactly; numpy's default reading
+    # (orders 2.475 and 58.525) would give 2.475/61 = 0.0406 per tail, a 91.9 % interval.
+    rng = np.random.default_rng(7)
+    X = rng.uniform(size=(1600, 60, 5))          # 8000 sets of 60 refits (each column its own set)
+
+    def mean_ends(B: int) -> np.ndarray:
+        ends = [percentile_interval(x[:B]) for x in X]
+        return np.array([[e[k] for k in NAMES] for e in ends]).mean(axis=(0, 1))
+
+    assert mean_ends(60) == pytest.approx([1.525 / 61, 59.475 / 61], abs=1e-3)
+    assert np.quantile(X, 0.025, axis=1).mean() == pytest.approx(2.475 / 61, abs=1e-3)   # the old reading
+    # with fewer refits (failed draws) the same rule holds: 40 draws, orders 1.025 and 39.975
+    assert mean_ends(40) == pytest.approx([1.025 / 41, 39.975 / 41], abs=1e-3)
+
+
+def test_bootstrap_draws_are_keyed_by_the_records():
+    import dataclasses
+
+    # one loop without feedback; the same estimate with two data keys re-flies different remnant, and the
+    # same key the same remnant (bit for bit), so two recordings never share the bootstrap's Monte Carlo error
+    class Open:
+        c, b, a = 1.0, np.array([0.0, 0.0]), np.array([1.0, 0.0])
+
+    t = np.arange(1500) * 0.02
+    r = np.where(t > 2.0, 1.0, 0.0) - np.where(t > 15.0, 1.0, 0.0)
+    e = np.random.default_rng(3).standard_normal(t.size)
+    y = simulate(PILOT, t, r).y + lfilter([0.005], [1.0, -0.8], e)
+    est = fit_paper_ml([(r, y)], 0.02)
+    again = fit_paper_ml([(r.copy(), y.copy())], 0.02)
+    other = fit_paper_ml([(r, y + 1e-12)], 0.02)
+    assert est.data_key == again.data_key != other.data_key
+    run = [(r, 1500)], [Open], 0.02
+    _, D1, _ = bootstrap_intervals(est, *run, draws=10, seed=0)
+    _, D2, _ = bootstrap_intervals(again, *run, draws=10, seed=0)
+    moved = dataclasses.replace(est, data_key=est.data_key + 1)
+    _, D3, _ = bootstrap_intervals(moved, *run, draws=10, seed=0)
+    assert np.array_equal(D1, D2)
+    # independent draws: the refits of K differ by about their own spread, not by rounding
+    assert np.min(np.abs(D1[:, 0] - D3[:, 0])) > 1e-6
+    assert np.std(D1[:, 0] - D3[:, 0]) > 0.5 * np.std(D1[:, 0])

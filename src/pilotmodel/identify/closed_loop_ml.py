@@ -22,8 +22,11 @@ factorizes into the prediction errors of ``y`` given the past, whatever ``P`` is
   are not; the re-flown loop reproduces the feedback that correlates input and remnant, so
   the spread of the refits is the estimator's own (Efron & Tibshirani, *An Introduction to the
   Bootstrap*, 1993, ch. 6 and 13).  Percentile intervals of the refits (invariant under the
-  parametrization).  Measured on the development trials of BENCHMARKS.md (closed loop) and
-  kept over the two corrections the same refits allow: the bootstrap's bias correction
+  parametrization), their ends read at the Weibull plotting positions so that each tail holds
+  2.5 % on average with 60 refits (numpy's default reading gives a 92 % interval there); the
+  draws are keyed by the records, so two recordings never share their Monte Carlo error.
+  Measured on the development trials of BENCHMARKS.md (closed loop) and kept over the two
+  corrections the same refits allow: the bootstrap's bias correction
   ``2 theta_hat - median(theta*)`` with the basic interval covered T2 in 36-62 % at remnant
   0.1-0.2 (the refits' spread about the estimate is skewed by the T1 = T2 boundary, so its
   mirror image misses), and moved T1's median the wrong way (the re-flown loops' bias at the
@@ -34,6 +37,7 @@ factorizes into the prediction errors of ``y`` given the past, whatever ``P`` is
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -47,8 +51,8 @@ from ..errors import ConvergenceError, DataError
 from ..progress import Progress
 from ._kernel import delayed_lag_at, lag_response, separated, split_delay
 
-__all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response", "reflown_loop",
-           "wald_covariance"]
+__all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response",
+           "percentile_interval", "reflown_loop", "wald_covariance"]
 
 NAMES = ("K", "T1", "T2", "T3", "tau")
 
@@ -99,6 +103,10 @@ class PaperML:
     cost : float
         Sum of squared innovations.
     n_samples : int
+    data_key : int
+        A checksum of the records (CRC-32 of their samples): :func:`bootstrap_intervals` seeds
+        its draws with it, so different records get independent re-flown loops and the same
+        records the same ones.
     """
 
     values: dict[str, float]
@@ -107,6 +115,7 @@ class PaperML:
     residuals: list[NDArray[np.float64]]
     cost: float
     n_samples: int
+    data_key: int = 0
 
     def theta(self) -> NDArray[np.float64]:
         return np.array([self.values[k] for k in NAMES])
@@ -295,8 +304,12 @@ def fit_paper_ml(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt
     T1, T2, tau, ar = prob.split(best.x)
     res = [y - Z @ pc for (u, y), Z in zip(data, Zraw, strict=True)]
     n = int(r.size)
+    key = 0
+    for u, y in data:
+        key = zlib.crc32(np.ascontiguousarray(y, dtype=np.float64).tobytes(),
+                         zlib.crc32(np.ascontiguousarray(u, dtype=np.float64).tobytes(), key))
     return PaperML(values=_values(T1, T2, tau, pc), ar=ar, sigma2=float(r @ r) / n, residuals=res,
-                   cost=float(r @ r), n_samples=n)
+                   cost=float(r @ r), n_samples=n, data_key=key)
 
 
 class LoopLike(Protocol):
@@ -364,8 +377,10 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
 
     ``recs``: (r, n_samples) per record (the external signal); ``loops``: the identified loop per
     record.  The remnant is drawn from the fitted AR model (Gaussian innovations of the fitted
-    variance, stationary start).  ``progress(done, draws, message)`` after each refit.  Returns
-    ``(ci, draws_matrix, failures)``.
+    variance, stationary start), from a stream keyed by ``seed`` and the records
+    (``est.data_key``): reproducible for the same records, independent between recordings.  The
+    intervals are :func:`percentile_interval` of the refits.  ``progress(done, draws, message)``
+    after each refit.  Returns ``(ci, draws_matrix, failures)``.
 
     Examples
     --------
@@ -385,7 +400,10 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
     ((20, 5), 0, True)
     """
     th = est.values
-    rng = np.random.default_rng(seed)
+    # the draws are keyed by the seed and the records: two recordings never share their re-flown
+    # loops (with one stream for all, every recording's interval would carry the same Monte Carlo
+    # error, and their coverage would fail or hold together)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(est.data_key,)))
     sd = math.sqrt(est.sigma2)
     burn = 500
     sims = []
@@ -409,10 +427,34 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
     D = np.array(out)
     if D.shape[0] < max(10, draws // 2):
         raise ConvergenceError(f"the closed-loop bootstrap failed in {fails} of {draws} draws")
+    return percentile_interval(D, level), D, fails
+
+
+def percentile_interval(D: NDArray[np.float64], level: float = 0.95) -> dict[str, tuple[float, float]]:
+    """Percentile interval of each parameter from the refits ``D`` (draws x (K, T1, T2, T3, tau)).
+
+    The ends are read at the Weibull plotting positions (Hyndman & Fan 1996, type 6): the
+    ``k``-th smallest of ``B`` draws has ``E[F(X_(k))] = k/(B + 1)``, so the end for the tail
+    ``q`` is the order statistic ``q (B + 1)`` (interpolated) and each tail holds ``q`` on average.
+    The usual default (type 7, numpy's ``linear``) reads the 2.5 % end of 60 draws at order 2.475:
+    ``E[F] = 2.475/61 = 4.1 %`` per tail, a 91.9 % interval for a nominal 95 %.
+
+    Examples
+    --------
+    A new draw from the law of the refits falls inside the interval of 60 draws in 95 % of
+    repetitions (type 7: 92 %):
+
+    >>> rng = np.random.default_rng(0)
+    >>> X = rng.standard_normal((4000, 61, 5))
+    >>> inside = [percentile_interval(x[:60])["K"] for x in X]
+    >>> share = np.mean([lo <= x[60, 0] <= hi for (lo, hi), x in zip(inside, X)])
+    >>> bool(0.94 < share < 0.97)
+    True
+    """
     q = (1.0 - level) / 2.0
-    ci = {k: (float(np.quantile(D[:, i], q)), float(np.quantile(D[:, i], 1.0 - q)))
-          for i, k in enumerate(NAMES)}
-    return ci, D, fails
+    lo = np.quantile(D, q, axis=0, method="weibull")
+    hi = np.quantile(D, 1.0 - q, axis=0, method="weibull")
+    return {k: (float(lo[i]), float(hi[i])) for i, k in enumerate(NAMES)}
 
 
 def _full_residual(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt: float,
