@@ -209,3 +209,29 @@ def test_line_fit_profile_intervals_cover_a_skewed_coeffs_pilot_that_wald_misses
     # the profile interval still holds the estimate, and is not the Wald interval
     assert all(res.ci95[k][0] <= res.values[k] <= res.ci95[k][1] for k in res.names)
     assert abs(res.ci95["A1"][1] - w["A1"][1]) > 0.05 * (w["A1"][1] - w["A1"][0])
+
+
+def test_line_fit_interval_is_never_narrower_than_wald_where_a_lag_rides_its_bound():
+    """A closed-loop benchmark case (paper, 30 % remnant, seed 2031's case 109): the line fit puts
+    T2 on its 0.01 s bound and takes the lag into the delay (tau 0.389 s against the true 0.313 s).
+    Held at the true delay the others refit to a criterion 4.8 above the minimum, past the
+    chi-square(1) threshold 3.84, so the profile alone excludes the truth; the interval is the hull
+    with the Wald interval (within the bounds), which holds it."""
+    truth = {"K": 2.308396776001403, "T1": 1.3766703235674456, "T2": 0.1498004378434423,
+             "T3": 0.2764120222205838, "tau": 0.3134275269036597}
+    rec, _ = tracking_recording(get_structure("paper").model(truth), remnant=0.3, seed=459701369)
+    res = fit_recordings(rec, FitSpec(structure="paper"))
+    assert res.noise["intervals"] == "profile likelihood of the line criterion"
+    assert res.values["T2"] == pytest.approx(0.01, abs=1e-6) and res.values["tau"] > truth["tau"] + 0.05
+    # the profile at the true delay: the others refitted (same weights) rise past 3.84
+    start = dict(res.values, tau=truth["tau"], T2=0.1)
+    bounds = FitSpec().for_structure("paper").bounds
+    _, _, held = indirect_line_fit([rec], [("ft",)], "paper", start, fixed={"tau": truth["tau"]},
+                                   weights_at=dict(res.noise["stage2_values"]), bounds=dict(bounds),
+                                   search=False)
+    assert held - res.noise["line_criterion"] > 3.84, (held, res.noise["line_criterion"])
+    w = {k: (res.values[k] - Z_95 * res.std[k], res.values[k] + Z_95 * res.std[k]) for k in res.names}
+    for k in res.names:   # the hull holds the Wald interval, clipped to the parameter's bounds
+        assert res.ci95[k][0] <= max(w[k][0], bounds[k][0]) + 1e-12, (k, res.ci95[k], w[k])
+        assert res.ci95[k][1] >= min(w[k][1], bounds[k][1]) - 1e-12, (k, res.ci95[k], w[k])
+    assert res.ci95["tau"][0] <= truth["tau"] <= res.ci95["tau"][1], res.ci95["tau"]

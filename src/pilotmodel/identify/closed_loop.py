@@ -589,7 +589,11 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
     the others, and the interval is where it stays below 3.84
     (:func:`~pilotmodel.identify._profile.profile_intervals`).  It follows the criterion where it
     is not quadratic in the parameters: measured on the closed-loop structures benchmark
-    (BENCHMARKS.md, model structures), the coefficients' Wald intervals missed on one side.
+    (BENCHMARKS.md, model structures), the coefficients' Wald intervals missed on one side.  The
+    interval returned is the hull of the profile interval and the Wald interval of ``cov`` (within
+    the bounds), as the open-loop fit's is: where a lag rides its bound and trades with the
+    delay, the rise is not chi-square(1) and the profile alone was too short (the paper
+    structure's delay).
 
     Parameters
     ----------
@@ -666,6 +670,12 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
         seen.append(xb)
         q = profile_intervals(resid, xb, lo, hi, cf, order=order, c_min=c0, starts=[x, *others])
         lower, upper = np.minimum(lower, q.lower), np.maximum(upper, q.upper)
+    # never narrower than the Wald interval of ``cov`` (within the bounds): the profile's
+    # chi-square(1) calibration fails where a lag rides its bound and trades with the delay (paper
+    # tau in closed loop: profile alone 87.5 %, the hull 93.3 %; BENCHMARKS.md, model structures)
+    se = 1.96 * np.sqrt(np.maximum(np.diag(cf), 0.0))
+    lower = np.maximum(np.minimum(lower, x - se), lo)
+    upper = np.minimum(np.maximum(upper, x + se), hi)
     out = {k: (float(values[k]), float(values[k])) for k in names}
     for j, k in enumerate(free):
         out[k] = (float(lower[j]), float(upper[j]))
