@@ -158,3 +158,22 @@ def test_output_error_lines_gain_interval_is_the_sandwich_wald():
     assert output_error_line_intervals([rng.standard_normal(n)], [y], [0.01], fr, {"K": 1.5, "tau": 0.2},
                                        ["K", "tau"], cov, np.array([-10.0, 0.0]),
                                        np.array([10.0, 1.0])) is None
+
+
+@pytest.mark.parametrize(("cu", "cy"), [(1e155, 1.0), (1.0, 1e150), (1e-300, 1e-300)])
+def test_open_loop_multisine_intervals_do_not_depend_on_the_units(cu: float, cy: float) -> None:
+    """The open-loop profile widening runs on data of unit size: an input scaled by 1e155 once
+    overflowed in the line detection and in the gains' covariance (inf variances, intervals 300x
+    too wide); every interval is the unscaled one's, the gains' scaled by cy/cu."""
+    from pilotmodel.identify import FitSpec, fit
+    from pilotmodel.model import get_structure
+
+    from .tracking import tracking_recording
+
+    m = get_structure("coeffs").model(A1=9.0, A2=31.6, A3=5.0, A4=33.0, tau=0.24)
+    rec, _ = tracking_recording(m, remnant=0.2, seed=3, open_loop=True)
+    base = fit(rec, FitSpec(structure="coeffs"))
+    res = fit(rec.replace(u=rec.u * cu, y=rec.y * cy), FitSpec(structure="coeffs"))
+    for k in base.names:
+        g = cy / cu if k in ("A3", "A4") else 1.0
+        assert np.array(res.ci95[k]) / g == pytest.approx(np.array(base.ci95[k]), rel=1e-4, abs=1e-6), k

@@ -117,13 +117,28 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
         return (-math.inf, math.inf) if k in GAIN_PARAMS else PARAMETERS[k].bounds
 
     order = [("T1", "T2")] if structure == "paper" else []
-    prof = output_error_line_intervals(
-        [np.asarray(r.u, float) for r in recs], [np.asarray(r.y, float) for r in recs],
-        [r.dt for r in recs], st.freqresp, dict(values), list(free),
-        np.asarray(cov, float)[np.ix_(idx, idx)], np.array([bound(k)[0] for k in free], dtype=float),
-        np.array([bound(k)[1] for k in free], dtype=float), order=order)
+    # on data of unit size (the gains scaled with them), so that no input or output scale overflows
+    # and the intervals do not depend on the recordings' units
+    su = max((float(np.max(np.abs(r.u))) for r in recs), default=0.0)
+    sy = max((float(np.max(np.abs(r.y))) for r in recs), default=0.0)
+    if not (0.0 < su < math.inf and 0.0 < sy < math.inf):
+        return out
+    g = np.array([su / sy if k in GAIN_PARAMS else 1.0 for k in free])
+    vals = {k: float(v) * (su / sy if k in GAIN_PARAMS else 1.0) for k, v in values.items()}
+    lo = np.array([bound(k)[0] for k in free], dtype=float) * g
+    hi = np.array([bound(k)[1] for k in free], dtype=float) * g
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            prof = output_error_line_intervals(
+                [np.asarray(r.u, float) / su for r in recs], [np.asarray(r.y, float) / sy for r in recs],
+                [r.dt for r in recs], st.freqresp, vals, list(free),
+                (np.asarray(cov, float)[np.ix_(idx, idx)] * g[:, None]) * g[None, :], lo, hi, order=order)
+    except (FloatingPointError, ValueError, np.linalg.LinAlgError):
+        return out          # the Wald interval stands
     if prof is not None:
-        out.update({k: (min(a, out[k][0]), max(b, out[k][1])) for k, (a, b) in prof.items()})
+        gi = dict(zip(free, g, strict=True))
+        out.update({k: (min(a / gi[k], out[k][0]), max(b / gi[k], out[k][1])) for k, (a, b) in prof.items()
+                    if math.isfinite(a) or math.isfinite(b)})
     return out
 
 

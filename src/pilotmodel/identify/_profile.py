@@ -324,7 +324,11 @@ def line_bins(x: NDArray[np.float64]) -> NDArray[np.int64] | None:
     >>> line_bins(np.random.default_rng(0).standard_normal(1000)) is None
     True
     """
-    X = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
+    x = np.asarray(x, dtype=float) - float(np.mean(x))
+    scale = float(np.max(np.abs(x))) if x.size else 0.0
+    if not 0.0 < scale < math.inf:
+        return None
+    X = np.abs(np.fft.rfft(x / scale)) ** 2      # normalized: no overflow at any input scale
     X[0] = 0.0
     top = float(X.max())
     if top <= 0.0:
