@@ -114,3 +114,29 @@ def test_ar_model_recovers_strong_colour() -> None:
     ar = fit_ar(e)
     assert ar.order == 1 and abs(ar.a[0] - 0.98) < 0.01
     assert fit_ar(np.random.default_rng(6).standard_normal(4000)).order == 0
+
+
+def test_ar_model_is_the_least_squares_fit_of_its_order() -> None:
+    """The AR coefficients (from one triangular factor of the lags and the target) equal
+    ``numpy.linalg.lstsq`` on the same lagged rows, and the innovation variance its residual's;
+    the order is the BIC minimum over 0..pmax of the same least-squares fits."""
+    from scipy.signal import lfilter
+
+    from pilotmodel.identify._noise import fit_ar
+
+    x = lfilter([1.0], [1.0, -1.2, 0.5], np.random.default_rng(8).standard_normal(3000))
+    pmax = 12
+    ar = fit_ar(x, pmax=pmax)
+    xc = x - x.mean()
+    X = np.lib.stride_tricks.sliding_window_view(xc, pmax + 1)[:, ::-1]
+    bic = []
+    for p in range(pmax + 1):
+        rss = float(X[:, 0] @ X[:, 0]) if p == 0 else float(
+            np.linalg.lstsq(X[:, 1:p + 1], X[:, 0], rcond=None)[1][0])
+        bic.append(X.shape[0] * np.log(rss / X.shape[0]) + p * np.log(X.shape[0]))
+    p = int(np.argmin(bic))
+    assert ar.order == p == 2
+    a = np.linalg.lstsq(X[:, 1:p + 1], X[:, 0], rcond=None)[0]
+    assert ar.a == pytest.approx(a, rel=1e-10, abs=1e-12)
+    res = X[:, 0] - X[:, 1:p + 1] @ a
+    assert ar.sigma2 == pytest.approx(float(res @ res) / X.shape[0], rel=1e-9)

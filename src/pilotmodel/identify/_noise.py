@@ -72,8 +72,9 @@ def fit_ar(r: NDArray[np.float64], *, pmax: int | None = None) -> ARModel:
     X = np.lib.stride_tricks.sliding_window_view(x, pmax + 1)[:, ::-1]   # rows: x[t], x[t-1], ...
     target, lags = X[:, 0], X[:, 1:]
     m = target.size
-    Q, R = np.linalg.qr(lags)
-    qy = Q.T @ target
+    # one triangular factor of [lags, target]: R[:p, :p] for every order, its last column Q' target
+    Ra = np.asarray(np.linalg.qr(np.column_stack([lags, target]), mode="r"))
+    R, qy = Ra[:pmax, :pmax], Ra[:pmax, pmax]
     rss = float(target @ target) - np.concatenate([[0.0], np.cumsum(qy * qy)])  # RSS for p = 0..pmax
     rss = np.maximum(rss, 1e-300)
     bic = m * np.log(rss / m) + np.arange(pmax + 1) * np.log(m)
