@@ -1012,7 +1012,7 @@ def _fit_ml(recs: list[Recording], spec: FitSpec, columns: list[str], *, draws: 
     if abs(v["T1"] - v["T2"]) < 1e-3 * max(v["T1"], 1e-9):
         warns.insert(0, f"T1 ~ T2 ({v['T1']:.4g} s): the two lags are not told apart (their sum is)")
     boot = {"kind": "closed-loop parametric", "draws": int(D.shape[0]), "failures": int(fails),
-            "seed": int(seed), "interval": "percentile"}
+            "seed": int(seed), "interval": "percentile (Weibull plotting positions)"}
     return FitResult(params=params, std=std, ci95=ci95, fit_percent=fm.fit_percent, vaf=fm.vaf, rmse=fm.rmse,
                      aic=fm.aic, bic=fm.bic, n_samples=int(sum(r.n_samples for r in recs)),
                      warnings=tuple(warns), recordings=tuple(per), cov=cov, spec=spec.replace(noise="ar"),
