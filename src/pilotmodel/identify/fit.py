@@ -768,7 +768,8 @@ def _finish(recs: list[Recording], preps: list[Prepared], spec: FitSpec, lay: La
         warnings.append("the Jacobian is singular: some parameters are not identifiable from these data")
     boot = None
     ci95 = _wald(params, std)
-    from ._assemble import widened_at_lines    # multisine inputs: the lines' profile likelihood
+    # multisine inputs: the lines' profile likelihood
+    from ._assemble import widened_at_lines
     ci95 = widened_at_lines(recs, spec, "paper", {k_: th[k_] for k_ in NAMES}, cov, lay.free, ci95)
     ci95, rival_notes = _rivals(best, rivals, lay, spec, ci95, g)
     warnings += rival_notes
