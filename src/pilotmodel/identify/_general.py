@@ -467,11 +467,11 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         idx = int(i1) * (pts.shape[0] // first) + rest
         if (idx, k) not in picks and prof1[i1] <= 2.0 * max(top, 1e-300):
             picks.append((idx, k))
+    cube = rss.reshape(*mesh[0].shape, shifts.size)        # the grid's axes x the delay
     if EXTRA_SEEDS:
         # further seeds: the best local minima of the whole grid (every axis and the delay), so a
         # basin that neither profile shows (a resonance at another frequency and delay within a
         # fraction of a percent of the best, as at a high remnant) is refined too
-        cube = rss.reshape(*mesh[0].shape, shifts.size)
         low = np.flatnonzero((cube == minimum_filter(cube, size=3, mode="constant", cval=np.inf)).ravel()
                              & np.isfinite(rss.ravel()))
         low = low[np.argsort(rss.ravel()[low])]
@@ -490,7 +490,6 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         # the best), the best point at each such frequency seeds a refinement too: separate
         # basins along omega behind a ridge between two grid points (a high remnant) are not
         # local minima of the grid, and the best point's refinement goes to one of them only
-        cube = rss.reshape(*mesh[0].shape, shifts.size)
         by_w = np.moveaxis(cube, w_axis, 0).reshape(cube.shape[w_axis], -1)
         prof_w = by_w.min(axis=1)
         cut_w = top * (1.0 + FLAT_WITHIN / sum(p.n for p in preps))
@@ -541,16 +540,17 @@ class GeneralFit:
 
 
 class _DenPart:
-    """What one denominator gives one recording: the exact system, the nuisance regressors and
-    an orthonormal basis of their (whitened) span for the projection."""
+    """What one denominator gives one recording: the exact system, the nuisance regressors, an
+    orthonormal basis ``Q`` of their (whitened) span for the projection and the inverse ``Tinv``
+    of its triangular factor (the nuisance coefficients are ``Tinv Q' tgt``)."""
 
-    __slots__ = ("AB", "Q", "R", "S", "T", "X", "sc", "system")
+    __slots__ = ("AB", "Q", "R", "S", "Tinv", "X", "sc", "system")
 
     def __init__(self, system: tuple[NDArray[np.float64], ...],
                  AB: tuple[NDArray[np.float64], NDArray[np.float64]], X: NDArray[np.float64],
-                 R: NDArray[np.float64], Q: NDArray[np.float64] | None, T: NDArray[np.float64] | None,
+                 R: NDArray[np.float64], Q: NDArray[np.float64] | None, Tinv: NDArray[np.float64] | None,
                  sc: NDArray[np.float64]) -> None:
-        self.system, self.AB, self.X, self.R, self.Q, self.T, self.sc = system, AB, X, R, Q, T, sc
+        self.system, self.AB, self.X, self.R, self.Q, self.Tinv, self.sc = system, AB, X, R, Q, Tinv, sc
         self.S: NDArray[np.float64] | None = None     # stack_states(X, v), made on first use
 
 
@@ -611,7 +611,7 @@ class _Problem:
                 regs += list(free_modes_fast(sysd[0], p.n, filt[0]))
             R = np.vstack(regs) if regs else np.zeros((0, p.n))
             X = state_responses(den, p.v, p.dt, sysd, filt)
-            Q = T = None
+            Q = Tinv = None
             sc = np.ones(R.shape[0])
             if R.shape[0]:
                 Rw = self._filt(i, R)
@@ -619,10 +619,10 @@ class _Problem:
                 Q, T = np.linalg.qr((Rw / sc[:, None]).T)
                 d = np.abs(np.diag(T))
                 if not d.min() > 1e-10 * d.max():       # (nearly) dependent regressors: lstsq
-                    Q = T = None
-                else:                                   # the nuisance coefficients: T^-1 Q' tgt
-                    T = solve_triangular(T, np.eye(T.shape[0]))
-            hit.append(_DenPart(sysd, (A, B), X, R, Q, T, sc))
+                    Q = None
+                else:
+                    Tinv = solve_triangular(T, np.eye(T.shape[0]))
+            hit.append(_DenPart(sysd, (A, B), X, R, Q, Tinv, sc))
         if len(self._dens) >= 32:
             self._dens.clear()
         self._dens[key] = hit
@@ -638,8 +638,8 @@ class _Problem:
             nu = np.linalg.lstsq((Rw / dp.sc[:, None]).T, tgt, rcond=None)[0] / dp.sc
             return tgt - nu @ Rw, nu
         c = dp.Q.T @ tgt
-        assert dp.T is not None                  # set with Q (the inverse of the triangular factor)
-        nu = (dp.T @ c) / dp.sc
+        assert dp.Tinv is not None               # set with Q
+        nu = (dp.Tinv @ c) / dp.sc
         return tgt - dp.Q @ c, nu
 
     def _basis(self, x: NDArray[np.float64], num: NDArray[np.float64], den: NDArray[np.float64],

@@ -641,6 +641,7 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
     (True, True)
     """
     from ..model import PARAMETERS, get_structure
+    from ._general import Z_95
     from ._profile import profile_intervals
 
     st = get_structure(structure)
@@ -673,7 +674,7 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
     # never narrower than the Wald interval of ``cov`` (within the bounds): the profile's
     # chi-square(1) calibration fails where a lag rides its bound and trades with the delay (paper
     # tau in closed loop: profile alone 87.5 %, the hull 93.3 %; BENCHMARKS.md, model structures)
-    se = 1.96 * np.sqrt(np.maximum(np.diag(cf), 0.0))
+    se = Z_95 * np.sqrt(np.maximum(np.diag(cf), 0.0))
     lower = np.maximum(np.minimum(lower, x - se), lo)
     upper = np.minimum(np.maximum(upper, x + se), hi)
     out = {k: (float(values[k]), float(values[k])) for k in names}
@@ -757,12 +758,11 @@ def _line_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128
 
 def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Recording],
                    values: dict[str, float], cov: NDArray[np.float64], crit: float,
-                   ci95: Mapping[str, tuple[float, float]] | None = None) -> FitResult:
+                   ci95: Mapping[str, tuple[float, float]]) -> FitResult:
     """``res`` (the stage-2 fit) with the indirect line fit's estimate: model outputs, residuals and
     metrics of the new model on the stage-2 input (periodic, so its steady state bin by bin); its
-    intervals ``ci95`` (the line criterion's profile), else from ``cov``."""
+    intervals ``ci95`` (:func:`line_profile`)."""
     from ..model import get_structure
-    from ._general import wald
     from ._noise import fit_ar
     from .metrics import fit_metrics
     from .result import metrics
@@ -793,9 +793,8 @@ def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Re
     std = {k: float(math.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(res.names)}
     noise = {**res.noise, "covariance": "indirect fit at the forcing lines", "line_criterion": crit,
              "stage2_values": dict(res.values), "stage2_cost": res.cost,
-             "intervals": "profile likelihood of the line criterion" if ci95 is not None else "Wald"}
-    ci = dict(ci95) if ci95 is not None else wald(values, std)
-    return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=ci,
+             "intervals": "profile likelihood of the line criterion"}
+    return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=dict(ci95),
                       noise=noise, recordings=tuple(per), fit_percent=fm.fit_percent, vaf=fm.vaf,
                       rmse=fm.rmse, aic=fm.aic, bic=fm.bic, loglik=fm.loglik, n_params=k_line,
                       cost=float(sum(x @ x for x in rs)))
