@@ -235,3 +235,29 @@ def test_line_fit_interval_is_never_narrower_than_wald_where_a_lag_rides_its_bou
         assert res.ci95[k][0] <= max(w[k][0], bounds[k][0]) + 1e-12, (k, res.ci95[k], w[k])
         assert res.ci95[k][1] >= min(w[k][1], bounds[k][1]) - 1e-12, (k, res.ci95[k], w[k])
     assert res.ci95["tau"][0] <= truth["tau"] <= res.ci95["tau"][1], res.ci95["tau"]
+
+
+def test_line_fit_profile_ignores_the_swapped_lag_pair():
+    """A closed-loop benchmark case (paper, 10 % remnant, seed 2033's case 24): the model is
+    symmetric in its two lags, so the line fit's other local minima include the swapped pair at the
+    same criterion.  Profiled from there it stretched T1's interval down to T2's estimate and T2's
+    up to T1's ([0.080, 1.62] and [0.010, 1.31] s): the lags' coverage was 100 % and 99.5 % on that
+    seed.  A swapped basin is the fit's own minimum, and the intervals do not change with it."""
+    from pilotmodel.identify.closed_loop import line_profile
+
+    truth = {"K": 2.1010911406393857, "T1": 1.2103533708191927, "T2": 0.07349037891794422,
+             "T3": 0.24060477389693463, "tau": 0.31542685863527664}
+    rec, _ = tracking_recording(get_structure("paper").model(truth), remnant=0.1, seed=63397364)
+    res = fit_recordings(rec, FitSpec(structure="paper"))
+    v = res.values
+    assert res.noise["intervals"] == "profile likelihood of the line criterion"
+    assert res.ci95["T1"][0] > 4 * v["T2"] and res.ci95["T2"][1] < 0.5 * v["T1"], res.ci95
+    for k in res.names:
+        assert res.ci95[k][0] <= truth[k] <= res.ci95[k][1], (k, res.ci95[k], truth[k])
+    at = dict(res.noise["stage2_values"])
+    bounds = dict(FitSpec().for_structure("paper").bounds)
+    alone = line_profile([rec], [("ft",)], "paper", v, res.cov, weights_at=at, bounds=bounds)
+    swapped = line_profile([rec], [("ft",)], "paper", v, res.cov, weights_at=at, bounds=bounds,
+                           basins=[(dict(v, T1=v["T2"], T2=v["T1"]), res.noise["line_criterion"])])
+    for k in res.names:
+        assert swapped[k] == pytest.approx(alone[k], rel=1e-9), (k, swapped[k], alone[k])

@@ -657,6 +657,12 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
     paired = structure == "paper" and {"T1", "T2"} <= set(free)
     order = [(free.index("T1"), free.index("T2"))] if paired else []
     cf = np.asarray(cov, float)[np.ix_(idx, idx)]
+    if paired:
+        # the model is symmetric in its two lags: a basin found on the swapped pair is the fit's own
+        # minimum, and profiled from there with the order kept it stretched T1's interval down to T2
+        # and T2's up to T1 (closed-loop paper: T1 100 %, T2 99.5 % coverage; BENCHMARKS.md)
+        basins = [(dict(bv, T1=max(bv["T1"], bv["T2"]), T2=min(bv["T1"], bv["T2"])), bc)
+                  for bv, bc in basins]
     others = [np.array([bv[k] for k in free], dtype=float) for bv, _ in basins]
     p = profile_intervals(resid, x, lo, hi, cf, order=order, starts=others)
     lower, upper = p.lower.copy(), p.upper.copy()
