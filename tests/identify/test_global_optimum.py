@@ -22,6 +22,23 @@ loop) on which the fit used to end above the cost of a refinement started at the
   rad/s) lies behind a ridge from the best grid point and is no local minimum of the grid; the
   best point at each frequency within 3 noise variances now seeds a refinement too.
 
+On the structures benchmark's seed 2033 (200 closed-loop and 80 open-loop pilots per structure),
+five precision fits ended above that cost (pinned in ``SEED_2033``):
+
+- the best grid point's refinement followed the ridge where the lead-lag pair nearly cancels to
+  the 10 s bound of TI (closed loop, 50 % remnant: TL 3.1 s on TI 10 s, 0.43 % above; TL 9.9 s on
+  TI 10 s, 5.4e-4 above), or to a neighbouring basin along TI (TI 1.37 s against the truth
+  start's 0.35 s, 8.4e-4 above); the other TI basins were no local minima of the coarse grid:
+  the best point of each other TI value within 15 noise variances now seeds a refinement too;
+- open loop at 50 % remnant ended at tau 0 with omega_nm 4.9 rad/s, 1.1e-3 above: a better basin
+  (TI 7.3 s, TL on its bound) was seeded by those TI seeds, but the polish's four places went to
+  the coarse optima of two basins, each reached twice (parameters 2-9 % apart, delays 0.002 s):
+  coarse optima within 10 % (the delay within half a grid step) are now one basin;
+- closed loop at 30 % remnant ended at omega_nm 15.8 rad/s, 2.7e-4 above the basin at 11.4
+  rad/s (a lower frequency with a shorter delay): on the coarse grid that basin is a slope, on a
+  local grid of the resonance around the coarse optimum (omega_nm steps of 15 %, zeta_nm of 40 %)
+  it is a local minimum, which now seeds a refinement.
+
 The oracle is the benchmark's: a bounded refinement from the truth (output error, the same
 projected problem), the fit's cost at most that cost times (1 + 1e-6).
 """
@@ -101,4 +118,39 @@ def test_fit_reaches_the_truth_start_cost(name: str, remnant: float, seed: int,
     spec = FitSpec()
     res = fit(rec, spec, structure=name)
     ref = truth_start_cost(rec, name, values, spec)
+    assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)
+
+
+#: Seed 2033 of the structures benchmark (all five structures, ``--cases 200 --open 80``):
+#: (loop, remnant share, recording seed, true parameters) of precision cases closed 155, 142, 8, 59
+#: and open 71.
+SEED_2033 = [
+    ("closed", 0.5, 963769069,
+     {"K": 1.1504116184851456, "TL": 0.5917626339018125, "TI": 0.902617633428661,
+      "omega_nm": 7.721902265483684, "zeta_nm": 0.10240707459119527, "tau": 0.2229521337921827}),
+    ("closed", 0.3, 135307715,
+     {"K": 2.253025294050564, "TL": 0.3961576433817553, "TI": 2.2432752413142314,
+      "omega_nm": 12.876432071624837, "zeta_nm": 0.3172013858742452, "tau": 0.3387880310086936}),
+    ("closed", 0.5, 98686947,
+     {"K": 1.6488998678026463, "TL": 0.6098830758975271, "TI": 0.8343505523203668,
+      "omega_nm": 14.985092320760968, "zeta_nm": 0.18662646417045312, "tau": 0.30592102261898535}),
+    ("closed", 0.5, 398136228,
+     {"K": 1.4600304624916665, "TL": 0.6543495181645178, "TI": 0.7583976182912787,
+      "omega_nm": 9.259420243360204, "zeta_nm": 0.44296073070402076, "tau": 0.18682297069005502}),
+    ("open", 0.5, 1030198344,
+     {"K": 2.1142504661181043, "TL": 0.42423494926093946, "TI": 2.5348664866654342,
+      "omega_nm": 13.686291515797254, "zeta_nm": 0.4449469853126452, "tau": 0.308732068343818}),
+]
+
+
+@pytest.mark.parametrize(("loop", "remnant", "seed", "values"), SEED_2033,
+                         ids=["closed-155-TI-bound", "closed-142-omega", "closed-8-TI-basin",
+                              "closed-59-TL-TI-bound", "open-71-tau-0"])
+def test_precision_seed_2033_reaches_the_truth_start_cost(loop: str, remnant: float, seed: int,
+                                                          values: dict[str, float]) -> None:
+    pilot = get_structure("precision").model(values).to_pilot()
+    rec, _ = tracking_recording(pilot, remnant=remnant, seed=seed, open_loop=loop == "open")
+    spec = FitSpec()
+    res = fit(rec, spec, structure="precision")
+    ref = truth_start_cost(rec, "precision", values, spec)
     assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)

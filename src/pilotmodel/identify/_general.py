@@ -407,6 +407,24 @@ def _coarse(p: Prepared) -> Prepared:
                     offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name)
 
 
+def _lead_ok(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[str, float], m: int,
+             rss: NDArray[np.float64], coef: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The grid's costs, infinite where the cost is not finite or the eliminated lead TL lies
+    outside its bounds (when some candidate's lies inside)."""
+    rss = np.where(np.isfinite(rss), rss, np.inf)
+    if "TL" in bounds and "TL" not in fixed and m == 2 and name != "coeffs":
+        # the eliminated numerator must be a lead the bounds allow: in closed loop a negative
+        # "lead" with no delay mimics the inverse controlled element (u/e at the remnant's
+        # frequencies) and would take every seed
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tl = coef[..., 1] / coef[..., 0]
+        lo_tl, hi_tl = bounds["TL"]
+        ok = (tl >= lo_tl) & (tl <= hi_tl)
+        if np.any(ok & np.isfinite(rss)):
+            rss = np.where(ok, rss, np.inf)
+    return rss
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class _Seed:
     values: dict[str, float]
@@ -432,17 +450,7 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
     for i0 in range(0, pts.shape[0], GRID_CHUNK):
         sl = slice(i0, i0 + GRID_CHUNK)
         rss[sl], coef[sl] = _grid_cost_batch(recs, dens[sl], m)
-    rss = np.where(np.isfinite(rss), rss, np.inf)
-    if "TL" in bounds and "TL" not in fixed and m == 2 and name != "coeffs":
-        # the eliminated numerator must be a lead the bounds allow: in closed loop a negative
-        # "lead" with no delay mimics the inverse controlled element (u/e at the remnant's
-        # frequencies) and would take every seed
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tl = coef[..., 1] / coef[..., 0]
-        lo_tl, hi_tl = bounds["TL"]
-        ok = (tl >= lo_tl) & (tl <= hi_tl)
-        if np.any(ok & np.isfinite(rss)):
-            rss = np.where(ok, rss, np.inf)
+    rss = _lead_ok(name, bounds, fixed, m, rss, coef)
     # seeds: minima of the delay profile (best denominator per delay), then of the profile over
     # the first axis (best delay and other axes per value): distinct basins of both kinds
     picks: list[tuple[int, int]] = []
@@ -504,6 +512,29 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
             if (idx, k) not in picks:
                 picks.append((idx, k))
                 added += 1
+    if TI_SEEDS and "TI" in names and mesh[0].shape[names.index("TI")] > 1:
+        # the lead-lag pair (TL s + 1)/(TI s + 1) has a ridge where it nearly cancels (TL close to
+        # TI, both running to the 10 s bound) and, at a high remnant, separate basins along TI
+        # within a few noise variances; the best point's refinement follows the ridge to the
+        # bound, and the other basins need not be local minima of the coarse grid: the best point
+        # of each other TI value within a few noise variances seeds a refinement too
+        it_axis = names.index("TI")
+        by_t = np.moveaxis(cube, it_axis, 0).reshape(cube.shape[it_axis], -1)
+        prof_t = by_t.min(axis=1)
+        cut_t = top * (1.0 + TI_WITHIN / sum(p.n for p in preps))
+        have = {int(np.unravel_index(idx, mesh[0].shape)[it_axis]) for idx, _ in picks}
+        added = 0
+        for it in np.argsort(prof_t).tolist():
+            if added == TI_SEEDS or not prof_t[it] <= cut_t:
+                break
+            if it in have:
+                continue
+            sub = np.unravel_index(int(np.argmin(by_t[it])), np.moveaxis(cube, it_axis, 0).shape[1:])
+            full = (*sub[:it_axis], it, *sub[it_axis:])
+            idx = int(np.ravel_multi_index(full[:-1], mesh[0].shape))
+            picks.append((idx, int(full[-1])))
+            have.add(it)
+            added += 1
     seeds = []
     for idx, k in picks:
         gv = dict(zip(names, map(float, pts[idx]), strict=True))
@@ -511,6 +542,73 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         vals["tau"] = float(shifts[k] * dt)
         seeds.append(_Seed(values=vals, rss=float(rss[idx, k])))
     return seeds, int(pts.shape[0] * shifts.size)
+
+
+#: Precision's second, local grid around the best coarse-stage optimum: its resonance frequency
+#: times ZOOM_OMEGA ** (-4..4), its damping times ZOOM_ZETA ** (-2..2), every delay, its TI held.
+#: Its local minima within ZOOM_WITHIN noise variances of its best point that lie more than one
+#: step from every coarse-stage optimum seed a coarse refinement (at most ZOOM_SEEDS).
+ZOOM_SEEDS = 2
+ZOOM_OMEGA = 1.15
+ZOOM_ZETA = 1.4
+ZOOM_WITHIN = 8.0
+
+
+def _zoom(cpreps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[float, float]],
+          fixed: Mapping[str, float], taus: NDArray[np.float64], at: Mapping[str, float],
+          known: Sequence[Mapping[str, float]]) -> list[_Seed]:
+    """Seeds from the local grid around ``at`` (see :data:`ZOOM_SEEDS`), on the coarse samples.
+
+    At a high remnant the resonance has basins a few noise variances apart along the ridge
+    where a lower frequency trades against a shorter delay; the main grid (6 frequencies and 3
+    dampings per decade) sees them only as a slope, a grid of the resonance alone around the
+    optimum found shows them as local minima.
+    """
+    name = st.name
+    m = _n_num(name)
+
+    def ax(k: str, mult: NDArray[np.float64]) -> tuple[str, NDArray[np.float64]]:
+        if k in fixed:
+            return k, np.array([fixed[k]])
+        lo, hi = bounds[k]
+        return k, np.unique(np.clip(at[k] * mult, lo, hi))
+
+    axes = [("TI", np.array([at["TI"]])), ax("omega_nm", ZOOM_OMEGA ** np.arange(-4.0, 5.0)),
+            ax("zeta_nm", ZOOM_ZETA ** np.arange(-2.0, 3.0))]
+    dt = cpreps[0].dt
+    shifts = np.unique(np.clip(np.rint(taus / dt).astype(np.int64), 0, min(p.n for p in cpreps) - 2))
+    recs = [_rec(p, shifts) for p in cpreps]
+    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
+    pts = np.stack([x.ravel() for x in mesh], axis=-1)
+    names = [k for k, _ in axes]
+    rss, coef = _grid_cost_batch(recs, _dens(name, names, pts), m)
+    rss = _lead_ok(name, bounds, fixed, m, rss, coef)
+    if not np.isfinite(rss).any():
+        return []
+    cube = rss.reshape(*mesh[0].shape, shifts.size)
+    low = np.flatnonzero((cube == minimum_filter(cube, size=3, mode="constant", cval=np.inf)).ravel()
+                         & np.isfinite(rss.ravel()))
+    low = low[np.argsort(rss.ravel()[low])]
+    cut = float(rss.min()) * (1.0 + ZOOM_WITHIN / sum(p.n for p in cpreps))
+
+    def near(v: Mapping[str, float], tau: float) -> bool:
+        return any(abs(math.log(v["omega_nm"] / o["omega_nm"])) <= 1.01 * math.log(ZOOM_OMEGA)
+                   and abs(math.log(v["zeta_nm"] / o["zeta_nm"])) <= 1.01 * math.log(ZOOM_ZETA)
+                   and abs(tau - o["tau"]) <= 1.01 * dt for o in known)
+
+    out: list[_Seed] = []
+    for flat in low.tolist():
+        if len(out) == ZOOM_SEEDS or rss.ravel()[flat] > cut:
+            break
+        idx, k = divmod(flat, shifts.size)
+        gv = dict(zip(names, map(float, pts[idx]), strict=True))
+        tau = float(shifts[k] * dt)
+        if near(gv, tau):
+            continue
+        vals = _values(name, gv, coef[idx, k])
+        vals["tau"] = tau
+        out.append(_Seed(values=vals, rss=float(rss[idx, k])))
+    return out
 
 
 # -- the refinement (variable projection) ---------------------------------------------------
@@ -811,11 +909,22 @@ EXTRA_WITHIN = 60.0
 FLAT_SEEDS = 2
 FLAT_WITHIN = 3.0
 
+#: The best grid point of each other value of precision's lag TI seeds a refinement too when its
+#: cost is within TI_WITHIN noise variances of the best grid point's (at most TI_SEEDS, the
+#: cheapest first; TI values that already seed one are skipped).
+TI_SEEDS = 4
+TI_WITHIN = 15.0
+
 #: Coarse-stage optima within this many noise variances of the best are refined on every sample.
 POLISH_WITHIN = 8.0
 
 #: ... at most this many.
 POLISH_MAX = 4
+
+#: Coarse-stage optima whose parameters all agree within this relative tolerance (the delay within
+#: half the grid's step) are one basin, polished once: the coarse stage stops a few per cent short
+#: of its optimum.
+POLISH_SAME = 0.1
 
 #: Tolerances (scipy's ftol = xtol = gtol) of the coarse stage and of the refinement on every
 #: sample (from a start a few Gauss-Newton steps from its optimum).
@@ -873,15 +982,26 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
             stage.append(_refine(cprob, x0, lo, hi, tol=COARSE_TOL if coarse else 1e-10))
         except (ValueError, np.linalg.LinAlgError):
             continue
+    if coarse and stage and ZOOM_SEEDS and st.name == "precision" and {"omega_nm", "zeta_nm"} <= set(free):
+        # a local grid of the resonance around the best coarse optimum (see _zoom)
+        centre = cprob.values(min(stage, key=lambda c: c[1])[0])
+        for s in _zoom(cpreps, st, bounds, fixed, taus, centre, [cprob.values(c[0]) for c in stage]):
+            vals = dict(s.values)
+            vals.update(fixed)
+            try:
+                stage.append(_refine(cprob, _clip_start(vals, free, lo, hi), lo, hi, tol=COARSE_TOL))
+            except (ValueError, np.linalg.LinAlgError):
+                continue
     nfev0 = sum(c[3] for c in stage)
     if coarse and stage:
         top = min(c[1] for c in stage)
         n_c = sum(p.n for p in cpreps)
         near: list[tuple[NDArray[np.float64], float, bool, int, str]] = []
+        same_atol = np.array([GRID_STEP / 2 if k == "tau" else 1e-3 for k in free])
         for c in sorted(stage, key=lambda c: c[1]):
             if c[1] > top + POLISH_WITHIN * top / max(n_c, 1) or len(near) == POLISH_MAX:
                 break
-            if not any(np.allclose(c[0], o[0], rtol=2e-2, atol=1e-4) for o in near):  # a basin once
+            if not any(np.allclose(c[0], o[0], rtol=POLISH_SAME, atol=same_atol) for o in near):  # once
                 near.append(c)
         polished = []
         for c in near:
