@@ -10,18 +10,20 @@ themselves, FFT correlations with the output and the modes.  The delay makes the
 multimodal in tau; the grid sees every basin.  The denominators are evaluated as a stack
 (:func:`_grid_cost_batch`), on every q-th sample where the recording is finely sampled
 (:data:`GRID_STEP`). Step 2: the best grid points of the distinct delay and frequency basins,
-the best few local minima of the whole grid (:data:`EXTRA_SEEDS`) and, where the cost is flat
+the best few local minima of the whole grid (:data:`EXTRA_SEEDS`), where the cost is flat
 along the resonance frequency, the best point of a few other frequencies (:data:`FLAT_SEEDS`),
-seed a bounded refinement
-of the structure's parameters with the nuisance terms projected out at every evaluation
-(variable projection), the model output ``sum_i c_i s^i/D e^(-tau s) [v]`` from the exact
-delayed regressors of the denominator (:mod:`._basis`: the project's discretization, the
-fractional delay read by a partial step, as :func:`pilotmodel.simulation.simulate_tf` does); the
-numerator's columns of the Jacobian are closed-form, the denominator's and the delay's
-differences (Kaufman's projected form during the steps). The seeds are refined first on the
-coarse samples, then the best basins on every sample; the best is refined again on central
-differences when a bounded Gauss-Newton step on them still predicts a gain (a flat valley along
-a bound, :data:`FINAL_GAIN`). Step 3: covariance from the projected Jacobian (central
+for ``precision`` the best point of each other TI value within a few noise variances
+(:data:`TI_SEEDS`) and the local minima of a second grid of the resonance around the best coarse
+optimum (:data:`ZOOM_SEEDS`), seed a bounded refinement of the structure's parameters with the
+nuisance terms projected out at every evaluation (variable projection), the model output
+``sum_i c_i s^i/D e^(-tau s) [v]`` from the exact delayed regressors of the denominator
+(:mod:`._basis`: the project's discretization, the fractional delay read by a partial step, as
+:func:`pilotmodel.simulation.simulate_tf` does); the numerator's columns of the Jacobian are
+closed-form, the denominator's and the delay's differences (Kaufman's projected form during the
+steps). The seeds are refined first on the coarse samples, then the best basins (each once,
+:data:`POLISH_SAME`) on every sample; the best is refined again on central differences when a
+bounded Gauss-Newton step on them still predicts a gain (a flat valley along a bound,
+:data:`FINAL_GAIN`). Step 3: covariance from the projected Jacobian (central
 differences), sandwich form under an AR model of the residuals.
 """
 
