@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ..signals import Recording
 from ._general import GeneralFit, wald
 from ._prep import Prepared
-from ._profile import NO_PROFILE_NOTE, output_error_line_intervals
+from ._profile import NO_PROFILE_NOTE, line_likelihood_intervals, output_error_line_intervals
 from .metrics import fit_metrics
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
@@ -42,12 +42,24 @@ def _identifiability(st_name: str, values: Mapping[str, float], std: Mapping[str
         v = values[k]
         span = (hi - lo) if math.isfinite(hi - lo) else abs(v) + 1.0
         tol = max(1e-4 * span, 1e-9)
+        # bounds that span decades (A2: 1e-6 to 1e6) are judged in the log: 1e-4 of the span in
+        # the value is 100, and A2 = 51 is not on its bound 1e-6
+        logs = lo > 0 and math.isfinite(hi) and hi / lo > 1e4
         for side, b in (("lower", lo), ("upper", hi)):
-            if math.isfinite(b) and abs(v - b) <= tol:
+            near = (v > 0 and abs(math.log(v / b)) <= 1e-4 * math.log(hi / lo)) if logs else abs(v - b) <= tol
+            if math.isfinite(b) and near:
                 out.append(f"{k} = {v:.4g} is on its {side} bound ({b:.4g}): the best fit may lie "
                            "outside; widen the bounds or fix it")
         a, b2 = ci95[k]
-        if b2 - a > 2 * abs(v) and v != 0:
+        if math.isinf(a) or math.isinf(b2):
+            side = ("below and above" if math.isinf(a) and math.isinf(b2)
+                    else "below" if math.isinf(a) else "above")
+            out.append(f"the 95 % interval of {k} is unbounded {side} [{a:.4g}, {b2:.4g}]: these data do not "
+                       f"bound {k}")
+        elif math.isfinite(hi) and b2 >= hi and abs(v - hi) > tol:
+            out.append(f"the 95 % interval of {k} [{a:.4g}, {b2:.4g}] reaches its upper bound ({hi:.4g}): "
+                       f"these data do not bound {k} from above")
+        elif b2 - a > 2 * abs(v) and v != 0:
             out.append(f"the 95 % interval of {k} [{a:.4g}, {b2:.4g}] is wider than the estimate "
                        f"{v:.4g}: {k} is poorly determined by these data")
     if "TL" in values and "TI" in values and abs(values["TL"] - values["TI"]) <= 0.05 * values["TI"]:
@@ -104,29 +116,43 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
     from ..model import PARAMETERS, get_structure
 
     out = dict(ci95)
-    if spec.noise not in ("sandwich", "white") or not free or any(
-            NO_PROFILE_NOTE in r.provenance.notes for r in recs):
-        return out
-    st = get_structure(structure)
-    names = list(st.names)
-    idx = [names.index(k) for k in free]
 
     def bound(k: str) -> tuple[float, float]:
         if bounds is not None and k in bounds:
             return bounds[k]
         return (-math.inf, math.inf) if k in GAIN_PARAMS else PARAMETERS[k].bounds
 
-    order = [("T1", "T2")] if structure == "paper" else []
     # on data of unit size (the gains scaled with them), so that no input or output scale overflows
     # and the intervals do not depend on the recordings' units
     su = max((float(np.max(np.abs(r.u))) for r in recs), default=0.0)
     sy = max((float(np.max(np.abs(r.y))) for r in recs), default=0.0)
-    if not (0.0 < su < math.inf and 0.0 < sy < math.inf):
-        return out
-    g = np.array([su / sy if k in GAIN_PARAMS else 1.0 for k in free])
+    unit = 0.0 < su < math.inf and 0.0 < sy < math.inf
+    gi = {k: (su / sy if unit and k in GAIN_PARAMS else 1.0) for k in free}
+    if spec.noise not in ("sandwich", "white") or not free or not unit or any(
+            NO_PROFILE_NOTE in r.provenance.notes for r in recs):
+        return _honest_ends(out, free, bound, gi, clip=False)
+    st = get_structure(structure)
+    names = list(st.names)
+    idx = [names.index(k) for k in free]
+
+    order = [("T1", "T2")] if structure == "paper" else []
+    g = np.array([gi[k] for k in free])
     vals = {k: float(v) * (su / sy if k in GAIN_PARAMS else 1.0) for k, v in values.items()}
     lo = np.array([bound(k)[0] for k in free], dtype=float) * g
     hi = np.array([bound(k)[1] for k in free], dtype=float) * g
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            li = line_likelihood_intervals(
+                [np.asarray(r.u, float) / su for r in recs], [np.asarray(r.y, float) / sy for r in recs],
+                [r.dt for r in recs], structure, vals, list(free), lo, hi, order=order)
+    except (FloatingPointError, ValueError, np.linalg.LinAlgError):
+        li = None
+    if li is not None:
+        # the likelihood-ratio region of the weighted line criterion, holding the estimate
+        for k in free:
+            a, b = li.lower[k] / gi[k], li.upper[k] / gi[k]
+            out[k] = (min(a, float(values[k])), max(b, float(values[k])))
+        return _honest_ends(out, free, bound, gi)
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             prof = output_error_line_intervals(
@@ -134,11 +160,35 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
                 [r.dt for r in recs], st.freqresp, vals, list(free),
                 (np.asarray(cov, float)[np.ix_(idx, idx)] * g[:, None]) * g[None, :], lo, hi, order=order)
     except (FloatingPointError, ValueError, np.linalg.LinAlgError):
-        return out          # the Wald interval stands
+        return _honest_ends(out, free, bound, gi, clip=False)     # the Wald interval stands
     if prof is not None:
-        gi = dict(zip(free, g, strict=True))
         out.update({k: (min(a / gi[k], out[k][0]), max(b / gi[k], out[k][1])) for k, (a, b) in prof.items()
                     if math.isfinite(a) or math.isfinite(b)})
+    return _honest_ends(out, free, bound, gi)
+
+
+#: An interval end past this size (and finite) is an overflow of the log-scale interval, not a
+#: measurement: it is reported as the parameter's bound on that side (infinite if it has none).
+_ABSURD = 1e100
+
+
+def _honest_ends(ci95: dict[str, tuple[float, float]], free: Sequence[str],
+                 bound: Callable[[str], tuple[float, float]], unit: Mapping[str, float], clip: bool = True
+                 ) -> dict[str, tuple[float, float]]:
+    """``ci95`` with an end past 1e100 in size on data of unit size (``unit``: each parameter's
+    factor to those units) or not finite (the log-scale interval of an estimate near 0,
+    ``v exp(z s / v)``, overflows) reported as the parameter's bound on its side, infinite where
+    there is none: the data do not bound the parameter there, and the fit's warning says so
+    (:func:`_identifiability`); ``clip``: every end within the bounds too."""
+    out = dict(ci95)
+    for k in free:
+        a, b = out[k]
+        blo, bhi = bound(k)
+        if not math.isfinite(a) or abs(a * unit[k]) > _ABSURD or (clip and a < blo):
+            a = blo
+        if not math.isfinite(b) or abs(b * unit[k]) > _ABSURD or (clip and b > bhi):
+            b = bhi
+        out[k] = (float(a), float(b))
     return out
 
 

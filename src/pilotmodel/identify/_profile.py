@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["NO_PROFILE_NOTE", "ProfileIntervals", "line_bins", "output_error_line_intervals",
+__all__ = ["NO_PROFILE_NOTE", "LineIntervals", "ProfileIntervals", "line_bins", "line_likelihood_intervals",
+           "line_remnant", "output_error_line_intervals",
            "profile_intervals", "profile_threshold"]
 
 Residuals = Callable[[NDArray[np.float64]], NDArray[np.float64]]
@@ -120,9 +121,12 @@ def _refit(resid: Residuals, x: NDArray[np.float64], i: int, t: float, start: ND
 def _one_side(resid: Residuals, x: NDArray[np.float64], c0: float, cov: NDArray[np.float64], i: int,
               d: int, thr: float, lo: NDArray[np.float64], hi: NDArray[np.float64],
               order: Sequence[tuple[int, int]], max_nfev: int, tol: float, max_steps: int,
-              starts: Sequence[NDArray[np.float64]] = ()) -> tuple[float, bool, int, float]:
+              starts: Sequence[NDArray[np.float64]] = (), open_ends: bool = False
+              ) -> tuple[float, bool, int, float]:
     """The first point outward from ``x[i]`` in direction ``d`` where the profile rises by ``thr``:
-    (the point, whether the bound was reached first, refits, lowest criterion)."""
+    (the point, whether the bound was reached first, refits, lowest criterion).  ``open_ends``: a
+    side whose profile stays below the threshold for all ``max_steps`` steps outward is open (its
+    bound, infinite or not, and reached), not the last point inside."""
     se = math.sqrt(max(cov[i, i], 0.0))
     bound = hi[i] if d > 0 else lo[i]
     xi = float(x[i])
@@ -169,7 +173,13 @@ def _one_side(resid: Residuals, x: NDArray[np.float64], c0: float, cov: NDArray[
     b_t: float | None = None          # outside
     b_r = 0.0
     t = xi + d * 1.96 * scale * math.sqrt(thr / 3.841458820694124)
-    for _ in range(max_steps):
+    # an open side is called only after the march has gone far: on a plateau just below the
+    # threshold the extrapolation steps are short (x1.2), so open ends add steps that at least
+    # double the distance
+    floor = 1.2
+    for step in range(max_steps + (8 if open_ends else 0)):
+        if open_ends and step >= max_steps // 2:
+            floor = 2.0
         if d * (t - bound) >= 0:
             t = float(bound)
         c, sol = _point(t)
@@ -190,8 +200,10 @@ def _one_side(resid: Residuals, x: NDArray[np.float64], c0: float, cov: NDArray[
         # the signed root is nearly linear in t: extrapolate to the threshold, at most 4x the step
         span = t - xi
         grow = (q / r) if r > 1e-12 else 4.0
-        t = xi + span * min(max(grow * 1.05, 1.2), 4.0)
+        t = xi + span * min(max(grow * 1.05, floor), 4.0)
     else:
+        if open_ends:
+            return float(bound), True, refits, lowest
         return float(a_t), False, refits, lowest
     # refine the crossing between a (inside) and b (outside): regula falsi on the signed root
     assert b_t is not None
@@ -220,7 +232,8 @@ def profile_intervals(resid: Residuals, x: NDArray[np.float64], lo: NDArray[np.f
                       dof: int | None = None, ratio: NDArray[np.float64] | None = None,
                       order: Sequence[tuple[int, int]] = (), max_nfev: int = 60, tol: float = 0.02,
                       max_steps: int = 10, c_min: float | None = None,
-                      starts: Sequence[NDArray[np.float64]] = ()) -> ProfileIntervals:
+                      starts: Sequence[NDArray[np.float64]] = (), open_ends: bool = False
+                      ) -> ProfileIntervals:
     """Profile-likelihood intervals of the parameters of ``sum resid(x)^2`` at its minimum ``x``.
 
     Parameters
@@ -255,6 +268,10 @@ def profile_intervals(resid: Residuals, x: NDArray[np.float64], lo: NDArray[np.f
     starts : sequence of ndarray, optional
         Further starts for the refits of the others (other local minima): each refit starts from
         the lowest of them and of the nearest point's solution and the fit (one evaluation each).
+    open_ends : bool, optional
+        A side whose profile stays below the threshold over all ``max_steps`` steps outward is
+        reported open: its bound (infinite for an unbounded parameter) with ``at_lower`` /
+        ``at_upper`` set; default False: the last point inside, not flagged.
 
     Returns
     -------
@@ -302,7 +319,7 @@ def profile_intervals(resid: Residuals, x: NDArray[np.float64], lo: NDArray[np.f
         thrs[i] = ti
         for d in (-1, 1):
             t, hit, n, low = _one_side(resid, x, c0, cov, i, d, ti, lo, hi, order, max_nfev, tol, max_steps,
-                                       [np.asarray(z, dtype=float) for z in starts])
+                                       [np.asarray(z, dtype=float) for z in starts], open_ends)
             refits += n
             lowest = min(lowest, low)
             if d < 0:
@@ -442,3 +459,339 @@ def output_error_line_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[
     pairs = [(free.index(a), free.index(b)) for a, b in order if a in free and b in free]
     p = profile_intervals(resid, x, lo, hi, H, level=level, ratio=v_s / h_ii, order=pairs)
     return {k: (float(p.lower[j]), float(p.upper[j])) for j, k in enumerate(free)}
+
+
+def line_remnant(Y: NDArray[np.complex128], bins: NDArray[np.int64], neighbours: int = 4
+                 ) -> tuple[NDArray[np.float64], int]:
+    """The remnant's variance at each line from the bins next to it, and its degrees of freedom.
+
+    In open loop the input has no power between its lines, so the output's DFT there is the
+    remnant alone: the variance at line ``k`` is the mean of ``|Y_j|^2`` over the ``2 x
+    neighbours`` nearest bins without a line (the mean and the Nyquist bin left out), an average
+    of ``nu = 2 x (bins used)`` real squares, scaled by ``nu/(nu - 2)`` so that its inverse is an
+    unbiased weight (as :func:`pilotmodel.identify.frf.measure_frf` does).
+
+    Parameters
+    ----------
+    Y : ndarray of complex
+        The output's DFT (every bin of ``rfft``).
+    bins : ndarray of int
+        The input's lines.
+    neighbours : int
+        Bins on each side.
+
+    Returns
+    -------
+    var : ndarray
+        ``E|N_k|^2`` at each line (the DFT's scale).
+    nu : int
+        The fewest real degrees of freedom of a line's estimate.
+
+    Examples
+    --------
+    White noise of unit variance has ``E|N_k|^2 = n`` in ``rfft``'s scale:
+
+    >>> y = np.random.default_rng(1).standard_normal(8192)
+    >>> var, nu = line_remnant(np.fft.rfft(y), np.array([100, 900, 2000]), neighbours=200)
+    >>> nu, bool(np.all(np.abs(var / 8192 - 1) < 0.15))
+    (800, True)
+    """
+    Y = np.asarray(Y, dtype=complex)
+    m = Y.size
+    excited = np.zeros(m, dtype=bool)
+    excited[np.asarray(bins, dtype=int)] = True
+    excited[0] = excited[m - 1] = True
+    P = np.abs(Y) ** 2
+    var = np.empty(len(bins))
+    nu_min = 1 << 30
+    for i, k in enumerate(bins):
+        nb: list[int] = []
+        step = 1
+        while len(nb) < 2 * neighbours and step < m:
+            for j in (int(k) - step, int(k) + step):
+                if 0 < j < m and not excited[j]:
+                    nb.append(j)
+            step += 1
+        nu = 2 * len(nb)
+        var[i] = float(np.mean(P[nb])) * (nu / (nu - 2.0)) if nu > 2 else math.inf
+        nu_min = min(nu_min, nu)
+    return var, int(nu_min)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LineIntervals:
+    """Likelihood-ratio intervals of the weighted criterion at an input's lines.
+
+    Attributes
+    ----------
+    lower, upper : dict of str to float
+        Each free parameter's interval (its bound where the criterion stays within the threshold
+        up to it; infinite for an unbounded parameter).
+    at_lower, at_upper : dict of str to bool
+        The interval is open on that side (the bound reached).
+    threshold : float
+        The criterion's rise that bounds the region.
+    minima : int
+        Local minima of the criterion within the threshold of the lowest (the region's pieces).
+    refits : int
+        Refinements run.
+    """
+
+    lower: dict[str, float]
+    upper: dict[str, float]
+    at_lower: dict[str, bool]
+    at_upper: dict[str, bool]
+    threshold: float
+    minima: int
+    refits: int
+
+
+def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[NDArray[np.float64]],
+                              dts: Sequence[float], structure: str, values: dict[str, float],
+                              free: Sequence[str], lo: NDArray[np.float64], hi: NDArray[np.float64],
+                              *, level: float = 0.95, order: Sequence[tuple[str, str]] = (),
+                              neighbours: int = 4, n_seeds: int = 12, keep: int = 3
+                              ) -> LineIntervals | None:
+    """Likelihood-ratio confidence intervals of a pilot fitted to multisine inputs (open loop).
+
+    On records whose inputs are multisines on whole periods only the output's DFT at the input's
+    lines depends on the model: ``Y_k = H(j w_k) E_k + N_k``.  Each line is weighted by the
+    remnant's variance there, read off the neighbouring bins (:func:`line_remnant`), so the
+    criterion ``c = sum_k 2 |Y_k - H E_k|^2 / var_k`` has a known scale and ``c(theta) - min c`` is
+    ``-2 ln`` of the likelihood ratio.  The confidence region is where it stays below the
+    threshold ``(nu - 2)/nu F(1, nu)`` at ``level`` (``nu`` the variances' degrees of freedom: a
+    line's estimated variance makes the ratio heavier-tailed than chi-square(1); 3.93 for
+    ``nu = 16``, 3.84 for a known variance).  The region can come in pieces: the criterion's local
+    minima are sought from ``values`` (the time-domain estimate) and from the best local minima
+    of a grid of denominators x delays (the numerator linear), and every minimum within the
+    threshold of the lowest adds its profile intervals (the hull).  A side along which the
+    criterion never rises to the threshold is open: the parameter's bound, infinite when it has
+    none.  Every interval holds ``values`` too.
+
+    Parameters
+    ----------
+    us, ys : sequence of ndarray
+        Each record's input and output (of unit size: the caller scales them).
+    dts : sequence of float
+        Their sampling intervals (s).
+    structure : str
+        The structure fitted.
+    values : dict of str to float
+        The estimate (every parameter, the data's units).
+    free : sequence of str
+        The free parameters (the order of ``lo``, ``hi``).
+    lo, hi : ndarray
+        Their bounds.
+    level : float
+        Confidence level.
+    order : sequence of (str, str)
+        Pairs of free parameters ``(a, b)`` with ``a >= b`` by convention (the paper's two lags).
+    neighbours : int
+        Bins on each side of a line for its remnant variance.
+    n_seeds, keep : int
+        The grid's local minima tried (a few evaluations each) and how many of the best of them
+        are refined to convergence.
+
+    Returns
+    -------
+    LineIntervals or None
+        None when an input is not a line spectrum, a variance cannot be read, or the criterion
+        is not finite at ``values``.
+
+    Examples
+    --------
+    A gain and delay from a three-line input, the others known, the remnant white: the intervals
+    hold the truth, the gain's about 1.96 standard errors on each side.
+
+    >>> from pilotmodel.model import get_structure
+    >>> n, dt = 4096, 0.01
+    >>> w = 2 * np.pi * np.arange(n // 2 + 1) / (n * dt)
+    >>> U = np.zeros(w.size, complex); U[[7, 30, 110]] = n / 2
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
+    >>> u = np.fft.irfft(U, n)
+    >>> y = np.fft.irfft(m.freqresp(w) * U, n) + 0.05 * np.random.default_rng(0).standard_normal(n)
+    >>> truth = {"K": 2.0, "omega_nm": 12.0, "zeta_nm": 0.3, "tau": 0.2}
+    >>> ci = line_likelihood_intervals([u], [y], [dt], "gain-nm", truth, ["K", "tau"],
+    ...                                np.array([-10.0, 0.0]), np.array([10.0, 1.0]))
+    >>> lo, hi = ci.lower["K"], ci.upper["K"]
+    >>> bool(lo < 2.0 < hi), bool(0.001 < hi - lo < 0.02), ci.minima
+    (True, True, 1)
+    """
+    from scipy.optimize import least_squares
+    from scipy.stats import f as f_dist
+
+    from ..model import get_structure
+
+    st = get_structure(structure)
+    free = list(free)
+    if not free:
+        return None
+    data: list[tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.complex128]]] = []
+    nu = 1 << 30
+    for u, y, dt in zip(us, ys, dts, strict=True):
+        u = np.asarray(u, dtype=float)
+        bins = line_bins(u)
+        if bins is None:
+            return None
+        n = u.size
+        E = np.fft.rfft(u - np.mean(u))
+        Y = np.fft.rfft(np.asarray(y, dtype=float) - np.mean(y))
+        var, nu_r = line_remnant(Y, bins, neighbours)
+        if not (np.all(np.isfinite(var)) and np.all(var > 0)):
+            return None
+        nu = min(nu, nu_r)
+        wt = np.sqrt(2.0 / var)
+        data.append((np.asarray(2.0 * np.pi * bins / (n * dt), dtype=np.float64),
+                     np.asarray(E[bins] * wt, dtype=np.complex128),
+                     np.asarray(Y[bins] * wt, dtype=np.complex128)))
+    x0 = np.array([values[k] for k in free], dtype=float)
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+
+    def resid(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        v = dict(values, **dict(zip(free, map(float, z), strict=True)))
+        parts = []
+        for w, E, Y in data:
+            r = Y - st.freqresp(v, w) * E
+            parts += [r.real, r.imag]
+        return np.concatenate(parts)
+
+    def crit(z: NDArray[np.float64]) -> float:
+        try:
+            r = resid(z)
+        except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
+            return math.inf
+        return float(r @ r) if np.all(np.isfinite(r)) else math.inf
+
+    if not math.isfinite(crit(x0)):
+        return None
+    thr = float(f_dist.ppf(level, 1, nu) * (nu - 2.0) / nu) if nu > 2 else profile_threshold(level)
+    refits = 0
+
+    def refine(z0: NDArray[np.float64], nfev: int | None) -> tuple[NDArray[np.float64], float,
+                                                                   NDArray[np.float64]] | None:
+        nonlocal refits
+        z0 = np.clip(np.where(np.isfinite(z0), z0, x0), lo, hi)
+        refits += 1
+        try:
+            sol = least_squares(resid, z0, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=nfev,
+                                ftol=1e-8, xtol=1e-8, gtol=1e-8)
+        except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
+            return None
+        if not np.all(np.isfinite(sol.fun)):
+            return None
+        return np.asarray(sol.x, dtype=float), float(sol.fun @ sol.fun), np.asarray(sol.jac, dtype=float)
+
+    found = [refine(x0, 200)]
+    if n_seeds > 0:
+        bnd = {k: (float(lo[free.index(k)]), float(hi[free.index(k)])) if k in free
+               else (values[k], values[k]) for k in st.names}
+        fixed = {k: float(values[k]) for k in st.names if k not in free}
+        try:
+            seeds = _grid_seeds(structure, np.concatenate([d[0] for d in data]),
+                                np.concatenate([d[1] for d in data]), np.concatenate([d[2] for d in data]),
+                                bnd, fixed, n_seeds)
+        except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError, KeyError):
+            seeds = []
+        short = [refine(np.array([sd[k] for k in free], dtype=float), 8) for sd in seeds]
+        best = sorted((s for s in short if s is not None), key=lambda s: s[1])[:keep]
+        found += [refine(s[0], 200) for s in best]
+    minima = [m for m in found if m is not None and math.isfinite(m[1])]
+    if not minima:
+        return None
+    minima.sort(key=lambda m: m[1])
+    c_star = minima[0][1]
+    pairs = [(free.index(a), free.index(b)) for a, b in order if a in free and b in free]
+    lower, upper = x0.copy(), x0.copy()
+    at_lo = np.zeros(x0.size, dtype=bool)
+    at_hi = np.zeros(x0.size, dtype=bool)
+    seen: list[NDArray[np.float64]] = []
+    for xm, cm, J in minima:
+        if cm - c_star > thr or any(np.all(np.abs(xm - z) <= 1e-3 * np.maximum(np.abs(z), 1e-3))
+                                    for z in seen):
+            continue
+        seen.append(xm)
+        d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-300))
+        cov = np.linalg.pinv((J / d).T @ (J / d), rcond=1e-13) / np.outer(d, d)
+        others = [m[0] for m in minima if m[0] is not xm]
+        p = profile_intervals(resid, xm, lo, hi, cov, order=pairs, c_min=c_star, starts=others,
+                              ratio=np.full(x0.size, thr / profile_threshold(level)), open_ends=True)
+        refits += p.refits
+        lower = np.minimum(lower, p.lower)
+        upper = np.maximum(upper, p.upper)
+        at_lo |= p.at_lower & (p.lower <= lower)
+        at_hi |= p.at_upper & (p.upper >= upper)
+    return LineIntervals(lower={k: float(lower[j]) for j, k in enumerate(free)},
+                         upper={k: float(upper[j]) for j, k in enumerate(free)},
+                         at_lower={k: bool(at_lo[j]) for j, k in enumerate(free)},
+                         at_upper={k: bool(at_hi[j]) for j, k in enumerate(free)},
+                         threshold=thr, minima=len(seen), refits=refits)
+
+
+def _grid_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128], Y: NDArray[np.complex128],
+                bounds: dict[str, tuple[float, float]], fixed: dict[str, float], n_seeds: int,
+                per_decade: int = 12, tau_step: float = 0.01) -> list[dict[str, float]]:
+    """Starts for the line criterion ``sum_k |Y_k - H E_k|^2`` (``E``, ``Y`` weighted): a grid of
+    denominators (the structure's grid axes; ``paper`` its two lags) x delays, the numerator by
+    linear least squares, and the ``n_seeds`` best local minima of that lattice (as the
+    closed-loop line fit seeds its own criterion)."""
+    from ..model import get_structure
+    from ._general import _axes, _den, _n_num, _values
+
+    st = get_structure(structure)
+    s = 1j * w
+    if structure == "paper":
+        axes = [(k, np.array([fixed[k]]) if k in fixed else np.geomspace(max(bounds[k][0], 1e-3),
+                                                                         min(bounds[k][1], 20.0), 13))
+                for k in ("T1", "T2")]
+        m = 2
+    else:
+        axes = _axes(structure, bounds, fixed, per_decade)
+        m = _n_num(structure)
+    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
+    grid = [dict(zip([k for k, _ in axes], map(float, row), strict=True))
+            for row in np.stack([x.ravel() for x in mesh], axis=-1)]
+    dens = ([np.polymul([g["T1"], 1.0], [g["T2"], 1.0]) for g in grid] if structure == "paper"
+            else [_den(structure, g) for g in grid])
+    tlo, thi = bounds["tau"]
+    taus = (np.array([fixed["tau"]]) if "tau" in fixed
+            else np.arange(max(tlo, 0.0), min(thi, 1.0) + 1e-9, tau_step))
+    D = np.stack([np.polyval(d, s) for d in dens])                                  # (G, K)
+    basis = (s[None, :, None] ** np.arange(m)[None, None, :]) / D[:, :, None]      # (G, K, m)
+    ph = np.exp(-np.outer(taus, s))                                                # (T, K)
+    b = np.concatenate([Y.real, Y.imag])
+    cost = np.empty((len(dens), taus.size))
+    coef = np.empty((len(dens), taus.size, m))
+    step = max(1, int(2e6 // (taus.size * w.size * m)))
+    for g0 in range(0, len(dens), step):
+        A = basis[g0:g0 + step, None] * (ph * E)[None, :, :, None]                  # (g, T, K, m)
+        Ar = np.concatenate([A.real, A.imag], axis=2)
+        G = np.einsum("gtki,gtkj->gtij", Ar, Ar)
+        rhs = np.einsum("gtki,k->gti", Ar, b)
+        dg = np.sqrt(np.maximum(np.einsum("gtii->gti", G), 1e-300))
+        Gn = G / dg[..., :, None] / dg[..., None, :] + 1e-12 * np.eye(m)
+        c = np.linalg.solve(Gn, (rhs / dg)[..., None])[..., 0] / dg
+        coef[g0:g0 + step] = c
+        cost[g0:g0 + step] = float(b @ b) - np.einsum("gti,gti->gt", rhs, c)
+    lat = cost.reshape(*[a.size for _, a in axes], taus.size)
+    loc = np.ones(lat.shape, dtype=bool)
+    for ax in range(lat.ndim):
+        pad = np.pad(lat, [(1, 1) if i == ax else (0, 0) for i in range(lat.ndim)], constant_values=np.inf)
+        sl = [slice(None)] * lat.ndim
+        sl[ax] = slice(0, -2)
+        loc &= lat <= pad[tuple(sl)]
+        sl[ax] = slice(2, None)
+        loc &= lat <= pad[tuple(sl)]
+    flat = np.flatnonzero(loc.ravel())
+    out = []
+    for f in flat[np.argsort(lat.ravel()[flat])][:n_seeds]:
+        gi, ti = divmod(int(f), taus.size)
+        c = coef[gi, ti]
+        if structure == "paper":
+            v = {"K": float(c[0]), **grid[gi], "T3": float(c[1] / c[0]) if c[0] else 1.0}
+        else:
+            v = _values(structure, grid[gi], np.asarray(c))
+        v["tau"] = float(taus[ti])
+        v.update(fixed)
+        out.append({k: float(v[k]) for k in st.names})
+    return out
