@@ -31,7 +31,13 @@ factorizes into the prediction errors of ``y`` given the past, whatever ``P`` is
   0.1-0.2 (the refits' spread about the estimate is skewed by the T1 = T2 boundary, so its
   mirror image misses), and moved T1's median the wrong way (the re-flown loops' bias at the
   estimate is not the estimator's bias at the truth along the lag ridges); the bias-corrected
-  (BC) percentile interval covered T1 in 87 % at 0.1 and T2 in 75 % at 0.2.
+  (BC) percentile interval covered T1 in 87 % at 0.1 and T2 in 75 % at 0.2;
+* **the search** is global in both: the fit refines the coarse grid's best points, then checks a
+  finer grid at its own AR model for a better basin (:func:`_global_check`); every refit is
+  checked against the point that generated its record, whose criterion bounds the refit's
+  optimum, and refitted from it when it ended above (:func:`refit_replicate`).  Without them the
+  fit stopped in a worse basin on 5 of 80 trials at remnant 0.2, and 1.5 % of the refits there
+  (0.5 % at 0.1), in the tails of the delay.
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ import math
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,8 +57,8 @@ from ..errors import ConvergenceError, DataError
 from ..progress import Progress
 from ._kernel import delayed_lag_at, lag_response, separated, split_delay
 
-__all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "paper_response",
-           "percentile_interval", "reflown_loop", "wald_covariance"]
+__all__ = ["LoopLike", "PaperML", "bootstrap_intervals", "fit_paper_ml", "generating_cost", "paper_response",
+           "percentile_interval", "refit_replicate", "reflown_loop", "wald_covariance"]
 
 NAMES = ("K", "T1", "T2", "T3", "tau")
 
@@ -284,20 +290,29 @@ def fit_paper_ml(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt
                 grid.append((float(c), np.r_[math.log(T1), math.log(T2), tau, a0]))
         grid.sort(key=lambda g: g[0])
         starts += [g[1] for g in grid[:2 if quick or start is not None else 3]]
-    best = None
-    for x0 in starts:
+    def refine(x0: NDArray[np.float64]) -> Any:
         x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
         if quick:       # a refit from a nearby start (the bootstrap): MINPACK's LM, no bounds
             sol = least_squares(lambda x: prob.residual(np.minimum(np.maximum(x, lo), hi)), x0, method="lm",
                                 x_scale=np.r_[0.5, 0.5, 0.05, np.full(ar_order, 0.1)],
                                 diff_step=1e-6, xtol=1e-6, ftol=1e-8, max_nfev=60)
             sol.x = np.clip(sol.x, lo, hi)
-        else:
-            sol = least_squares(prob.residual, x0, bounds=(lo, hi),
-                                x_scale=np.r_[0.5, 0.5, 0.05, np.full(ar_order, 0.1)],
-                                diff_step=1e-6, xtol=1e-8, ftol=1e-10, max_nfev=200)
+            return sol
+        return least_squares(prob.residual, x0, bounds=(lo, hi),
+                             x_scale=np.r_[0.5, 0.5, 0.05, np.full(ar_order, 0.1)],
+                             diff_step=1e-6, xtol=1e-8, ftol=1e-10, max_nfev=200)
+
+    best: Any = None
+    for x0 in starts:
+        sol = refine(x0)
         if best is None or sol.cost < best.cost:
             best = sol
+    if best is not None and start is None and not quick and np.all(np.isfinite(best.x)):
+        x1 = _global_check(data, dt, prob.split(best.x)[3], 2.0 * float(best.cost), tmax)
+        if x1 is not None:
+            sol = refine(x1)
+            if sol.cost < best.cost:
+                best = sol
     if best is None or not np.all(np.isfinite(best.x)):
         raise ConvergenceError("the closed-loop maximum-likelihood fit did not converge")
     r, pc, Zraw = prob.solve(best.x)
@@ -310,6 +325,38 @@ def fit_paper_ml(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt
                          zlib.crc32(np.ascontiguousarray(u, dtype=np.float64).tobytes(), key))
     return PaperML(values=_values(T1, T2, tau, pc), ar=ar, sigma2=float(r @ r) / n, residuals=res,
                    cost=float(r @ r), n_samples=n, data_key=key)
+
+
+#: The global check's grid (the full fit): lag pairs and a delay step of one sample at 50 Hz.
+CHECK_T1 = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.2, 3.0, 5.0)
+CHECK_T2 = (0.02, 0.05, 0.1, 0.2, 0.3, 0.45)
+CHECK_STEP = 0.02
+
+
+def _global_check(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt: float,
+                  ar: NDArray[np.float64], cost: float, tmax: float) -> NDArray[np.float64] | None:
+    """A start in a better basin than a refined optimum (sum of squares ``cost``, AR model ``ar``),
+    or None.
+
+    The criterion on a finer grid (51 lag pairs, the delay every 20 ms), the numerator eliminated and
+    the AR model the optimum's own: where a grid point is lower than the optimum, the coarse grid's
+    refinements all ended in a worse basin (measured on the benchmark's trials at remnant 0.2: 5 of 80,
+    by up to 7 in twice the log-likelihood; none at 0.05 and 0.1 in 40 each), and the fit is refined
+    once more from that point.
+    """
+    taus = np.arange(0.0, tmax, CHECK_STEP)
+    lowest, where = cost, None
+    for T1 in CHECK_T1:
+        for T2 in CHECK_T2:
+            if T2 >= T1:
+                continue
+            c = _grid_costs(data, dt, T1, T2, taus, ar)
+            k = int(np.argmin(c))
+            if c[k] < lowest * (1.0 - 1e-9):
+                lowest, where = float(c[k]), (T1, T2, float(taus[k]))
+    if where is None:
+        return None
+    return np.r_[math.log(where[0]), math.log(where[1]), where[2], ar[1:]]
 
 
 class LoopLike(Protocol):
@@ -416,7 +463,7 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
     for j in range(draws):
         data = [(U[:, j], Y[:, j]) for U, Y in sims]
         try:
-            b = fit_paper_ml(data, dt, ar_order=ar_order, quick=True)
+            b, _ = refit_replicate(data, dt, th, est.ar, ar_order=ar_order)
         except (ConvergenceError, DataError, np.linalg.LinAlgError, ValueError):
             fails += 1
             continue
@@ -428,6 +475,48 @@ def bootstrap_intervals(est: PaperML, recs: Sequence[tuple[NDArray[np.float64], 
     if D.shape[0] < max(10, draws // 2):
         raise ConvergenceError(f"the closed-loop bootstrap failed in {fails} of {draws} draws")
     return percentile_interval(D, level), D, fails
+
+
+def refit_replicate(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt: float,
+                    values: dict[str, float], ar: NDArray[np.float64], *, ar_order: int = 1
+                    ) -> tuple[PaperML, bool]:
+    """One refit of the bootstrap: the fit's global search (``quick``), checked against the
+    parameters that generated the record.
+
+    The re-flown record was drawn from ``values`` (K, T1, T2, T3, tau) with the AR remnant ``ar``:
+    that point's innovation sum of squares bounds the refit's optimum from above.  A refit that
+    ends above it stopped in a worse basin (measured: 5 of 540 refits at remnant 0.2, all in the
+    delay's upper tail); it is refitted from the generating point and the better of the two
+    kept.  Returns ``(refit, restarted)``.
+
+    Examples
+    --------
+    >>> import pilotmodel as pm
+    >>> rng = np.random.default_rng(1)
+    >>> t = np.arange(3000) * 0.02
+    >>> u = np.cumsum(rng.standard_normal(3000)) * 0.02
+    >>> v = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.66667}
+    >>> y = pm.simulate(pm.PilotParams(**v), t, u).y + lfilter([0.01], [1.0, -0.8], rng.standard_normal(3000))
+    >>> b, restarted = refit_replicate([(u, y)], 0.02, v, np.array([1.0, -0.8]))
+    >>> restarted, bool(b.cost <= generating_cost([(u, y)], 0.02, v, np.array([1.0, -0.8])))
+    (False, True)
+    """
+    b = fit_paper_ml(data, dt, ar_order=ar_order, quick=True)
+    if ar.size - 1 != ar_order:
+        return b, False
+    bound = generating_cost(data, dt, values, ar)
+    if b.cost <= bound * (1.0 + 1e-9):
+        return b, False
+    again = fit_paper_ml(data, dt, ar_order=ar_order, start=values, quick=True)
+    return (again if again.cost < b.cost else b), True
+
+
+def generating_cost(data: list[tuple[NDArray[np.float64], NDArray[np.float64]]], dt: float,
+                    values: dict[str, float], ar: NDArray[np.float64]) -> float:
+    """Innovation sum of squares of the records at the parameters ``values`` and AR model ``ar``
+    (the criterion :func:`fit_paper_ml` minimizes, evaluated at one point)."""
+    r = _full_residual(data, dt, np.r_[[values[k] for k in NAMES], ar[1:]], ar.size - 1)
+    return float(r @ r)
 
 
 def percentile_interval(D: NDArray[np.float64], level: float = 0.95) -> dict[str, tuple[float, float]]:
