@@ -19,7 +19,10 @@ drop) put there, from the loop re-flown without remnant.  Then, per level, the C
 and intervals read from the same re-flown loops (no refit): the bootstrap's bias correction
 ``2 theta_hat - median(theta*)`` with the basic interval ``(2 theta_hat - q_hi, 2 theta_hat - q_lo)``,
 the bias-corrected (BC) percentile interval, and the percentile interval with its ends read at numpy's
-default positions (type 7; the fit reads them at the Weibull positions, type 6).
+default positions (type 7; the fit reads them at the Weibull positions, type 6).  And per level:
+the share of trials whose truth lies between the refits' quartiles (50 % when the refits' spread
+about the estimate is the estimator's own about the truth; more: the intervals are too wide), the
+refits restarted from the point that generated them, and the fits moved by the global check.
 
     .venv/bin/python benchmarks/closed_loop_cache.py --cache /tmp/cl_cache --trials 60
     .venv/bin/python benchmarks/closed_loop_drop.py --cache /tmp/cl_cache [--trials 60] [--workers 2]
@@ -70,6 +73,25 @@ def _capture() -> dict:
             return out
 
         closed_loop_ml.bootstrap_intervals = wrapped  # type: ignore[assignment]
+        refit = closed_loop_ml.refit_replicate
+
+        def counted(*a, **k):  # type: ignore[no-untyped-def]
+            b, restarted = refit(*a, **k)
+            got = closed_loop_ml._bench_seen  # type: ignore[attr-defined]
+            got["restarted"] = got.get("restarted", 0) + restarted
+            return b, restarted
+
+        closed_loop_ml.refit_replicate = counted  # type: ignore[assignment]
+        check = closed_loop_ml._global_check
+
+        def checked(*a, **k):  # type: ignore[no-untyped-def]
+            x = check(*a, **k)
+            got = closed_loop_ml._bench_seen  # type: ignore[attr-defined]
+            got["moved"] = got.get("moved", 0) + (x is not None)
+            return x
+
+        closed_loop_ml._global_check = checked  # type: ignore[assignment]
+    seen.clear()
     closed_loop_ml._bench_seen = seen  # type: ignore[attr-defined]
     return seen
 
@@ -139,6 +161,11 @@ def _work(job: tuple[str, float, int, bool]) -> dict:
         if name == "closed" and out[name] is not None and "draws" in seen:
             for kind, (v, lo, hi) in variants(seen["est"], seen["draws"]).items():
                 out["closed_" + kind] = (*_judge_arrays(v, lo, hi), 0.0)
+            # where the truth falls among the refits (calibrated intervals: uniform over trials)
+            out["truth_rank"] = np.mean(seen["draws"] < np.array([PILOT.to_dict()[k] for k in NAMES]), axis=0)
+            out["restarted"] = int(seen.get("restarted", 0))
+            out["moved"] = int(seen.get("moved", 0))
+            out["n_draws"] = int(seen["draws"].shape[0])
             seen.clear()
     # excitation: the input the drop alone gives (true pilot, identified aircraft, no remnant)
     lm = loop_model(rec, "event_ft")
@@ -224,6 +251,17 @@ def main() -> None:
                 saved[f"{level:g}_{key}_cpu_s"] = np.array([d[key][2] for d in got])
         if args.save is not None:
             np.savez(args.save, **saved)
+        ranks = np.array([d["truth_rank"] for d in done if "truth_rank" in d])
+        if ranks.size:
+            mid = np.mean((ranks > 0.25) & (ranks < 0.75), axis=0)
+            notes.append(f"remnant {level:g}, closed: the truth between the refits' quartiles in "
+                         + " / ".join(f"{100 * m:.0f} %" for m in mid)
+                         + " of trials (K / T1 / T2 / T3 / tau; 50 % if the refits' spread were the "
+                         "estimator's); refits restarted from their generating point "
+                         f"{sum(d['restarted'] for d in done)} of {sum(d['n_draws'] for d in done)}; "
+                         "fits moved by the global check "
+                         f"{sum(d['moved'] for d in done)} of {len(ranks)}")
+            saved[f"{level:g}_closed_truth_rank"] = ranks
         share = np.array([d["remnant_share"] for d in done])
         ev = sorted({d["events"] for d in done})
         notes.append(f"remnant {level:g}: events per trial {ev}; share of the input variance put there by "
