@@ -36,8 +36,9 @@ five precision fits ended above that cost (pinned in ``SEED_2033``):
   coarse optima within 10 % (the delay within half a grid step) are now one basin;
 - closed loop at 30 % remnant ended at omega_nm 15.8 rad/s, 2.7e-4 above the basin at 11.4
   rad/s (a lower frequency with a shorter delay): on the coarse grid that basin is a slope, on a
-  local grid of the resonance around the coarse optimum (omega_nm steps of 15 %, zeta_nm of 40 %)
-  it is a local minimum, which now seeds a refinement.
+  local grid of the resonance around the coarse optimum (omega_nm steps of 15 % up to a factor 3
+  each way, zeta_nm steps of 40 %) it is a local minimum, which now seeds a refinement (a
+  development run's case, 3.7e-5 above at 20.1 rad/s against 8.1, is pinned beside them).
 
 The oracle is the benchmark's: a bounded refinement from the truth (output error, the same
 projected problem), the fit's cost at most that cost times (1 + 1e-6).
@@ -123,7 +124,7 @@ def test_fit_reaches_the_truth_start_cost(name: str, remnant: float, seed: int,
 
 #: Seed 2033 of the structures benchmark (all five structures, ``--cases 200 --open 80``):
 #: (loop, remnant share, recording seed, true parameters) of precision cases closed 155, 142, 8, 59
-#: and open 71.
+#: and open 71; then one case of a development run.
 SEED_2033 = [
     ("closed", 0.5, 963769069,
      {"K": 1.1504116184851456, "TL": 0.5917626339018125, "TI": 0.902617633428661,
@@ -140,14 +141,19 @@ SEED_2033 = [
     ("open", 0.5, 1030198344,
      {"K": 2.1142504661181043, "TL": 0.42423494926093946, "TI": 2.5348664866654342,
       "omega_nm": 13.686291515797254, "zeta_nm": 0.4449469853126452, "tau": 0.308732068343818}),
+    # seed 7102 with ``--structures precision --cases 300 --open 120``, closed case 257: the basin
+    # at 8.1 rad/s (tau 0.20 s) lies 2.9 times below the coarse optimum's 23.7 rad/s (tau 0.32 s)
+    ("closed", 0.5, 132537798,
+     {"K": 2.0009840328633777, "TL": 0.3148277129823875, "TI": 2.252886837560255,
+      "omega_nm": 7.624746078223987, "zeta_nm": 0.3917734007515141, "tau": 0.17671729454594123}),
 ]
 
 
 @pytest.mark.parametrize(("loop", "remnant", "seed", "values"), SEED_2033,
                          ids=["closed-155-TI-bound", "closed-142-omega", "closed-8-TI-basin",
-                              "closed-59-TL-TI-bound", "open-71-tau-0"])
-def test_precision_seed_2033_reaches_the_truth_start_cost(loop: str, remnant: float, seed: int,
-                                                          values: dict[str, float]) -> None:
+                              "closed-59-TL-TI-bound", "open-71-tau-0", "7102-closed-257-omega"])
+def test_precision_ridge_cases_reach_the_truth_start_cost(loop: str, remnant: float, seed: int,
+                                                           values: dict[str, float]) -> None:
     pilot = get_structure("precision").model(values).to_pilot()
     rec, _ = tracking_recording(pilot, remnant=remnant, seed=seed, open_loop=loop == "open")
     spec = FitSpec()

@@ -547,11 +547,13 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
 
 
 #: Precision's second, local grid around the best coarse-stage optimum: its resonance frequency
-#: times ZOOM_OMEGA ** (-4..4), its damping times ZOOM_ZETA ** (-2..2), every delay, its TI held.
-#: Its local minima within ZOOM_WITHIN noise variances of its best point that lie more than one
-#: step from every coarse-stage optimum seed a coarse refinement (at most ZOOM_SEEDS).
-ZOOM_SEEDS = 2
+#: times ZOOM_OMEGA ** (-ZOOM_SPAN..ZOOM_SPAN) (a factor 3 each way), its damping times
+#: ZOOM_ZETA ** (-2..2), every delay, its TI held.  Its local minima within ZOOM_WITHIN noise
+#: variances of its best point that lie more than one step from every coarse-stage optimum seed
+#: a coarse refinement (at most ZOOM_SEEDS, the best first).
+ZOOM_SEEDS = 3
 ZOOM_OMEGA = 1.15
+ZOOM_SPAN = 8
 ZOOM_ZETA = 1.4
 ZOOM_WITHIN = 8.0
 
@@ -563,8 +565,8 @@ def _zoom(cpreps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[
 
     At a high remnant the resonance has basins a few noise variances apart along the ridge
     where a lower frequency trades against a shorter delay; the main grid (6 frequencies and 3
-    dampings per decade) sees them only as a slope, a grid of the resonance alone around the
-    optimum found shows them as local minima.
+    dampings per decade) sees them only as a slope, a finer grid of the resonance alone around
+    the optimum found shows them as local minima.
     """
     name = st.name
     m = _n_num(name)
@@ -575,7 +577,8 @@ def _zoom(cpreps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[
         lo, hi = bounds[k]
         return k, np.unique(np.clip(at[k] * mult, lo, hi))
 
-    axes = [("TI", np.array([at["TI"]])), ax("omega_nm", ZOOM_OMEGA ** np.arange(-4.0, 5.0)),
+    axes = [("TI", np.array([at["TI"]])),
+            ax("omega_nm", ZOOM_OMEGA ** np.arange(-ZOOM_SPAN, ZOOM_SPAN + 1.0)),
             ax("zeta_nm", ZOOM_ZETA ** np.arange(-2.0, 3.0))]
     dt = cpreps[0].dt
     shifts = np.unique(np.clip(np.rint(taus / dt).astype(np.int64), 0, min(p.n for p in cpreps) - 2))
