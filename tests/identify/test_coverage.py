@@ -211,12 +211,14 @@ def test_line_fit_profile_intervals_cover_a_skewed_coeffs_pilot_that_wald_misses
     assert abs(res.ci95["A1"][1] - w["A1"][1]) > 0.05 * (w["A1"][1] - w["A1"][0])
 
 
-def test_line_fit_interval_is_never_narrower_than_wald_where_a_lag_rides_its_bound():
+def test_line_fit_delay_interval_is_never_narrower_than_wald_where_a_lag_rides_its_bound():
     """A closed-loop benchmark case (paper, 30 % remnant, seed 2031's case 109): the line fit puts
     T2 on its 0.01 s bound and takes the lag into the delay (tau 0.389 s against the true 0.313 s).
     Held at the true delay the others refit to a criterion 4.8 above the minimum, past the
-    chi-square(1) threshold 3.84, so the profile alone excludes the truth; the interval is the hull
-    with the Wald interval (within the bounds), which holds it."""
+    chi-square(1) threshold 3.84, so the profile alone excludes the truth; the delay's interval is
+    the hull with the Wald interval (within the bounds), which holds it.  The gain, lags and lead
+    keep the profile alone (with the hull the lags over-covered, 99-99.5 %): T1's interval here is
+    narrower than its Wald interval."""
     truth = {"K": 2.308396776001403, "T1": 1.3766703235674456, "T2": 0.1498004378434423,
              "T3": 0.2764120222205838, "tau": 0.3134275269036597}
     rec, _ = tracking_recording(get_structure("paper").model(truth), remnant=0.3, seed=459701369)
@@ -231,10 +233,12 @@ def test_line_fit_interval_is_never_narrower_than_wald_where_a_lag_rides_its_bou
                                    search=False)
     assert held - res.noise["line_criterion"] > 3.84, (held, res.noise["line_criterion"])
     w = {k: (res.values[k] - Z_95 * res.std[k], res.values[k] + Z_95 * res.std[k]) for k in res.names}
-    for k in res.names:   # the hull holds the Wald interval, clipped to the parameter's bounds
-        assert res.ci95[k][0] <= max(w[k][0], bounds[k][0]) + 1e-12, (k, res.ci95[k], w[k])
-        assert res.ci95[k][1] >= min(w[k][1], bounds[k][1]) - 1e-12, (k, res.ci95[k], w[k])
+    lo, hi = bounds["tau"]     # the delay's interval holds its Wald interval, clipped to the bounds
+    assert res.ci95["tau"][0] <= max(w["tau"][0], lo) + 1e-12
+    assert res.ci95["tau"][1] >= min(w["tau"][1], hi) - 1e-12
     assert res.ci95["tau"][0] <= truth["tau"] <= res.ci95["tau"][1], res.ci95["tau"]
+    assert res.ci95["T1"][0] > w["T1"][0] + 0.05, (res.ci95["T1"], w["T1"])
+    assert res.ci95["T1"][0] <= truth["T1"] <= res.ci95["T1"][1], res.ci95["T1"]
 
 
 def test_line_fit_profile_ignores_the_swapped_lag_pair():

@@ -593,7 +593,11 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
     interval returned is the hull of the profile interval and the Wald interval of ``cov`` (within
     the bounds), as the open-loop fit's is: where a lag rides its bound and trades with the
     delay, the rise is not chi-square(1) and the profile alone was too short (the paper
-    structure's delay).
+    structure's delay), and the coefficients' profile alone covered 90.5 % (A2, A4).  The paper
+    structure's gain, lags and lead keep the profile alone: their Wald intervals span the bounds
+    where the lead cancels a lag, and with them the lags covered 99.0-99.5 % (one seed of the
+    closed-loop benchmark), with the profile alone the gain and the lags 94.5-97.5 % (two seeds;
+    BENCHMARKS.md, model structures).
 
     Parameters
     ----------
@@ -679,8 +683,11 @@ def line_profile(recs: Sequence[Recording], cols: Sequence[Sequence[str]], struc
         lower, upper = np.minimum(lower, q.lower), np.maximum(upper, q.upper)
     # never narrower than the Wald interval of ``cov`` (within the bounds): the profile's
     # chi-square(1) calibration fails where a lag rides its bound and trades with the delay (paper
-    # tau in closed loop: profile alone 87.5 %, the hull 93.3 %; BENCHMARKS.md, model structures)
+    # tau in closed loop: profile alone 87.5 %, the hull 93.3 %; BENCHMARKS.md, model structures);
+    # but not on the paper's gain, lags and lead, where the hull over-covered (see the docstring)
     se = Z_95 * np.sqrt(np.maximum(np.diag(cf), 0.0))
+    if structure == "paper":
+        se = np.where([k == "tau" for k in free], se, 0.0)
     lower = np.maximum(np.minimum(lower, x - se), lo)
     upper = np.minimum(np.maximum(upper, x + se), hi)
     out = {k: (float(values[k]), float(values[k])) for k in names}
