@@ -72,15 +72,21 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
                      cov: NDArray[np.float64], free: Sequence[str], ci95: Mapping[str, tuple[float, float]],
                      bounds: Mapping[str, tuple[float, float]] | None = None
                      ) -> dict[str, tuple[float, float]]:
-    """``ci95`` of an output-error fit, widened to the profile likelihood at the input's lines.
+    """``ci95`` of an output-error fit, replaced by the likelihood-ratio region at the input's lines.
 
     When every recording's input is a multisine on whole periods (and the fit is output error:
-    ``spec.noise`` "sandwich" or "white"), each free parameter's interval becomes the hull of
-    ``ci95`` and the sandwich-adjusted profile interval of the criterion at the lines
-    (:func:`~pilotmodel.identify._profile.output_error_line_intervals`); otherwise ``ci95`` as it
-    is.  The hull, not the profile alone, because the lines' criterion leaves the transient out.
-    Measured on the open-loop structures benchmark (BENCHMARKS.md, model structures): the
-    coefficients' Wald/log intervals missed on one side.
+    ``spec.noise`` "sandwich" or "white"), each free parameter's interval becomes the
+    likelihood-ratio interval of the line criterion weighted by the remnant's variance at the
+    neighbouring bins, over its local minima within the threshold, and holding the estimate
+    (:func:`~pilotmodel.identify._profile.line_likelihood_intervals`); where that cannot be
+    formed (a line's variance unreadable), the hull of ``ci95`` and the sandwich-adjusted
+    uniform-weight profile (:func:`~pilotmodel.identify._profile.output_error_line_intervals`).
+    Why: measured on the open-loop structures benchmark (BENCHMARKS.md, model structures), the
+    Wald/log intervals and their hull with the uniform-weight profile covered the coeffs
+    structure's truth in 84.5 % (a second basin near pole-zero cancellation, skewed misses);
+    the hull with the Wald interval made paper over-cover.  Every other input keeps ``ci95``.
+    In every case an end past 1e100 (on data of unit size) or not finite is reported as the
+    parameter's bound, infinite where it has none (:func:`_honest_ends`).
 
     Parameters
     ----------

@@ -699,9 +699,14 @@ def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[ND
     minima = [m for m in found if m is not None and math.isfinite(m[1])]
     if not minima:
         return None
+    pairs = [(free.index(a), free.index(b)) for a, b in order if a in free and b in free]
+    for xm, _, J in minima:         # a symmetric pair on its side (the same model): one basin, not two
+        for a, b in pairs:
+            if xm[a] < xm[b]:
+                xm[[a, b]] = xm[[b, a]]
+                J[:, [a, b]] = J[:, [b, a]]
     minima.sort(key=lambda m: m[1])
     c_star = minima[0][1]
-    pairs = [(free.index(a), free.index(b)) for a, b in order if a in free and b in free]
     lower, upper = x0.copy(), x0.copy()
     at_lo = np.zeros(x0.size, dtype=bool)
     at_hi = np.zeros(x0.size, dtype=bool)
