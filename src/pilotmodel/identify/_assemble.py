@@ -16,7 +16,7 @@ from .metrics import fit_metrics
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
 
-__all__ = ["general_result", "snap_delay", "widened_at_lines"]
+__all__ = ["general_result", "open_interval_note", "snap_delay", "widened_at_lines"]
 
 #: Parameters that scale with the gain (output unit per input unit).
 GAIN_PARAMS = ("K", "A3", "A4")
@@ -31,6 +31,30 @@ def snap_delay(tau: float, bounds: tuple[float, float]) -> float:
     if math.isfinite(hi) and abs(tau - hi) <= 1e-9:
         return float(hi)
     return float(tau)
+
+
+def open_interval_note(k: str, v: float, ci: tuple[float, float], bounds: tuple[float, float]) -> str:
+    """The warning for an interval that the data do not close: an infinite end, or an upper end
+    on the parameter's finite upper bound (not the estimate's own); "" when it is closed.
+
+    Examples
+    --------
+    >>> open_interval_note("A4", 0.54, (-1.96, float("inf")), (-float("inf"), float("inf")))
+    'the 95 % interval of A4 is unbounded above [-1.96, inf]: these data do not bound A4'
+    >>> open_interval_note("A1", 4.7, (3.6, 1e4), (1e-4, 1e4))[-46:]
+    '(1e+04): these data do not bound A1 from above'
+    >>> open_interval_note("K", 2.0, (1.8, 2.2), (-float("inf"), float("inf")))
+    ''
+    """
+    a, b = ci
+    hi = bounds[1]
+    if math.isinf(a) or math.isinf(b):
+        side = "below and above" if math.isinf(a) and math.isinf(b) else "below" if math.isinf(a) else "above"
+        return f"the 95 % interval of {k} is unbounded {side} [{a:.4g}, {b:.4g}]: these data do not bound {k}"
+    if math.isfinite(hi) and b >= hi and abs(v - hi) > 1e-6 * max(abs(hi), 1e-9):
+        return (f"the 95 % interval of {k} [{a:.4g}, {b:.4g}] reaches its upper bound ({hi:.4g}): these data "
+                f"do not bound {k} from above")
+    return ""
 
 
 def _identifiability(st_name: str, values: Mapping[str, float], std: Mapping[str, float],
@@ -51,14 +75,9 @@ def _identifiability(st_name: str, values: Mapping[str, float], std: Mapping[str
                 out.append(f"{k} = {v:.4g} is on its {side} bound ({b:.4g}): the best fit may lie "
                            "outside; widen the bounds or fix it")
         a, b2 = ci95[k]
-        if math.isinf(a) or math.isinf(b2):
-            side = ("below and above" if math.isinf(a) and math.isinf(b2)
-                    else "below" if math.isinf(a) else "above")
-            out.append(f"the 95 % interval of {k} is unbounded {side} [{a:.4g}, {b2:.4g}]: these data do not "
-                       f"bound {k}")
-        elif math.isfinite(hi) and b2 >= hi and abs(v - hi) > tol:
-            out.append(f"the 95 % interval of {k} [{a:.4g}, {b2:.4g}] reaches its upper bound ({hi:.4g}): "
-                       f"these data do not bound {k} from above")
+        note = open_interval_note(k, v, (a, b2), (lo, hi))
+        if note:
+            out.append(note)
         elif b2 - a > 2 * abs(v) and v != 0:
             out.append(f"the 95 % interval of {k} [{a:.4g}, {b2:.4g}] is wider than the estimate "
                        f"{v:.4g}: {k} is poorly determined by these data")
