@@ -548,13 +548,14 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
 
 #: Precision's second, local grid around the best coarse-stage optimum: its resonance frequency
 #: times ZOOM_OMEGA ** (-ZOOM_SPAN..ZOOM_SPAN) (a factor 3 each way), its damping times
-#: ZOOM_ZETA ** (-2..2), every delay, its TI held.  Its local minima within ZOOM_WITHIN noise
-#: variances of its best point that lie more than one step from every coarse-stage optimum seed
-#: a coarse refinement (at most ZOOM_SEEDS, the best first).
+#: ZOOM_ZETA ** (-1, 0, 1), the delays within ZOOM_DELAY of its delay, its TI held.  Its local
+#: minima within ZOOM_WITHIN noise variances of its best point that lie more than one step from
+#: every coarse-stage optimum seed a coarse refinement (at most ZOOM_SEEDS, the best first).
 ZOOM_SEEDS = 3
 ZOOM_OMEGA = 1.15
 ZOOM_SPAN = 8
 ZOOM_ZETA = 1.4
+ZOOM_DELAY = 0.24
 ZOOM_WITHIN = 8.0
 
 
@@ -579,9 +580,12 @@ def _zoom(cpreps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[
 
     axes = [("TI", np.array([at["TI"]])),
             ax("omega_nm", ZOOM_OMEGA ** np.arange(-ZOOM_SPAN, ZOOM_SPAN + 1.0)),
-            ax("zeta_nm", ZOOM_ZETA ** np.arange(-2.0, 3.0))]
+            ax("zeta_nm", ZOOM_ZETA ** np.arange(-1.0, 2.0))]
     dt = cpreps[0].dt
     shifts = np.unique(np.clip(np.rint(taus / dt).astype(np.int64), 0, min(p.n for p in cpreps) - 2))
+    shifts = shifts[np.abs(shifts * dt - at["tau"]) <= ZOOM_DELAY + 1e-9]
+    if shifts.size == 0:
+        return []
     recs = [_rec(p, shifts) for p in cpreps]
     mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
     pts = np.stack([x.ravel() for x in mesh], axis=-1)
