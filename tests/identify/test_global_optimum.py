@@ -30,10 +30,12 @@ five precision fits ended above that cost (pinned in ``SEED_2033``):
   TI 10 s, 5.4e-4 above), or to a neighbouring basin along TI (TI 1.37 s against the truth
   start's 0.35 s, 8.4e-4 above); the other TI basins were no local minima of the coarse grid:
   the best point of each other TI value within 15 noise variances now seeds a refinement too;
-- open loop at 50 % remnant ended at tau 0 with omega_nm 4.9 rad/s, 1.1e-3 above: a better basin
-  (TI 7.3 s, TL on its bound) was seeded by those TI seeds, but the polish's four places went to
-  the coarse optima of two basins, each reached twice (parameters 2-9 % apart, delays 0.002 s):
-  coarse optima within 10 % (the delay within half a grid step) are now one basin;
+- open loop at 50 % remnant ended at tau 0 with omega_nm 4.9 rad/s, 1.1e-3 above; the polish's
+  four places had gone to the coarse optima of two basins, each reached twice (parameters 2-9 %
+  apart, delays 0.002 s): coarse optima within 10 % (the delay within half a grid step) are now
+  one basin.  The fit now ends in the truth start's basin (omega_nm 9.1 rad/s, tau 0.003 s),
+  seeded by the local grid below; a basin 5.6e-4 lower still (TI 7.3 s, TL and zeta_nm on their
+  bounds), reached from a TI seed, ranks fifth on the coarse samples and is not polished;
 - closed loop at 30 % remnant ended at omega_nm 15.8 rad/s, 2.7e-4 above the basin at 11.4
   rad/s (a lower frequency with a shorter delay): on the coarse grid that basin is a slope, on a
   local grid of the resonance around the coarse optimum (omega_nm steps of 15 % up to a factor 3
