@@ -182,3 +182,24 @@ def test_bad_inputs() -> None:
 def test_spec_validation(kwargs: dict) -> None:
     with pytest.raises(ParameterError):
         FitSpec(**kwargs)
+
+
+def test_paper_fit_warns_for_an_interval_the_data_do_not_close():
+    """An open-loop benchmark pilot (paper, 50 % remnant, seed 2033's open case 2: the lead T3
+    0.121 s nearly cancels the lag T2 0.111 s): the intervals of T1 and T3 run to the 10 s bound,
+    and the paper fit says so in the words every structure's fit uses."""
+    from pilotmodel.model import get_structure
+
+    from .tracking import tracking_recording
+
+    truth = {"K": 2.3987236086013484, "T1": 0.42534106845165665, "T2": 0.11098358169571546,
+             "T3": 0.12112898449933367, "tau": 0.19060693268372395}
+    rec, _ = tracking_recording(get_structure("paper").model(truth), remnant=0.5, seed=281650119,
+                                open_loop=True)
+    res = fit(rec, FitSpec())
+    opens = [k for k in ("T1", "T2", "T3") if res.ci95[k][1] >= 10.0]     # the lags' bound: 10 s
+    assert {"T1", "T3"} <= set(opens), res.ci95
+    for k in opens:
+        assert any(f"interval of {k} [" in w and "reaches its upper bound (10)" in w for w in res.warnings), k
+    for k in res.names:
+        assert res.ci95[k][0] <= truth[k] <= res.ci95[k][1], (k, res.ci95[k], truth[k])

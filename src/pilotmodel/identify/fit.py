@@ -861,9 +861,14 @@ def _identifiability(params: PilotParams, std: dict[str, float], cov: NDArray[np
             if d <= 1.96 * sd_diff(i3, i) or d <= 0.05 * v[name]:
                 out.append(f"T3 = {v['T3']:.4g} s is close to {name} = {v[name]:.4g} s: the lead nearly "
                            f"cancels that lag, so both are poorly determined")
+    from ._assemble import open_interval_note
+
     for k in lay.free:
         lo, hi = ci95[k]
-        if hi - lo > 2 * abs(v[k]) and v[k] != 0:
+        note = open_interval_note(k, v[k], (lo, hi), bounds[k])
+        if note:        # a side the data do not close (the same words as every structure's)
+            out.append(note)
+        elif hi - lo > 2 * abs(v[k]) and v[k] != 0:
             out.append(f"the 95 % interval of {k} [{lo:.4g}, {hi:.4g}] is wider than the estimate "
                        f"{v[k]:.4g}: {k} is poorly determined by these data")
     return out
