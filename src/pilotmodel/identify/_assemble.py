@@ -104,8 +104,8 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
     Wald/log intervals and their hull with the uniform-weight profile covered the coeffs
     structure's truth in 84.5 % (a second basin near pole-zero cancellation, skewed misses);
     the hull with the Wald interval made paper over-cover.  Every other input keeps ``ci95``.
-    In every case an end past 1e100 (on data of unit size) or not finite is reported as the
-    parameter's bound, infinite where it has none (:func:`_honest_ends`).
+    In every case an end past 1e100 (on data of unit size) or not finite is reported as infinite
+    (on the line path: the parameter's bound, infinite where it has none; :func:`_honest_ends`).
 
     Parameters
     ----------
@@ -193,7 +193,7 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
 
 
 #: An interval end past this size (and finite) is an overflow of the log-scale interval, not a
-#: measurement: it is reported as the parameter's bound on that side (infinite if it has none).
+#: measurement: it is reported as infinite (or the parameter's bound, where the ends are clipped).
 _ABSURD = 1e100
 
 
@@ -202,17 +202,21 @@ def _honest_ends(ci95: dict[str, tuple[float, float]], free: Sequence[str],
                  ) -> dict[str, tuple[float, float]]:
     """``ci95`` with an end past 1e100 in size on data of unit size (``unit``: each parameter's
     factor to those units) or not finite (the log-scale interval of an estimate near 0,
-    ``v exp(z s / v)``, overflows) reported as the parameter's bound on its side, infinite where
-    there is none: the data do not bound the parameter there, and the fit's warning says so
-    (:func:`_identifiability`); ``clip``: every end within the bounds too."""
+    ``v exp(z s / v)``, overflows) reported as infinite: the data do not bound the parameter
+    there, and the fit's warning says so (:func:`_identifiability`); ``clip``: every end within
+    the bounds too (an open side then ends on the bound).  Without ``clip`` an open side stays
+    infinite: a Wald interval can reach past a bound, and the intervals are never narrower than
+    it (:meth:`FitResult.conf_int`)."""
     out = dict(ci95)
     for k in free:
         a, b = out[k]
         blo, bhi = bound(k)
-        if not math.isfinite(a) or abs(a * unit[k]) > _ABSURD or (clip and a < blo):
-            a = blo
-        if not math.isfinite(b) or abs(b * unit[k]) > _ABSURD or (clip and b > bhi):
-            b = bhi
+        if not math.isfinite(a) or abs(a * unit[k]) > _ABSURD:
+            a = -math.inf
+        if not math.isfinite(b) or abs(b * unit[k]) > _ABSURD:
+            b = math.inf
+        if clip:
+            a, b = max(a, blo), min(b, bhi)
         out[k] = (float(a), float(b))
     return out
 
