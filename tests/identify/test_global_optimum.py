@@ -162,3 +162,30 @@ def test_precision_ridge_cases_reach_the_truth_start_cost(loop: str, remnant: fl
     res = fit(rec, spec, structure="precision")
     ref = truth_start_cost(rec, "precision", values, spec)
     assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)
+
+
+#: Open-loop paper cases at 50 % remnant (seeds 2040 and 2041 of the structures benchmark with
+#: ``--cases 0 --open 120``, paper cases 2, 95 of 2040 and 32, 23 of 2041): the grid's best points
+#: had a negative lead T3 (the numerator's least squares knows no bounds) with a negative gain and a
+#: lag on its 10 s bound, which the bounded refinement cannot follow; they ended 64 %, 3.6 %,
+#: 1.1 % and 2.1 % above the truth start's cost.  The grid now seeds only leads within the bounds.
+PAPER_OPEN = [
+    (71243347, {"K": 2.236720515474314, "T1": 0.5713909164014914, "T2": 0.07224908287000703,
+                "T3": 0.7869396695674462, "tau": 0.20336281893959549}),
+    (1011763318, {"K": 2.1959945063640425, "T1": 0.4778525379116094, "T2": 0.11228091007373836,
+                  "T3": 0.2392062613789959, "tau": 0.2203986669353778}),
+    (670793148, {"K": 1.937664784713024, "T1": 0.705606246918197, "T2": 0.06451604580781359,
+                 "T3": 0.7163746849636213, "tau": 0.2299011679449298}),
+    (168800992, {"K": 1.4490470277385787, "T1": 1.3619934224858081, "T2": 0.16660251653270414,
+                 "T3": 0.23888850637061354, "tau": 0.22911324574784697}),
+]
+
+
+@pytest.mark.parametrize(("seed", "values"), PAPER_OPEN, ids=["2040-2", "2040-95", "2041-32", "2041-23"])
+def test_paper_grid_seeds_leads_within_the_bounds(seed: int, values: dict[str, float]) -> None:
+    pilot = get_structure("paper").model(values).to_pilot()
+    rec, _ = tracking_recording(pilot, remnant=0.5, seed=seed, open_loop=True)
+    spec = FitSpec()
+    res = fit(rec, spec)
+    ref = truth_start_cost(rec, "paper", values, spec)
+    assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)

@@ -162,8 +162,17 @@ def _shares(p: Prepared, Tg: NDArray[np.float64], ia: NDArray[np.int64], ib: NDA
 
 def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid: NDArray[np.float64],
                 taus: NDArray[np.float64], tau_fixed: bool, max_starts: int = 3,
-                basin_factor: float = 2.0, lag_basin_factor: float = 5.0) -> list[Candidate]:
-    """Evaluate every (T1 > T2, tau) candidate; return the seeds for refinement, best first."""
+                basin_factor: float = 2.0, lag_basin_factor: float = 5.0,
+                t3_bounds: tuple[float, float] | None = None) -> list[Candidate]:
+    """Evaluate every (T1 > T2, tau) candidate; return the seeds for refinement, best first.
+
+    With ``t3_bounds``, a candidate whose eliminated lead ``T3`` lies outside them is not a seed
+    (when some candidate's lies inside): the numerator's linear least squares knows no bounds,
+    and at a large, slow remnant a negative gain with a negative lead and a lag on its bound fits
+    the coarse samples best, while the refinement, held to the bounds, cannot follow it there
+    (open-loop benchmark pilots at 50 % remnant ended at 1.6 times the cost of the refinement
+    from the truth).
+    """
     Tg = np.unique(np.concatenate([T1_grid, T2_grid]))
     i1 = np.searchsorted(Tg, T1_grid)
     i2 = np.searchsorted(Tg, T2_grid)
@@ -185,6 +194,13 @@ def grid_search(preps: list[Prepared], *, T1_grid: NDArray[np.float64], T2_grid:
     rss = yy[:, None] - quad                                           # (P, K)
     c1 = np.where(ok, (a22 * g1 - a12 * g2) / safe, 0.0)
     c2 = np.where(ok, (a11 * g2 - a12 * g1) / safe, 0.0)
+    if t3_bounds is not None:
+        k_all = c1 + c2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t3 = (c1 * Tg[ib][:, None] + c2 * Tg[ia][:, None]) / k_all
+        inside = (t3 >= t3_bounds[0]) & (t3 <= t3_bounds[1]) & ok
+        if inside.any():
+            rss = np.where(inside, rss, np.inf)
     best_p = np.argmin(rss, axis=0)                                    # per delay
     prof = rss[best_p, np.arange(rss.shape[1])]
     kk = np.arange(prof.size)

@@ -193,7 +193,7 @@ def _global(preps: list[Prepared], spec: FitSpec, bounds: dict[str, tuple[float,
         if gtaus.size < 2:
             gtaus = taus
     cands = grid_search(cpreps, T1_grid=T1g, T2_grid=T2g, taus=gtaus, tau_fixed=tau_fixed,
-                        max_starts=spec.max_starts)
+                        max_starts=spec.max_starts, t3_bounds=None if "T3" in fixed else bounds["T3"])
     best: Refined | None = None
     found: list[dict[str, float]] = []
     sols: list[Refined] = []
