@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["fmt", "html_block", "html_table", "one_line", "text_table"]
+__all__ = ["fmt", "html_block", "html_table", "interval_text", "one_line", "text_table"]
 
 Cell = Any
 Row = Sequence[Cell]
@@ -178,6 +178,21 @@ def html_block(title: str, *tables: str, notes: Sequence[str] = ()) -> str:
     if notes:
         out += "<ul>" + "".join(f"<li>{e(n)}</li>" for n in notes) + "</ul>"
     return out + "</div>"
+
+
+def interval_text(lo: float, hi: float, digits: int = 4) -> str:
+    """An interval as text, ``[lo, hi]`` with ``digits`` significant digits; an end the data do not
+    close (infinite) reads "unbounded", so that no text output carries "inf".
+
+    Examples
+    --------
+    >>> interval_text(0.5, 1.25), interval_text(0.0, math.inf), interval_text(-math.inf, math.inf, 3)
+    ('[0.5, 1.25]', '[0, unbounded]', '[unbounded, unbounded]')
+    """
+    def end(x: float) -> str:
+        return f"{x:.{digits}g}" if math.isfinite(x) else "unbounded"
+
+    return f"[{end(lo)}, {end(hi)}]"
 
 
 def one_line(name: str, fields: Mapping[str, Cell] | Iterable[tuple[str, Cell]], *,

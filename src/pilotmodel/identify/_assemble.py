@@ -8,6 +8,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from .._display import interval_text
 from ..signals import Recording
 from ._general import GeneralFit, wald
 from ._prep import Prepared
@@ -40,7 +41,7 @@ def open_interval_note(k: str, v: float, ci: tuple[float, float], bounds: tuple[
     Examples
     --------
     >>> open_interval_note("A4", 0.54, (-1.96, float("inf")), (-float("inf"), float("inf")))
-    'the 95 % interval of A4 is unbounded above [-1.96, inf]: these data do not bound A4'
+    'the 95 % interval of A4 is unbounded above [-1.96, unbounded]: these data do not bound A4'
     >>> open_interval_note("A1", 4.7, (3.6, 1e4), (1e-4, 1e4))[-46:]
     '(1e+04): these data do not bound A1 from above'
     >>> open_interval_note("K", 2.0, (1.8, 2.2), (-float("inf"), float("inf")))
@@ -50,7 +51,8 @@ def open_interval_note(k: str, v: float, ci: tuple[float, float], bounds: tuple[
     hi = bounds[1]
     if math.isinf(a) or math.isinf(b):
         side = "below and above" if math.isinf(a) and math.isinf(b) else "below" if math.isinf(a) else "above"
-        return f"the 95 % interval of {k} is unbounded {side} [{a:.4g}, {b:.4g}]: these data do not bound {k}"
+        return (f"the 95 % interval of {k} is unbounded {side} {interval_text(a, b)}: these data do not "
+                f"bound {k}")
     if math.isfinite(hi) and b >= hi and abs(v - hi) > 1e-6 * max(abs(hi), 1e-9):
         return (f"the 95 % interval of {k} [{a:.4g}, {b:.4g}] reaches its upper bound ({hi:.4g}): these data "
                 f"do not bound {k} from above")

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .._display import interval_text
 from ..errors import ConvergenceError, DataError, PilotModelError
 from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structure
 from ..progress import Progress
@@ -107,7 +108,7 @@ class Comparison:
             for k in res.names:
                 lo, hi = res.ci95[k]
                 unit = PARAMETERS[k].unit
-                parts.append(f"{k} {res.values[k]:.4g} [{lo:.4g}, {hi:.4g}]{(' ' + unit) if unit else ''}")
+                parts.append(f"{k} {res.values[k]:.4g} {interval_text(lo, hi)}{(' ' + unit) if unit else ''}")
             lines.append(f"  {r.structure}: " + "; ".join(parts))
         lines.append(f"  chosen: {self.chosen} ({self.reason})")
         return "\n".join(lines)

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from .._display import interval_text
 from ..errors import DataError, ParameterError
 from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structure
 from ..signals import Recording
@@ -374,7 +375,7 @@ class FrequencyFit:
         vals = self.values
         for k in st.names:
             lo, hi = self.ci95[k]
-            lines.append(f"  {k:8s} {vals[k]:11.5g} {self.std[k]:10.3g}   [{lo:.5g}, {hi:.5g}]   "
+            lines.append(f"  {k:8s} {vals[k]:11.5g} {self.std[k]:10.3g}   {interval_text(lo, hi, 5)}   "
                          f"{PARAMETERS[k].unit}")
         for r in self.comparison:
             mark = "*" if r.get("chosen") else " "

@@ -12,7 +12,7 @@ from typing import Any, Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from .._display import html_block, html_table, one_line
+from .._display import html_block, html_table, interval_text, one_line
 from ..errors import ParameterError
 from ..model import PARAMETERS, as_structure_model, get_structure
 from .spec import FitSpec, FrozenMap
@@ -288,7 +288,7 @@ class FitResult(Generic[M]):
             lo, hi = self.ci95[k]
             fixed = k in self.spec.fixed
             rows.append((k, f"{v:.5g}", "fixed" if fixed else f"{s:.3g}",
-                         "" if fixed else f"[{lo:.5g}, {hi:.5g}]", PARAMETERS[k].unit))
+                         "" if fixed else interval_text(lo, hi, 5), PARAMETERS[k].unit))
         return rows
 
     def summary(self) -> str:
