@@ -738,8 +738,9 @@ def _grid_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128
                 per_decade: int = 12, tau_step: float = 0.01) -> list[dict[str, float]]:
     """Starts for the line criterion ``sum_k |Y_k - H E_k|^2`` (``E``, ``Y`` weighted): a grid of
     denominators (the structure's grid axes; ``paper`` its two lags) x delays, the numerator by
-    linear least squares, and the ``n_seeds`` best local minima of that lattice (as the
-    closed-loop line fit seeds its own criterion)."""
+    linear least squares, and the ``n_seeds`` best local minima of that lattice (the closed-loop
+    line fit seeds its own criterion with it too).  The paper's lag axes span their bounds within
+    [1e-3, 20] s."""
     from ..model import get_structure
     from ._general import _axes, _den, _n_num, _values
 

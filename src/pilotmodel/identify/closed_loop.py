@@ -704,69 +704,11 @@ def _line_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128
     structure's grid axes, ``paper`` its two lags) x delays, the numerator by weighted linear least
     squares of ``sum_k |U_k - H E_k|^2 / sig_k^2`` (the line criterion with its return difference
     frozen at the weights' model); the ``n_seeds`` best local minima of the lattice of
-    denominators x delays."""
-    from ..model import get_structure
-    from ._general import _axes, _den, _n_num, _values
+    denominators x delays (the open-loop line intervals' seeding,
+    :func:`~pilotmodel.identify._profile._grid_seeds`, on the weighted lines)."""
+    from ._profile import _grid_seeds
 
-    st = get_structure(structure)
-    s = 1j * w
-    if structure == "paper":
-        axes = [(k, np.array([fixed[k]]) if k in fixed else np.geomspace(*bounds[k], 13))
-                for k in ("T1", "T2")]
-        m = 2
-    else:
-        axes = _axes(structure, bounds, fixed, per_decade)
-        m = _n_num(structure)
-    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
-    grid = [dict(zip([k for k, _ in axes], map(float, row), strict=True))
-            for row in np.stack([x.ravel() for x in mesh], axis=-1)]
-    if structure == "paper":
-        dens = [np.polymul([g["T1"], 1.0], [g["T2"], 1.0]) for g in grid]
-    else:
-        dens = [_den(structure, g) for g in grid]
-    tlo, thi = bounds["tau"]
-    taus = (np.array([fixed["tau"]]) if "tau" in fixed
-            else np.arange(max(tlo, 0.0), min(thi, 1.0) + 1e-9, tau_step))
-    D = np.stack([np.polyval(d, s) for d in dens])                                  # (G, K)
-    basis = (s[None, :, None] ** np.arange(m)[None, None, :]) / D[:, :, None]      # (G, K, m)
-    ph = np.exp(-np.outer(taus, s))                                                # (T, K)
-    b = np.concatenate([(U / sig).real, (U / sig).imag])
-    cost = np.empty((len(dens), taus.size))
-    coef = np.empty((len(dens), taus.size, m))
-    step = max(1, int(2e6 // (taus.size * w.size * m)))       # denominators per batch (memory)
-    for g0 in range(0, len(dens), step):
-        A = basis[g0:g0 + step, None] * (ph * (E / sig))[None, :, :, None]         # (g, T, K, m)
-        Ar = np.concatenate([A.real, A.imag], axis=2)
-        G = np.einsum("gtki,gtkj->gtij", Ar, Ar)
-        rhs = np.einsum("gtki,k->gti", Ar, b)
-        dg = np.sqrt(np.maximum(np.einsum("gtii->gti", G), 1e-300))
-        Gn = G / dg[..., :, None] / dg[..., None, :] + 1e-12 * np.eye(m)
-        c = np.linalg.solve(Gn, (rhs / dg)[..., None])[..., 0] / dg
-        coef[g0:g0 + step] = c
-        cost[g0:g0 + step] = float(b @ b) - np.einsum("gti,gti->gt", rhs, c)
-    # the local minima of the lattice (denominator axes x delay), best first
-    lat = cost.reshape(*[a.size for _, a in axes], taus.size)
-    loc = np.ones(lat.shape, dtype=bool)
-    for ax in range(lat.ndim):
-        pad = np.pad(lat, [(1, 1) if i == ax else (0, 0) for i in range(lat.ndim)], constant_values=np.inf)
-        sl = [slice(None)] * lat.ndim
-        sl[ax] = slice(0, -2)
-        loc &= lat <= pad[tuple(sl)]
-        sl[ax] = slice(2, None)
-        loc &= lat <= pad[tuple(sl)]
-    flat = np.flatnonzero(loc.ravel())
-    out = []
-    for f in flat[np.argsort(lat.ravel()[flat])][:n_seeds]:
-        gi, ti = divmod(int(f), taus.size)
-        c = coef[gi, ti]
-        if structure == "paper":
-            v = {"K": float(c[0]), **grid[gi], "T3": float(c[1] / c[0]) if c[0] else 1.0}
-        else:
-            v = _values(structure, grid[gi], np.asarray(c))
-        v["tau"] = float(taus[ti])
-        v.update(fixed)
-        out.append({k: float(v[k]) for k in st.names})
-    return out
+    return _grid_seeds(structure, w, E / sig, U / sig, bounds, fixed, n_seeds, per_decade, tau_step)
 
 
 def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Recording],
