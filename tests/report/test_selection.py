@@ -87,6 +87,38 @@ def test_the_table_is_compare_s_own(tracking: tuple[Recording, object, Path]) ->
     assert facts.reason == ref.reason.split("; median miss")[0]
 
 
+def test_the_main_fit_is_not_made_twice(tracking: tuple[Recording, object, Path],
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The report's main fit (the direct paper fit) fills the table's paper row; only the other
+    structures are fitted for the table, and the numbers are those of an independent compare."""
+    import pilotmodel.identify.compare as cmp_mod
+    from pilotmodel.errors import ParameterError
+    from pilotmodel.identify import FitSpec, fit
+
+    rec, rep, _ = tracking
+    made: list[str] = []
+    real = cmp_mod.fit_for_table
+
+    def counting(recs, spec):  # type: ignore[no-untyped-def]
+        made.append(spec.structure)
+        return real(recs, spec)
+
+    monkeypatch.setattr(cmp_mod, "fit_for_table", counting)
+    again = make_report([rec], spec=ReportSpec(structures=("paper", "precision")))
+    assert made == ["precision"]
+    assert again.results["model_selection"] == rep.results["model_selection"]  # type: ignore[attr-defined]
+    row = next(r for r in again.results["model_selection"]["rows"] if r["structure"] == "paper")
+    assert row["bic"] == again.fit.bic and row["params"]["T1"]["value"] == again.fit.values["T1"]
+    # a fit made with other options is fitted again; a fit of other data is refused
+    made.clear()
+    white = fit(rec, FitSpec(noise="white"))
+    compare([rec], structures=("paper",), fitted=[white])
+    assert made == ["paper"]
+    short = Recording(t=rec.t[:600], u=rec.u[:600], y=rec.y[:600])
+    with pytest.raises(ParameterError, match=r"fitted: the 'paper' fit was made on recordings of \[1024\]"):
+        compare([short], structures=("paper",), fitted=[again.fit])
+
+
 def test_the_measured_points_are_the_true_response(tracking: tuple[Recording, object, Path]) -> None:
     # oracle: scipy's frequency response of the true pilot at the forcing frequencies
     _, rep, _ = tracking

@@ -82,8 +82,8 @@ from .result import FitResult
 from .spec import FitSpec
 
 __all__ = ["DEFAULT_EXTERNAL", "LoopModel", "external_columns", "fit_closed_loop", "fit_recordings",
-           "indirect_line_fit", "line_profile", "loop_input", "loop_model", "projected_input",
-           "projection_covariance"]
+           "fits_directly", "indirect_line_fit", "line_profile", "loop_input", "loop_model",
+           "projected_input", "projection_covariance"]
 
 Method = Literal["auto", "ml", "pem", "projection", "loop"]
 
@@ -989,7 +989,23 @@ def fit_recordings(recordings: Recording | Sequence[Recording], spec: FitSpec | 
     A named ``external_col`` that a recording lacks is refused (DataError).
     """
     recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
-    have = bool(recs) and all(external_columns(r, external_col) for r in recs)
-    if closed_loop is False or (closed_loop is None and not have and external_col is None):
+    if fits_directly(recs, external_col=external_col, closed_loop=closed_loop):
         return fit(recs, spec, progress=progress)
     return fit_closed_loop(recs, spec, external_col=external_col, progress=progress)
+
+
+def fits_directly(recordings: Sequence[Recording], *, external_col: str | Sequence[str] | None = None,
+                  closed_loop: bool | None = None) -> bool:
+    """Whether :func:`fit_recordings` fits these recordings directly (:func:`~pilotmodel.identify.fit`,
+    the output-error fit that ``compare`` also makes) rather than in closed loop.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 10.0, 0.1)
+    >>> r = Recording(t=t, u=np.sin(t), y=np.cos(t))
+    >>> fits_directly([r]), fits_directly([Recording(t=t, u=r.u, y=r.y, channels={'event_ft': 0 * t})])
+    (True, False)
+    """
+    have = bool(recordings) and all(external_columns(r, external_col) for r in recordings)
+    return closed_loop is False or (closed_loop is None and not have and external_col is None)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._display import interval_text
-from ..errors import ConvergenceError, DataError, PilotModelError
+from ..errors import ConvergenceError, DataError, ParameterError, PilotModelError
 from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structure
 from ..progress import Progress
 from ..signals import Recording
@@ -144,9 +144,23 @@ def validation_vaf(model: Any, recordings: Sequence[Recording], spec: FitSpec | 
     return 100.0 * (1.0 - num_res / dev) if dev > 0 else math.nan
 
 
+def _reusable(recs: Sequence[Recording], fitted: Sequence[FitResult]) -> dict[str, FitResult]:
+    """The fits of ``fitted`` by structure, each checked to be of these recordings."""
+    sizes = [int(r.y.size) for r in recs]
+    out: dict[str, FitResult] = {}
+    for res in fitted:
+        got = [f.n_samples for f in res.recordings]
+        if got != sizes:
+            raise ParameterError(f"fitted: the {res.structure!r} fit was made on recordings of {got} "
+                                 f"samples, not on these ({sizes})")
+        out[res.structure] = res
+    return out
+
+
 def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[Recording] = (),
             structures: Sequence[str] | None = None, spec: FitSpec | None = None,
-            forcing: str | None = None, progress: Progress | None = None) -> Comparison:
+            forcing: str | None = None, progress: Progress | None = None,
+            fitted: Sequence[FitResult] = ()) -> Comparison:
     """Fit every structure (or those named) and tabulate them; the lowest BIC is chosen.
 
     The fits are those of ``fit(structure="auto")``: a structure whose output-error cost ends
@@ -167,6 +181,11 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
     forcing : str, optional
         Forcing channel for the frequency response (default: the input's line spectrum); the
         column of |dH| is left empty when no forcing line is found.
+    fitted : sequence of FitResult, optional
+        Fits of these same recordings already made by :func:`~pilotmodel.identify.fit` (a
+        report's main fit): a structure whose fit is here, made with the options ``spec`` gives
+        that structure, is taken as it is instead of being fitted again.  A fit of other data
+        (another number of recordings or samples) is refused.
     """
     recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
     names = list(structures) if structures else list(STRUCTURE_NAMES)
@@ -180,11 +199,18 @@ def compare(recordings: Recording | Sequence[Recording], *, validate: Sequence[R
         if forcing is not None:
             raise
         frf = None
+    done = _reusable(recs, fitted)
     fits = []
     failed: list[str] = []
     for i, n in enumerate(names):
+        own = spec.for_structure(n)
+        if n in done and done[n].spec == own:
+            fits.append(done[n])
+            if progress is not None:
+                progress(i + 1, len(names), n)
+            continue
         try:
-            fits.append(fit_for_table(recs, spec.for_structure(n)))   # the table names the preferred one
+            fits.append(fit_for_table(recs, own))   # the table names the preferred one
         except (ConvergenceError, np.linalg.LinAlgError) as exc:
             failed.append(f"{n} ({exc})")
         if progress is not None:

@@ -28,7 +28,7 @@ from .._version import __version__
 from ..circuits.spec import MAX_MONTE_CARLO_RUNS
 from ..errors import DataError, ParameterError
 from ..identify import FitResult, FitSpec
-from ..identify.closed_loop import fit_recordings
+from ..identify.closed_loop import fit_recordings, fits_directly
 from ..model import PilotModel, get_structure
 from ..progress import Progress, as_progress
 from ..signals import Recording
@@ -292,8 +292,12 @@ def default_structures(recordings: Sequence[Recording], forcing: str | None = No
 
 def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Sequence[RecordingFacts],
                      spec: ReportSpec, validate: tuple[Recording, ...], compare_on: Sequence[int] | None,
-                     say: _Stages) -> ModelSelection:
-    """Every structure of ``spec.structures`` fitted (:func:`~pilotmodel.identify.compare.compare`)."""
+                     say: _Stages, main_fit: FitResult[Any] | None = None) -> ModelSelection:
+    """Every structure of ``spec.structures`` fitted (:func:`~pilotmodel.identify.compare.compare`).
+
+    The report's main fit, when it is the direct fit of the same recordings, fills its
+    structure's row instead of being made again.
+    """
     from ..identify.compare import compare
 
     ident = list(range(len(recs)))
@@ -308,9 +312,10 @@ def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Seq
         val_names = [names[i] for i in range(len(recs)) if i not in ident]
     chosen = spec.structures if spec.structures is not None else default_structures(
         [recs[i] for i in ident], spec.forcing)
+    reuse = (main_fit,) if main_fit is not None and len(ident) == len(recs) and fits_directly(recs) else ()
     say(f"model selection: {', '.join(chosen)} fitted to {len(ident)} recording(s)")
     cmp = compare([recs[i] for i in ident], validate=validate, structures=chosen,
-                  spec=spec.fit_spec, forcing=spec.forcing,
+                  spec=spec.fit_spec, forcing=spec.forcing, fitted=reuse,
                   progress=lambda done, total, message="": say(f"model selection: {message} fitted "
                                                                 f"({done}/{total})"))
     return ModelSelection.of(cmp, signals=facts[ident[0]].signals, identification=[names[i] for i in ident],
@@ -407,7 +412,7 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     selection = None
     if spec.structures != () and fit_result is not None:
         t0 = time.perf_counter()
-        selection = _model_selection(recs, names, facts, spec, tuple(validate), compare_on, say)
+        selection = _model_selection(recs, names, facts, spec, tuple(validate), compare_on, say, fit_result)
         timings["compare_s"] = time.perf_counter() - t0
         stages.append("model selection")
 
