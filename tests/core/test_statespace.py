@@ -112,3 +112,51 @@ def test_verify_paper_params_form() -> None:
     t = np.arange(0.0, 30.0, 0.02)
     v = verify(p, t, recorded_like(t))
     assert v.max_abs_diff < 1e-9 and v.to_dict()["form"] == "integrator"
+
+
+# -- every structure (the rational realization) -------------------------------------------------
+
+STRUCTURE_MODELS = {
+    "precision": dict(K=0.42, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.22),
+    "gain-nm": dict(K=2.0, omega_nm=10.0, zeta_nm=0.4, tau=0.1),
+    "lead-nm": dict(K=1.0, TL=0.3, omega_nm=9.0, zeta_nm=0.2, tau=0.25),
+}
+
+
+@pytest.mark.parametrize("name", sorted(STRUCTURE_MODELS))
+@pytest.mark.parametrize("form", ["integrator", "controllable", "observable"])
+def test_every_structure_realizes_and_verifies(name: str, form: str) -> None:
+    from pilotmodel.model import get_structure
+
+    m = get_structure(name).model(**STRUCTURE_MODELS[name])
+    ss = realize(m, form)
+    assert ss.A.shape == (m.den.size - 1,) * 2 and ss.tau == m.tau
+    # oracle: python-control's transfer function of the matrices, at a few frequencies
+    sys = control.ss(ss.A, ss.B[:, :1], ss.C, ss.D[:, :1])
+    w = np.array([0.3, 2.0, 9.0, 30.0])
+    h = np.array([complex(sys(1j * x)) for x in w])
+    if form == "integrator":    # the derivative input adds s times its column's response
+        sys_d = control.ss(ss.A, ss.B[:, 1:], ss.C, ss.D[:, 1:])
+        h = h + 1j * w * np.array([complex(sys_d(1j * x)) for x in w])
+    np.testing.assert_allclose(h, np.polyval(m.num, 1j * w) / np.polyval(m.den, 1j * w), rtol=1e-10)
+    t = np.arange(0.0, 15.0, 0.01)
+    v = verify(m, t, recorded_like(t) + 0.3 * np.sin(2.1 * t), form=form)  # type: ignore[arg-type]
+    assert v.relative_diff < 1e-10
+
+
+def test_rational_realization_edges() -> None:
+    from pilotmodel.simulation import simulate_tf
+    from pilotmodel.simulation.statespace import realize_rational
+
+    t = np.arange(0.0, 8.0, 0.01)
+    u = recorded_like(t)
+    for num, den, form in [([2.0, 1.0], [1.0, 3.0], "integrator"),        # first order with a direct term
+                           ([1.0, 2.0, 3.0], [2.0, 3.0, 8.0], "observable"),  # biproper, den not monic
+                           ([1.0, 2.0, 3.0], [2.0, 3.0, 8.0], "controllable")]:
+        ss = realize_rational(num, den, 0.13, form)  # type: ignore[arg-type]
+        got = simulate_state_space(ss, t, u).y
+        np.testing.assert_allclose(got, simulate_tf(num, den, t, u, tau=0.13).y, atol=1e-10)
+    with pytest.raises(ParameterError, match=r"integrator form takes x and dx/dt only.*degree 2"):
+        realize_rational([1.0, 2.0, 3.0], [1.0, 3.0, 8.0], 0.0, "integrator")
+    with pytest.raises(ParameterError, match=r"proper model.*degree 2 over 1"):
+        realize_rational([1.0, 2.0, 3.0], [1.0, 3.0], 0.0, "controllable")

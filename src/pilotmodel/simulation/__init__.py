@@ -6,7 +6,15 @@ so that ``pilotmodel.simulate`` can be the function, the toolkit's main entry po
 
 from .exact import Hold, Initial, resample_uniform, simulate, simulate_ss, simulate_tf
 from .interop import from_control, from_scipy, rational_tf, to_control, to_scipy
-from .statespace import Form, StateSpace, Verification, realize, simulate_state_space, verify
+from .statespace import (
+    Form,
+    StateSpace,
+    Verification,
+    realize,
+    realize_rational,
+    simulate_state_space,
+    verify,
+)
 
 __all__ = [
     "Form",
@@ -18,6 +26,7 @@ __all__ = [
     "from_scipy",
     "rational_tf",
     "realize",
+    "realize_rational",
     "resample_uniform",
     "simulate",
     "simulate_ss",

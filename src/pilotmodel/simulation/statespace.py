@@ -21,6 +21,10 @@ the input, the paper's *Delay Block*):
 
     w1' = -A1 w1 + w2 + A3 x,   w2' = -A2 w1 + A4 x,   y = w1
 
+Any other structure (the precision model's third order, gain-nm, lead-nm, a plain
+``num``/``den``) is realized the same three ways by :func:`realize_rational`: the integrator
+chain then has the output and its first n − 1 derivatives as states.
+
 The two canonical forms realize the same transfer function with a single input
 and no differentiator; the observable form is the one an analog computer or an
 op-amp integrator loop builds most directly (the input enters through gains).
@@ -44,12 +48,13 @@ from scipy import signal
 
 from .._validate import frozen_array, uniform_step
 from ..errors import ParameterError
-from ..model import PilotModel
+from ..model import PilotCoeffs, PilotModel, PilotParams, TransferModel
 from ..signals import TimeResponse
 from .discretize import Hold, Initial, hold_blocks, split_delay
 from .exact import simulate
 
-__all__ = ["Form", "StateSpace", "Verification", "realize", "simulate_state_space", "verify"]
+__all__ = ["Form", "StateSpace", "Verification", "realize", "realize_rational", "simulate_state_space",
+           "verify"]
 
 Form = Literal["integrator", "controllable", "observable"]
 _FORMS = ("integrator", "controllable", "observable")
@@ -123,12 +128,15 @@ class StateSpace:
         return num[k:], den
 
 
-def realize(model: PilotModel, form: Form = "integrator") -> StateSpace:
+def realize(model: PilotModel | TransferModel, form: Form = "integrator") -> StateSpace:
     """State-space realization of the pilot model.
 
     Parameters
     ----------
-    model : PilotParams or PilotCoeffs
+    model : PilotParams, PilotCoeffs or any model with ``num``, ``den``, ``tau``
+        The paper's forms give the matrices of the module docstring (gains A1..A4); any other
+        structure (``precision``, ``gain-nm``, …) is realized from its rational part
+        ``(b1 s + b0)/(s^n + a1 s^(n-1) + … + an)`` by :func:`realize_rational`.
     form : {"integrator", "controllable", "observable"}
         See the module docstring; "integrator" is the paper's Fig. 4.
 
@@ -136,6 +144,8 @@ def realize(model: PilotModel, form: Form = "integrator") -> StateSpace:
     -------
     StateSpace
     """
+    if not isinstance(model, PilotParams | PilotCoeffs):
+        return realize_rational(model.num, model.den, model.tau, form)
     c = model.to_coeffs()
     g = {"A1": c.A1, "A2": c.A2, "A3": c.A3, "A4": c.A4}
     if form == "integrator":
@@ -153,6 +163,87 @@ def realize(model: PilotModel, form: Form = "integrator") -> StateSpace:
             A=np.array([[-c.A1, 1.0], [-c.A2, 0.0]]), B=np.array([[c.A3], [c.A4]]),
             C=np.array([[1.0, 0.0]]), D=np.zeros((1, 1)), tau=c.tau, form=form,
             inputs=("x",), states=("w1 = y", "w2"), gains=g)
+    raise ParameterError(f"form must be one of {', '.join(_FORMS)}; got {form!r}")
+
+
+def _ordinal(k: int) -> str:
+    return "dy/dt" if k == 1 else f"d{k}y/dt{k}"
+
+
+def realize_rational(num: ArrayLike, den: ArrayLike, tau: float = 0.0, form: Form = "integrator"
+                     ) -> StateSpace:
+    """State-space realization of any proper ``num(s)/den(s) e^(-tau s)`` of order n.
+
+    With ``den`` made monic, ``s^n + a1 s^(n-1) + … + an``, and ``num`` in ascending powers
+    ``b0 + b1 s + …``:
+
+    * ``"integrator"`` — the paper's integrator synthesis carried to order n: a chain of n
+      integrators whose states are the output and its first n − 1 derivatives,
+      ``y^(n) = -a1 y^(n-1) - … - an y + b1 x' + b0 x``; inputs x and x'.  It needs a
+      numerator of degree 1 or less (every structure of :mod:`pilotmodel.model` has one).
+    * ``"controllable"`` and ``"observable"`` — the companion forms, input x only; a
+      numerator of the denominator's degree gives a direct term D.
+
+    Gains: ``a1`` … ``an`` and ``b0``, ``b1``, … (for order 2 the paper's A1, A2 and A4, A3).
+
+    Examples
+    --------
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("precision").model(K=0.42, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.22)
+    >>> ss = realize_rational(m.num, m.den, m.tau)
+    >>> ss.states, ss.A[-1].round(4).tolist(), ss.B[-1].round(4).tolist()
+    (('y1 = y', 'y2 = dy/dt', 'y3 = d2y/dt2'), [-144.0, -151.2, -8.2], [60.48, 30.24])
+    >>> [round(float(v), 4) for v in ss.transfer_function()[0]]
+    [30.24, 60.48]
+    """
+    n_ = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    d_ = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if d_.size < 2 or not np.all(np.isfinite(d_)) or not np.all(np.isfinite(n_)):
+        raise ParameterError("a realization needs a finite denominator of degree 1 or more, "
+                             f"got den={d_.tolist()}")
+    if n_.size > d_.size:
+        raise ParameterError(f"num must not be of higher degree than den (a proper model), got degree "
+                             f"{n_.size - 1} over {d_.size - 1}")
+    n = d_.size - 1
+    a = d_[1:] / d_[0]                                   # a1 … an
+    b = np.zeros(n + 1)
+    if n_.size:
+        b[:n_.size] = (n_ / d_[0])[::-1]                 # ascending: b0, b1, … bn
+    direct = b[n]
+    bs = b[:n] - direct * a[::-1]                        # the strictly proper part's numerator
+    gains = {f"a{i + 1}": float(a[i]) for i in range(n)}
+    gains.update({f"b{k}": float(b[k]) for k in range(max(n_.size, 1))})
+    comp = np.zeros((n, n))
+    comp[:-1, 1:] = np.eye(n - 1)
+    comp[-1] = -a[::-1]
+    if form == "integrator":
+        if n_.size > 2:
+            raise ParameterError(f"the integrator form takes x and dx/dt only: a numerator of degree 1 or "
+                                 f"less, got degree {n_.size - 1}; use form 'controllable' or 'observable'")
+        B = np.zeros((n, 2))
+        B[-1] = [b[0], b[1] if n_.size > 1 else 0.0]
+        C = np.zeros((1, n))
+        C[0, 0] = 1.0
+        if n == 1:      # y' = -a1 y + b1 x' + b0 x has a direct term: fold it (y = z + b1 x)
+            B = np.array([[b[0] - a[0] * b[1], 0.0]])
+            return StateSpace(A=comp, B=B, C=C, D=np.array([[b[1], 0.0]]), tau=float(tau), form=form,
+                              inputs=("x", "dx/dt"), states=("z = y - b1 x",), gains=gains)
+        states = ("y1 = y", *(f"y{k + 1} = {_ordinal(k)}" for k in range(1, n)))
+        return StateSpace(A=comp, B=B, C=C, D=np.zeros((1, 2)), tau=float(tau), form=form,
+                          inputs=("x", "dx/dt"), states=states, gains=gains)
+    if form == "controllable":
+        B = np.zeros((n, 1))
+        B[-1, 0] = 1.0
+        return StateSpace(A=comp, B=B, C=bs[None, :], D=np.array([[direct]]), tau=float(tau), form=form,
+                          inputs=("x",), states=tuple(f"z{k + 1}" for k in range(n)), gains=gains)
+    if form == "observable":
+        A = np.zeros((n, n))
+        A[:, 0] = -a
+        A[:-1, 1:] = np.eye(n - 1)
+        C = np.zeros((1, n))
+        C[0, 0] = 1.0
+        return StateSpace(A=A, B=bs[::-1][:, None], C=C, D=np.array([[direct]]), tau=float(tau), form=form,
+                          inputs=("x",), states=("w1 = y", *(f"w{k + 1}" for k in range(1, n))), gains=gains)
     raise ParameterError(f"form must be one of {', '.join(_FORMS)}; got {form!r}")
 
 
@@ -293,7 +384,7 @@ class Verification:
                 "relative_diff": self.relative_diff}
 
 
-def verify(model: PilotModel, t: ArrayLike, u: ArrayLike, *, form: Form = "integrator",
+def verify(model: PilotModel | TransferModel, t: ArrayLike, u: ArrayLike, *, form: Form = "integrator",
            hold: Hold = "linear", initial: Initial = "rest") -> Verification:
     """Compare a state-space realization with the ideal transfer function on one input.
 
