@@ -79,6 +79,31 @@ def test_simulate_writes_exact_csv(tmp_path: Path) -> None:
     np.testing.assert_array_equal(data["output"], ref)  # repr round trip is exact
 
 
+def test_simulate_takes_every_structure(tmp_path: Path) -> None:
+    """A precision-model JSON (as `fit --structure precision` writes it) simulates exactly;
+    the oracle is scipy's lsim of the rational part on a fine grid, delayed by whole samples."""
+    from scipy import signal
+
+    from pilotmodel.io import write_model
+    from pilotmodel.model import get_structure
+
+    m = get_structure("precision").model(K=0.42, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.2)
+    write_model(tmp_path / "p.json", m)
+    t = np.arange(0.0, 12.0, 0.01)
+    u = np.sin(1.1 * t) + 0.5 * np.sin(4.3 * t)
+    rows = "".join(f"{a!r},{b!r}\n" for a, b in zip(t.tolist(), u.tolist(), strict=True))
+    (tmp_path / "rec.csv").write_text("time,e\n" + rows)
+    out = tmp_path / "out.csv"
+    r = run_cli(["simulate", "--model", tmp_path / "p.json", "--input", tmp_path / "rec.csv",
+                 "--input-col", "e", "--out", out, "--json"])
+    assert r.rc == 0, r.err
+    assert json.loads(r.out)["tau"] == 0.2
+    got = np.genfromtxt(out, delimiter=",", names=True)["output"]
+    tf = np.arange(0.0, 12.0, 0.001)
+    _, y, _ = signal.lsim((m.num, m.den), np.interp(tf - 0.2, t, u, left=0.0), tf)
+    np.testing.assert_allclose(got, y[::10], atol=2e-4 * np.max(np.abs(y)))
+
+
 def test_simulate_errors_leave_no_file(tmp_path: Path) -> None:
     model = tmp_path / "m.json"
     model.write_text(json.dumps({"K": 1, "T1": 0.7, "T2": 0.2, "T3": 1.3, "tau": 0.1}))

@@ -27,7 +27,7 @@ def register(sub: Any) -> None:
                     "system starts at rest with zero input before the first sample (--initial rest) "
                     "or at the steady state of the first sample (--initial steady).",
     )
-    p.add_argument("--model", required=True, metavar="MODEL.json", help="model JSON (either form)")
+    p.add_argument("--model", required=True, metavar="MODEL.json", help="model JSON of any structure (paper, coeffs, precision, gain-nm, lead-nm)")
     p.add_argument("--input", required=True, metavar="REC", help="recording (CSV, X-Plane Data.txt, .mat)")
     p.add_argument("--format", choices=["csv", "xplane", "mat"], default=None,
                    help="file format (default: detected)")
@@ -59,9 +59,9 @@ def run(args: argparse.Namespace) -> int:
     check_files(args.model, args.input)
     import numpy as np
 
-    from ..io import read_model
+    from ..io import read_transfer_model
 
-    model = read_model(args.model)
+    model = read_transfer_model(args.model)   # any structure (paper, coeffs, precision, ...)
     rec = _read_input(args)
     from ..simulation import simulate  # after the files: a bad one is refused before scipy loads
 
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     with atomic_write(args.out) as fh:
         fh.write(buf.getvalue())
     summary = {"out": str(args.out), "n_samples": rec.n_samples, "dt": rec.dt, "hold": args.hold,
-               "initial": args.initial, "tau": model.to_coeffs().tau,
+               "initial": args.initial, "tau": float(model.tau),
                "output_min": float(np.min(res.y)), "output_max": float(np.max(res.y)),
                "notes": list(rec.provenance.notes) + list(res.notes)}
     if args.json:
