@@ -23,6 +23,11 @@ default positions (type 7; the fit reads them at the Weibull positions, type 6).
 the share of trials whose truth lies between the refits' quartiles (50 % when the refits' spread
 about the estimate is the estimator's own about the truth; more: the intervals are too wide), the
 refits restarted from the point that generated them, and the fits moved by the global check.
+With ``--truth-start``, also the fits whose criterion a refinement started at the truth ends below
+(by more than 1e-7 relative: the fit stopped in a worse basin than the truth's).  ``--save`` keeps,
+besides every trial's errors and coverage, the closed-loop estimate and its refits
+(``<level>_closed_est``, ``<level>_closed_draws``: trials x draws x (K, T1, T2, T3, tau), NaN-padded), so
+that other interval rules can be read from the same refits offline.
 
     .venv/bin/python benchmarks/closed_loop_cache.py --cache /tmp/cl_cache --trials 60
     .venv/bin/python benchmarks/closed_loop_drop.py --cache /tmp/cl_cache [--trials 60] [--workers 2]
@@ -69,7 +74,8 @@ def _capture() -> dict:
 
         def wrapped(est, *a, **k):  # type: ignore[no-untyped-def]
             out = inner(est, *a, **k)
-            closed_loop_ml._bench_seen.update(est=est.theta(), draws=out[1])  # type: ignore[attr-defined]
+            closed_loop_ml._bench_seen.update(est=est.theta(), draws=out[1],  # type: ignore[attr-defined]
+                                              cost=est.cost)
             return out
 
         closed_loop_ml.bootstrap_intervals = wrapped  # type: ignore[assignment]
@@ -138,12 +144,12 @@ def median_bounds(x: np.ndarray) -> tuple[float, float]:
     return float(xs[lo_i]), float(xs[n - 1 - lo_i])
 
 
-def _work(job: tuple[str, float, int, bool]) -> dict:
+def _work(job: tuple[str, float, int, bool, bool]) -> dict:
     from pilotmodel.identify import fit
     from pilotmodel.identify.closed_loop import fit_closed_loop, loop_model
     from pilotmodel.identify.closed_loop_ml import reflown_loop
 
-    cache, level, i, pem = job
+    cache, level, i, pem, truth_start = job
     rec = load(Path(cache), level, i + 1)[i]
     out: dict = {"i": i}
     seen = _capture()
@@ -166,7 +172,17 @@ def _work(job: tuple[str, float, int, bool]) -> dict:
             out["restarted"] = int(seen.get("restarted", 0))
             out["moved"] = int(seen.get("moved", 0))
             out["n_draws"] = int(seen["draws"].shape[0])
+            out["est"] = np.asarray(seen["est"], dtype=float)
+            out["est_cost"] = float(seen["cost"])
+            out["draws"] = np.asarray(seen["draws"], dtype=float)
             seen.clear()
+    if truth_start and "est_cost" in out:
+        # is the estimate the global optimum? a refinement from the truth must not end lower
+        from pilotmodel.identify.closed_loop_ml import fit_paper_ml
+
+        at_truth = fit_paper_ml([(np.asarray(rec.u, float), np.asarray(rec.y, float))], rec.dt,
+                                start=PILOT.to_dict())
+        out["truth_lower"] = bool(at_truth.cost < out["est_cost"] * (1.0 - 1e-7))
     # excitation: the input the drop alone gives (true pilot, identified aircraft, no remnant)
     lm = loop_model(rec, "event_ft")
     r = np.asarray(rec.channels["event_ft"], float)
@@ -198,6 +214,8 @@ def main() -> None:
     ap.add_argument("--offset", type=int, default=0, help="skip the first trials of each level")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--pem", action="store_true", help="also the previous closed-loop default (direct PEM)")
+    ap.add_argument("--truth-start", action="store_true",
+                    help="also refine each closed-loop fit from the truth and count where that ends lower")
     ap.add_argument("--save", type=Path, default=None, metavar="NPZ",
                     help="also write every trial's errors and coverage per method (numpy .npz)")
     args = ap.parse_args()
@@ -209,7 +227,8 @@ def main() -> None:
     t_all = time.perf_counter()
     notes = []
     for level in args.levels:
-        jobs = [(str(args.cache), level, i, args.pem) for i in range(args.offset, args.offset + args.trials)]
+        jobs = [(str(args.cache), level, i, args.pem, args.truth_start)
+                for i in range(args.offset, args.offset + args.trials)]
         with Pool(max(1, min(2, args.workers))) as pool:
             done = pool.map(_work, jobs, chunksize=1)
         names = [("direct", "direct (default fit)"), ("closed", "closed-loop (fit_closed_loop, auto)")]
@@ -249,8 +268,6 @@ def main() -> None:
                 saved[f"{level:g}_{key}_error"] = np.array([d[key][0] for d in got])
                 saved[f"{level:g}_{key}_inside"] = np.array([d[key][1] for d in got])
                 saved[f"{level:g}_{key}_cpu_s"] = np.array([d[key][2] for d in got])
-        if args.save is not None:
-            np.savez(args.save, **saved)
         ranks = np.array([d["truth_rank"] for d in done if "truth_rank" in d])
         if ranks.size:
             mid = np.mean((ranks > 0.25) & (ranks < 0.75), axis=0)
@@ -262,6 +279,17 @@ def main() -> None:
                          "fits moved by the global check "
                          f"{sum(d['moved'] for d in done)} of {len(ranks)}")
             saved[f"{level:g}_closed_truth_rank"] = ranks
+            got = [d for d in done if "draws" in d]
+            nd = max(d["draws"].shape[0] for d in got)
+            saved[f"{level:g}_closed_est"] = np.array([d["est"] for d in got])
+            saved[f"{level:g}_closed_draws"] = np.array(
+                [np.vstack([d["draws"], np.full((nd - d["draws"].shape[0], 5), np.nan)]) for d in got])
+        if args.truth_start:
+            low = [d["truth_lower"] for d in done if "truth_lower" in d]
+            notes.append(f"remnant {level:g}, closed: a refinement from the truth ends below the fit in "
+                         f"{sum(low)} of {len(low)} trials")
+        if args.save is not None:
+            np.savez(args.save, **saved)
         share = np.array([d["remnant_share"] for d in done])
         ev = sorted({d["events"] for d in done})
         notes.append(f"remnant {level:g}: events per trial {ev}; share of the input variance put there by "
