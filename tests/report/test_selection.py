@@ -109,6 +109,12 @@ def test_the_main_fit_is_not_made_twice(tracking: tuple[Recording, object, Path]
     assert again.results["model_selection"] == rep.results["model_selection"]  # type: ignore[attr-defined]
     row = next(r for r in again.results["model_selection"]["rows"] if r["structure"] == "paper")
     assert row["bic"] == again.fit.bic and row["params"]["T1"]["value"] == again.fit.values["T1"]
+    # with auto every structure is fitted once, for the choice and for the table
+    made.clear()
+    auto = make_report([rec], spec=ReportSpec(structures=("paper", "precision"),
+                                              fit_spec=FitSpec(structure="auto")))
+    assert made == [] and auto.fit.structure == "precision"
+    assert auto.results["model_selection"]["rows"] == rep.results["model_selection"]["rows"]  # type: ignore[attr-defined]
     # a fit made with other options is fitted again; a fit of other data is refused
     made.clear()
     white = fit(rec, FitSpec(noise="white"))
@@ -117,6 +123,47 @@ def test_the_main_fit_is_not_made_twice(tracking: tuple[Recording, object, Path]
     short = Recording(t=rec.t[:600], u=rec.u[:600], y=rec.y[:600])
     with pytest.raises(ParameterError, match=r"fitted: the 'paper' fit was made on recordings of \[1024\]"):
         compare([short], structures=("paper",), fitted=[again.fit])
+
+
+def test_a_report_of_every_structure(tracking: tuple[Recording, object, Path], tmp_path: Path) -> None:
+    """The report fits (``--structure``) or takes (``--model``) a model of any structure: its named
+    parameters, its polynomials where it has no A1..A4 form, the state-space check, every number
+    tied to results.json."""
+    from pilotmodel.identify import FitSpec, fit
+    from pilotmodel.io import write_model
+
+    rec, _, _ = tracking
+    rep = make_report([rec, rec], spec=ReportSpec(fit_spec=FitSpec(structure="precision"), structures=()))
+    ref = fit([rec, rec], FitSpec(structure="precision"))
+    res = rep.results
+    assert list(res["fit"]["params"]) == ["K", "TL", "TI", "omega_nm", "zeta_nm", "tau"]
+    assert res["model"] == ref.values
+    assert res["fit"]["params"]["omega_nm"]["ci95"] == list(ref.ci95["omega_nm"])
+    assert res["forms"]["structure"] == "precision" and res["forms"]["coefficients"] is None
+    np.testing.assert_allclose(res["forms"]["den"], ref.den, rtol=1e-12)
+    assert res["state_space"]["max_abs_diff"] < 1e-9 * res["state_space"]["peak_output"]
+    # each trial's own fit (the same recording twice): the joint estimate to the refinement's tolerance
+    per_trial = [r["omega_nm"]["value"] for r in res["trials"]["rows"]]
+    assert per_trial == pytest.approx([ref.values["omega_nm"]] * 2, rel=1e-6)
+    assert "T1_slope_s_per_trial" not in res["trials"]
+    assert check_report(rep.html, res) == []
+    # a given gain-nm model (second order: it has A1..A4 and the BP2 + LP2 split too), via the CLI
+    m = get_structure("gain-nm").model(K=0.4, omega_nm=11.0, zeta_nm=0.35, tau=0.2)
+    write_model(tmp_path / "g.json", m)
+    csv = tmp_path / "lab.csv"
+    csv.write_text("time,e,u\n" + "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in
+                                          zip(rec.t.tolist(), rec.u.tolist(), rec.y.tolist(), strict=True)))
+    from tests.conftest import run_cli
+    r = run_cli(["report", csv, "--input-col", "e", "--output-col", "u", "--model", tmp_path / "g.json",
+                 "--out", tmp_path / "out", "--quiet"])
+    assert r.rc == 0, r.err
+    given = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert given["model"] == {"K": 0.4, "omega_nm": 11.0, "zeta_nm": 0.35, "tau": 0.2}
+    assert given["forms"]["coefficients"]["A2"] == pytest.approx(121.0)
+    assert given["forms"]["decomposition"]["omega0"] == pytest.approx(11.0)
+    assert check_report((tmp_path / "out" / "report.html").read_text(), given) == []
+    bad = run_cli(["report", csv, "--structure", "nosuch", "--out", tmp_path / "bad"])
+    assert bad.rc == 2 and "--structure 'nosuch'" in bad.err and not (tmp_path / "bad").exists()
 
 
 def test_the_measured_points_are_the_true_response(tracking: tuple[Recording, object, Path]) -> None:

@@ -29,7 +29,11 @@ def register(sub: Any) -> None:
     p.add_argument("recordings", nargs="+", metavar="REC",
                    help="recording files (CSV, X-Plane Data.txt, .mat)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--model", metavar="MODEL.json", help="report this model instead of fitting one")
+    p.add_argument("--model", metavar="MODEL.json",
+                   help="report this model (any structure) instead of fitting one")
+    p.add_argument("--structure", default="paper", metavar="NAME",
+                   help="the structure fitted: paper (default), coeffs, precision, gain-nm, lead-nm, or "
+                        "auto (every structure fitted, the lowest BIC chosen)")
     p.add_argument("--realize", action="store_true", help="synthesize the ARC op-amp circuit")
     p.add_argument("--spice", action="store_true", help="verify the circuit in ngspice (implies --realize)")
     p.add_argument("--monte-carlo", type=int, default=0, metavar="N",
@@ -71,16 +75,21 @@ def run(args: argparse.Namespace) -> int:
     Options and files are all checked before anything is printed, so bad input gives exactly
     one line on stderr (and no report).
     """
-    from ..io import read_model
+    from ..identify.spec import STRUCTURE_CHOICES
+    from ..io import read_transfer_model
     from ..progress import TerminalProgress
     from ..report.pipeline import ReportSpec, make_report, write_report
+
+    if args.structure not in STRUCTURE_CHOICES:
+        raise ParameterError(f"--structure {args.structure!r}: expected one of "
+                             f"{', '.join(STRUCTURE_CHOICES)}")
 
     spice = args.spice or args.monte_carlo > 0
     spec = ReportSpec(realize=args.realize or spice, spice=spice, monte_carlo=args.monte_carlo,
                       series=args.series, cap_series=args.cap_series, opamp=args.opamp,
                       per_trial=not args.no_trials, title=args.title, fit_spec=spec_from_args(args),
                       forcing=args.forcing_col, structures=_structures(args.structures))
-    model = read_model(args.model) if args.model else None
+    model = read_transfer_model(args.model) if args.model else None
     recs = read_recordings(args, args.recordings)
     val = read_recordings(args, args.validate)
     progress = TerminalProgress("report", force=True, quiet=args.quiet)  # forced: lines in logs too

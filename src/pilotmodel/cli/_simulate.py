@@ -27,7 +27,8 @@ def register(sub: Any) -> None:
                     "system starts at rest with zero input before the first sample (--initial rest) "
                     "or at the steady state of the first sample (--initial steady).",
     )
-    p.add_argument("--model", required=True, metavar="MODEL.json", help="model JSON of any structure (paper, coeffs, precision, gain-nm, lead-nm)")
+    p.add_argument("--model", required=True, metavar="MODEL.json",
+                   help="model JSON of any structure (paper, coeffs, precision, gain-nm, lead-nm)")
     p.add_argument("--input", required=True, metavar="REC", help="recording (CSV, X-Plane Data.txt, .mat)")
     p.add_argument("--format", choices=["csv", "xplane", "mat"], default=None,
                    help="file format (default: detected)")

@@ -36,7 +36,7 @@ from .metrics import fit_metrics
 from .result import FitResult, RecordingFit, metrics
 from .spec import FitSpec
 
-__all__ = ["fit", "fit_local", "fit_trials"]
+__all__ = ["fit", "fit_auto", "fit_local", "fit_trials"]
 
 
 
@@ -460,11 +460,48 @@ def _row(res: FitResult) -> dict[str, object]:
             "warnings": len(res.warnings)}
 
 
+def fit_auto(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None, *,
+             progress: Progress | None = None) -> tuple[FitResult, tuple[FitResult, ...]]:
+    """``fit(structure="auto")`` and every structure's own fit behind its choice.
+
+    For callers that tabulate the structures too (a report's model-selection table): the fits
+    are made once.
+
+    Returns
+    -------
+    (FitResult, tuple of FitResult)
+        The chosen structure's fit with the table of all in ``comparison`` (what :func:`fit`
+        returns), and each fitted structure's result in :data:`~pilotmodel.model.STRUCTURE_NAMES`
+        order (the chosen one without the choice's notes).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import pilotmodel as pm
+    >>> from pilotmodel.model import get_structure
+    >>> m = get_structure("gain-nm").model(K=2.0, omega_nm=10.0, zeta_nm=0.4, tau=0.1)
+    >>> t = np.arange(0, 20, 0.02); u = np.sin(1.3 * t) + np.sin(3.1 * t) + np.sin(7.7 * t)
+    >>> y = pm.simulate_tf(m.num, m.den, t, u, tau=m.tau).y
+    >>> y = y + 0.01 * np.random.default_rng(0).standard_normal(t.size)
+    >>> best, every = fit_auto(pm.Recording(t=t, u=u, y=y), FitSpec(noise="white"))
+    >>> best.structure, [r.structure for r in every]
+    ('gain-nm', ['paper', 'coeffs', 'precision', 'gain-nm', 'lead-nm'])
+    """
+    spec = (spec or FitSpec()).replace(structure="auto")
+    recs = _as_list(recordings)
+    results, failed = _fit_every(recs, spec, progress, _scales(recs))
+    return _auto_choice(results, failed), tuple(results)
+
+
 def _fit_auto(recs: list[Recording], spec: FitSpec, progress: Progress | None,
               scale: tuple[float, float]) -> FitResult:
     """Every structure fitted; the lowest BIC chosen; the table of all in ``comparison``."""
-    from dataclasses import replace as dc_replace
+    return _auto_choice(*_fit_every(recs, spec, progress, scale))
 
+
+def _fit_every(recs: list[Recording], spec: FitSpec, progress: Progress | None,
+               scale: tuple[float, float]) -> tuple[list[FitResult], list[str]]:
+    """Every structure's fit (``repair_nested`` applied), and the structures that failed."""
     from ..model import STRUCTURE_NAMES
     results: list[FitResult] = []
     failed: list[str] = []
@@ -477,7 +514,13 @@ def _fit_auto(recs: list[Recording], spec: FitSpec, progress: Progress | None,
             progress(i + 1, len(STRUCTURE_NAMES), f"{name} fitted")
     if not results:
         raise ConvergenceError("no structure could be fitted: " + "; ".join(failed))
-    results = repair_nested(recs, spec, results)
+    return repair_nested(recs, spec, results), failed
+
+
+def _auto_choice(results: Sequence[FitResult], failed: Sequence[str]) -> FitResult:
+    """The chosen fit, with the table of all in ``comparison`` and the choice in its warnings."""
+    from dataclasses import replace as dc_replace
+
     best = choose(results)
     rows = []
     for r in results:

@@ -27,7 +27,7 @@ from ..circuits.realize import Realization, realize
 from ..circuits.schematic import draw_schematic
 from ..circuits.spec import MonteCarloSpec, SynthesisSpec, VerificationSpec
 from ..errors import MissingDependencyError, PilotModelWarning
-from ..model import PilotModel
+from ..model import PilotModel, StructureModel
 from ..progress import Progress, as_progress
 from ..signals import Recording
 
@@ -176,8 +176,8 @@ def _percent(x: object) -> float | None:
     return 100.0 * float(x) if isinstance(x, int | float) and math.isfinite(float(x)) else None
 
 
-def run_circuit(model: PilotModel, recording: Recording, *, series: str = "E96", cap_series: str = "E24",
-                opamp: str = "TL072", spice: bool = True, monte_carlo: int = 0,
+def run_circuit(model: PilotModel | StructureModel, recording: Recording, *, series: str = "E96",
+                cap_series: str = "E24", opamp: str = "TL072", spice: bool = True, monte_carlo: int = 0,
                 progress: Progress | None = None) -> CircuitOutcome:
     """Synthesize the circuit for ``model`` and (with ``spice``) verify it on the recording's input.
 

@@ -30,7 +30,15 @@ from ..identify import FitResult
 from ..identify.compare import Comparison
 from ..identify.frf import FRF
 from ..identify.result import metrics
-from ..model import PilotCoeffs, PilotModel, PilotParams, get_structure, parameter_unit
+from ..model import (
+    PilotCoeffs,
+    PilotModel,
+    PilotParams,
+    StructureModel,
+    as_structure_model,
+    get_structure,
+    parameter_unit,
+)
 from ..signals import Recording
 from ..simulation import Verification
 from .names import SignalNames
@@ -48,6 +56,7 @@ __all__ = [
     "ParamEstimate",
     "RecordingFacts",
     "Recovery",
+    "ReportModel",
     "SelectionRow",
     "StateSpaceCheck",
     "TrialRow",
@@ -66,8 +75,11 @@ RECOVERY_TOLERANCE: Mapping[str, float] = {"K": 0.10, "T1": 0.15, "T2": 0.25, "T
 
 Source = Literal["fit", "given"]
 
+#: The models a report takes: the paper's two forms or a model of any other structure.
+ReportModel = PilotModel | StructureModel
 
-def params_of(model: PilotModel) -> PilotParams | None:
+
+def params_of(model: ReportModel) -> PilotParams | None:
     """The time-constant form of a model (canonical, T1 ≥ T2), or None for complex poles.
 
     Examples
@@ -78,13 +90,15 @@ def params_of(model: PilotModel) -> PilotParams | None:
     """
     if isinstance(model, PilotParams):
         return model.canonical()
+    if isinstance(model, StructureModel):     # precision, gain-nm, lead-nm: another form
+        return None
     try:
         return model.to_params()
     except (RealizabilityError, ValueError):
         return None
 
 
-def model_entry(model: PilotModel) -> dict[str, float]:
+def model_entry(model: ReportModel) -> dict[str, float]:
     """``{"K", "T1", "T2", "T3", "tau"}`` of a model (coefficients when it has no such form).
 
     Examples
@@ -93,6 +107,8 @@ def model_entry(model: PilotModel) -> dict[str, float]:
     >>> sorted(model_entry(PilotCoeffs(A1=1.0, A2=7.0, A3=2.0, A4=5.0, tau=0.3)))
     ['A1', 'A2', 'A3', 'A4', 'tau']
     """
+    if isinstance(model, StructureModel):
+        return {k: float(v) for k, v in model.values.items()}
     p = params_of(model)
     if p is not None:
         return {k: float(getattr(p, k)) for k in PARAM_NAMES}
@@ -248,6 +264,12 @@ class ParamEstimate:
 
 
 def _estimates(result: FitResult[Any]) -> tuple[ParamEstimate, ...]:
+    if isinstance(result.params, StructureModel):       # the structure's own named parameters
+        return tuple(ParamEstimate(name=k, value=float(result.values[k]),
+                                   std=None if result.std.get(k) is None else float(result.std[k]),
+                                   ci95=None if result.ci95.get(k) is None
+                                   else (float(result.ci95[k][0]), float(result.ci95[k][1])))
+                     for k in result.names)
     params = params_of(result.params)
     if params is None:  # pragma: no cover - a paper-structure fit always returns real lags
         raise RealizabilityError("the fit returned a model with no time-constant form")
@@ -353,33 +375,70 @@ class ModelForms:
     (6.4286, 0.4157, 0.7333, -0.7317)
     """
 
-    coeffs: PilotCoeffs
-    omega0: float
-    Q: float
-    bandpass_center_gain: float
-    lowpass_dc_gain: float
-    f0_hz: float
+    coeffs: PilotCoeffs | None
+    omega0: float | None
+    Q: float | None
+    bandpass_center_gain: float | None
+    lowpass_dc_gain: float | None
+    f0_hz: float | None
     poles: tuple[complex, ...]
     zero: float
     dc_gain: float
+    structure: str = "paper"
+    num: tuple[float, ...] = ()
+    den: tuple[float, ...] = ()
+    tau: float = 0.0
 
     @classmethod
-    def of(cls, model: PilotModel) -> ModelForms:
-        """The forms of ``model``."""
-        c = model.to_coeffs()
+    def of(cls, model: ReportModel) -> ModelForms:
+        """The forms of ``model``; any structure (the coefficients and the BP2 + LP2 split where
+        the model is second order, as the paper's eq. (2) is; a third-order precision model has
+        none).
+
+        Examples
+        --------
+        >>> from pilotmodel.model import get_structure
+        >>> m = get_structure("precision").model(K=0.42, TL=0.5, TI=1.0, omega_nm=12.0, zeta_nm=0.3, tau=0.22)
+        >>> f = ModelForms.of(m)
+        >>> f.coeffs is None, len(f.poles), round(f.zero, 4), round(f.dc_gain, 4), f.to_dict()["structure"]
+        (True, 3, -2.0, 0.42, 'precision')
+        """
+        sm = as_structure_model(model)
+        num = np.trim_zeros(np.asarray(sm.num, float), "f")
+        den = np.trim_zeros(np.asarray(sm.den, float), "f")
+        zeros = np.roots(num) if num.size > 1 else np.zeros(0)
+        zero = float(zeros[0].real) if zeros.size == 1 else math.inf
+        common: dict[str, Any] = {
+            "poles": tuple(complex(p) for p in sm.poles()), "zero": zero, "dc_gain": float(sm.dc_gain),
+            "structure": sm.name, "num": tuple(float(v) for v in sm.num),
+            "den": tuple(float(v) for v in sm.den), "tau": float(sm.tau)}
+        if isinstance(model, PilotParams | PilotCoeffs):
+            c = model.to_coeffs()
+        elif den.size == 3 and num.size <= 2:      # second order: the paper's coefficient form
+            b = np.concatenate([np.zeros(2 - num.size), num]) / den[0]
+            c = PilotCoeffs(A1=float(den[1] / den[0]), A2=float(den[2] / den[0]), A3=float(b[0]),
+                            A4=float(b[1]), tau=float(sm.tau))
+        else:
+            return cls(coeffs=None, omega0=None, Q=None, bandpass_center_gain=None, lowpass_dc_gain=None,
+                       f0_hz=None, **common)
         d = c.decomposition()
         return cls(coeffs=c, omega0=float(d.omega0), Q=float(d.Q),
                    bandpass_center_gain=float(d.bandpass_center_gain),
-                   lowpass_dc_gain=float(d.lowpass_dc_gain), f0_hz=float(d.f0_hz),
-                   poles=tuple(complex(p) for p in c.poles()), zero=float(c.zero()), dc_gain=float(c.dc_gain))
+                   lowpass_dc_gain=float(d.lowpass_dc_gain), f0_hz=float(d.f0_hz), **common)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON form (``coefficients``, ``decomposition``, ``poles``, ``zero``, ``dc_gain``)."""
+        """JSON form (``structure``, ``num``, ``den``, ``tau``, ``coefficients``, ``decomposition``
+        (null where the model is not second order), ``poles``, ``zero``, ``dc_gain``)."""
+        dec = None
+        if self.coeffs is not None:
+            dec = {"omega0": self.omega0, "f0_hz": self.f0_hz, "Q": self.Q,
+                   "bandpass_center_gain": self.bandpass_center_gain,
+                   "lowpass_dc_gain": self.lowpass_dc_gain, "tau": float(self.coeffs.tau)}
         return {
-            "coefficients": {k: float(v) for k, v in self.coeffs.to_dict().items()},
-            "decomposition": {"omega0": self.omega0, "f0_hz": self.f0_hz, "Q": self.Q,
-                              "bandpass_center_gain": self.bandpass_center_gain,
-                              "lowpass_dc_gain": self.lowpass_dc_gain, "tau": float(self.coeffs.tau)},
+            "structure": self.structure, "num": list(self.num), "den": list(self.den), "tau": self.tau,
+            "coefficients": (None if self.coeffs is None
+                             else {k: float(v) for k, v in self.coeffs.to_dict().items()}),
+            "decomposition": dec,
             "poles": [{"re": p.real, "im": p.imag} for p in self.poles],
             "zero": self.zero,
             "dc_gain": self.dc_gain,
@@ -478,8 +537,9 @@ class Trials:
                               for r, n in zip(results, names, strict=True)))
 
     def slope(self, name: str) -> float | None:
-        """Least-squares slope of parameter ``name`` per trial (None with fewer than three)."""
-        if len(self.rows) < 3:
+        """Least-squares slope of parameter ``name`` per trial (None with fewer than three, or
+        when the structure has no such parameter)."""
+        if len(self.rows) < 3 or not all(any(p.name == name for p in row.params) for row in self.rows):
             return None
         x = np.arange(len(self.rows), dtype=float)
         return float(np.polyfit(x, [row.estimate(name).value for row in self.rows], 1)[0])
@@ -554,7 +614,7 @@ class DelayTable:
     choice: DelayChoice
 
     @classmethod
-    def of(cls, model: PilotModel, *, orders: Sequence[int] = (1, 2, 3, 4, 5, 6),
+    def of(cls, model: ReportModel, *, orders: Sequence[int] = (1, 2, 3, 4, 5, 6),
            recording: Recording | None = None, target_percent: float = 5.0) -> DelayTable:
         """The table of ``model`` for Padé ``orders`` (>= 1), on ``recording``'s input when given.
 
@@ -568,8 +628,9 @@ class DelayTable:
         """
         if not orders or any(isinstance(n, bool) or int(n) < 1 for n in orders):
             raise ParameterError(f"orders must be integers >= 1, got {list(orders)!r}")
-        c = model.to_coeffs()
-        omega0 = math.sqrt(c.A2)
+        den = np.trim_zeros(np.asarray(model.den, float), "f")
+        # the poles' geometric-mean frequency (sqrt(A2) for the paper's second order)
+        omega0 = float(abs(den[-1] / den[0]) ** (1.0 / (den.size - 1))) if den.size > 1 and den[-1] else 1.0
         rows = delay.delay_error_table(model, [int(n) for n in orders], omega=(omega0, 2.0 * omega0),
                                        recording=recording)
         choice = delay.choose_delay(model, target=target_percent / 100.0)

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._json import to_jsonable
-from ..model import PilotModel, PilotParams, parameter_unit
+from ..model import PilotParams, StructureModel, get_structure, parameter_unit
 from ..signals import Recording
 from . import bode, plots
 from .circuit_stage import CircuitFacts, CircuitSeries
@@ -31,6 +31,7 @@ from .facts import (
     ModelSelection,
     RecordingFacts,
     Recovery,
+    ReportModel,
     StateSpaceCheck,
     Trials,
     model_entry,
@@ -41,7 +42,35 @@ from .html import Block, Figure, Inline, Metrics, Note, Num, Page, Paragraph, Se
 __all__ = ["ReportContent", "build_page"]
 
 _PARAM_LABEL = {"K": "K (gain)", "T1": "T1 (routine lag)", "T2": "T2 (neuromuscular lag)",
-                "T3": "T3 (prediction lead)", "tau": "τ (transport delay)"}
+                "T3": "T3 (prediction lead)", "tau": "τ (transport delay)", "TL": "TL (lead)",
+                "TI": "TI (lag)", "omega_nm": "ω_nm (neuromuscular frequency)",
+                "zeta_nm": "ζ_nm (neuromuscular damping)"}
+
+
+def _label(name: str) -> str:
+    return _PARAM_LABEL.get(name, name)
+
+
+def _structure_caption(c: ReportContent) -> str:
+    if c.forms.structure == "paper":
+        return "F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(−τ s), paper eq. (1)"
+    return f"The {c.forms.structure} structure: F(s) = {get_structure(c.forms.structure).formula}"
+
+
+def _poly_table(c: ReportContent) -> Table:
+    """num and den in descending powers (a model that is not second order has no A1..A4)."""
+    fm = c.forms
+    n = max(len(fm.num), len(fm.den))
+    cols = ("polynomial", *(f"s^{n - 1 - j}" if n - 1 - j > 1 else ("s" if n - 1 - j == 1 else "1")
+                            for j in range(n)))
+
+    def row(label: str, key: str, coeffs: tuple[float, ...]) -> tuple[Inline, ...]:
+        pad: tuple[Inline, ...] = ("",) * (n - len(coeffs))
+        return (label, *pad, *(_num(f"forms.{key}[{i}]", v, 5) for i, v in enumerate(coeffs)))
+
+    return Table(columns=cols, rows=(row("numerator", "num", fm.num), row("denominator", "den", fm.den)),
+                 caption="The rational part num(s)/den(s), descending powers of s; F(s) is this times "
+                         "e^(−τ s)")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -82,7 +111,7 @@ class ReportContent:
         Facts for the page header.
     """
 
-    model: PilotModel
+    model: ReportModel
     source: Literal["fit", "given"]
     recordings: tuple[Recording, ...]
     facts: tuple[RecordingFacts, ...]
@@ -247,27 +276,31 @@ def _params_section(c: ReportContent) -> Section:
             unit = parameter_unit(k)
             ci: Any = ((_num(f"{base}.ci95[0]", est.ci95[0]), " … ", _num(f"{base}.ci95[1]", est.ci95[1]))
                        if est.ci95 is not None else "—")
-            row: list[Any] = [_PARAM_LABEL[k], _num(f"{base}.value", est.value, 4, unit),
+            row: list[Any] = [_label(k), _num(f"{base}.value", est.value, 4, unit),
                               _num(f"{base}.std", est.std, 3, unit) if est.std is not None else "—", ci]
-            if rc is not None:
+            if rc is not None and k in PARAM_NAMES:
                 row += [_num(f"truth.{k}", float(getattr(rc.truth, k)), 4, unit),
                         _num(f"recovery.{k}", rc.errors[k], 3, "s") if k == "tau"
                         else _num(f"recovery_percent.{k}", rc.errors_percent[k], 3, "%")]
             rows.append(tuple(row))
-        blocks.append(Table(columns=tuple(cols), rows=tuple(rows),
-                            caption="F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(−τ s), paper eq. (1)"))
+        blocks.append(Table(columns=tuple(cols), rows=tuple(rows), caption=_structure_caption(c)))
     co = c.forms.coeffs
-    coeff = tuple(_num(f"forms.coefficients.{k}", float(getattr(co, k)), 5) for k in ("A1", "A2", "A3", "A4"))
-    blocks.append(Table(columns=("A1 (1/s)", "A2 (1/s²)", "A3 (1/s)", "A4 (1/s²)", "τ (s)"),
-                        rows=((*coeff, _num("forms.coefficients.tau", float(co.tau), 5)),),
-                        caption="Coefficients, F(s) = (A3 s + A4)/(s² + A1 s + A2) e^(−τ s), paper eq. (2)"))
-    fm = c.forms
-    blocks.append(Table(
-        columns=("ω0 (rad/s)", "Q", "band-pass centre gain A3/A1", "low-pass DC gain A4/A2"),
-        rows=((_num("forms.decomposition.omega0", fm.omega0), _num("forms.decomposition.Q", fm.Q),
-               _num("forms.decomposition.bandpass_center_gain", fm.bandpass_center_gain),
-               _num("forms.decomposition.lowpass_dc_gain", fm.lowpass_dc_gain)),),
-        caption="F = BP2 + LP2, paper eq. (7)–(8)"))
+    if co is None:      # not second order (the precision model): the polynomials are its other form
+        blocks.append(_poly_table(c))
+    else:
+        coeff = tuple(_num(f"forms.coefficients.{k}", float(getattr(co, k)), 5)
+                      for k in ("A1", "A2", "A3", "A4"))
+        blocks.append(Table(columns=("A1 (1/s)", "A2 (1/s²)", "A3 (1/s)", "A4 (1/s²)", "τ (s)"),
+                            rows=((*coeff, _num("forms.coefficients.tau", float(co.tau), 5)),),
+                            caption="Coefficients, F(s) = (A3 s + A4)/(s² + A1 s + A2) e^(−τ s), "
+                                    "paper eq. (2)"))
+        fm = c.forms
+        blocks.append(Table(
+            columns=("ω0 (rad/s)", "Q", "band-pass centre gain A3/A1", "low-pass DC gain A4/A2"),
+            rows=((_num("forms.decomposition.omega0", fm.omega0), _num("forms.decomposition.Q", fm.Q),
+                   _num("forms.decomposition.bandpass_center_gain", fm.bandpass_center_gain),
+                   _num("forms.decomposition.lowpass_dc_gain", fm.lowpass_dc_gain)),),
+            caption="F = BP2 + LP2, paper eq. (7)–(8)"))
     if c.fit.warnings:
         # the fit's own words, as results.json holds them (a table cell: their numbers are that text's)
         blocks.append(Note(parts=("The fit warns about identifiability:",), kind="warning"))
@@ -571,15 +604,16 @@ def _trials_section(c: ReportContent) -> Section:
     tr = c.trials
     n = len(tr.rows)
     rc = c.recovery
-    canvas = plots.new_figure(nrows=2, ncols=3, width=10.0, height=5.8)
-    for ax, k in zip(canvas.axes, PARAM_NAMES, strict=False):
+    names = tuple(e.name for e in tr.rows[0].params)     # the structure's parameters
+    canvas = plots.new_figure(nrows=2, ncols=3 if len(names) <= 5 else 4, width=10.0, height=5.8)
+    for ax, k in zip(canvas.axes, names, strict=False):
         ests = [row.estimate(k) for row in tr.rows]
         vals = [e.value for e in ests]
         lo = hi = None
         if all(e.ci95 is not None for e in ests):
             lo = [e.ci95[0] for e in ests if e.ci95 is not None]
             hi = [e.ci95[1] for e in ests if e.ci95 is not None]
-        truth = float(getattr(rc.truth, k)) if rc is not None else None
+        truth = float(getattr(rc.truth, k)) if rc is not None and k in PARAM_NAMES else None
         pooled = c.fit.estimate(k).value if c.fit.params is not None else None
         plots.plot_parameter_trials(vals, ax=ax, name=k, low=lo, high=hi, truth=truth, pooled=pooled,
                                     labels=[str(i + 1) for i in range(n)], unit=parameter_unit(k))
@@ -591,11 +625,11 @@ def _trials_section(c: ReportContent) -> Section:
     fig = _png(canvas, "trials", (
         "Each parameter fitted trial by trial with its 95 % interval: a trend across trials is "
         "learning (falling τ or T1) or fatigue (rising τ).",), "parameters across trials")
-    cols = ["trial", *[f"{k}{' (s)' if parameter_unit(k) else ''}" for k in PARAM_NAMES], "fit"]
+    cols = ["trial", *[f"{k}{f' ({parameter_unit(k)})' if parameter_unit(k) else ''}" for k in names], "fit"]
     rows: list[tuple[Inline, ...]] = []
     for i, row in enumerate(tr.rows):
         base = f"trials.rows[{i}]"
-        rows.append((row.name, *[_num(f"{base}.{k}.value", row.estimate(k).value, 4) for k in PARAM_NAMES],
+        rows.append((row.name, *[_num(f"{base}.{k}.value", row.estimate(k).value, 4) for k in names],
                      _num(f"{base}.fit_percent", row.fit_percent, 3, "%")))
     blocks: list[Block] = [fig, Table(columns=tuple(cols), rows=tuple(rows),
                                       caption="One fit per trial")]
@@ -610,13 +644,20 @@ def _trials_section(c: ReportContent) -> Section:
 def _summary_section(c: ReportContent) -> Section:
     p = c.params
     blocks: list[Block] = []
-    if p is not None:
+    if isinstance(c.model, StructureModel):     # precision, gain-nm, lead-nm: the named parameters
+        blocks.append(Metrics(items=tuple(
+            (_SYMBOL.get(k, k), _num(f"model.{k}", float(v), 4, parameter_unit(k)))
+            for k, v in c.model.values.items())))
+        blocks.append(Note(parts=(f"A model of the {c.forms.structure} structure: its transfer function and "
+                                  "its other forms are in the parameters section.",)))
+    elif p is not None:
         labels = ("K", "T1", "T2", "T3", "τ")
         blocks.append(Metrics(items=tuple(
             (label, _num(f"model.{k}", float(getattr(p, k)), 4, parameter_unit(k)))
             for k, label in zip(PARAM_NAMES, labels, strict=True))))
     else:  # complex poles: no time-constant form, the coefficients are the model
         co = c.forms.coeffs
+        assert co is not None       # a paper/coeffs model is second order
         # units of A1..A4 (1/s, 1/s²) are in the parameters section's column heads
         blocks.append(Metrics(items=(*((k, _num(f"model.{k}", float(getattr(co, k)), 4))
                                        for k in ("A1", "A2", "A3", "A4")),

@@ -29,6 +29,7 @@ from ..circuits.spec import MAX_MONTE_CARLO_RUNS
 from ..errors import DataError, ParameterError
 from ..identify import FitResult, FitSpec
 from ..identify.closed_loop import fit_recordings, fits_directly
+from ..identify.fit import fit, fit_auto
 from ..model import PilotModel, get_structure
 from ..progress import Progress, as_progress
 from ..signals import Recording
@@ -43,6 +44,7 @@ from .facts import (
     ModelSelection,
     RecordingFacts,
     Recovery,
+    ReportModel,
     StateSpaceCheck,
     Trials,
     params_of,
@@ -181,7 +183,7 @@ class Report:
     results: dict[str, Any]
     page: Page
     html: str
-    model: PilotModel
+    model: ReportModel
     fit: FitResult[Any] | None = None
     circuit: circuit_stage.CircuitOutcome | None = None
     content: ReportContent | None = None
@@ -245,7 +247,7 @@ def _split_outputs(values: Any, recordings: Sequence[Recording]) -> tuple[NDArra
     return arrays
 
 
-def _model_outputs(model: PilotModel, recordings: Sequence[Recording],
+def _model_outputs(model: ReportModel, recordings: Sequence[Recording],
                    result: FitResult[Any] | None) -> tuple[NDArray[np.float64], ...]:
     if result is not None:
         outs = _split_outputs(getattr(result, "y_model", None), recordings)
@@ -292,11 +294,11 @@ def default_structures(recordings: Sequence[Recording], forcing: str | None = No
 
 def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Sequence[RecordingFacts],
                      spec: ReportSpec, validate: tuple[Recording, ...], compare_on: Sequence[int] | None,
-                     say: _Stages, main_fit: FitResult[Any] | None = None) -> ModelSelection:
+                     say: _Stages, fitted: Sequence[FitResult[Any]] = ()) -> ModelSelection:
     """Every structure of ``spec.structures`` fitted (:func:`~pilotmodel.identify.compare.compare`).
 
-    The report's main fit, when it is the direct fit of the same recordings, fills its
-    structure's row instead of being made again.
+    ``fitted``: the report's direct fits of all the recordings (its main fit, or with ``auto``
+    every structure's), which fill their rows instead of being made again.
     """
     from ..identify.compare import compare
 
@@ -312,10 +314,9 @@ def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Seq
         val_names = [names[i] for i in range(len(recs)) if i not in ident]
     chosen = spec.structures if spec.structures is not None else default_structures(
         [recs[i] for i in ident], spec.forcing)
-    reuse = (main_fit,) if main_fit is not None and len(ident) == len(recs) and fits_directly(recs) else ()
     say(f"model selection: {', '.join(chosen)} fitted to {len(ident)} recording(s)")
     cmp = compare([recs[i] for i in ident], validate=validate, structures=chosen,
-                  spec=spec.fit_spec, forcing=spec.forcing, fitted=reuse,
+                  spec=spec.fit_spec, forcing=spec.forcing, fitted=fitted if len(ident) == len(recs) else (),
                   progress=lambda done, total, message="": say(f"model selection: {message} fitted "
                                                                 f"({done}/{total})"))
     return ModelSelection.of(cmp, signals=facts[ident[0]].signals, identification=[names[i] for i in ident],
@@ -323,7 +324,7 @@ def _model_selection(recs: Sequence[Recording], names: Sequence[str], facts: Seq
 
 
 def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = None,
-                model: PilotModel | None = None, truth: PilotModel | None = None,
+                model: ReportModel | None = None, truth: PilotModel | None = None,
                 validate: Sequence[Recording] = (), compare_on: Sequence[int] | None = None,
                 extra: Mapping[str, Any] | None = None, progress: Progress | None = None,
                 meta: Sequence[tuple[str, str]] = ()) -> Report:
@@ -385,10 +386,18 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     names = [f.name for f in facts]
 
     fit_result: FitResult[Any] | None = None
+    direct: tuple[FitResult[Any], ...] = ()
     if model is None:
         say(f"fitting the model to {len(recs)} recording(s)")
         t0 = time.perf_counter()
-        fit_result = fit_recordings(list(recs), spec.fit_spec)
+        if fits_directly(recs):     # the direct fit, which the model-selection table reuses
+            if spec.fit_spec is not None and spec.fit_spec.structure == "auto":
+                fit_result, direct = fit_auto(list(recs), spec.fit_spec)
+            else:
+                fit_result = fit(list(recs), spec.fit_spec)
+                direct = (fit_result,)
+        else:
+            fit_result = fit_recordings(list(recs), spec.fit_spec)
         timings["fit_s"] = time.perf_counter() - t0
         model = fit_result.params
         stages.append("identification")
@@ -412,7 +421,7 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     selection = None
     if spec.structures != () and fit_result is not None:
         t0 = time.perf_counter()
-        selection = _model_selection(recs, names, facts, spec, tuple(validate), compare_on, say, fit_result)
+        selection = _model_selection(recs, names, facts, spec, tuple(validate), compare_on, say, direct)
         timings["compare_s"] = time.perf_counter() - t0
         stages.append("model selection")
 

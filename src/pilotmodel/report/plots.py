@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..delay import pade
 from ..errors import DataError, missing_dependency
-from ..model import PilotModel
+from ..model import TransferModel
 from ..signals import Recording
 from .names import SignalNames
 
@@ -400,7 +400,13 @@ def plot_difference(t: ArrayLike, difference: ArrayLike, *, ax: Axes, label: str
     return ax
 
 
-def bode_omega(model: PilotModel, n: int = 500) -> NDArray[np.float64]:
+def _rational(model: TransferModel, w: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """F(jω) without the delay."""
+    s = 1j * np.asarray(w, dtype=float)
+    return np.asarray(np.polyval(model.num, s) / np.polyval(model.den, s), dtype=complex)
+
+
+def bode_omega(model: TransferModel, n: int = 500) -> NDArray[np.float64]:
     """A frequency grid (rad/s) two decades around the model's poles and zero.
 
     Examples
@@ -411,18 +417,18 @@ def bode_omega(model: PilotModel, n: int = 500) -> NDArray[np.float64]:
     >>> w.size, bool(w[0] < 1 / p.T1 < 1 / p.T2 < w[-1])
     (200, True)
     """
-    c = model.to_coeffs()
-    marks = [abs(p) for p in c.poles() if abs(p) > 0]
-    if c.A3 != 0:
-        marks.append(abs(c.A4 / c.A3))
-    if c.tau > 0:
-        marks.append(1.0 / c.tau)
+    num = np.trim_zeros(np.asarray(model.num, float), "f")
+    den = np.trim_zeros(np.asarray(model.den, float), "f")
+    marks = [abs(p) for p in np.roots(den) if abs(p) > 0]
+    marks += [abs(z) for z in (np.roots(num) if num.size > 1 else ()) if abs(z) > 0]
+    if model.tau > 0:
+        marks.append(1.0 / model.tau)
     lo = min(marks) if marks else 1.0
     hi = max(marks) if marks else 1.0
     return np.logspace(np.log10(lo) - 1.5, np.log10(hi) + 1.0, n)
 
 
-def plot_bode_magnitude(model: PilotModel, *, ax: Axes, omega: ArrayLike | None = None) -> Axes:
+def plot_bode_magnitude(model: TransferModel, *, ax: Axes, omega: ArrayLike | None = None) -> Axes:
     """|F(jω)| in dB; a Padé all-pass has magnitude 1, so one curve stands for all.
 
     Examples
@@ -434,7 +440,7 @@ def plot_bode_magnitude(model: PilotModel, *, ax: Axes, omega: ArrayLike | None 
     ('magnitude (dB)', 'log')
     """
     w = bode_omega(model) if omega is None else np.asarray(omega, dtype=float)
-    mag = 20.0 * np.log10(np.abs(model.freqresp(w, delay=False)))
+    mag = 20.0 * np.log10(np.abs(_rational(model, w)))
     ax.semilogx(w, mag, color=COLORS["model"], linewidth=2.0, label="|F(jω)| (delay and Padé: |·| = 1)")
     ax.set_ylabel("magnitude (dB)")
     ax.set_xlim(w[0], w[-1])
@@ -442,7 +448,7 @@ def plot_bode_magnitude(model: PilotModel, *, ax: Axes, omega: ArrayLike | None 
     return ax
 
 
-def plot_bode_phase(model: PilotModel, *, ax: Axes, orders: Sequence[int] = (1, 2, 4),
+def plot_bode_phase(model: TransferModel, *, ax: Axes, orders: Sequence[int] = (1, 2, 4),
                     omega: ArrayLike | None = None, floor_deg: float = -720.0) -> Axes:
     """Phase of F(jω) with the exact delay, without it, and with Padé approximants of the delay.
 
@@ -457,8 +463,8 @@ def plot_bode_phase(model: PilotModel, *, ax: Axes, orders: Sequence[int] = (1, 
     4
     """
     w = bode_omega(model) if omega is None else np.asarray(omega, dtype=float)
-    rational = model.freqresp(w, delay=False)
-    tau = model.to_coeffs().tau
+    rational = _rational(model, w)
+    tau = float(model.tau)
     exact = rational * np.exp(-1j * w * tau)
     ax.semilogx(w, np.degrees(np.unwrap(np.angle(rational))), color="#495057", linewidth=1.2,
                 linestyle=":", label="no delay")
