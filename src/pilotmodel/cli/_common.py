@@ -35,7 +35,22 @@ def check_files(*paths: str | os.PathLike[str] | None) -> None:
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """ArgumentParser whose usage errors are one line on stderr with exit status 2."""
+    """ArgumentParser whose usage errors are one line on stderr with exit status 2.
+
+    Abbreviated options are refused (``allow_abbrev=False``): with ``--structure`` and
+    ``--structures`` both in one command's family, an abbreviation silently meant another option.
+
+    Examples
+    --------
+    >>> p = OneLineParser(prog="x")
+    >>> _ = p.add_argument("--structures")
+    >>> p.parse_known_args(["--structure", "paper"])[1]
+    ['--structure', 'paper']
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see --help)\n")
