@@ -20,8 +20,11 @@ def register(sub: Any) -> None:
                     "per recording in a results table (.csv or .parquet). Rows are appended as fits "
                     "finish, so Ctrl-C or a crash loses no finished fit; running the same command again "
                     "skips what is done. A file that cannot be read or fitted gets an error row with the "
-                    "reason. Exit status: 0 all fitted, 1 some error rows, 2 bad arguments, 130 "
-                    "interrupted.",
+                    "reason. --structure picks the model structure (default paper; or auto: each "
+                    "recording its lowest-BIC structure, named in the 'structure' column); the table's "
+                    "columns are that structure's parameters with their _std, _lo and _hi, and a table "
+                    "written with another --structure is refused. Exit status: 0 all fitted, 1 some "
+                    "error rows, 2 bad arguments, 130 interrupted.",
     )
     p.add_argument("source", nargs="?", metavar="DIR_OR_GLOB",
                    help="folder of recordings (searched recursively), a file, or a glob such as "
@@ -50,6 +53,12 @@ def register(sub: Any) -> None:
                    help="cut each recording around its altitude step first; one without a step becomes "
                         "an error row")
     p.add_argument("--pre", type=float, default=1.0, help="with --step-trial: seconds kept before the onset")
+    p.add_argument("--structure", default="paper", metavar="NAME",
+                   help="model structure fitted to every recording: paper (default; the table has K, T1, "
+                        "T2, T3, tau, as always), coeffs, precision, gain-nm, lead-nm, or auto (every "
+                        "structure fitted, the lowest BIC kept per recording; the table then has every "
+                        "structure's parameter columns, empty where a row's structure lacks one). "
+                        "Resuming a table takes the --structure it was written with")
     add_fit_options(p, noise_choices=("ar", "white"))
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPU cores; 1 runs in this process)")
@@ -79,10 +88,14 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the batch and report."""
+    from ..errors import ParameterError
     from ..progress import TerminalProgress
     from ..studies.batch_driver import run_batch
     from ..studies.fit_task import BatchSpec
+    from ..studies.table import LAYOUT_CHOICES
 
+    if args.structure not in LAYOUT_CHOICES:
+        raise ParameterError(f"--structure {args.structure!r}: expected one of {', '.join(LAYOUT_CHOICES)}")
     spec = BatchSpec(input_format=args.input_format, time_col=args.time_col, input_col=args.input_col,
                      output_col=args.output_col, nan_policy=args.nan_policy, resample=args.resample,
                      step_trial=args.step_trial, pre_s=args.pre, fit_spec=spec_from_args(args))
@@ -100,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{res.n_files} recording(s): {res.n_ok} fitted, {res.n_error} error row(s)"
               + (f", {res.n_skipped} already done" if res.n_skipped else "")
               + f"  [{res.backend}, {res.workers} worker(s), {res.wall_s:.1f} s]")
+        if res.structure != "paper":
+            print(f"structure: {res.structure}")
         print(f"results: {res.path}" + (f"\njoint fits: {res.joint_path}" if res.joint_path else ""))
         for f in res.error_files[:10]:
             print(f"  error row: {f}")

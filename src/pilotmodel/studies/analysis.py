@@ -3,6 +3,20 @@
 Everything here works on a :class:`~pilotmodel.studies.table.ResultsTable` (the rows with status
 ``ok``) and returns a :class:`~pilotmodel.studies.stats.StudyStats`; nothing touches files.  The
 methods are described in :mod:`pilotmodel.studies.stats`.
+
+The parameters analysed are the table's: the structure the batch fitted (``K, T1, T2, T3, tau``
+for ``paper``; ``K, omega_nm, zeta_nm, tau`` for ``gain-nm``, ...), with their units from
+:data:`pilotmodel.model.PARAMETERS`.  A table whose fits are of several structures (a batch with
+``--structure auto``) is *refused* unless one structure is chosen (``structure=``, ``study
+--structure NAME``), and then only that structure's rows are analysed.  Why not analyse each
+structure in turn: the statistics follow one parameter across a pilot's trials, and the
+parameters of different structures are different quantities (T1 of ``paper`` is not ``omega_nm``
+of ``gain-nm``, and even K and tau shift with the structure around them).  Split per structure, a
+pilot's trend would run over the trials that happened to get that structure — a trend of the
+structure choice as much as of the pilot — and the per-structure pages would each look complete.
+Refusing, with the counts per structure in the message, makes the choice the user's: analyse one
+structure's fits (the others are counted and named on the page), or refit the recordings with
+one ``batch --structure NAME``.
 """
 
 from __future__ import annotations
@@ -16,6 +30,7 @@ from numpy.typing import NDArray
 from scipy import stats as sps
 
 from ..errors import DataError, ParameterError
+from ..model import STRUCTURE_NAMES
 from .stats import (
     Finding,
     Outlier,
@@ -26,11 +41,69 @@ from .stats import (
     Trend,
     VarianceComponents,
 )
-from .table import PARAMS, ResultsTable
+from .table import ResultsTable
 from .trend_axis import STEP_NAME, AxisChoice, pick_axis, trend_x
 from .trend_tests import holm, ols_fit, robust_trend, robust_z, t_test
 
-__all__ = ["analyze"]
+__all__ = ["FINDING_PARAMS", "analyze", "study_table"]
+
+#: The parameters of the learning and fatigue findings (every structure has tau; T1 is paper's).
+FINDING_PARAMS: tuple[str, ...] = ("tau", "T1")
+
+
+def _counts(table: ResultsTable) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for r in table.rows:
+        if r["status"] == "ok":
+            s = r.structure  # type: ignore[attr-defined]
+            out[s] = out.get(s, 0) + 1
+    return dict(sorted(out.items()))
+
+
+def study_table(table: ResultsTable, structure: str | None = None) -> ResultsTable:
+    """The rows a study analyses: the table itself when its fits are of one structure, else the
+    fits of ``structure`` (with every error row), as a table of that structure's columns.
+
+    Raises
+    ------
+    DataError
+        When the fits are of several structures and ``structure`` is None (the message counts
+        the rows of each), or there is no fit of ``structure``.
+    ParameterError
+        When ``structure`` is not a structure name.
+
+    Examples
+    --------
+    >>> from pilotmodel.studies import ResultsTable
+    >>> rows = [{"file": "a.csv", "structure": "paper", "K": 1.0, "status": "ok"},
+    ...         {"file": "b.csv", "structure": "gain-nm", "K": 2.0, "omega_nm": 9.0, "status": "ok"}]
+    >>> mixed = ResultsTable(rows=tuple(rows), path="r.csv")
+    >>> study_table(mixed, "gain-nm").params
+    ('K', 'omega_nm', 'zeta_nm', 'tau')
+    >>> try:
+    ...     study_table(mixed)
+    ... except DataError as exc:
+    ...     print(str(exc).split(";")[0])
+    r.csv: the fits are of 2 structures (gain-nm 1 row, paper 1 row)
+    """
+    counts = _counts(table)
+    where = table.path or "results"
+    if structure is not None:
+        if structure not in STRUCTURE_NAMES:
+            raise ParameterError(f"--structure {structure!r}: expected one of {', '.join(STRUCTURE_NAMES)}")
+        if counts and structure not in counts:
+            have = ", ".join(f"{k} {v} row{'s' if v != 1 else ''}" for k, v in counts.items())
+            raise DataError(f"{where}: no fit of structure {structure!r} to analyse (the fits are of: "
+                            f"{have})")
+        return table.of_structure(structure)
+    if len(counts) > 1:
+        have = ", ".join(f"{k} {v} row{'s' if v != 1 else ''}" for k, v in counts.items())
+        raise DataError(f"{where}: the fits are of {len(counts)} structures ({have}); a study follows one "
+                        "structure's parameters across the trials: choose one with --structure NAME "
+                        "(structure= in the API), or refit with batch --structure NAME")
+    if len(counts) == 1 and table.structure == "auto":
+        return table.of_structure(next(iter(counts)))
+    return table
 
 
 def _summary(vals: NDArray[np.float64], stds: NDArray[np.float64]) -> ParamSummary:
@@ -119,7 +192,7 @@ def _population(param: str, axis: str, series: Mapping[str, tuple[NDArray[np.flo
 
 
 def analyze(table: ResultsTable, *, alpha: float = 0.05, by: AxisChoice = "auto", outlier_z: float = 3.5,
-            params: Sequence[str] = PARAMS) -> StudyStats:
+            params: Sequence[str] | None = None, structure: str | None = None) -> StudyStats:
     """Population statistics of a batch's results.
 
     Parameters
@@ -134,13 +207,19 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: AxisChoice = "auto"
         when a pilot has several sessions or a trial name holds no number.
     outlier_z : float
         Robust z-score above which a trial's parameter is flagged.
-    params : sequence of str
-        Parameters to analyse (default all five).
+    params : sequence of str, optional
+        Parameters to analyse (default: every parameter of the table's structure).
+    structure : str, optional
+        With a table of several structures' fits (``batch --structure auto``): the structure whose
+        fits are analysed (the others are counted in ``n_other``).  Without it such a table is
+        refused (see the module's description for why).
 
     Raises
     ------
     DataError
-        When the table has no successful fit.
+        When the table has no successful fit, or fits of several structures and no ``structure``.
+    ParameterError
+        For a bad ``alpha``, ``by``, ``structure`` or a parameter the structure does not have.
 
     Examples
     --------
@@ -155,11 +234,16 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: AxisChoice = "auto"
     """
     if not 0 < alpha < 1:
         raise ParameterError(f"alpha must be between 0 and 1, got {alpha}")
+    sub = study_table(table, structure)
+    own = sub.params
+    params = tuple(own if params is None else params)
     for p in params:
-        if p not in PARAMS:
-            raise ParameterError(f"unknown parameter {p!r}; the parameters are {', '.join(PARAMS)}")
-    ok_rows = [r for r in table.rows if r["status"] == "ok"
-               and all(math.isfinite(float(r[p])) for p in PARAMS)]
+        if p not in own:
+            raise ParameterError(f"unknown parameter {p!r}; the parameters of structure {sub.structure!r} "
+                                 f"are {', '.join(own)}")
+    ok_rows = [r for r in sub.rows if r["status"] == "ok"
+               and all(math.isfinite(float(r[p])) for p in own)]
+    n_other = sum(r["status"] == "ok" for r in table.rows) - sum(r["status"] == "ok" for r in sub.rows)
     if not ok_rows:
         raise DataError(f"{table.path or 'results'}: no successful fit to analyse "
                         f"({table.n_rows} rows, all errors)")
@@ -169,6 +253,10 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: AxisChoice = "auto"
     groups = dict(sorted(groups.items()))
     axis = pick_axis(by, groups)
     notes: list[str] = []
+    if n_other:
+        others = {k: v for k, v in _counts(table).items() if k != sub.structure}
+        notes.append(f"structure {sub.structure!r} analysed; {n_other} fit(s) of other structures left out ("
+                     + ", ".join(f"{k} {v}" for k, v in others.items()) + ")")
 
     pilots = []
     for name, rows in groups.items():
@@ -210,9 +298,10 @@ def analyze(table: ResultsTable, *, alpha: float = 0.05, by: AxisChoice = "auto"
     findings = _findings(trends, population, alpha)
     outliers = _outliers(groups, params, outlier_z, ok_rows)
     return StudyStats(alpha=alpha, outlier_z=outlier_z, x=axis, n_rows=table.n_rows, n_ok=len(ok_rows),
-                      n_error=table.n_rows - len(ok_rows), pilots=tuple(pilots), variance=variance,
+                      n_error=table.n_rows - len(ok_rows) - n_other, pilots=tuple(pilots), variance=variance,
                       trends=tuple(trends), population=tuple(population), outliers=outliers,
-                      findings=findings, notes=tuple(notes))
+                      findings=findings, notes=tuple(notes), structure=sub.structure, params=params,
+                      n_other=n_other)
 
 
 def _findings(trends: Sequence[Trend], population: Sequence[PopulationTrend],

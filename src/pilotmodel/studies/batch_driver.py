@@ -4,6 +4,11 @@
 on a local process pool (or inline, or on a Dask cluster) and appends one row per recording as
 soon as its fit is done.  With ``joint=True`` it then fits each pilot's recordings together
 (shared parameters) into a second table beside the first (``results_joint.csv``).
+
+The structure fitted is ``spec.fit_spec.structure`` (``paper`` by default; any structure, or
+``auto``: each recording its lowest-BIC structure).  It fixes the table's columns
+(:class:`~pilotmodel.studies.table.TableLayout`); a table written with another structure is
+refused before anything is fitted or written, so a resumed batch never mixes structures.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from .fit_task import BatchSpec, BatchTask, error_row, joint_key, run_task
 from .local_pool import RunOutcome, StopFlag, default_workers, run_inline, run_local, stop_on_signals
 from .parquet import journal_path
 from .shipping import run_shipped_task, ship_task
-from .store import ResultsStore, open_store, output_format
+from .store import ResultsStore, check_layout, existing_layout, open_store, output_format
 
 __all__ = ["BatchResult", "joint_path", "lock_path", "run_batch"]
 
@@ -62,6 +67,8 @@ class BatchResult:
         "inline", "process-pool" or "dask".
     workers : int
         Worker processes (Dask: worker threads).
+    structure : str
+        The ``--structure`` fitted (a structure name, or ``auto``), as the table's layout says.
 
     Examples
     --------
@@ -90,6 +97,7 @@ class BatchResult:
     wall_s: float
     backend: str
     workers: int
+    structure: str = "paper"
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -154,7 +162,9 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
     pattern, manifest
         Where pilot, session and trial come from (see :func:`pilotmodel.studies.discover`).
     spec : BatchSpec, optional
-        How to read and fit each recording.
+        How to read and fit each recording; ``spec.fit_spec.structure`` is the structure fitted
+        (default ``paper``; a structure name, or ``auto``) and fixes the table's columns.  A table
+        ``out`` written with another structure is refused (:class:`~pilotmodel.errors.ParameterError`).
     workers : int, optional
         Local worker processes (default: the usable CPU cores).  1 runs the fits in this process.
     scheduler : str, optional
@@ -210,7 +220,11 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
 
     lock = _take_lock(out_p)
     try:
-        store = open_store(out_p, fmt=kind)
+        if joint:  # the joint table too, before any fit: refused now rather than after the trials
+            jlay = existing_layout(jpath, fmt=kind)
+            if jlay is not None:
+                check_layout(jpath, jlay, spec.layout)
+        store = open_store(out_p, fmt=kind, layout=spec.layout)
     except BaseException:
         _drop_lock(lock)
         raise
@@ -247,7 +261,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
                            ship_data=ship_data)
             n_fitted = count
             if joint and not stop.requested:
-                jstore = open_store(jpath, fmt=kind)
+                jstore = open_store(jpath, fmt=kind, layout=spec.layout)
                 jtasks = _joint_tasks(items, store.rows, jstore, spec)
                 emit(0, None, f"joint fits of {len(jtasks)} pilot(s)")
                 count = 0
@@ -273,7 +287,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
                        n_skipped=n_skipped, n_fitted=n_fitted, n_ok=len(mine) - len(errs),
                        n_error=len(errs), error_files=errs,
                        n_joint=n_joint, interrupted=stop.requested, reason=stop.reason, wall_s=wall,
-                       backend=outcome.backend, workers=outcome.workers)
+                       backend=outcome.backend, workers=outcome.workers, structure=store.layout.structure)
 
 
 def lock_path(path: str | os.PathLike[str]) -> Path:

@@ -3,6 +3,11 @@
 :func:`run_task` is a picklable top-level function, the same for the local pool, the inline run
 and the Dask workers.  It never raises: a file that cannot be read or fitted gives an error row
 (``status`` "error" and the reason in ``error``), so one bad file never stops a batch.
+
+The structure fitted is the fit spec's (``BatchSpec.fit_spec.structure``: ``paper`` by default, any
+structure name, or ``auto``), and the row has the columns of that table layout
+(:func:`pilotmodel.studies.table.layout_for`); the spec travels whole to worker processes and Dask
+workers, structure included.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from ..identify import FitSpec, fit
 from ..io import NanPolicy, ReadSpec, prepare_step_trial, read_recording
 from ..signals import Recording
 from .discovery import StudyItem
-from .table import PARAMS, StudyRow
+from .table import StudyRow, TableLayout, layout_for
 
 __all__ = ["BatchSpec", "BatchTask", "error_row", "joint_key", "run_task"]
 
@@ -45,17 +50,19 @@ class BatchSpec:
     pre_s : float
         With ``step_trial``: seconds kept before the step's onset.
     fit_spec : FitSpec or None
-        Options of the fit (bounds, fixed parameters, offsets); None for the defaults.
+        Options of the fit (structure, bounds, fixed parameters, offsets); None for the defaults
+        (the ``paper`` structure).
 
     Examples
     --------
     >>> from pilotmodel.identify import FitSpec
-    >>> spec = BatchSpec(nan_policy="drop", fit_spec=FitSpec(fixed={"tau": 0.3}))
-    >>> spec.nan_policy, dict(spec.fit_spec.fixed)
-    ('drop', {'tau': 0.3})
+    >>> spec = BatchSpec(nan_policy="drop", fit_spec=FitSpec(structure="gain-nm", fixed={"tau": 0.3}))
+    >>> spec.nan_policy, spec.structure, dict(spec.fit_spec.fixed)
+    ('drop', 'gain-nm', {'tau': 0.3})
     >>> import pickle
-    >>> pickle.loads(pickle.dumps(spec)).fit_spec.fixed["tau"]    # travels to worker processes
-    0.3
+    >>> back = pickle.loads(pickle.dumps(spec))    # travels to worker processes
+    >>> back.structure, back.fit_spec.fixed["tau"], back.layout.params
+    ('gain-nm', 0.3, ('K', 'omega_nm', 'zeta_nm', 'tau'))
     """
 
     input_format: str | None = None
@@ -67,6 +74,16 @@ class BatchSpec:
     step_trial: bool = False
     pre_s: float = 1.0
     fit_spec: FitSpec | None = None
+
+    @property
+    def structure(self) -> str:
+        """The structure fitted: a structure name, or ``auto`` (each recording's lowest BIC)."""
+        return self.fit_spec.structure if self.fit_spec is not None else "paper"
+
+    @property
+    def layout(self) -> TableLayout:
+        """The columns of the results table these fits go in."""
+        return layout_for(self.structure)
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         # FitSpec holds read-only mappings, which pickle cannot copy: it travels as its dict
@@ -80,7 +97,8 @@ def _fit_spec_from_dict(d: Mapping[str, Any]) -> FitSpec:
         return default if x is None else float(x)
 
     bounds = {k: (num(lo, -math.inf), num(hi, math.inf)) for k, (lo, hi) in d["bounds"].items()}
-    return FitSpec(bounds=bounds, fixed=dict(d["fixed"]), offsets=d["offsets"], initial=d["initial"],
+    return FitSpec(bounds=bounds, fixed=dict(d["fixed"]), structure=d.get("structure", "paper"),
+                   offsets=d["offsets"], initial=d["initial"],
                    bootstrap=d["bootstrap"], seed=d["seed"], noise=d["noise"],
                    grid_per_decade=d["grid_per_decade"], tau_step=d["tau_step"], max_starts=d["max_starts"])
 
@@ -144,9 +162,10 @@ def error_row(task: BatchTask, reason: str, *, wall_s: float = math.nan) -> dict
     ('error', 'p01', "line 3: column 'output' is not a number")
     """
     who = _who(task)
-    return StudyRow(file=who["file"], pilot=who["pilot"], session=who["session"], trial=who["trial"],
-                    n_recordings=len(task.items), wall_time_s=wall_s, status="error",
-                    error=_one_line(reason) or "unknown error").to_dict()
+    structure = task.spec.structure
+    return StudyRow(layout=task.spec.layout, cells=who | {
+        "structure": "" if structure == "auto" else structure, "n_recordings": len(task.items),
+        "wall_time_s": wall_s, "status": "error", "error": _one_line(reason) or "unknown error"}).to_dict()
 
 
 def _read(item: StudyItem, spec: BatchSpec) -> Recording:
@@ -161,8 +180,7 @@ def _fit_row(task: BatchTask, recs: Sequence[Recording]) -> dict[str, Any]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res = fit(list(recs), task.spec.fit_spec)
-    params = res.params
-    values = {p: float(getattr(params, p)) for p in PARAMS}
+    values = {p: float(v) for p, v in res.values.items()}
     bad = [p for p, v in values.items() if not math.isfinite(v)]
     if bad:
         raise ValueError(f"the fit returned non-finite {', '.join(bad)}")
@@ -174,7 +192,8 @@ def _fit_row(task: BatchTask, recs: Sequence[Recording]) -> dict[str, Any]:
         if i.note:
             notes.append(f"note: {i.note}")
     who = _who(task)
-    row = StudyRow.of_fit(file=who["file"], pilot=who["pilot"], session=who["session"], trial=who["trial"],
+    row = StudyRow.of_fit(layout=task.spec.layout, structure=res.structure, file=who["file"],
+                          pilot=who["pilot"], session=who["session"], trial=who["trial"],
                           estimates=values, std=res.std, ci95=res.ci95, fit_percent=float(res.fit_percent),
                           vaf=float(res.vaf), rmse=float(res.rmse), aic=float(res.aic), bic=float(res.bic),
                           n_samples=int(res.n_samples), n_recordings=len(recs),

@@ -8,7 +8,8 @@
 * ``pilots.csv`` and ``trends.csv`` — the per-pilot summaries and trend tests as tables;
 * one PNG per figure.
 
-Every file is written atomically.
+The page names the structure whose fits it analyses and its parameters, each with its unit and
+meaning from :data:`pilotmodel.model.PARAMETERS`.  Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -25,18 +26,16 @@ from typing import Any
 from .._files import atomic_write_bytes, atomic_write_text
 from .._json import dumps
 from .._version import __version__
-from ..model import parameter_unit
+from ..model import PARAMETERS, get_structure, parameter_unit
 from ..report.html import Figure, Metrics, Note, Num, Page, Paragraph, Section, Table, render_page
-from .analysis import analyze
+from .analysis import FINDING_PARAMS, analyze, study_table
 from .plots import slopes_figure, spread_figure, trends_figure, variance_figure
-from .stats import StudyStats
-from .table import PARAMS, ResultsTable
+from .stats import StudyStats, label, symbol
+from .table import ResultsTable
 from .trend_axis import AxisChoice
 from .trend_tests import MAD_CONSISTENCY
 
 __all__ = ["StudyOutput", "build_page", "write_study"]
-
-_SYM = {"K": "K", "T1": "T1", "T2": "T2", "T3": "T3", "tau": "τ"}
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -76,6 +75,8 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
     """The study page (a :class:`pilotmodel.report.html.Page`) for ``stats`` of ``table``."""
     figs = {f.name: f for f in figures}
     n_pilots = len(stats.pilots)
+    learn = [p for p in FINDING_PARAMS if p in stats.params]
+    learn_text = " or ".join(symbol(p) for p in learn)
     overview: list[Any] = [Metrics(items=(
         ("recordings", _n(stats.n_rows, "n_rows", 6)),
         ("fitted", _n(stats.n_ok, "n_ok", 6)),
@@ -93,24 +94,31 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
             f" ({test}", _n(f.p_value, f"{k}.p_value", 2), ", ", _n(f.n, f"{k}.n", 6), f"{count})."),
             kind="warning" if f.kind == "fatigue" else "info"))
     if not stats.findings:
-        overview.append(Note(parts=("No significant learning (falling τ or T1) or fatigue (rising τ) at α = ",
+        overview.append(Note(parts=(f"No significant learning (falling {learn_text}) or fatigue (rising τ) "
+                                    "at α = ",
                                     _n(stats.alpha, "alpha", 3), " (Holm-adjusted over the pilots)."),
                              kind="ok"))
     for j, pt in enumerate(stats.population):
-        if pt.param in ("tau", "T1") and pt.heterogeneity_p < stats.alpha:
+        if pt.param in learn and pt.heterogeneity_p < stats.alpha:
             overview.append(Note(parts=(
-                f"The pilots' {_SYM[pt.param]} trends differ (F-test p = ",
+                f"The pilots' {symbol(pt.param)} trends differ (F-test p = ",
                 _n(pt.heterogeneity_p, f"population[{j}].heterogeneity_p", 2),
                 "): read each pilot's trend rather than the population's mean slope."), kind="info"))
     for note in stats.notes:
         overview.append(Note(parts=(note,), kind="info"))
+    structure = get_structure(stats.structure)
+    prow_params = tuple((symbol(p), PARAMETERS[p].unit or "—", PARAMETERS[p].description)
+                        for p in stats.params)
+    overview.append(Table(columns=("parameter", "unit", "meaning"), rows=prow_params,
+                          caption=f"The parameters of the {structure.name!r} structure, F(s) = "
+                                  f"{structure.formula}"))
     sections = [Section(title="Overview", anchor="overview", blocks=tuple(overview),
-                        lead=f"Population statistics of {source}.")]
+                        lead=f"Population statistics of {source}: fits of the {structure.name!r} structure.")]
 
     # trends
     idx = {(t.pilot, t.param): i for i, t in enumerate(stats.trends)}
     trend_blocks: list[Any] = []
-    for p in ("tau", "T1"):
+    for p in learn:
         unit = parameter_unit(p)
         rows = []
         for t in stats.trends:
@@ -128,10 +136,10 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
         trend_blocks.append(Table(
             columns=("pilot", "n", "slope", "95 % interval", "p", "p (Holm)", "Theil–Sen slope",
                      "Kendall p", "trend"),
-            rows=tuple(rows), caption=f"Trend of {_SYM[p]} per pilot (least squares, t-test)"))
+            rows=tuple(rows), caption=f"Trend of {symbol(p)} per pilot (least squares, t-test)"))
     prow = []
     for j, pt in enumerate(stats.population):
-        prow.append((_SYM[pt.param], _n(pt.common_slope, f"population[{j}].common_slope", 3),
+        prow.append((label(pt.param), _n(pt.common_slope, f"population[{j}].common_slope", 3),
                      _n(pt.common_p, f"population[{j}].common_p", 2),
                      _n(pt.heterogeneity_p, f"population[{j}].heterogeneity_p", 2),
                      _n(pt.mean_slope, f"population[{j}].mean_slope", 3),
@@ -146,14 +154,15 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
         if name in figs:
             trend_blocks.append(figs[name])
     sections.append(Section(title="Learning and fatigue", anchor="trends", blocks=tuple(trend_blocks),
-                            lead="Learning: τ or T1 falls over the trials; fatigue: τ rises."))
+                            lead=f"Learning: {learn_text} falls over the trials; fatigue: τ rises. Every "
+                                 "parameter's trend is in trends.csv and study.json."))
 
     # per-pilot summaries
     srows = []
     for i, ps in enumerate(stats.pilots):
         cells: list[Any] = [ps.pilot, _n(ps.n_trials, f"pilots[{i}].n_trials", 6),
                             _n(ps.mean_fit_percent, f"pilots[{i}].mean_fit_percent", 3)]
-        for p in PARAMS:
+        for p in stats.params:
             s = ps.params.get(p)
             if s is None:
                 cells.append("—")
@@ -163,13 +172,13 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
         srows.append(tuple(cells))
     sections.append(Section(title="Pilots", anchor="pilots", blocks=(Table(
         columns=("pilot", "trials", "fit %",
-                 *(f"{_SYM[p]}{' (s)' if parameter_unit(p) else ''}" for p in PARAMS)),
+                 *(label(p) for p in stats.params)),
         rows=tuple(srows), caption="Mean ± SD over each pilot's trials"),)))
 
     # variance components
     vrows = []
     for j, v in enumerate(stats.variance):
-        vrows.append((_SYM[v.param], _n(v.grand_mean, f"variance[{j}].grand_mean", 4),
+        vrows.append((label(v.param), _n(v.grand_mean, f"variance[{j}].grand_mean", 4),
                       _n(v.between_sd, f"variance[{j}].between_sd", 3),
                       _n(v.within_sd, f"variance[{j}].within_sd", 3),
                       _n(v.estimation_sd, f"variance[{j}].estimation_sd", 3),
@@ -212,7 +221,8 @@ def build_page(table: ResultsTable, stats: StudyStats, *, title: str, source: st
         _n(MAD_CONSISTENCY, "methods.mad_consistency", 5), " × MAD floored at the fits' standard error) "
         "above ", _n(stats.outlier_z, "outlier_z", 3), "."),),)))
     return Page(title=title, subtitle=f"{stats.n_ok} fits of {n_pilots} pilots", sections=tuple(sections),
-                meta=(("results", source), ("α", f"{stats.alpha:g}"), ("trend axis", stats.x),
+                meta=(("results", source), ("structure", stats.structure), ("α", f"{stats.alpha:g}"),
+                      ("trend axis", stats.x),
                       ("pilotmodel", __version__)),
                 footer="Generated by pilotmodel study. Every number is in study.json.")
 
@@ -229,7 +239,7 @@ def _csv_text(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: float = 0.05,
                 by: AxisChoice = "auto", outlier_z: float = 3.5, title: str = "Pilot study",
-                plots: bool = True) -> StudyOutput:
+                plots: bool = True, structure: str | None = None) -> StudyOutput:
     """Analyse ``table`` and write the study page and its data into ``out_dir``.
 
     Parameters
@@ -238,8 +248,10 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
         A batch's results (see :func:`pilotmodel.studies.read_results`).
     out_dir : path
         Output folder (created if needed).
-    alpha, by, outlier_z
-        As for :func:`pilotmodel.studies.analyze`.
+    alpha, by, outlier_z, structure
+        As for :func:`pilotmodel.studies.analyze` (``structure``: which structure's fits of a
+        table that holds several, from ``batch --structure auto``; such a table is refused
+        without it, before anything is written).
     title : str
         Page title.
     plots : bool
@@ -260,13 +272,15 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
     >>> pathlib.Path(out.html).name, out.stats.n_ok
     ('study.html', 6)
     """
-    stats = analyze(table, alpha=alpha, by=by, outlier_z=outlier_z)
+    stats = analyze(table, alpha=alpha, by=by, outlier_z=outlier_z, structure=structure)
+    table = study_table(table, stats.structure)  # an auto table: the rows analysed
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures: list[Figure] = []
     if plots:
+        learn = " and ".join(symbol(p) for p in FINDING_PARAMS if p in stats.params)
         figures.append(Figure(name="slopes", data=slopes_figure(stats),
-                              caption=("Slope of τ and T1 per pilot with its 95 % interval.",)))
+                              caption=(f"Slope of {learn} per pilot with its 95 % interval.",)))
         figures.append(Figure(name="trends", data=trends_figure(table, stats),
                               caption=("Each parameter across the trials, per pilot, with 95 % intervals and "
                                        "the pilot's trend line (solid: significant).",)))
@@ -292,12 +306,12 @@ def write_study(table: ResultsTable, out_dir: str | os.PathLike[str], *, alpha: 
     pil_rows = []
     for ps in stats.pilots:
         row: list[Any] = [ps.pilot, ps.n_trials, ps.mean_fit_percent]
-        for p in PARAMS:
+        for p in stats.params:
             s = ps.params[p]
             row += [s.mean, s.sd, s.median, s.mean_std]
         pil_rows.append(row)
     pil_head = ["pilot", "n_trials", "mean_fit_percent"] + [
-        f"{p}_{k}" for p in PARAMS for k in ("mean", "sd", "median", "mean_std")]
+        f"{p}_{k}" for p in stats.params for k in ("mean", "sd", "median", "mean_std")]
     tr_head = ["pilot", "param", "x", "n", "slope", "slope_se", "slope_lo", "slope_hi", "t_stat", "df",
                "p_value", "p_adjusted", "direction", "theil_sen_slope", "kendall_p"]
     tr_rows = [[getattr(t, k) for k in tr_head] for t in stats.trends]

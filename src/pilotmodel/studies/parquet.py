@@ -17,11 +17,18 @@ from typing import Any
 
 from .._files import atomic_write_bytes
 from ..errors import FileFormatError, missing_dependency
-from .table import COLUMNS, INT_COLUMNS, ResultsTable, empty_row, parse_csv_table
+from .table import (
+    COLUMNS,
+    ResultsTable,
+    TableLayout,
+    csv_layout,
+    infer_layout,
+    layout_for,
+    layout_of_columns,
+    parse_csv_table,
+)
 
-__all__ = ["journal_path", "merge_rows", "read_parquet_results", "write_parquet_rows"]
-
-_STR = ("file", "pilot", "session", "trial", "warnings", "status", "error")
+__all__ = ["journal_path", "merge_rows", "read_parquet_results", "read_parquet_rows", "write_parquet_rows"]
 
 
 def _pyarrow() -> Any:
@@ -63,20 +70,16 @@ def merge_rows(base: Sequence[Mapping[str, Any]],
     return list(out.values())
 
 
-def _schema(pa: Any) -> Any:
-    fields = []
-    for c in COLUMNS:
-        if c in _STR:
-            fields.append(pa.field(c, pa.string()))
-        elif c in INT_COLUMNS:
-            fields.append(pa.field(c, pa.int64()))
-        else:
-            fields.append(pa.field(c, pa.float64()))
-    return pa.schema(fields)
+def _schema(pa: Any, layout: TableLayout) -> Any:
+    arrow = {"str": pa.string(), "int": pa.int64(), "float": pa.float64()}
+    return pa.schema([pa.field(c, arrow[k]) for c, k in layout.kinds.items()])
 
 
-def write_parquet_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> None:
+def write_parquet_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]], *,
+                       layout: TableLayout | str | None = None) -> None:
     """Write ``rows`` as the Parquet table at ``path``, atomically (temporary file, then rename).
+
+    ``layout`` gives the columns (default: from the rows, :func:`~pilotmodel.studies.table.infer_layout`).
 
     Examples
     --------
@@ -86,47 +89,72 @@ def write_parquet_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str,
     >>> write_parquet_rows(path, [empty_row() | {"file": "a.csv", "K": 0.5, "status": "ok"}])
     >>> read_parquet_results(path).column("K").tolist()
     [0.5]
+    >>> write_parquet_rows(path, [{"file": "b.csv", "structure": "gain-nm", "omega_nm": 9.0}],
+    ...                    layout="gain-nm")
+    >>> tab = read_parquet_results(path)
+    >>> tab.structure, tab.column("omega_nm").tolist()
+    ('gain-nm', [9.0])
     """
     pa, pq = _pyarrow()
-    schema = _schema(pa)
-    data = {c: [r.get(c, empty_row()[c]) for r in rows] for c in COLUMNS}
-    table = pa.Table.from_pydict(data, schema=schema)
+    lay = layout_for(layout) if layout is not None else infer_layout(rows)
+    empty = lay.empty()
+    data = {c: [r.get(c, empty[c]) for r in rows] for c in lay.columns}
+    table = pa.Table.from_pydict(data, schema=_schema(pa, lay))
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
     atomic_write_bytes(path, sink.getvalue().to_pybytes())
 
 
-def _read_parquet_rows(p: Path) -> list[dict[str, Any]]:
+def _read_parquet_rows(p: Path) -> tuple[list[dict[str, Any]], TableLayout]:
     pa, pq = _pyarrow()
     try:
         table = pq.read_table(p)
     except (pa.ArrowInvalid, OSError) as exc:
         raise FileFormatError(f"{p}: not a readable Parquet file ({' '.join(str(exc).split())})") from None
-    missing = [c for c in COLUMNS if c not in table.column_names]
-    if missing:
-        raise FileFormatError(f"{p}: not a pilotmodel results table (missing columns "
-                              f"{', '.join(missing[:5])}); choose another --out")
-    cols = {c: table.column(c).to_pylist() for c in COLUMNS}
+    lay = layout_of_columns(table.column_names)
+    if lay is None:
+        missing = [c for c in COLUMNS if c not in table.column_names]
+        why = f"missing columns {', '.join(missing[:5])}" if missing else "columns differ"
+        raise FileFormatError(f"{p}: not a pilotmodel results table ({why}); choose another --out")
+    cols = {c: table.column(c).to_pylist() for c in lay.columns}
     rows = []
     for i in range(table.num_rows):
-        r = empty_row()
-        for c in COLUMNS:
+        r = lay.empty()
+        for c in lay.columns:
             v = cols[c][i]
             if v is not None:
                 r[c] = v
         rows.append(r)
-    return rows
+    return rows, lay
 
 
-def read_parquet_rows(path: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Return (rows of the Parquet file, rows of its journal); either may be empty."""
+def read_parquet_rows(path: str | os.PathLike[str]
+                      ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], TableLayout | None]:
+    """Return (rows of the Parquet file, rows of its journal, the layout); the rows may be empty,
+    the layout None when neither file has a header yet.
+
+    Raises
+    ------
+    FileFormatError
+        When the two files hold tables of different layouts (a journal left by a batch of another
+        ``--structure``), or either is not a results table.
+    """
     p = Path(path)
-    base = _read_parquet_rows(p) if p.exists() else []
+    base: list[dict[str, Any]] = []
+    lay: TableLayout | None = None
+    if p.exists():
+        base, lay = _read_parquet_rows(p)
     j = journal_path(p)
     later: list[dict[str, Any]] = []
     if j.exists():
-        later, _ = parse_csv_table(j.read_text(encoding="utf-8"), source=str(j))
-    return base, later
+        text = j.read_text(encoding="utf-8")
+        jlay = csv_layout(text, source=str(j))
+        if lay is not None and jlay is not None and jlay.structure != lay.structure:
+            raise FileFormatError(f"{j}: the journal holds a --structure {jlay.structure} table, "
+                                  f"{p.name} a --structure {lay.structure} one; move one of them away")
+        later, _ = parse_csv_table(text, source=str(j))
+        lay = lay or jlay
+    return base, later, lay
 
 
 def read_parquet_results(path: str | os.PathLike[str]) -> ResultsTable:
@@ -149,5 +177,5 @@ def read_parquet_results(path: str | os.PathLike[str]) -> ResultsTable:
     p = Path(path)
     if not p.exists() and not journal_path(p).exists():
         raise FileFormatError(f"{p}: results table not found")
-    base, later = read_parquet_rows(p)
-    return ResultsTable(rows=tuple(merge_rows(base, later)), path=str(p))
+    base, later, lay = read_parquet_rows(p)
+    return ResultsTable(rows=tuple(merge_rows(base, later)), path=str(p), layout=lay)

@@ -2,7 +2,8 @@
 
 Each ``plot_*`` function takes the axes as ``ax=`` and returns it; the ``*_figure`` functions
 make a whole figure and return its PNG bytes.  matplotlib itself is imported only by
-:mod:`pilotmodel.report.plots`.
+:mod:`pilotmodel.report.plots`.  The figures draw the parameters of the table's structure (the
+statistics' ``params``), each named by its symbol and unit (:func:`pilotmodel.studies.stats.label`).
 """
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ import numpy as np
 
 from ..model import parameter_unit
 from ..report.plots import COLORS, figure_png, new_figure
-from .stats import StudyStats
-from .table import PARAMS, ResultsTable
+from .analysis import FINDING_PARAMS, study_table
+from .stats import StudyStats, label, symbol
+from .table import ResultsTable
 from .trend_axis import trend_x
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -32,7 +34,6 @@ __all__ = [
     "variance_figure",
 ]
 
-_LABEL = {"K": "K", "T1": "T1", "T2": "T2", "T3": "T3", "tau": "τ"}
 _PALETTE = ("#1f5fa8", "#e8590c", "#2b8a3e", "#862e9c", "#495057", "#f08c00", "#0b7285", "#c2255c",
             "#5c940d", "#364fc7")
 _MAX_PILOTS_DRAWN = 40
@@ -42,17 +43,22 @@ def _color(i: int) -> str:
     return _PALETTE[i % len(_PALETTE)]
 
 
+def _own(table: ResultsTable, structure: str | None) -> ResultsTable:
+    """The table's rows of one structure (an ``auto`` table's, or ``structure``'s)."""
+    if structure is None and table.structure != "auto":
+        return table
+    if structure is not None and table.structure == structure:
+        return table
+    return study_table(table, structure)
+
+
 def _groups(table: ResultsTable) -> dict[str, list[Mapping[str, Any]]]:
     g: dict[str, list[Mapping[str, Any]]] = {}
+    params = table.params
     for r in table.rows:
-        if r["status"] == "ok" and all(math.isfinite(float(r[p])) for p in PARAMS):
+        if r["status"] == "ok" and all(math.isfinite(float(r[p])) for p in params):
             g.setdefault(str(r["pilot"]), []).append(r)
     return dict(sorted(g.items()))
-
-
-def _label(param: str) -> str:
-    unit = parameter_unit(param)
-    return f"{_LABEL.get(param, param)} ({unit})" if unit else _LABEL.get(param, param)
 
 
 def plot_parameter_trend(table: ResultsTable, stats: StudyStats, param: str, *, ax: Axes,
@@ -71,6 +77,7 @@ def plot_parameter_trend(table: ResultsTable, stats: StudyStats, param: str, *, 
     >>> ax.get_xlabel()
     'trial'
     """
+    table = _own(table, stats.structure)
     groups = _groups(table)
     names = list(pilots) if pilots is not None else list(groups)[:_MAX_PILOTS_DRAWN]
     for i, name in enumerate(names):
@@ -97,8 +104,8 @@ def plot_parameter_trend(table: ResultsTable, stats: StudyStats, param: str, *, 
             ax.plot(xx, t.intercept + t.slope * xx, color=c,
                     linestyle="-" if t.direction != "none" else ":", linewidth=1.6)
     ax.set_xlabel(stats.x)
-    ax.set_ylabel(_label(param))
-    ax.set_title(f"{_LABEL.get(param, param)} across {stats.x}s")
+    ax.set_ylabel(label(param))
+    ax.set_title(f"{symbol(param)} across {stats.x}s")
     if legend and 1 < len(names) <= 12:
         ax.legend(fontsize=7.5, ncol=2, frameon=True, framealpha=0.9, edgecolor="#d9dee7")
     return ax
@@ -118,6 +125,7 @@ def plot_parameter_by_pilot(table: ResultsTable, param: str, *, ax: Axes) -> Axe
     >>> [t.get_text() for t in ax.get_xticklabels()]
     ['a', 'b']
     """
+    table = _own(table, None)
     groups = _groups(table)
     names = list(groups)[:_MAX_PILOTS_DRAWN]
     rng = np.random.default_rng(0)  # fixed jitter: the same page for the same table
@@ -132,8 +140,8 @@ def plot_parameter_by_pilot(table: ResultsTable, param: str, *, ax: Axes) -> Axe
         ax.axhline(float(allv.mean()), color=COLORS["measured"], linestyle="--", linewidth=1.0)
     ax.set_xticks(range(len(names)))
     ax.set_xticklabels(names, rotation=45 if len(names) > 8 else 0, fontsize=8)
-    ax.set_ylabel(_label(param))
-    ax.set_title(f"{_LABEL.get(param, param)} by pilot")
+    ax.set_ylabel(label(param))
+    ax.set_title(f"{symbol(param)} by pilot")
     return ax
 
 
@@ -171,8 +179,8 @@ def plot_slopes(stats: StudyStats, param: str, *, ax: Axes) -> Axes:
     ax.set_yticks(y)
     ax.set_yticklabels([t.pilot for t in trends], fontsize=8)
     unit = parameter_unit(param)
-    ax.set_xlabel(f"slope of {_LABEL.get(param, param)} ({unit + ' ' if unit else ''}per {stats.x})")
-    ax.set_title(f"{_LABEL.get(param, param)}: trend per pilot (orange: significant)")
+    ax.set_xlabel(f"slope of {symbol(param)} ({unit + ' ' if unit else ''}per {stats.x})")
+    ax.set_title(f"{symbol(param)}: trend per pilot (orange: significant)")
     return ax
 
 
@@ -189,10 +197,15 @@ def trends_figure(table: ResultsTable, stats: StudyStats) -> bytes:
     >>> trends_figure(table, stats)[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
     """
-    canvas = new_figure(nrows=3, ncols=2, width=11.0, height=10.5)
-    for ax, p in zip(canvas.axes, PARAMS, strict=False):
+    table = _own(table, stats.structure)
+    params = stats.params
+    nrows = (len(params) + 2) // 2
+    canvas = new_figure(nrows=nrows, ncols=2, width=11.0, height=3.5 * nrows)
+    for ax, p in zip(canvas.axes, params, strict=False):
         plot_parameter_trend(table, stats, p, ax=ax, legend=(p == "tau"))
-    ax = canvas.axes[5]
+    for extra in canvas.axes[len(params) + 1:]:
+        extra.set_visible(False)
+    ax = canvas.axes[len(params)]
     groups = _groups(table)
     for i, rows in enumerate(list(groups.values())[:_MAX_PILOTS_DRAWN]):
         x, _ = trend_x(rows, stats.x)
@@ -205,8 +218,10 @@ def trends_figure(table: ResultsTable, stats: StudyStats) -> bytes:
     return figure_png(canvas.figure)
 
 
-def spread_figure(table: ResultsTable) -> bytes:
+def spread_figure(table: ResultsTable, params: Sequence[str] | None = None) -> bytes:
     """PNG: each parameter's trials by pilot (between- and within-pilot spread at a glance).
+
+    ``params``: default every parameter of the table's structure.
 
     Examples
     --------
@@ -218,10 +233,14 @@ def spread_figure(table: ResultsTable) -> bytes:
     >>> spread_figure(table)[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
     """
-    canvas = new_figure(nrows=3, ncols=2, width=11.0, height=10.0)
-    for ax, p in zip(canvas.axes, PARAMS, strict=False):
+    table = _own(table, None)
+    params = tuple(table.params if params is None else params)
+    nrows = (len(params) + 1) // 2
+    canvas = new_figure(nrows=nrows, ncols=2, width=11.0, height=3.4 * nrows)
+    for ax, p in zip(canvas.axes, params, strict=False):
         plot_parameter_by_pilot(table, p, ax=ax)
-    canvas.axes[5].set_visible(False)
+    for extra in canvas.axes[len(params):]:
+        extra.set_visible(False)
     return figure_png(canvas.figure)
 
 
@@ -252,15 +271,18 @@ def variance_figure(stats: StudyStats) -> bytes:
     ax.bar(x, within, w, color=COLORS["second"], label="within pilot (trial to trial)")
     ax.bar(x + w, est, w, color=COLORS["measured"], label="fit standard error (RMS)")
     ax.set_xticks(x)
-    ax.set_xticklabels([_LABEL.get(v.param, v.param) for v in vc])
+    ax.set_xticklabels([symbol(v.param) for v in vc])
     ax.set_ylabel("SD / mean (%)")
     ax.set_title("Spread of each parameter: between and within pilots")
     ax.legend(fontsize=8)
     return figure_png(canvas.figure)
 
 
-def slopes_figure(stats: StudyStats, params: Sequence[str] = ("tau", "T1")) -> bytes:
+def slopes_figure(stats: StudyStats, params: Sequence[str] | None = None) -> bytes:
     """PNG: forest plots of the per-pilot slopes of ``params`` (learning and fatigue).
+
+    ``params``: default those of the learning and fatigue findings the structure has (τ, and T1
+    for ``paper``).
 
     Examples
     --------
@@ -272,6 +294,8 @@ def slopes_figure(stats: StudyStats, params: Sequence[str] = ("tau", "T1")) -> b
     >>> slopes_figure(stats, params=("tau",))[:8]
     b'\\x89PNG\\r\\n\\x1a\\n'
     """
+    if params is None:
+        params = [p for p in FINDING_PARAMS if p in stats.params]
     n = max(1, len({t.pilot for t in stats.trends}))
     canvas = new_figure(nrows=1, ncols=len(params), width=11.0,
                         height=min(2.0 + 0.28 * min(n, _MAX_PILOTS_DRAWN), 12.0))

@@ -22,7 +22,9 @@ Draper & Smith, *Applied Regression Analysis*, 1998, ch. 1 and 14; Holm, *Scand.
   one slope; t-test on N - k - 1 d.o.f.) with an F-test of whether the pilots' slopes differ;
   (b) the two-stage random-effects test: the mean of the pilots' own slopes against zero
   (t-test on k - 1 d.o.f.), which generalizes to the population of pilots.
-* **Learning** is a significantly falling τ or T1; **fatigue** a significantly rising τ.
+* **Learning** is a significantly falling τ or T1; **fatigue** a significantly rising τ.  Every
+  structure has τ; T1 is the ``paper`` structure's (the lag of learned routines), so for the other
+  structures the findings are about τ only, while every parameter's trends are still tested.
 * **Outliers** — robust z = (x - median) / s within each pilot, with s = 1.4826 × MAD, floored at
   the median standard error of that pilot's fits (so identical values do not make every small
   difference an outlier); |z| > ``outlier_z`` (3.5, Iglewicz & Hoaglin 1993) is flagged.  Fits whose
@@ -36,9 +38,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from .._display import html_block, html_table, one_line
+from ..model import parameter_unit
 from .table import PARAMS
 
 __all__ = [
+    "SYMBOLS",
     "Finding",
     "Outlier",
     "ParamSummary",
@@ -47,7 +51,36 @@ __all__ = [
     "StudyStats",
     "Trend",
     "VarianceComponents",
+    "label",
+    "symbol",
 ]
+
+
+#: How a parameter is written on the study's page and figures (its name when not listed).
+SYMBOLS = {"tau": "τ", "omega_nm": "ω_nm", "zeta_nm": "ζ_nm", "omega0": "ω0", "zeta": "ζ"}
+
+
+def symbol(name: str) -> str:
+    """A parameter as the page writes it: ``τ`` for tau, ``ω_nm`` for omega_nm, else the name.
+
+    Examples
+    --------
+    >>> symbol("tau"), symbol("omega_nm"), symbol("T1")
+    ('τ', 'ω_nm', 'T1')
+    """
+    return SYMBOLS.get(name, name)
+
+
+def label(name: str) -> str:
+    """The symbol with its unit from :data:`pilotmodel.model.PARAMETERS`: ``τ (s)``, ``K``.
+
+    Examples
+    --------
+    >>> label("tau"), label("omega_nm"), label("K"), label("zeta_nm")
+    ('τ (s)', 'ω_nm (rad/s)', 'K', 'ζ_nm')
+    """
+    unit = parameter_unit(name)
+    return f"{symbol(name)} ({unit})" if unit else symbol(name)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -248,6 +281,10 @@ class Finding:
 class StudyStats:
     """Everything :func:`analyze` found.  ``to_dict()`` gives the ``study.json`` content.
 
+    ``structure`` is the structure whose fits were analysed and ``params`` its parameters (their
+    units in ``to_dict()["units"]``); ``n_rows = n_ok + n_error + n_other``, ``n_other`` counting
+    the fits of other structures left out of a mixed (``auto``) table.
+
     Examples
     --------
     >>> from pilotmodel.studies import ResultsTable, analyze
@@ -261,6 +298,8 @@ class StudyStats:
     (10, ['a', 'b'])
     >>> round(stats.trend("a", "tau").slope, 3)
     -0.044
+    >>> stats.structure, stats.params, stats.to_dict()["units"]["tau"]
+    ('paper', ('K', 'T1', 'T2', 'T3', 'tau'), 's')
     """
 
     alpha: float
@@ -276,27 +315,36 @@ class StudyStats:
     outliers: tuple[Outlier, ...]
     findings: tuple[Finding, ...]
     notes: tuple[str, ...]
+    structure: str = "paper"
+    params: tuple[str, ...] = PARAMS
+    n_other: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (non-finite numbers are left for the JSON writer to turn into null)."""
         d = asdict(self)
         for p in d["pilots"]:
             p["params"] = dict(p["params"])
+        d["params"] = list(self.params)
+        d["units"] = {p: parameter_unit(p) for p in self.params}
         return d
 
     def __repr__(self) -> str:
         return one_line("StudyStats", [("pilots", len(self.pilots)), ("n_ok", self.n_ok),
                                        ("n_error", self.n_error), ("findings", len(self.findings)),
-                                       ("outliers", len(self.outliers))])
+                                       ("outliers", len(self.outliers)),
+                                       *([("structure", self.structure)]
+                                         if self.structure != "paper" else [])])
 
     def _repr_html_(self) -> str:
         """Findings, variance components and each pilot's means as HTML tables (Jupyter's display)."""
         var = [(v.param, v.grand_mean, v.between_sd, v.within_sd, v.icc, v.p_value) for v in self.variance]
         pilots = [(p.pilot, p.n_trials, p.mean_fit_percent, *(p.params[k].mean if k in p.params else None
-                                                              for k in PARAMS)) for p in self.pilots]
+                                                              for k in self.params)) for p in self.pilots]
         return html_block(
-            f"StudyStats: {len(self.pilots)} pilots, {self.n_ok} fitted trials",
-            html_table(pilots, header=("pilot", "trials", "mean fit %", *(f"mean {k}" for k in PARAMS)),
+            f"StudyStats: {len(self.pilots)} pilots, {self.n_ok} fitted trials"
+            + ("" if self.structure == "paper" else f" (structure {self.structure})"),
+            html_table(pilots, header=("pilot", "trials", "mean fit %",
+                                       *(f"mean {label(k)}" for k in self.params)),
                        digits=4, caption="per pilot"),
             html_table(var, header=("parameter", "mean", "between-pilot sd", "within-pilot sd", "ICC",
                                     "p (ANOVA)"), digits=4, caption="variance components"),
