@@ -186,6 +186,23 @@ def test_the_task_carries_the_structure_to_workers(gain_dir: Path) -> None:
     assert cloudpickle.loads(cloudpickle.dumps(task)).spec.fit_spec.structure == "lead-nm"
 
 
+def test_dask_carries_the_structure(gain_table: tuple[Path, str], gain_dir: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")  # the 'dask' extra; installed by `make test`
+    out = tmp_path / "dask.csv"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=40) as cluster:
+        spec = BatchSpec(fit_spec=FitSpec(structure="gain-nm", noise="ar"))
+        res = run_batch(str(gain_dir / "p02_trial0[12].csv"), out=out, scheduler=cluster.scheduler_address,
+                        handle_signals=False, spec=spec)
+    assert (res.backend, res.structure, res.n_ok) == ("dask", "gain-nm", 2)
+    pool = {r["file"]: r for r in read_results(gain_table[0]).rows}
+    for r in read_results(out).rows:
+        assert r["structure"] == "gain-nm" and r["status"] == "ok"
+        for p in ("K", "omega_nm", "zeta_nm", "tau", "K_std", "tau_hi", "bic"):
+            # another process on another machine may round a sum differently (see conftest._same)
+            assert r[p] == pytest.approx(pool[r["file"]][p], rel=1e-6), p
+
+
 def test_parquet_holds_the_structure_table(gain_table: tuple[Path, str], tmp_path: Path) -> None:
     pytest.importorskip("pyarrow")
     tab = read_results(gain_table[0])

@@ -4,7 +4,9 @@
   appended atomically one row at a time; local process pool, inline, or a Dask cluster);
 * :func:`discover` finds the recordings and whose trial each one is (manifest CSV or file-name
   pattern);
-* :func:`read_results` reads the table back (CSV, or Parquet with its append journal);
+* :func:`read_results` reads the table back (CSV, or Parquet with its append journal); its
+  columns are a :class:`TableLayout`, fixed by the structure the batch fitted
+  (:func:`layout_for`: ``paper`` by default, any structure, or ``auto``);
 * :func:`analyze` computes per-pilot summaries, variance components, trends with significance
   tests (learning, fatigue) and outliers; :func:`write_study` writes them as ``study.html`` +
   ``study.json``;
@@ -20,9 +22,10 @@ from .page import StudyOutput, write_study
 from .stats import StudyStats
 from .store import open_store, read_results
 from .synthetic import SyntheticStudy, make_study
-from .table import COLUMNS, PARAMS, ResultsTable
+from .table import AUTO_PARAMS, COLUMNS, PARAMS, ResultsTable, TableLayout, layout_for
 
 __all__ = [
+    "AUTO_PARAMS",
     "COLUMNS",
     "PARAMS",
     "BatchResult",
@@ -34,10 +37,12 @@ __all__ = [
     "StudyOutput",
     "StudyStats",
     "SyntheticStudy",
+    "TableLayout",
     "analyze",
     "discover",
     "find_files",
     "joint_path",
+    "layout_for",
     "make_study",
     "open_store",
     "read_manifest",
