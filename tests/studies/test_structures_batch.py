@@ -298,3 +298,9 @@ def test_study_of_mixed_structures_refuses_unless_one_is_chosen(gain_table: tupl
     rc = main(["study", str(mixed), "--structure", "precision", "--out", str(tmp_path / "s"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "no fit of structure 'precision'" in err and len(err.strip().splitlines()) == 1
+    # an auto table whose fits all chose one structure is that structure's study, nothing to choose
+    one = tmp_path / "one.csv"
+    one.write_text(format_csv_rows(tab.rows, header=True, layout="auto"))
+    st1 = _study_json([str(one), "--out", str(tmp_path / "s1"), "--no-plots"], capsys)
+    assert (st1["structure"], st1["n_ok"], st1["n_other"]) == ("gain-nm", 6, 0)
+    assert st1["pilots"] == st["pilots"] and st1["trends"] == st["trends"]

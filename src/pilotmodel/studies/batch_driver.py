@@ -81,6 +81,20 @@ class BatchResult:
     (2, 2, 0, 'inline')
     >>> run_batch(st.folder, out=d / "results.csv", workers=1, handle_signals=False).n_skipped
     2
+
+    Another structure goes in a table of its own columns; the first table refuses it:
+
+    >>> from pilotmodel.identify import FitSpec
+    >>> from pilotmodel.studies import BatchSpec, read_results
+    >>> nm = BatchSpec(fit_spec=FitSpec(structure="gain-nm"))
+    >>> res = run_batch(st.folder, out=d / "nm.csv", spec=nm, workers=1, handle_signals=False)
+    >>> res.structure, res.n_ok, read_results(res.path).params
+    ('gain-nm', 2, ('K', 'omega_nm', 'zeta_nm', 'tau'))
+    >>> try:
+    ...     run_batch(st.folder, out=d / "results.csv", spec=nm, workers=1, handle_signals=False)
+    ... except ParameterError as exc:
+    ...     print(str(exc).split(": ", 1)[1].split(";")[0])
+    the table was written with --structure paper, this batch asks for --structure gain-nm
     """
 
     path: str
