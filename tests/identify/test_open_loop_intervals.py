@@ -17,6 +17,7 @@ import pytest
 from scipy.stats import f as f_dist
 
 from pilotmodel.identify import FitSpec, fit
+from pilotmodel.identify._line_calibration import line_lr_calibration
 from pilotmodel.identify._profile import line_bins, line_likelihood_intervals, line_remnant, profile_intervals
 from pilotmodel.model import get_structure
 
@@ -111,12 +112,23 @@ def test_gain_interval_is_the_closed_form_of_the_weighted_lines() -> None:
     k_hat = float(np.sum(2 * (np.conj(G) * Yd[lines]).real / var)) / a
     q = (16 - 2) / 16 * f_dist.ppf(0.95, 1, 16)
     ci = line_likelihood_intervals([u], [y], [dt], "gain-nm", dict(truth, K=k_hat), ["K"],
-                                   np.array([-np.inf]), np.array([np.inf]))
+                                   np.array([-np.inf]), np.array([np.inf]), calibrate=False)
     assert ci is not None and ci.minima == 1
-    assert ci.threshold == pytest.approx(q, rel=1e-12)
+    assert ci.threshold == pytest.approx(q, rel=1e-12) and ci.factor == {"K": 1.0}
     half = math.sqrt(q / a)
     assert ci.lower["K"] == pytest.approx(k_hat - half, rel=1e-6)
     assert ci.upper["K"] == pytest.approx(k_hat + half, rel=1e-6)
+    # calibrated (the default): the same closed form with the gain's own threshold, which five
+    # lines sharing the gain put between one line's 3.93 and many lines' 4.48 (the draws' noise
+    # on the quantile is about 3 %: 10 % either side)
+    cal = line_likelihood_intervals([u], [y], [dt], "gain-nm", dict(truth, K=k_hat), ["K"],
+                                    np.array([-np.inf]), np.array([np.inf]))
+    assert cal is not None and cal.threshold == pytest.approx(q, rel=1e-12)
+    thr_k = cal.threshold * cal.factor["K"]
+    assert 0.9 * q < thr_k < 1.1 * 4.48
+    half = math.sqrt(thr_k / a)
+    assert cal.lower["K"] == pytest.approx(k_hat - half, rel=1e-6)
+    assert cal.upper["K"] == pytest.approx(k_hat + half, rel=1e-6)
 
 
 def test_open_ends_report_an_unbounded_side() -> None:
@@ -148,3 +160,116 @@ def test_cancellation_case_intervals_do_not_depend_on_the_units(cu: float, cy: f
         g = cy / cu if k in ("A3", "A4") else 1.0
         for a, b in zip(res.ci95[k], base.ci95[k], strict=True):
             assert (math.isinf(a) and a == b) or a / g == pytest.approx(b, rel=1e-4, abs=1e-6), k
+
+
+def test_calibrated_threshold_is_the_quantile_of_the_ratio_on_estimated_weights() -> None:
+    """Oracle: the likelihood ratio of a gain at ten lines, drawn as the data make it (each
+    line's remnant variance read off its 8 neighbouring bins, the DFT's complex Gaussian bins
+    simulated directly), 100 000 times: its 95 % quantile is about 4.35, not the 3.93 of one
+    line's (nu - 2)/nu F(1, nu) (with many lines the estimated weights make the mean
+    (nu - 2)/(nu - 4), not 1).  The calibration, given the lines' true weights, finds the same
+    quantile: within 4 % (the oracle's quantile to about 1 %, the calibration's 40 000
+    reference draws to about 1.5 %), while 3.93 is 10 % short."""
+    n, dt = 4096, 0.01
+    lines = np.array([5, 13, 21, 34, 55, 89, 121, 173, 233, 300])
+    w = 2 * np.pi * lines / (n * dt)
+    truth = {"K": 1.7, "omega_nm": 11.0, "zeta_nm": 0.25, "tau": 0.21}
+    rng = np.random.default_rng(4)
+    E = n / 2 * np.exp(1j * rng.uniform(0, 2 * np.pi, lines.size)) / (1 + w / 3)
+    G = get_structure("gain-nm").freqresp(dict(truth, K=1.0), w) * E
+
+    def colour(k: np.ndarray) -> np.ndarray:          # the remnant's amplitude at bin k
+        return 30.0 / np.abs(1 + 0.2j * 2 * np.pi * k / (n * dt))
+
+    offs = np.array([-4, -3, -2, -1, 1, 2, 3, 4])
+    lr = []
+    for _ in range(5):
+        B = 20000
+        N = (rng.standard_normal((B, lines.size)) + 1j * rng.standard_normal((B, lines.size))) * colour(lines)
+        Nb = ((rng.standard_normal((B, lines.size, 8)) + 1j * rng.standard_normal((B, lines.size, 8)))
+              * colour(lines[:, None] + offs))
+        var = np.mean(np.abs(Nb) ** 2, axis=2) * 16 / 14          # as line_remnant reads it
+        a = np.sum(2 * np.abs(G) ** 2 / var, axis=1)
+        k_hat = np.sum(2 * (np.conj(G) * (truth["K"] * G + N)).real / var, axis=1) / a
+        lr.append(a * (k_hat - truth["K"]) ** 2)
+    q_oracle = float(np.quantile(np.concatenate(lr), 0.95))
+    assert 4.2 < q_oracle < 4.5
+    Ew = E * np.sqrt(2 / (2 * colour(lines) ** 2))                  # the true weights
+    thr = line_lr_calibration("gain-nm", truth, ["K"], w, Ew, np.array([-np.inf]), np.array([np.inf]), 16,
+                              reference_draws=40000, seed=1)[0]
+    assert thr == pytest.approx(q_oracle, rel=0.04)
+    q_old = 14 / 16 * f_dist.ppf(0.95, 1, 16)
+    assert q_old < 0.92 * q_oracle
+
+
+def test_nonlinear_factor_against_brute_force_refits() -> None:
+    """Oracle: a resonance (omega_nm, zeta_nm free) seen at six lines with little signal,
+    variances known.  300 draws refitted by scipy's least_squares (from the truth, every
+    parameter free and each held): the mean of the likelihood ratio over that of its
+    linearization (the same draws) is about 1.25 for both.  The calibration's Bartlett factor
+    (400 draws) is within 10 % of it (the oracle's ratio of sums is known to about 4 %, the
+    calibration's to about 3 %), far from 1; its threshold is the factor times the linear
+    model's quantile (here chi-square(1)'s 3.84, to the reference draws' 1.5 %)."""
+    from scipy.optimize import least_squares
+
+    from pilotmodel.identify._line_calibration import _linear_ratios
+
+    st = get_structure("gain-nm")
+    w = np.array([0.5, 2.0, 6.0, 9.0, 12.0, 16.0])
+    E = 0.7 * np.exp(1j * np.arange(w.size) * 1.3)
+    truth = {"K": 1.5, "omega_nm": 10.5, "zeta_nm": 0.2, "tau": 0.2}
+    free = ["omega_nm", "zeta_nm"]
+    x0 = np.array([truth[k] for k in free])
+    H0 = st.freqresp(truth, w) * E
+
+    def model(z: np.ndarray) -> np.ndarray:
+        m = st.freqresp(dict(truth, **dict(zip(free, z, strict=True))), w) * E
+        return np.concatenate([m.real, m.imag])
+
+    h = 1e-6 * x0
+    J = np.stack([(model(x0 + np.eye(2)[i] * h[i]) - model(x0)) / h[i] for i in range(2)], axis=1)
+    rng = np.random.default_rng(11)
+    lr, noise = [], []
+    for _ in range(300):
+        nz = rng.standard_normal(2 * w.size)
+        noise.append(nz)
+        y = np.concatenate([H0.real, H0.imag]) + nz
+        full = least_squares(lambda z, y=y: y - model(z), x0, method="lm", xtol=1e-12, ftol=1e-12)
+        c_min = min(float(full.fun @ full.fun), float(nz @ nz))
+        row = []
+        for j in range(2):
+            o = 1 - j
+
+            def sub(z: np.ndarray, o: int = o, y: np.ndarray = y) -> np.ndarray:
+                v = x0.copy()
+                v[o] = z[0]
+                return y - model(v)
+
+            held = least_squares(sub, x0[[o]], method="lm", xtol=1e-12, ftol=1e-12)
+            row.append(max(float(held.fun @ held.fun) - c_min, 0.0))
+        lr.append(row)
+    q = _linear_ratios(J, np.array(noise), np.ones((300, 2 * w.size)))
+    ratio = np.sum(lr, axis=0) / np.sum(q, axis=0)
+    assert np.all(ratio > 1.15)
+    thr = line_lr_calibration("gain-nm", truth, free, w, E, np.array([1.0, 0.02]), np.array([50.0, 2.0]),
+                              None, draws=400, reference_draws=40000, seed=3)
+    assert thr / 3.841459 == pytest.approx(ratio, rel=0.10)
+
+
+def test_resonance_interval_holds_the_truth_with_its_small_sample_threshold() -> None:
+    """An open-loop precision pilot at 30 % remnant (a development draw of the structures
+    benchmark's ranges) whose omega_nm (14.61 rad/s, between the lines at 13.3 and 17.9) has a
+    likelihood ratio at the truth above 3.93: before the calibration the interval was
+    [8.15, 14.44] rad/s and missed it.  Its own threshold (the linearized ratio's quantile on the
+    estimated weights, widened by the resonance's Bartlett factor) holds it, and the interval
+    stays closed, inside the parameter's bounds."""
+    truth = {"K": 2.075428400338255, "TL": 0.3762848240965075, "TI": 2.9890029216821157,
+             "omega_nm": 14.61246484100729, "zeta_nm": 0.38634520643151715, "tau": 0.18431649923906318}
+    rec, _ = tracking_recording(get_structure("precision").model(truth), remnant=0.3, seed=502311793,
+                                open_loop=True)
+    res = fit(rec, FitSpec(structure="precision"))
+    lo, hi = res.ci95["omega_nm"]
+    assert lo <= truth["omega_nm"] <= hi, (lo, hi)
+    assert 14.44 < hi < 20.0 and 7.0 < lo < 8.2, (lo, hi)
+    for k, v in truth.items():
+        assert _inside(res.ci95[k], v), k

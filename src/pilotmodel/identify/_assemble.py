@@ -99,7 +99,10 @@ def widened_at_lines(recs: Sequence[Recording], spec: FitSpec, structure: str, v
     ``spec.noise`` "sandwich" or "white"), each free parameter's interval becomes the
     likelihood-ratio interval of the line criterion weighted by the remnant's variance at the
     neighbouring bins, over its local minima within the threshold, and holding the estimate
-    (:func:`~pilotmodel.identify._profile.line_likelihood_intervals`); where that cannot be
+    (:func:`~pilotmodel.identify._profile.line_likelihood_intervals`), each parameter's threshold
+    calibrated for its small sample by a parametric bootstrap at the lines, seeded by the data
+    (:func:`~pilotmodel.identify._line_calibration.line_lr_calibration`: with F(1, nu)'s 3.93 for all,
+    lead-nm K, paper K and precision omega_nm covered 91-92.5 % on the benchmark); where that cannot be
     formed (a line's variance unreadable), the hull of ``ci95`` and the sandwich-adjusted
     uniform-weight profile (:func:`~pilotmodel.identify._profile.output_error_line_intervals`).
     Why: measured on the open-loop structures benchmark (BENCHMARKS.md, model structures), the

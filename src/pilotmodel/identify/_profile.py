@@ -13,11 +13,14 @@ the Wald interval exactly.
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+
+from ._line_calibration import line_lr_calibration
 
 __all__ = ["NO_PROFILE_NOTE", "LineIntervals", "ProfileIntervals", "line_bins", "line_likelihood_intervals",
            "line_remnant", "output_error_line_intervals",
@@ -535,6 +538,10 @@ class LineIntervals:
         Local minima of the criterion within the threshold of the lowest (the region's pieces).
     refits : int
         Refinements run.
+    factor : dict of str to float
+        Each parameter's small-sample factor on ``threshold``
+        (:func:`~pilotmodel.identify._line_calibration.line_lr_calibration`; 1 without the
+        calibration): its interval is bounded by the rise ``threshold x factor``.
     """
 
     lower: dict[str, float]
@@ -544,13 +551,14 @@ class LineIntervals:
     threshold: float
     minima: int
     refits: int
+    factor: dict[str, float] = field(default_factory=dict)
 
 
 def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[NDArray[np.float64]],
                               dts: Sequence[float], structure: str, values: dict[str, float],
                               free: Sequence[str], lo: NDArray[np.float64], hi: NDArray[np.float64],
                               *, level: float = 0.95, order: Sequence[tuple[str, str]] = (),
-                              neighbours: int = 4, n_seeds: int = 12, keep: int = 3
+                              neighbours: int = 4, n_seeds: int = 12, keep: int = 3, calibrate: bool = True
                               ) -> LineIntervals | None:
     """Likelihood-ratio confidence intervals of a pilot fitted to multisine inputs (open loop).
 
@@ -561,12 +569,17 @@ def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[ND
     ``-2 ln`` of the likelihood ratio.  The confidence region is where it stays below the
     threshold ``(nu - 2)/nu F(1, nu)`` at ``level`` (``nu`` the variances' degrees of freedom: a
     line's estimated variance makes the ratio heavier-tailed than chi-square(1); 3.93 for
-    ``nu = 16``, 3.84 for a known variance).  The region can come in pieces: the criterion's local
-    minima are sought from ``values`` (the time-domain estimate) and from the best local minima
-    of a grid of denominators x delays (the numerator linear), and every minimum within the
-    threshold of the lowest adds its profile intervals (the hull).  A side along which the
-    criterion never rises to the threshold is open: the parameter's bound, infinite when it has
-    none.  Every interval holds ``values`` too.
+    ``nu = 16``, 3.84 for a known variance).  With ``calibrate`` (the default) each parameter's
+    threshold is instead that of its small sample, from a parametric bootstrap at the lines
+    (:func:`~pilotmodel.identify._line_calibration.line_lr_calibration`, seeded by the data):
+    the linearized ratio's quantile under the lines' estimated weights (which make a parameter
+    that many lines share heavier-tailed than F(1, nu) says, up to 4.48), widened by Bartlett's
+    factor of the model's nonlinearity (a resonance seen at 3-4 lines).  The region can come in
+    pieces: the criterion's local minima are sought from ``values`` (the time-domain estimate)
+    and from the best local minima of a grid of denominators x delays (the numerator linear),
+    and every minimum within a parameter's threshold of the lowest adds its profile interval
+    (the hull).  A side along which the criterion never rises to the threshold is open: the
+    parameter's bound, infinite when it has none.  Every interval holds ``values`` too.
 
     Parameters
     ----------
@@ -591,6 +604,9 @@ def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[ND
     n_seeds, keep : int
         The grid's local minima tried (a few evaluations each) and how many of the best of them
         are refined to convergence.
+    calibrate : bool
+        Each parameter's threshold from the small-sample calibration at the lowest minimum;
+        False: ``(nu - 2)/nu F(1, nu)`` for every parameter.
 
     Returns
     -------
@@ -707,30 +723,51 @@ def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[ND
                 J[:, [a, b]] = J[:, [b, a]]
     minima.sort(key=lambda m: m[1])
     c_star = minima[0][1]
+    # each parameter's threshold: the small-sample factor of its ratio at the lowest minimum
+    fac = np.ones(x0.size)
+    if calibrate:
+        w_all = np.concatenate([d[0] for d in data])
+        e_all = np.concatenate([d[1] for d in data])
+        # seeded by the data, in single precision: the same draws for the same data in any units
+        # (a rescaled record differs from the original in the last bits)
+        key = zlib.crc32(np.concatenate([d[2] for d in data]).astype(np.complex64).tobytes(),
+                         zlib.crc32(e_all.astype(np.complex64).tobytes()))
+        vm = dict(values, **dict(zip(free, map(float, minima[0][0]), strict=True)))
+        fac = line_lr_calibration(structure, vm, free, w_all, e_all, lo, hi, nu if nu > 2 else None,
+                                  level=level, seed=key, order=pairs) / thr
+        fac = np.clip(np.where(np.isfinite(fac), fac, 1.0), _FACTOR_RANGE[0], _FACTOR_RANGE[1])
+    thrs = thr * fac
     lower, upper = x0.copy(), x0.copy()
     at_lo = np.zeros(x0.size, dtype=bool)
     at_hi = np.zeros(x0.size, dtype=bool)
     seen: list[NDArray[np.float64]] = []
     for xm, cm, J in minima:
-        if cm - c_star > thr or any(np.all(np.abs(xm - z) <= 1e-3 * np.maximum(np.abs(z), 1e-3))
-                                    for z in seen):
+        if cm - c_star > float(np.max(thrs)) or any(
+                np.all(np.abs(xm - z) <= 1e-3 * np.maximum(np.abs(z), 1e-3)) for z in seen):
             continue
         seen.append(xm)
         d = np.sqrt(np.maximum(np.einsum("ij,ij->j", J, J), 1e-300))
         cov = np.linalg.pinv((J / d).T @ (J / d), rcond=1e-13) / np.outer(d, d)
         others = [m[0] for m in minima if m[0] is not xm]
         p = profile_intervals(resid, xm, lo, hi, cov, order=pairs, c_min=c_star, starts=others,
-                              ratio=np.full(x0.size, thr / profile_threshold(level)), open_ends=True)
+                              ratio=thrs / profile_threshold(level), open_ends=True)
         refits += p.refits
-        lower = np.minimum(lower, p.lower)
-        upper = np.maximum(upper, p.upper)
-        at_lo |= p.at_lower & (p.lower <= lower)
-        at_hi |= p.at_upper & (p.upper >= upper)
+        inside = cm - c_star <= thrs          # this minimum is in the region of parameter j
+        lower = np.where(inside, np.minimum(lower, p.lower), lower)
+        upper = np.where(inside, np.maximum(upper, p.upper), upper)
+        at_lo |= inside & p.at_lower & (p.lower <= lower)
+        at_hi |= inside & p.at_upper & (p.upper >= upper)
     return LineIntervals(lower={k: float(lower[j]) for j, k in enumerate(free)},
                          upper={k: float(upper[j]) for j, k in enumerate(free)},
                          at_lower={k: bool(at_lo[j]) for j, k in enumerate(free)},
                          at_upper={k: bool(at_hi[j]) for j, k in enumerate(free)},
-                         threshold=thr, minima=len(seen), refits=refits)
+                         threshold=thr, minima=len(seen), refits=refits,
+                         factor={k: float(fac[j]) for j, k in enumerate(free)})
+
+
+#: The range the small-sample factor is kept in: a guard against a failed bootstrap (a factor
+#: outside it means the refits, not the criterion, went wrong).
+_FACTOR_RANGE = (0.5, 4.0)
 
 
 def _grid_seeds(structure: str, w: NDArray[np.float64], E: NDArray[np.complex128], Y: NDArray[np.complex128],
