@@ -138,6 +138,17 @@ def read_parquet_rows(path: str | os.PathLike[str]
     FileFormatError
         When the two files hold tables of different layouts (a journal left by a batch of another
         ``--structure``), or either is not a results table.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "results.parquet"
+    >>> read_parquet_rows(path)                     # neither file yet
+    ([], [], None)
+    >>> write_parquet_rows(path, [{"file": "a.csv", "structure": "lead-nm", "TL": 0.4}], layout="lead-nm")
+    >>> base, later, lay = read_parquet_rows(path)
+    >>> base[0]["TL"], later, lay.structure
+    (0.4, [], 'lead-nm')
     """
     p = Path(path)
     base: list[dict[str, Any]] = []
