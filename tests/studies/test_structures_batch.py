@@ -35,7 +35,14 @@ from pilotmodel.studies.discovery import StudyItem
 from pilotmodel.studies.fit_task import BatchSpec, BatchTask
 from pilotmodel.studies.parquet import write_parquet_rows
 from pilotmodel.studies.store import open_store, read_results
-from pilotmodel.studies.table import AUTO_PARAMS, COLUMNS, ResultsTable, format_csv_rows, layout_for
+from pilotmodel.studies.table import (
+    AUTO_PARAMS,
+    COLUMNS,
+    ResultsTable,
+    TableLayout,
+    format_csv_rows,
+    layout_for,
+)
 
 RATE_HZ = 50.0
 WINDOW_S = 20.48  # 1024 samples
@@ -173,6 +180,27 @@ def test_a_paper_table_refuses_a_structure_and_keeps_its_old_columns(tmp_path: P
         run_batch(gain_dir, out=tmp_path / "new.csv", workers=1, joint=True, handle_signals=False,
                   spec=BatchSpec(fit_spec=FitSpec(structure="gain-nm")))
     assert not (tmp_path / "new.csv").exists() or read_results(tmp_path / "new.csv").n_rows == 0
+
+
+def test_an_auto_table_of_other_parameter_columns_is_read_and_resumed(tmp_path: Path) -> None:
+    """An auto table written when the toolkit had other structures (here: only paper's and gain-nm's
+    parameters) is still a results table: read back with its own columns, resumed by an auto batch."""
+    old = TableLayout(structure="auto", params=("K", "T1", "T2", "T3", "omega_nm", "zeta_nm", "tau"))
+    path = tmp_path / "old_auto.csv"
+    row = {"file": "/d/a.csv", "pilot": "a", "structure": "gain-nm", "K": 2.0, "omega_nm": 9.5,
+           "zeta_nm": 0.3, "tau": 0.2, "status": "ok"}
+    path.write_text(format_csv_rows([row], header=True, layout=old))
+    tab = read_results(path)
+    assert tab.structure == "auto" and tab.params == old.params and tab.rows[0]["omega_nm"] == 9.5
+    assert math.isnan(tab.rows[0]["T1"]) and tab.of_structure("gain-nm").rows[0]["K"] == 2.0
+    with open_store(path, layout="auto") as store:  # the same --structure: resumed with its own columns
+        assert store.layout.params == old.params and [r["file"] for r in store.rows] == ["/d/a.csv"]
+        store.append([row | {"file": "/d/b.csv"}])
+    assert read_results(path).files() == ("/d/a.csv", "/d/b.csv")
+    with pytest.raises(ValueError, match="with --structure auto, this batch asks for --structure gain-nm"):
+        open_store(path, layout="gain-nm")
+    with pytest.raises(ValueError, match="has the parameter columns"):
+        TableLayout(structure="gain-nm", params=("K", "tau"))
 
 
 def test_the_task_carries_the_structure_to_workers(gain_dir: Path) -> None:

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from .._display import html_block, html_table, one_line
 from ..errors import FileFormatError, ParameterError
-from ..model import STRUCTURE_NAMES, get_structure
+from ..model import PARAMETERS, STRUCTURE_NAMES, get_structure
 
 __all__ = [
     "AUTO_PARAMS",
@@ -109,7 +109,9 @@ class TableLayout:
     structure : str
         ``paper`` (default), another structure's name, or ``auto``.
     params : tuple of str
-        The parameter columns (derived): the structure's names, or :data:`AUTO_PARAMS`.
+        The parameter columns: the structure's names, or for ``auto`` :data:`AUTO_PARAMS` (left
+        empty, the default) or the columns an ``auto`` table read back holds (one written when
+        the toolkit had other structures: every name must be in :data:`pilotmodel.model.PARAMETERS`).
     columns : tuple of str
         Every column in order (derived): identifiers, ``structure`` (not in a ``paper`` table),
         the parameters, their ``_std``, their ``_lo``, their ``_hi``, then :data:`FIT_COLUMNS`.
@@ -125,10 +127,12 @@ class TableLayout:
     ('file', 'pilot', 'session', 'trial', 'structure', 'K')
     >>> TableLayout().columns == COLUMNS, "structure" in COLUMNS
     (True, False)
+    >>> TableLayout(structure="auto", params=("K", "T1", "tau")).columns[4:8]
+    ('structure', 'K', 'T1', 'tau')
     """
 
     structure: str = "paper"
-    params: tuple[str, ...] = field(init=False)
+    params: tuple[str, ...] = ()
     columns: tuple[str, ...] = field(init=False)
     kinds: Mapping[str, str] = field(init=False)
 
@@ -136,7 +140,13 @@ class TableLayout:
         if self.structure not in LAYOUT_CHOICES:
             raise ParameterError(f"--structure {self.structure!r}: expected one of "
                                  f"{', '.join(LAYOUT_CHOICES)}")
-        params = AUTO_PARAMS if self.structure == "auto" else get_structure(self.structure).names
+        own = AUTO_PARAMS if self.structure == "auto" else get_structure(self.structure).names
+        params = tuple(self.params) or own
+        if params != own:
+            unknown = [n for n in params if n not in PARAMETERS]
+            if self.structure != "auto" or unknown or len(set(params)) != len(params):
+                raise ParameterError(f"a --structure {self.structure} table has the parameter columns "
+                                     f"{', '.join(own)}, got {', '.join(params)}")
         kinds: dict[str, str] = dict.fromkeys(ID_COLUMNS, "str")
         if self.structure != "paper":
             kinds["structure"] = "str"
@@ -199,7 +209,17 @@ def layout_of_columns(columns: Sequence[str]) -> TableLayout | None:
     for lay in _LAYOUTS.values():
         if lay.columns == cols:
             return lay
-    return None
+    # an auto table of other parameter columns (written when there were other structures)
+    n_id, n_fit = len(ID_COLUMNS) + 1, len(FIT_COLUMNS)
+    if (cols[:n_id] != (*ID_COLUMNS, "structure") or cols[len(cols) - n_fit:] != FIT_COLUMNS
+            or (len(cols) - n_id - n_fit) % 4 or len(cols) - n_id - n_fit == 0):
+        return None
+    n = (len(cols) - n_id - n_fit) // 4
+    params = cols[n_id:n_id + n]
+    if any(name not in PARAMETERS for name in params):
+        return None
+    lay = TableLayout(structure="auto", params=params)
+    return lay if lay.columns == cols else None
 
 
 def infer_layout(rows: Sequence[Mapping[str, Any]]) -> TableLayout:
