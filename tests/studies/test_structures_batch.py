@@ -40,6 +40,7 @@ from pilotmodel.studies.table import (
     COLUMNS,
     ResultsTable,
     TableLayout,
+    fit_layout,
     format_csv_rows,
     layout_for,
 )
@@ -201,6 +202,15 @@ def test_an_auto_table_of_other_parameter_columns_is_read_and_resumed(tmp_path: 
         open_store(path, layout="gain-nm")
     with pytest.raises(ValueError, match="has the parameter columns"):
         TableLayout(structure="gain-nm", params=("K", "tau"))
+    # what the batch does with a fit the old columns cannot hold: its error row, the values not dropped
+    prec = layout_for("auto").empty() | {"file": "/d/c.csv", "pilot": "c", "structure": "precision",
+                                         "K": 1.0, "TL": 0.3, "TI": 0.1, "omega_nm": 9.0, "status": "ok",
+                                         "n_recordings": 1}
+    bad = fit_layout(prec, old)
+    assert (bad["status"], bad["file"], bad["n_recordings"]) == ("error", "/d/c.csv", 1)
+    assert math.isnan(bad["K"])
+    assert "no column for TL, TI of the fitted structure 'precision'" in bad["error"]
+    assert fit_layout(row, old)["omega_nm"] == 9.5  # a gain-nm fit fits
 
 
 def test_the_task_carries_the_structure_to_workers(gain_dir: Path) -> None:

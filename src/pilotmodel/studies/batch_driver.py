@@ -31,6 +31,7 @@ from .local_pool import RunOutcome, StopFlag, default_workers, run_inline, run_l
 from .parquet import journal_path
 from .shipping import run_shipped_task, ship_task
 from .store import ResultsStore, check_layout, existing_layout, open_store, output_format
+from .table import fit_layout
 
 __all__ = ["BatchResult", "joint_path", "lock_path", "run_batch"]
 
@@ -262,6 +263,7 @@ def run_batch(source: str | os.PathLike[str] | None, *, out: str | os.PathLike[s
             nonlocal count
             store_ = store if stage == "trials" else jstore
             assert store_ is not None
+            rows = [fit_layout(r, store_.layout) for r in rows]  # an older auto table: never drop a value
             store_.append(rows)
             for r in rows:
                 count += 1

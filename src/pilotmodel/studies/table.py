@@ -54,6 +54,7 @@ __all__ = [
     "TableLayout",
     "csv_layout",
     "empty_row",
+    "fit_layout",
     "format_csv_rows",
     "infer_layout",
     "layout_for",
@@ -243,6 +244,39 @@ def infer_layout(rows: Sequence[Mapping[str, Any]]) -> TableLayout:
         (one,) = named
         return layout_for(one if one in STRUCTURE_NAMES else "auto")
     return layout_for("auto")
+
+
+def _blank(value: Any) -> bool:
+    return value is None or value == "" or (isinstance(value, float) and math.isnan(value))
+
+
+def fit_layout(row: Mapping[str, Any], layout: TableLayout) -> dict[str, Any]:
+    """``row`` as a row of ``layout``, or its error row when ``layout`` has no column for one of
+    its values (a fit of a structure that an older ``auto`` table has no columns for): a value is
+    never dropped silently.
+
+    Examples
+    --------
+    >>> old = TableLayout(structure="auto", params=("K", "T1", "T2", "T3", "tau"))
+    >>> row = empty_row("auto") | {"file": "a.csv", "structure": "gain-nm", "K": 2.0, "omega_nm": 9.0,
+    ...                            "status": "ok"}
+    >>> fit_layout(row, layout_for("auto"))["omega_nm"]
+    9.0
+    >>> bad = fit_layout(row, old)
+    >>> bad["status"], bad["K"] != bad["K"], bad["error"][:63]
+    ('error', True, "the table has no column for omega_nm of the fitted structure 'g")
+    """
+    lost = [c for c, v in row.items() if c not in layout.kinds and not _blank(v)]
+    if not lost:
+        return {c: row.get(c, v) for c, v in layout.empty().items()}
+    out = layout.empty()
+    for c in (*ID_COLUMNS, "n_recordings", "wall_time_s"):
+        out[c] = row.get(c, out[c])
+    shown = ", ".join(c for c in lost if not c.endswith(("_std", "_lo", "_hi"))) or ", ".join(lost)
+    out.update(status="error", error=f"the table has no column for {shown} of the fitted structure "
+                                     f"{row.get('structure', '')!r} (an auto table written with other "
+                                     "structures' columns); fit into a new --out")
+    return out
 
 
 def _typed(kind: str, value: Any) -> Any:
