@@ -213,6 +213,16 @@ def test_an_auto_table_of_other_parameter_columns_is_read_and_resumed(tmp_path: 
     assert fit_layout(row, old)["omega_nm"] == 9.5  # a gain-nm fit fits
 
 
+def test_a_torn_last_row_of_a_structure_table_is_cut_off(gain_table: tuple[Path, str],
+                                                         tmp_path: Path) -> None:
+    path = tmp_path / "torn.csv"
+    whole = gain_table[0].read_bytes()
+    path.write_bytes(whole + b"/somewhere/p01_trial09.csv,p01,,09,gain-nm,2.0")  # a hard kill mid-write
+    with open_store(path, layout="gain-nm") as store:
+        assert len(store.rows) == 6
+    assert path.read_bytes() == whole
+
+
 def test_the_task_carries_the_structure_to_workers(gain_dir: Path) -> None:
     spec = BatchSpec(fit_spec=FitSpec(structure="lead-nm", bounds={"omega_nm": (2.0, 30.0)}, noise="white"))
     task = BatchTask(items=(StudyItem(file=str(gain_dir / "p01_trial01.csv"), pilot="p01"),), spec=spec)
