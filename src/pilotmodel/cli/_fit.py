@@ -89,9 +89,11 @@ def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
                     noise_choices: tuple[str, ...] = ("sandwich", "ar", "white")) -> None:
     """Add the fit options that :func:`spec_from_args` reads (fit, batch and report share them)."""
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="hold a parameter, e.g. --fix tau=0.2 (repeatable; K, T1, T2, T3, tau)")
+                   help="hold a parameter, e.g. --fix tau=0.2 (repeatable; any parameter of the structure, "
+                        "e.g. K, T1, tau, omega_nm)")
     p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
-                   help="search bounds, e.g. --bound tau=0:1 (defaults: tau 0-1.5 s, T 0.01-10 s)")
+                   help="search bounds, e.g. --bound tau=0:1 (repeatable; any parameter of the structure; "
+                        "paper's defaults: tau 0-1.5 s, T 0.01-10 s)")
     p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
     p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
                    help="initial state: estimate it (default) or assume rest")
