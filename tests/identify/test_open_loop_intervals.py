@@ -273,3 +273,22 @@ def test_resonance_interval_holds_the_truth_with_its_small_sample_threshold() ->
     assert 14.44 < hi < 20.0 and 7.0 < lo < 8.2, (lo, hi)
     for k, v in truth.items():
         assert _inside(res.ci95[k], v), k
+
+
+def test_singular_linearization_keeps_one_lines_threshold() -> None:
+    """At the paper's degenerate point T1 = T2 the two lags' Jacobian columns are the same: the
+    linearized ratio has no distribution to calibrate against (before, its quantile came out
+    near 0 for the lags and 30 for the gain, and two development intervals of T2 shrank off the
+    truth).  Every parameter then keeps one line's (nu - 2)/nu F(1, nu); a point just off it
+    is calibrated as usual."""
+    w = 2 * np.pi * np.array([5, 8, 13, 21, 34, 55, 89, 121, 173, 233]) / 81.92
+    E = 8.0 * np.exp(1j * np.arange(w.size) * 0.7) / (1 + w / 3)
+    free = ["K", "T1", "T2", "T3", "tau"]
+    lo, hi = np.array([-np.inf, 0.01, 0.01, 0.01, 0.0]), np.array([np.inf, 10.0, 10.0, 10.0, 1.5])
+    q = 14 / 16 * f_dist.ppf(0.95, 1, 16)
+    same = {"K": 0.43, "T1": 0.1842, "T2": 0.1842, "T3": 0.52, "tau": 0.22}
+    thr = line_lr_calibration("paper", same, free, w, E, lo, hi, 16, order=[(1, 2)])
+    assert thr == pytest.approx(np.full(5, q), rel=1e-12)
+    apart = dict(same, T1=0.6, T2=0.1)
+    thr = line_lr_calibration("paper", apart, free, w, E, lo, hi, 16, order=[(1, 2)])
+    assert np.all((thr > 0.9 * q) & (thr < 2.0 * q)), thr

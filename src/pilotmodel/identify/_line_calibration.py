@@ -19,6 +19,11 @@ from numpy.typing import NDArray
 
 __all__ = ["line_lr_calibration"]
 
+#: The linearization is singular when the smallest singular value of its column-scaled Jacobian
+#: is below this share of the largest (finite differences at 1e-6 leave about that much of two
+#: equal columns apart).
+_SINGULAR = 1e-5
+
 
 def _batch_response(structure: str, values: dict[str, float], free: Sequence[str], Z: NDArray[np.float64],
                     w: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -126,7 +131,9 @@ def line_lr_calibration(structure: str, values: dict[str, float], free: Sequence
     Returns
     -------
     ndarray
-        The threshold of each free parameter.
+        The threshold of each free parameter; where the linearization at ``theta`` is singular
+        (the paper's two lags equal), one line's: ``(nu - 2)/nu F(1, nu)`` (chi-square(1)'s
+        quantile for known variances), for every parameter.
 
     Examples
     --------
@@ -147,6 +154,7 @@ def line_lr_calibration(structure: str, values: dict[str, float], free: Sequence
     True
     """
     from scipy.stats import chi2
+    from scipy.stats import f as f_dist
 
     free = list(free)
     p = len(free)
@@ -156,6 +164,8 @@ def line_lr_calibration(structure: str, values: dict[str, float], free: Sequence
     hi = np.asarray(hi, dtype=float)
     x = np.array([values[k] for k in free], dtype=float)
     base_thr = float(chi2.ppf(level, 1))
+    # one line's ratio: (nu - 2)/nu F(1, nu) for an estimated variance, chi-square(1) for a known one
+    single = float(f_dist.ppf(level, 1, nu) * (nu - 2.0) / nu) if nu is not None and nu > 2 else base_thr
     if p == 0:
         return np.full(p, base_thr)
     K = w.size
@@ -174,6 +184,13 @@ def line_lr_calibration(structure: str, values: dict[str, float], free: Sequence
 
     y0 = model(x[None, :])[0]
     J0 = (model(x[None, :] + np.diag(h)) - y0[None, :]).T / h          # (2K, p): the linearization
+    # a singular linearization (the paper's two lags equal: their columns alike) has no linear
+    # model to calibrate against: the threshold of one line's estimated variance, for every one
+    norms = np.sqrt(np.sum(J0 * J0, axis=0))
+    with np.errstate(all="ignore"):
+        sv = np.linalg.svd(J0 / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    if not (np.all(np.isfinite(sv)) and np.all(norms > 0) and sv[-1] > _SINGULAR * sv[0]):
+        return np.full(p, single)
     # 1. the linearized ratio's quantile
     ref = _linear_ratios(J0, rng.standard_normal((reference_draws, 2 * K)), weights(reference_draws))
     q_lin = np.quantile(ref, level, axis=0) if reference_draws >= 20 else np.full(p, base_thr)

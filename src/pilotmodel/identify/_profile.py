@@ -735,7 +735,8 @@ def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[ND
         vm = dict(values, **dict(zip(free, map(float, minima[0][0]), strict=True)))
         fac = line_lr_calibration(structure, vm, free, w_all, e_all, lo, hi, nu if nu > 2 else None,
                                   level=level, seed=key, order=pairs) / thr
-        fac = np.clip(np.where(np.isfinite(fac), fac, 1.0), _FACTOR_RANGE[0], _FACTOR_RANGE[1])
+        # a factor outside the guard's range is a failed bootstrap, not a property of the data
+        fac = np.where(np.isfinite(fac) & (fac >= _FACTOR_RANGE[0]) & (fac <= _FACTOR_RANGE[1]), fac, 1.0)
     thrs = thr * fac
     lower, upper = x0.copy(), x0.copy()
     at_lo = np.zeros(x0.size, dtype=bool)
@@ -765,8 +766,8 @@ def line_likelihood_intervals(us: Sequence[NDArray[np.float64]], ys: Sequence[ND
                          factor={k: float(fac[j]) for j, k in enumerate(free)})
 
 
-#: The range the small-sample factor is kept in: a guard against a failed bootstrap (a factor
-#: outside it means the refits, not the criterion, went wrong).
+#: The range of a plausible small-sample factor: outside it the bootstrap failed (its refits,
+#: not the criterion, went wrong) and the parameter keeps the threshold of one line, factor 1.
 _FACTOR_RANGE = (0.5, 4.0)
 
 
