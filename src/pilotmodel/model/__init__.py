@@ -1,6 +1,7 @@
 """The pilot model's forms and structures, their decomposition and closed-form responses."""
 
 from .forms import Decomposition, PilotCoeffs, PilotModel, PilotParams, model_from_dict
+from .parameters import parameter_symbol
 from .responses import impulse_response, step_response
 from .structures import (
     PARAMETERS,
@@ -35,6 +36,7 @@ __all__ = [
     "get_structure",
     "impulse_response",
     "model_from_dict",
+    "parameter_symbol",
     "parameter_unit",
     "step_response",
     "structure_model",

@@ -14,7 +14,7 @@ from types import MappingProxyType
 from .._validate import as_float
 from ..errors import ParameterError
 
-__all__ = ["PARAMETERS", "Parameter", "parameter_unit"]
+__all__ = ["PARAMETERS", "Parameter", "parameter_symbol", "parameter_unit"]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -31,6 +31,8 @@ class Parameter:
         Default search bounds of a fit.
     rule : {"any", "positive", "nonnegative"}
         What a valid value is (besides finite).
+    symbol : str
+        How pages and figures write it (``τ`` for tau); "" when that is the name.
     """
 
     name: str
@@ -38,6 +40,7 @@ class Parameter:
     description: str
     bounds: tuple[float, float]
     rule: str = "positive"
+    symbol: str = ""
 
     def check(self, value: object, *, where: str = "") -> float:
         """Return ``value`` as a float obeying :attr:`rule` or raise a ParameterError."""
@@ -50,9 +53,9 @@ class Parameter:
         return x
 
 
-def _p(name: str, unit: str, description: str, bounds: tuple[float, float], rule: str = "positive"
-       ) -> Parameter:
-    return Parameter(name=name, unit=unit, description=description, bounds=bounds, rule=rule)
+def _p(name: str, unit: str, description: str, bounds: tuple[float, float], rule: str = "positive",
+       symbol: str = "") -> Parameter:
+    return Parameter(name=name, unit=unit, description=description, bounds=bounds, rule=rule, symbol=symbol)
 
 
 _INF = math.inf
@@ -63,17 +66,17 @@ PARAMETERS: Mapping[str, Parameter] = MappingProxyType({p.name: p for p in (
     _p("T1", "s", "lag time constant of learned routines", (0.01, 10.0)),
     _p("T2", "s", "neuromuscular lag time constant", (0.01, 10.0)),
     _p("T3", "s", "prediction lead time constant", (0.01, 10.0)),
-    _p("tau", "s", "transport (effective) delay", (0.0, 1.5), "nonnegative"),
+    _p("tau", "s", "transport (effective) delay", (0.0, 1.5), "nonnegative", "τ"),
     _p("A1", "1/s", "denominator coefficient of s (2 zeta omega0)", (1e-4, 1e4)),
     _p("A2", "1/s^2", "denominator constant coefficient (omega0^2)", (1e-6, 1e6)),
     _p("A3", "1/s", "numerator coefficient of s (gain x lead)", (-_INF, _INF), "any"),
     _p("A4", "1/s^2", "numerator constant coefficient (gain x omega0^2)", (-_INF, _INF), "any"),
-    _p("omega0", "rad/s", "pole frequency sqrt(A2)", (0.1, 100.0)),
-    _p("zeta", "", "pole damping ratio A1/(2 omega0)", (0.01, 10.0)),
+    _p("omega0", "rad/s", "pole frequency sqrt(A2)", (0.1, 100.0), symbol="ω0"),
+    _p("zeta", "", "pole damping ratio A1/(2 omega0)", (0.01, 10.0), symbol="ζ"),
     _p("TL", "s", "lead (equalization) time constant", (0.01, 10.0)),
     _p("TI", "s", "lag (equalization) time constant", (0.01, 10.0)),
-    _p("omega_nm", "rad/s", "neuromuscular natural frequency", (1.0, 50.0)),
-    _p("zeta_nm", "", "neuromuscular damping ratio", (0.02, 2.0)),
+    _p("omega_nm", "rad/s", "neuromuscular natural frequency", (1.0, 50.0), symbol="ω_nm"),
+    _p("zeta_nm", "", "neuromuscular damping ratio", (0.02, 2.0), symbol="ζ_nm"),
 )})
 
 
@@ -87,3 +90,15 @@ def parameter_unit(name: str) -> str:
     """
     p = PARAMETERS.get(name)
     return p.unit if p is not None else ""
+
+
+def parameter_symbol(name: str) -> str:
+    """How pages and figures write a parameter (:attr:`Parameter.symbol`; the name otherwise).
+
+    Examples
+    --------
+    >>> parameter_symbol("tau"), parameter_symbol("omega_nm"), parameter_symbol("T1")
+    ('τ', 'ω_nm', 'T1')
+    """
+    p = PARAMETERS.get(name)
+    return p.symbol if p is not None and p.symbol else name

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._json import to_jsonable
-from ..model import PilotParams, StructureModel, get_structure, parameter_unit
+from ..model import PilotParams, StructureModel, get_structure, parameter_symbol, parameter_unit
 from ..signals import Recording
 from . import bode, plots
 from .circuit_stage import CircuitFacts, CircuitSeries
@@ -314,9 +314,6 @@ def _params_section(c: ReportContent) -> Section:
                    blocks=tuple(blocks))
 
 
-_SYMBOL = {"tau": "τ", "omega_nm": "ω_nm", "zeta_nm": "ζ_nm", "omega0": "ω0", "zeta": "ζ"}
-
-
 def _selection_bode(c: ReportContent, sel: ModelSelection) -> Figure:
     names = c.facts[0].signals
     models = {(f"{r.structure} (chosen)" if r.structure == sel.chosen else r.structure): r.model
@@ -383,7 +380,7 @@ def _selection_section(c: ReportContent) -> Section:
         for j, est in enumerate(r.params):
             pk = f"{k}.params.{est.name}"
             unit = est.unit
-            prows.append((r.structure if j == 0 else "", _SYMBOL.get(est.name, est.name),
+            prows.append((r.structure if j == 0 else "", parameter_symbol(est.name),
                           _num(f"{pk}.value", est.value, 4, unit),
                           _num(f"{pk}.std", est.std, 3, unit) if est.std is not None else "—",
                           _interval(pk, est)))
@@ -646,7 +643,7 @@ def _summary_section(c: ReportContent) -> Section:
     blocks: list[Block] = []
     if isinstance(c.model, StructureModel):     # precision, gain-nm, lead-nm: the named parameters
         blocks.append(Metrics(items=tuple(
-            (_SYMBOL.get(k, k), _num(f"model.{k}", float(v), 4, parameter_unit(k)))
+            (parameter_symbol(k), _num(f"model.{k}", float(v), 4, parameter_unit(k)))
             for k, v in c.model.values.items())))
         blocks.append(Note(parts=(f"A model of the {c.forms.structure} structure: its transfer function and "
                                   "its other forms are in the parameters section.",)))

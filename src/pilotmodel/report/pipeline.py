@@ -29,7 +29,7 @@ from ..circuits.spec import MAX_MONTE_CARLO_RUNS
 from ..errors import DataError, ParameterError
 from ..identify import FitResult, FitSpec
 from ..identify.closed_loop import fit_recordings, fits_directly
-from ..identify.fit import fit, fit_auto
+from ..identify.fit import fit_auto
 from ..model import PilotModel, get_structure
 from ..progress import Progress, as_progress
 from ..signals import Recording
@@ -390,14 +390,12 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     if model is None:
         say(f"fitting the model to {len(recs)} recording(s)")
         t0 = time.perf_counter()
-        if fits_directly(recs):     # the direct fit, which the model-selection table reuses
-            if spec.fit_spec is not None and spec.fit_spec.structure == "auto":
-                fit_result, direct = fit_auto(list(recs), spec.fit_spec)
-            else:
-                fit_result = fit(list(recs), spec.fit_spec)
-                direct = (fit_result,)
+        auto = spec.fit_spec is not None and spec.fit_spec.structure == "auto"
+        if auto and fits_directly(recs):    # every structure's direct fit, which the table reuses
+            fit_result, direct = fit_auto(list(recs), spec.fit_spec)
         else:
             fit_result = fit_recordings(list(recs), spec.fit_spec)
+            direct = (fit_result,) if fits_directly(recs) else ()   # a direct fit fills its row
         timings["fit_s"] = time.perf_counter() - t0
         model = fit_result.params
         stages.append("identification")

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..delay import pade
 from ..errors import DataError, missing_dependency
-from ..model import TransferModel
+from ..model import TransferModel, freqresp
 from ..signals import Recording
 from .names import SignalNames
 
@@ -400,12 +400,6 @@ def plot_difference(t: ArrayLike, difference: ArrayLike, *, ax: Axes, label: str
     return ax
 
 
-def _rational(model: TransferModel, w: NDArray[np.float64]) -> NDArray[np.complex128]:
-    """F(jω) without the delay."""
-    s = 1j * np.asarray(w, dtype=float)
-    return np.asarray(np.polyval(model.num, s) / np.polyval(model.den, s), dtype=complex)
-
-
 def bode_omega(model: TransferModel, n: int = 500) -> NDArray[np.float64]:
     """A frequency grid (rad/s) two decades around the model's poles and zero.
 
@@ -440,7 +434,7 @@ def plot_bode_magnitude(model: TransferModel, *, ax: Axes, omega: ArrayLike | No
     ('magnitude (dB)', 'log')
     """
     w = bode_omega(model) if omega is None else np.asarray(omega, dtype=float)
-    mag = 20.0 * np.log10(np.abs(_rational(model, w)))
+    mag = 20.0 * np.log10(np.abs(freqresp(model.num, model.den, 0.0, w)))
     ax.semilogx(w, mag, color=COLORS["model"], linewidth=2.0, label="|F(jω)| (delay and Padé: |·| = 1)")
     ax.set_ylabel("magnitude (dB)")
     ax.set_xlim(w[0], w[-1])
@@ -463,7 +457,7 @@ def plot_bode_phase(model: TransferModel, *, ax: Axes, orders: Sequence[int] = (
     4
     """
     w = bode_omega(model) if omega is None else np.asarray(omega, dtype=float)
-    rational = _rational(model, w)
+    rational = freqresp(model.num, model.den, 0.0, w)
     tau = float(model.tau)
     exact = rational * np.exp(-1j * w * tau)
     ax.semilogx(w, np.degrees(np.unwrap(np.angle(rational))), color="#495057", linewidth=1.2,

@@ -38,7 +38,7 @@ as the paper's Fig. 8 does.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Literal
 
@@ -146,24 +146,9 @@ def realize(model: PilotModel | TransferModel, form: Form = "integrator") -> Sta
     """
     if not isinstance(model, PilotParams | PilotCoeffs):
         return realize_rational(model.num, model.den, model.tau, form)
-    c = model.to_coeffs()
-    g = {"A1": c.A1, "A2": c.A2, "A3": c.A3, "A4": c.A4}
-    if form == "integrator":
-        return StateSpace(
-            A=np.array([[0.0, 1.0], [-c.A2, -c.A1]]), B=np.array([[0.0, 0.0], [c.A4, c.A3]]),
-            C=np.array([[1.0, 0.0]]), D=np.zeros((1, 2)), tau=c.tau, form=form,
-            inputs=("x", "dx/dt"), states=("y1 = y", "y2 = dy/dt"), gains=g)
-    if form == "controllable":
-        return StateSpace(
-            A=np.array([[0.0, 1.0], [-c.A2, -c.A1]]), B=np.array([[0.0], [1.0]]),
-            C=np.array([[c.A4, c.A3]]), D=np.zeros((1, 1)), tau=c.tau, form=form,
-            inputs=("x",), states=("z1", "z2 = dz1/dt"), gains=g)
-    if form == "observable":
-        return StateSpace(
-            A=np.array([[-c.A1, 1.0], [-c.A2, 0.0]]), B=np.array([[c.A3], [c.A4]]),
-            C=np.array([[1.0, 0.0]]), D=np.zeros((1, 1)), tau=c.tau, form=form,
-            inputs=("x",), states=("w1 = y", "w2"), gains=g)
-    raise ParameterError(f"form must be one of {', '.join(_FORMS)}; got {form!r}")
+    c = model.to_coeffs()       # the paper's forms: the same matrices, the block diagram's gains A1..A4
+    return replace(realize_rational(c.num, c.den, c.tau, form),
+                   gains={"A1": c.A1, "A2": c.A2, "A3": c.A3, "A4": c.A4})
 
 
 def _ordinal(k: int) -> str:
@@ -234,8 +219,9 @@ def realize_rational(num: ArrayLike, den: ArrayLike, tau: float = 0.0, form: For
     if form == "controllable":
         B = np.zeros((n, 1))
         B[-1, 0] = 1.0
+        states = ("z1", *(f"z{k + 1} = dz{k}/dt" for k in range(1, n)))
         return StateSpace(A=comp, B=B, C=bs[None, :], D=np.array([[direct]]), tau=float(tau), form=form,
-                          inputs=("x",), states=tuple(f"z{k + 1}" for k in range(n)), gains=gains)
+                          inputs=("x",), states=states, gains=gains)
     if form == "observable":
         A = np.zeros((n, n))
         A[:, 0] = -a

@@ -38,11 +38,10 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from .._display import html_block, html_table, one_line
-from ..model import parameter_unit
+from ..model import parameter_symbol, parameter_unit
 from .table import PARAMS
 
 __all__ = [
-    "SYMBOLS",
     "Finding",
     "Outlier",
     "ParamSummary",
@@ -56,19 +55,16 @@ __all__ = [
 ]
 
 
-#: How a parameter is written on the study's page and figures (its name when not listed).
-SYMBOLS = {"tau": "τ", "omega_nm": "ω_nm", "zeta_nm": "ζ_nm", "omega0": "ω0", "zeta": "ζ"}
-
-
 def symbol(name: str) -> str:
-    """A parameter as the page writes it: ``τ`` for tau, ``ω_nm`` for omega_nm, else the name.
+    """A parameter as the page writes it (:func:`pilotmodel.model.parameter_symbol`): ``τ`` for
+    tau, ``ω_nm`` for omega_nm, else the name.
 
     Examples
     --------
     >>> symbol("tau"), symbol("omega_nm"), symbol("T1")
     ('τ', 'ω_nm', 'T1')
     """
-    return SYMBOLS.get(name, name)
+    return parameter_symbol(name)
 
 
 def label(name: str) -> str:
