@@ -109,3 +109,78 @@ def test_paper_lag_columns_match_central_differences(coarse_recording, offsets: 
         dn[k] -= h
         fd = (_refine.predict(p, up, nu) - _refine.predict(p, dn, nu)) / (2 * h)
         assert np.allclose(J[:, j], fd, rtol=0, atol=1e-8 * np.abs(fd).max())
+
+
+# -- a window's first samples out of the criterion (Prepared.skip, initial "window") ---------------
+
+def _masked_lstsq_rss(p, den: np.ndarray, m: int, s: int, skip: int) -> float:
+    """Brute force: the regressors (s^i / D delayed by s whole samples, ones, the free modes of
+    the state at ``skip``: the span of the state at t0's there, well conditioned) on the samples
+    from ``skip`` on, solved by ``lstsq``."""
+    Z = _basis.basis_responses(den, p.v, p.dt, m, _basis.discrete_system(den, p.dt))
+    Zs = np.zeros_like(Z)
+    Zs[:, s:] = Z[:, : p.n - s]
+    X = np.column_stack([*Zs[:, skip:], np.ones(p.n - skip), *_basis.free_modes(den, p.n - skip, p.dt)])
+    y = p.y[skip:]
+    coef = np.linalg.lstsq(X, y, rcond=None)[0]
+    r = y - X @ coef
+    return float(r @ r)
+
+
+@pytest.mark.parametrize("skip", [7, 29])
+def test_window_grid_cost_is_least_squares_on_the_samples_used(coarse_recording, skip: int) -> None:
+    # the paper's lags of 0.01 s make free modes 1e-26 of their start by the window's end: a sum
+    # formed as the whole less the head kept only rounding there (the first implementation)
+    p = _general._coarse(prepare(coarse_recording, offsets=True, estimate_initial=True, skip=4 * skip))
+    assert p.skip == skip           # every 4th sample: the skip in coarse samples, rounded up
+    shifts = np.arange(0, 40, 4)
+    rc = _general._rec(p, shifts)
+    dens = _precision_dens()[::5]
+    paper = np.array([[t1 * t2, t1 + t2, 1.0] for t1, t2 in ((0.01, 0.01), (0.7, 0.2), (5.0, 0.05))])
+    for dd, m in ((dens, 2), (paper, 2)):
+        rss, _ = _general._grid_cost_batch([rc], dd, m)
+        for d in range(dd.shape[0]):
+            r0, _ = _general._grid_cost([rc], dd[d], m)
+            for j, s in enumerate(shifts.tolist()):
+                ref = _masked_lstsq_rss(p, dd[d], m, s, skip)
+                assert rss[d, j] == pytest.approx(ref, rel=1e-7, abs=1e-9 * rc.yy)
+                assert r0[j] == pytest.approx(ref, rel=1e-7, abs=1e-9 * rc.yy)
+    full = _general._rec(_general._coarse(prepare(coarse_recording, offsets=True, estimate_initial=True)),
+                         shifts)
+    assert not np.allclose(_general._grid_cost_batch([full], paper, 2)[0],
+                           _general._grid_cost_batch([rc], paper, 2)[0])
+
+
+def test_window_objective_is_least_squares_on_the_samples_used(coarse_recording) -> None:
+    skip = 45
+    p = prepare(coarse_recording, offsets=True, estimate_initial=True, skip=skip)
+    st = get_structure("precision")
+    vals = {"K": 1.6, "TL": 0.45, "TI": 1.4, "omega_nm": 10.5, "zeta_nm": 0.32, "tau": 0.2137}
+    r_obj, parts = _general._Problem([p], st, (), vals, None).solve(np.zeros(0))
+    num, den = st.tf(vals)
+    y0 = simulate_tf(num, den, p.t_rel, p.v, tau=vals["tau"]).y
+    X = np.column_stack([np.ones(p.n - skip), *_basis.free_modes(np.asarray(den, float), p.n - skip, p.dt)])
+    tgt = p.y[skip:] - y0[skip:]
+    ref = tgt - X @ np.linalg.lstsq(X, tgt, rcond=None)[0]
+    assert r_obj.size == p.n - skip
+    assert np.allclose(r_obj, ref, rtol=0, atol=1e-9 * np.abs(tgt).max())
+    assert parts[0][0].size == p.n      # the residual of every sample is kept (the fit's record)
+
+
+def test_window_fit_does_not_see_the_samples_it_leaves_out(coarse_recording) -> None:
+    """With initial "window" the estimate is the same whatever the first ceil(tau_max/dt) output
+    samples hold; with "estimate" it is not."""
+    from pilotmodel.identify import FitSpec, fit
+    from pilotmodel.signals import Recording
+    rec = coarse_recording
+    t, u, y = np.asarray(rec.t), np.asarray(rec.u), np.asarray(rec.y).copy()
+    y2 = y.copy()
+    y2[:40] += 3.0 * np.std(y) * np.sin(np.arange(40))          # 0.4 s of garbage; tau <= 0.4 s
+    spec = FitSpec(structure="gain-nm", bounds={"tau": (0.0, 0.4)}, initial="window", noise="white")
+    a, b = fit(Recording(t=t, u=u, y=y), spec), fit(Recording(t=t, u=u, y=y2), spec)
+    assert a.recordings[0].skipped == 40 and a.n_samples == y.size - 40
+    for k in a.values:
+        assert a.values[k] == pytest.approx(b.values[k], rel=1e-7, abs=1e-10)
+    assert a.vaf == pytest.approx(b.vaf, abs=1e-9)
+    c, d = (fit(Recording(t=t, u=u, y=yy), spec.replace(initial="estimate")) for yy in (y, y2))
+    assert abs(c.values["omega_nm"] - d.values["omega_nm"]) > 1e-4 * c.values["omega_nm"]

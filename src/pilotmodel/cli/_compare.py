@@ -8,7 +8,7 @@ from typing import Any
 from .._files import atomic_write_text
 from ..errors import ParameterError
 from ._common import print_json
-from ._fit import add_run_option, read_recordings
+from ._fit import add_fit_options, add_run_option, read_recordings, spec_from_args
 
 __all__ = ["register"]
 
@@ -38,8 +38,8 @@ def register(sub: Any) -> None:
     p.add_argument("--output-col", default=None, help="the pilot's output column (e.g. the control)")
     p.add_argument("--forcing-col", default=None,
                    help="forcing signal column for the frequency response (default: the input's lines)")
-    p.add_argument("--noise", choices=("ar", "sandwich", "white"), default="ar",
-                   help="noise model of the fits (as in 'fit')")
+    add_fit_options(p, bootstrap=False)      # --fix, --bound, --initial, --noise as in 'fit'
+    p.set_defaults(structure="auto")         # --fix/--bound: each structure takes the parameters it has
     add_run_option(p)
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="COMPARE.json", help="write the result as JSON")
@@ -50,7 +50,6 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Read, fit every structure, print the table."""
     from .._json import dumps
-    from ..identify import FitSpec
     from ..identify.compare import compare
     from ..progress import TerminalProgress
 
@@ -66,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     recs = read_recordings(args, args.recordings)
     val = read_recordings(args, args.validate)
     show = TerminalProgress("compare", quiet=args.quiet)
-    res = compare(recs, validate=val, structures=names, spec=FitSpec(noise=args.noise),
+    res = compare(recs, validate=val, structures=names, spec=spec_from_args(args),
                   forcing=args.forcing_col, progress=show)
     if args.out:
         atomic_write_text(args.out, dumps(res.to_dict()) + "\n")

@@ -86,8 +86,10 @@ def _pairs(items: list[str], flag: str) -> dict[str, str]:
 
 
 def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
-                    noise_choices: tuple[str, ...] = ("sandwich", "ar", "white")) -> None:
-    """Add the fit options that :func:`spec_from_args` reads (fit, batch and report share them)."""
+                    noise_choices: tuple[str, ...] = ("sandwich", "ar", "white"),
+                    bootstrap: bool = True) -> None:
+    """Add the fit options that :func:`spec_from_args` reads (fit, batch, report and compare share
+    them; ``bootstrap`` False: no ``--bootstrap``/seed options, for a command that makes none)."""
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="hold a parameter, e.g. --fix tau=0.2 (repeatable; any parameter of the structure, "
                         "e.g. K, T1, tau, omega_nm)")
@@ -95,11 +97,17 @@ def add_fit_options(p: argparse.ArgumentParser, *, seed_flag: str = "--seed",
                    help="search bounds, e.g. --bound tau=0:1 (repeatable; any parameter of the structure; "
                         "paper's defaults: tau 0-1.5 s, T 0.01-10 s)")
     p.add_argument("--no-offsets", action="store_true", help="do not estimate input/output offsets")
-    p.add_argument("--initial", choices=("estimate", "rest"), default="estimate",
-                   help="initial state: estimate it (default) or assume rest")
-    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N moving-block bootstrap refits for the standard errors and intervals")
-    p.add_argument(seed_flag, dest="seed", type=int, default=0, help="bootstrap seed")
+    p.add_argument("--initial", choices=("estimate", "rest", "window"), default="estimate",
+                   help="initial state: estimate it, the input held at its first value before the record "
+                        "(default); 'rest': at rest; 'window': the recording is a window of a running "
+                        "experiment, nothing assumed about the input before it (the output over the delay's "
+                        "upper bound at the start is left out of the fit: narrow it with --bound tau=0:0.5)")
+    if bootstrap:
+        p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                       help="N moving-block bootstrap refits for the standard errors and intervals")
+        p.add_argument(seed_flag, dest="seed", type=int, default=0, help="bootstrap seed")
+    else:
+        p.set_defaults(bootstrap=0, seed=0)
     default = "sandwich" if "sandwich" in noise_choices else noise_choices[0]
     p.add_argument("--noise", choices=noise_choices, default=default,
                    help="noise model: sandwich (default when offered; output error, intervals from the "

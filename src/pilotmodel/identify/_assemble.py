@@ -253,11 +253,12 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
                                        gf.free_response, strict=True):
         yh = yhat * sy
         rr = res * sy
-        fp, vaf, rmse = metrics(p.y, yhat)   # on the normalized output: no overflow
+        k0 = p.skip
+        fp, vaf, rmse = metrics(p.y[k0:], yhat[k0:])   # on the normalized output: no overflow
         rmse *= sy
         y_off = float(nu[0]) * sy if p.offsets else 0.0
         if p.estimate_initial:
-            f = fr * sy
+            f = fr[k0:] * sy        # a window's: the free response of the state where its fit starts
             init_out = float(f[0])
             init_slope = float((-3 * f[0] + 4 * f[1] - f[2]) / (2 * p.dt)) if f.size > 2 else 0.0
             u_off = p.u_ref * su
@@ -267,16 +268,17 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
         per.append(RecordingFit(file=r.provenance.file, n_samples=p.n, output_offset=y_off,
                                 input_offset=u_off,
                                 initial_output=init_out, initial_slope=init_slope, fit_percent=fp, vaf=vaf,
-                                rmse=rmse, y_model=yh, residuals=rr))
+                                rmse=rmse, y_model=yh, residuals=rr, skipped=k0))
     n_ar = sum(a.size for a in gf.whiten or ())
     k_all = len(gf.free) + gf.n_nuisance + n_ar
     innov = None
     if spec.noise == "sandwich":   # the likelihood of the residuals under their AR model
-        innov = [(m.sigma2, p.n) for m, p in zip(gf.leftover, preps, strict=True)]
+        innov = [(m.sigma2, p.n - p.skip) for m, p in zip(gf.leftover, preps, strict=True)]
         k_all += sum(m.order for m in gf.leftover)
     n_init = sum(nu.size - (1 if p.offsets else 0) for nu, p in zip(gf.nuisance, preps, strict=True)
                  if p.estimate_initial)     # the initial state's coefficients: not charged in the BIC
-    fm = fit_metrics([p.y for p in preps], list(gf.residuals), cost=gf.cost, n_eff=gf.n_eff,
+    used = [(p.y[p.skip:], r[p.skip:]) for r, p in zip(gf.residuals, preps, strict=True)]  # a window's
+    fm = fit_metrics([y for y, _ in used], [r for _, r in used], cost=gf.cost, n_eff=gf.n_eff,
                      n_params=k_all, y_scale=sy, innovations=innov, n_transient=n_init)
     warnings: list[str] = []
     if not gf.converged:
@@ -298,6 +300,7 @@ def general_result(recs: Sequence[Recording], preps: Sequence[Prepared], spec: F
     method = (f"global grid ({gf.n_grid} points, {gf.n_starts} start(s)) + variable-projection "
               f"refinement ({gf.nfev} evaluations){how}")
     return FitResult(params=model, std=std, ci95=ci95, fit_percent=fm.fit_percent, vaf=fm.vaf, rmse=fm.rmse,
-                     aic=fm.aic, bic=fm.bic, n_samples=sum(p.n for p in preps), warnings=tuple(warnings),
+                     aic=fm.aic, bic=fm.bic, n_samples=sum(p.n - p.skip for p in preps),
+                     warnings=tuple(warnings),
                      recordings=tuple(per), cov=cov, spec=spec, cost=gf.cost * sy * sy, n_params=k_all,
                      noise=noise, method=method, structure=st.name, loglik=fm.loglik)

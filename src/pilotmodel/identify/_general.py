@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -94,14 +95,18 @@ def _axes(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[s
     if name == "precision":
         return [ax("TI", 3.0, floor=0.05, ceil=10.0), ax("omega_nm", dens / 2, floor=2.0, ceil=40.0),
                 ax("zeta_nm", 3.0, floor=0.05, ceil=1.5)]
+    if name == "paper":      # the general path takes it for windows (Prepared.skip); T1, T2 symmetric
+        return [ax("T1", dens / 2), ax("T2", dens / 2)]
     if name == "coeffs":
         a2 = bounds["A2"]
         w = _geom(math.sqrt(a2[0]), math.sqrt(a2[1]), dens / 3 * fine, floor=0.1, ceil=60.0)
         return [("omega0", w), ("zeta", _geom(0.04, 6.0, 3.0 * fine))]
-    raise ValueError(f"no grid for structure {name!r}")  # pragma: no cover - paper has its own
+    raise ValueError(f"no grid for structure {name!r}")  # pragma: no cover
 
 
 def _den(name: str, g: Mapping[str, float]) -> NDArray[np.float64]:
+    if name == "paper":
+        return np.array([g["T1"] * g["T2"], g["T1"] + g["T2"], 1.0])
     if name == "coeffs":
         w, z = g["omega0"], g["zeta"]
         return np.array([1.0, 2.0 * z * w, w * w])
@@ -115,6 +120,9 @@ def _den(name: str, g: Mapping[str, float]) -> NDArray[np.float64]:
 def _dens(name: str, names: Sequence[str], pts: NDArray[np.float64]) -> NDArray[np.float64]:
     """:func:`_den` of every grid point (rows of ``pts``, columns named ``names``): (P, n + 1)."""
     col = {k: pts[:, i] for i, k in enumerate(names)}
+    if name == "paper":
+        t1, t2 = col["T1"], col["T2"]
+        return np.stack([t1 * t2, t1 + t2, np.ones_like(t1)], axis=1)
     w, z = (col["omega0"], col["zeta"]) if name == "coeffs" else (col["omega_nm"], col["zeta_nm"])
     b, c = 2.0 * z * w, w * w
     one = np.ones_like(w)
@@ -133,6 +141,9 @@ def _values(name: str, g: Mapping[str, float], c: NDArray[np.float64]) -> dict[s
     if name == "coeffs":
         w, z = g["omega0"], g["zeta"]
         return {"A1": 2 * z * w, "A2": w * w, "A3": float(c[1]), "A4": float(c[0])}
+    if name == "paper":     # (c0 + c1 s) / ((T1 s + 1)(T2 s + 1)): K = c0, T3 = c1 / c0
+        return {"K": float(c[0]), "T1": g["T1"], "T2": g["T2"],
+                "T3": float(c[1] / c[0]) if c[0] != 0 else 1.0}
     w2 = g["omega_nm"] ** 2
     K = float(c[0]) / w2
     out = {"K": K, "omega_nm": g["omega_nm"], "zeta_nm": g["zeta_nm"]}
@@ -164,11 +175,45 @@ class _Rec:
 
 
 def _rec(p: Prepared, shifts: NDArray[np.int64]) -> _Rec:
+    y = _masked_y(p)
     Wy = None
     if p.n * shifts.size <= 8_000_000:
-        ypad = np.concatenate([p.y, np.zeros(int(shifts.max()) + 1)])
+        ypad = np.concatenate([y, np.zeros(int(shifts.max()) + 1)])
         Wy = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(ypad, p.n)[shifts])
-    return _Rec(p=p, shifts=shifts, Wy=Wy, yy=float(p.y @ p.y), ysum_tail=np.zeros(0))
+    return _Rec(p=p, shifts=shifts, Wy=Wy, yy=float(y @ y), ysum_tail=np.zeros(0))
+
+
+def _late(R: NDArray[np.float64], skip: int) -> NDArray[np.float64]:
+    """Free-mode rows of the state at sample ``skip`` (computed on the samples from there on),
+    zero before it: a window's modes start where its criterion does (Prepared.skip).  The state
+    at t0 spans the same responses there, but after a long skip every ``e' Phi^k e_j`` is the
+    slowest mode's to rounding, and a fast mode would need a coefficient of e^150."""
+    if not skip:
+        return R
+    return np.concatenate([np.zeros((*R.shape[:-1], skip)), R], axis=-1)
+
+
+def _masked_y(p: Prepared) -> NDArray[np.float64]:
+    """The output with its first ``p.skip`` samples (not in the criterion) set to 0."""
+    if not p.skip:
+        return p.y
+    y = p.y.copy()
+    y[: p.skip] = 0.0
+    return y
+
+
+def _window_tails(P: NDArray[np.float64], shifts: NDArray[np.int64], skip: int) -> NDArray[np.float64]:
+    """``sum_{skip - s <= m < N - s} P[..., m]`` for s in ``shifts`` (last axis): the terms whose
+    output sample ``m + s`` is in the criterion (from ``skip`` on; :class:`Prepared`).
+
+    Summed from the end of the record, so that a product with a fast free mode (1e-26 of its
+    start by the window's end) keeps its relative accuracy: the whole sum less the window's head
+    would leave only the rounding of the head (found on the paper's grid, lags of 0.01 s at 50 Hz).
+    """
+    n = P.shape[-1]
+    R = np.zeros((*P.shape[:-1], n + 1))
+    R[..., :n] = np.cumsum(P[..., ::-1], axis=-1)[..., ::-1]          # R[..., L] = sum_{m >= L}
+    return np.asarray(R[..., np.maximum(skip - shifts, 0)] - R[..., n - shifts])
 
 
 def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
@@ -191,17 +236,25 @@ def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
             systems[p.dt] = discrete_system(den, p.dt)              # one exponential per step length
         sysd = systems[p.dt]
         Z = basis_responses(den, p.v, p.dt, m, sysd)                    # (m, N)
-        ZZ = np.moveaxis(_tail(Z[:, None, :] * Z[None, :, :], shifts), -1, 0)   # (S, m, m)
+        k0 = p.skip
+        tail = _tail if not k0 else partial(_window_tails, skip=k0)
+        ZZ = np.moveaxis(tail(Z[:, None, :] * Z[None, :, :], shifts), -1, 0)   # (S, m, m)
+        ym = _masked_y(p)
         if rc.Wy is not None:
             Zy = rc.Wy @ Z.T                                            # (S, m)
         else:
-            Zy = np.stack([Z[:, : p.n - s] @ p.y[s:] for s in shifts.tolist()])
+            Zy = np.stack([Z[:, : p.n - s] @ ym[s:] for s in shifts.tolist()])
         blocks_zf: list[NDArray[np.float64]] = []                       # (S, m, q_i)
         nus: list[NDArray[np.float64]] = []
         if p.offsets:
-            blocks_zf.append(np.moveaxis(_tail(Z, shifts), -1, 0)[:, :, None])
+            blocks_zf.append(np.moveaxis(tail(Z, shifts), -1, 0)[:, :, None])
             nus.append(np.ones(p.n))
-        if p.estimate_initial:
+        if p.estimate_initial and k0:
+            # a window: the modes of the state at k0 (_late), their products by shift directly
+            M = _late(modes_with_recursion(den, p.n - k0, p.dt, sysd)[1], k0)
+            blocks_zf.append(np.stack([Z[:, : p.n - s] @ M[:, s:].T for s in shifts.tolist()]))
+            nus += list(M)
+        elif p.estimate_initial:
             Phi, M = modes_with_recursion(den, p.n, p.dt, sysd)        # M: (n, N) rows e' Phi^k e_j
             T = _tail(Z[:, None, :] * M[None, :, :], shifts)            # (m, n, S)
             P = np.empty((S, Phi.shape[0], Phi.shape[0]))
@@ -218,8 +271,8 @@ def _grid_cost(recs: Sequence[_Rec], den: NDArray[np.float64], m: int
         if nus:
             F = np.vstack(nus)
             ZF = np.concatenate(blocks_zf, axis=-1)                      # (S, m, q)
-            FF = F @ F.T
-            Fy = F @ p.y
+            FF = F[:, k0:] @ F[:, k0:].T
+            Fy = F @ ym
             fs = np.sqrt(np.maximum(np.diag(FF), 1e-300))
             FFn = FF / np.outer(fs, fs) + 1e-12 * np.eye(FF.shape[0])
             FFi = np.linalg.pinv(FFn, rcond=1e-12) / np.outer(fs, fs)
@@ -332,18 +385,35 @@ def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
             for i in range(n):
                 SHh[:, i, i:] = Hh[:, : N - i]
             M = X0 @ SHh
-        ZZ = np.moveaxis(_tails(Z[:, :, None, :], Z[:, None, :, :], shifts), -1, 1)  # (D, S, m, m)
+        # a window's first k0 output samples are not in the criterion (Prepared.skip): the sums
+        # run over the others, the output is zero there
+        k0 = p.skip
+
+        def tails(X: NDArray[np.float64], Y: NDArray[np.float64] | None, k0: int = k0) -> NDArray[np.float64]:
+            if not k0:
+                return _tails(X, Y, shifts)
+            return _window_tails(X if Y is None else X * Y, shifts, k0)
+
+        ym = _masked_y(p)
+        ZZ = np.moveaxis(tails(Z[:, :, None, :], Z[:, None, :, :]), -1, 1)  # (D, S, m, m)
         if rc.Wy is not None:
             Zy = (rc.Wy @ Z.reshape(D * m, N).T).reshape(S, D, m).transpose(1, 0, 2)  # (D, S, m)
         else:
-            Zy = np.stack([np.einsum("dan,n->da", Z[:, :, : N - s], p.y[s:]) for s in shifts.tolist()],
+            Zy = np.stack([np.einsum("dan,n->da", Z[:, :, : N - s], ym[s:]) for s in shifts.tolist()],
                           axis=1)
         blocks_zf: list[NDArray[np.float64]] = []
         Fs: list[NDArray[np.float64]] = []
         if p.offsets:
-            blocks_zf.append(np.moveaxis(_tails(Z, None, shifts), -1, 1)[..., None])  # (D, S, m, 1)
+            blocks_zf.append(np.moveaxis(tails(Z, None), -1, 1)[..., None])        # (D, S, m, 1)
             Fs.append(np.ones((D, 1, N)))
-        if p.estimate_initial:
+        if p.estimate_initial and k0:
+            # a window: the modes of the state at k0 (_late: M shifted by k0, zero before), their
+            # products with the regressors by shift directly
+            M = _late(M[..., : N - k0], k0)
+            blocks_zf.append(np.stack([np.einsum("dan,dcn->dac", Z[:, :, : N - s], M[:, :, s:])
+                                       for s in shifts.tolist()], axis=1))                   # (D, S, m, n)
+            Fs.append(M)
+        elif p.estimate_initial:
             T = _tails(Z[:, :, None, :], M[:, None, :, :], shifts)                  # (D, m, n, S)
             Pw = np.empty((D, S, n, n))
             want = {int(x): i for i, x in enumerate(shifts.tolist())}
@@ -360,16 +430,18 @@ def _grid_cost_batch(recs: Sequence[_Rec], dens: NDArray[np.float64], m: int
             if p.offsets and p.estimate_initial:        # F = [ones; M]: its Gram matrix by blocks
                 q = n + 1
                 FF = np.empty((D, q, q))
-                FF[:, 0, 0] = N
-                ms = M.sum(axis=-1)
+                FF[:, 0, 0] = N - k0
+                Mk = M[..., k0:]
+                ms = Mk.sum(axis=-1)
                 FF[:, 0, 1:] = ms
                 FF[:, 1:, 0] = ms
-                FF[:, 1:, 1:] = M @ np.swapaxes(M, 1, 2)
-                Fy = np.concatenate([np.full((D, 1), float(p.y.sum())), M @ p.y], axis=1)   # (D, q)
+                FF[:, 1:, 1:] = Mk @ np.swapaxes(Mk, 1, 2)
+                Fy = np.concatenate([np.full((D, 1), float(ym.sum())), M @ ym], axis=1)   # (D, q)
             else:
                 F = np.concatenate(Fs, axis=1)                                       # (D, q, N)
-                FF = F @ np.swapaxes(F, 1, 2)
-                Fy = F @ p.y
+                Fk = F[..., k0:]
+                FF = Fk @ np.swapaxes(Fk, 1, 2)
+                Fy = F @ ym
             fs = np.sqrt(np.maximum(np.einsum("dii->di", FF), 1e-300))
             q = FF.shape[-1]
             FFn = FF / fs[:, :, None] / fs[:, None, :] + 1e-12 * np.eye(q)
@@ -406,7 +478,8 @@ def _coarse(p: Prepared) -> Prepared:
     if q == 1:
         return p
     return Prepared(t_rel=p.t_rel[::q], dt=p.dt * q, v=p.v[::q], y=p.y[::q], u_ref=p.u_ref,
-                    offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name)
+                    offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name,
+                    skip=-(-p.skip // q))
 
 
 def _lead_ok(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mapping[str, float], m: int,
@@ -486,7 +559,7 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
                              & np.isfinite(rss.ravel()))
         low = low[np.argsort(rss.ravel()[low])]
         added = 0
-        cut = top * (1.0 + EXTRA_WITHIN / sum(p.n for p in preps))
+        cut = top * (1.0 + EXTRA_WITHIN / sum(p.n - p.skip for p in preps))
         for at in low.tolist():
             if added == EXTRA_SEEDS or rss.ravel()[at] > cut:
                 break
@@ -502,7 +575,7 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         # local minima of the grid, and the best point's refinement goes to one of them only
         by_w = np.moveaxis(cube, w_axis, 0).reshape(cube.shape[w_axis], -1)
         prof_w = by_w.min(axis=1)
-        cut_w = top * (1.0 + FLAT_WITHIN / sum(p.n for p in preps))
+        cut_w = top * (1.0 + FLAT_WITHIN / sum(p.n - p.skip for p in preps))
         added = 0
         for iw in np.argsort(prof_w).tolist():
             if added == FLAT_SEEDS or not prof_w[iw] <= cut_w:
@@ -523,7 +596,7 @@ def _grid(preps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[f
         it_axis = names.index("TI")
         by_t = np.moveaxis(cube, it_axis, 0).reshape(cube.shape[it_axis], -1)
         prof_t = by_t.min(axis=1)
-        cut_t = top * (1.0 + TI_WITHIN / sum(p.n for p in preps))
+        cut_t = top * (1.0 + TI_WITHIN / sum(p.n - p.skip for p in preps))
         have = {int(np.unravel_index(idx, mesh[0].shape)[it_axis]) for idx, _ in picks}
         added = 0
         for it in np.argsort(prof_t).tolist():
@@ -598,7 +671,7 @@ def _zoom(cpreps: Sequence[Prepared], st: Structure, bounds: Mapping[str, tuple[
     low = np.flatnonzero((cube == minimum_filter(cube, size=3, mode="constant", cval=np.inf)).ravel()
                          & np.isfinite(rss.ravel()))
     low = low[np.argsort(rss.ravel()[low])]
-    cut = float(rss.min()) * (1.0 + ZOOM_WITHIN / sum(p.n for p in cpreps))
+    cut = float(rss.min()) * (1.0 + ZOOM_WITHIN / sum(p.n - p.skip for p in cpreps))
 
     def near(v: Mapping[str, float], tau: float) -> bool:
         return any(abs(math.log(v["omega_nm"] / o["omega_nm"])) <= 1.01 * math.log(ZOOM_OMEGA)
@@ -688,10 +761,14 @@ class _Problem:
         return {k: v[k] for k in self.st.names}
 
     def _filt(self, i: int, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The objective's rows of a signal on recording ``i``'s samples: through the whitening
+        filter (its first p samples dropped) when there is one, and from the recording's
+        ``skip`` on (a window's first samples are not in the criterion)."""
+        k = self.preps[i].skip
         if self.whiten is None or self.whiten[i].size == 0:
-            return z
+            return z[..., k:] if k else z
         a = self.whiten[i]
-        return np.asarray(lfilter(np.concatenate([[1.0], -a]), [1.0], z, axis=-1)[..., a.size:])
+        return np.asarray(lfilter(np.concatenate([[1.0], -a]), [1.0], z, axis=-1)[..., a.size + k:])
 
     def _tf(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
         v = self.values(x)
@@ -715,7 +792,7 @@ class _Problem:
             if p.offsets:
                 regs.append(self.ones[i])
             if p.estimate_initial:
-                regs += list(free_modes_fast(sysd[0], p.n, filt[0]))
+                regs += list(_late(free_modes_fast(sysd[0], p.n - p.skip, filt[0]), p.skip))
             R = np.vstack(regs) if regs else np.zeros((0, p.n))
             X = state_responses(den, p.v, p.dt, sysd, filt)
             Q = Tinv = None
@@ -774,7 +851,7 @@ class _Problem:
             if p.offsets:
                 regs.append(np.ones(p.n))
             if p.estimate_initial:
-                regs += list(free_modes(den, p.n, p.dt))
+                regs += list(_late(free_modes(den, p.n - p.skip, p.dt), p.skip))
             elif p.offsets:
                 regs.append(-simulate_tf(num, den, p.t_rel, np.ones(p.n), tau=tau).y)
             R = np.vstack(regs) if regs else np.zeros((0, p.n))
@@ -878,7 +955,8 @@ class _Problem:
                         if p.estimate_initial and not same:   # the free modes move with the poles
                             k0 = 1 if p.offsets else 0
                             nu = nus[i][2][k0:]
-                            dy = dy + nu @ free_modes_fast(sd.Phi, p.n, fp[0]) - nu @ dp.R[k0:]
+                            dy = dy + nu @ _late(free_modes_fast(sd.Phi, p.n - p.skip, fp[0]), p.skip) \
+                                - nu @ dp.R[k0:]
                         cols.append(self._project(i, dp, self._filt(i, -dy / (up[j] - x[j])))[0])
                     J[:, j] = np.concatenate(cols)
                     continue
@@ -1004,7 +1082,7 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
     nfev0 = sum(c[3] for c in stage)
     if coarse and stage:
         top = min(c[1] for c in stage)
-        n_c = sum(p.n for p in cpreps)
+        n_c = sum(p.n - p.skip for p in cpreps)
         near: list[tuple[NDArray[np.float64], float, bool, int, str]] = []
         same_atol = np.array([GRID_STEP / 2 if k == "tau" else 1e-3 for k in free])
         for c in sorted(stage, key=lambda c: c[1]):
@@ -1049,7 +1127,7 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
     whiten = None
     if noise == "ar":
         _, parts = prob.solve(best[0])
-        models = [fit_ar(r) for r, *_ in parts]
+        models = [fit_ar(r[p.skip:]) for (r, *_), p in zip(parts, preps, strict=True)]
         if any(m.order for m in models):
             whiten = [m.a for m in models]
             prob = _Problem(preps, st, free, fixed, whiten)
@@ -1059,7 +1137,7 @@ def fit_structure(preps: Sequence[Prepared], structure: str | Structure, *,
     r_obj, parts = prob.solve(xb)
     J = j_best if j_best is not None and whiten is None else prob.jac(xb, r_obj, lo, hi)
     blocks, at = [], 0
-    sizes = [p.n - (0 if whiten is None else whiten[i].size) for i, p in enumerate(preps)]
+    sizes = [p.n - p.skip - (0 if whiten is None else whiten[i].size) for i, p in enumerate(preps)]
     for n in sizes:
         blocks.append(J[at: at + n])
         at += n

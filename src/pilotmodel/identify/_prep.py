@@ -20,6 +20,12 @@ class Prepared:
     input is taken as held at ``u[0]`` before the record and the state at t0 is free) and when
     offsets are estimated at rest (the input offset is then ``u[0] + delta``, delta a
     parameter); ``u`` itself at rest without offsets (input 0 before t0).
+
+    ``skip``: the first ``skip`` output samples are left out of the criterion (a window of a
+    running experiment, ``FitSpec(initial="window")``: the output there is driven by input from
+    before t0, which the fit does not know; with the state at t0 free, what the samples after
+    them see of that input is a free response, so nothing is assumed about it).  The arrays keep
+    every sample; the fit's residual rows start at ``skip``.
     """
 
     t_rel: NDArray[np.float64]
@@ -30,6 +36,7 @@ class Prepared:
     offsets: bool
     estimate_initial: bool
     name: str
+    skip: int = 0
 
     @property
     def n(self) -> int:
@@ -48,11 +55,11 @@ class Prepared:
         return tuple(names)
 
 
-def prepare(rec: Recording, *, offsets: bool, estimate_initial: bool) -> Prepared:
-    """Build the :class:`Prepared` form of ``rec``."""
+def prepare(rec: Recording, *, offsets: bool, estimate_initial: bool, skip: int = 0) -> Prepared:
+    """Build the :class:`Prepared` form of ``rec`` (``skip``: see :class:`Prepared`)."""
     t_rel = rec.dt * np.arange(rec.n_samples, dtype=np.float64)  # exactly uniform, as the kernels assume
     u = np.asarray(rec.u, dtype=float)
     u_ref = float(u[0]) if (estimate_initial or offsets) else 0.0
     return Prepared(t_rel=t_rel, dt=rec.dt, v=u - u_ref, y=np.asarray(rec.y, dtype=float), u_ref=u_ref,
                     offsets=offsets, estimate_initial=estimate_initial,
-                    name=rec.provenance.file or "recording")
+                    name=rec.provenance.file or "recording", skip=int(skip))

@@ -734,7 +734,7 @@ def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Re
         ym = np.fft.irfft(H * V, n) + float(np.mean(y))
         fp, vaf, rmse = metrics(y, ym)
         per.append(dc_replace(old, fit_percent=fp, vaf=vaf, rmse=rmse, y_model=ym, residuals=y - ym,
-                              initial_output=float(ym[0]), output_offset=float(np.mean(y))))
+                              initial_output=float(ym[0]), output_offset=float(np.mean(y)), skipped=0))
         ys.append(y)
         rs.append(y - ym)
         ar = fit_ar(y - ym)
@@ -752,7 +752,7 @@ def _with_line_fit(res: FitResult, recs: Sequence[Recording], stage: Sequence[Re
     return dc_replace(res, params=st.model(values).to_pilot(), cov=cov, std=std, ci95=dict(ci95),
                       noise=noise, recordings=tuple(per), fit_percent=fm.fit_percent, vaf=fm.vaf,
                       rmse=fm.rmse, aic=fm.aic, bic=fm.bic, loglik=fm.loglik, n_params=k_line,
-                      cost=float(sum(x @ x for x in rs)))
+                      cost=float(sum(x @ x for x in rs)), n_samples=sum(y.size for y in ys))
 
 
 def _with_covariance(res: FitResult, cov: NDArray[np.float64]) -> FitResult:
@@ -847,7 +847,8 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
     if method == "auto":
         events = all(len(c) == 1 and _line_bins(np.asarray(r.channels[c[0]], dtype=float)) is None
                      for r, c in zip(recs, cols, strict=True))
-        if spec.structure == "paper" and events and not spec.fixed:
+        # the closed-loop ML flies the loop from rest: not for a window of a running experiment
+        if spec.structure == "paper" and events and not spec.fixed and spec.initial != "window":
             try:
                 return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
                                seed=spec.seed, progress=progress)
@@ -857,6 +858,10 @@ def fit_closed_loop(recordings: Recording | Sequence[Recording], spec: FitSpec |
                         for r, c in zip(recs, cols, strict=True))
         method = "projection" if multisine else "pem"
     if method == "ml":
+        if spec.initial == "window":
+            raise ParameterError("method 'ml' flies the loop from rest at the record's start: initial "
+                                 "'window' (a window of a running experiment) is not available with it; use "
+                                 "method 'pem' or 'projection'")
         return _fit_ml(recs, spec, [c[0] for c in cols], draws=spec.bootstrap or BOOTSTRAP_DRAWS,
                        seed=spec.seed, progress=progress)
     if method == "pem":

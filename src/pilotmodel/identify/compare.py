@@ -135,12 +135,16 @@ def validation_vaf(model: Any, recordings: Sequence[Recording], spec: FitSpec | 
     sm = as_structure_model(model)
     num_res, dev = 0.0, 0.0
     for r in recordings:
-        p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial == "estimate")
+        # a window's first samples (those its unknown earlier input drives: the model's own delay)
+        # are left out, as in the fit
+        skip = math.ceil(float(sm.tau) / r.dt - 1e-9) if spec.initial == "window" else 0
+        p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial != "rest", skip=skip)
         prob = _Problem([p], sm.structure, (), dict(sm.values), None)
         _, parts = prob.solve(np.zeros(0))
-        res = parts[0][0]
+        res = parts[0][0][skip:]
+        y = p.y[skip:]
         num_res += float(res.size * np.var(res))
-        dev += float(np.sum((p.y - p.y.mean()) ** 2))
+        dev += float(np.sum((y - y.mean()) ** 2))
     return 100.0 * (1.0 - num_res / dev) if dev > 0 else math.nan
 
 

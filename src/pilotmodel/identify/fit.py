@@ -14,6 +14,7 @@ threshold of the best) widen the intervals to cover them (``_rivals``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -91,10 +92,11 @@ def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
     su, sy = scale
     preps = []
     for r in recs:
-        p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial == "estimate")
+        p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial != "rest",
+                    skip=window_skip(spec, r, recs))
         if (su, sy) != (1.0, 1.0):
             p = Prepared(t_rel=p.t_rel, dt=p.dt, v=p.v / su, y=p.y / sy, u_ref=p.u_ref / su,
-                         offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name)
+                         offsets=p.offsets, estimate_initial=p.estimate_initial, name=p.name, skip=p.skip)
         preps.append(p)
     n_shared = len(spec.free)
     for r, p in zip(recs, preps, strict=True):
@@ -104,9 +106,11 @@ def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
                             "pilot time constant: check the time column's unit")
         k = n_shared + len(p.nuisance_names)
         need = max(20, 4 * k)
-        if p.n < need:
-            raise DataError(f"{where}: {p.n} samples are too few for the model: at least {need} "
-                            f"needed for {k} parameters")
+        if p.n - p.skip < need:
+            after = (f" after the first {p.skip} (the delay's upper bound, {p.skip * p.dt:.3g} s, left out "
+                     "with initial 'window': narrow the delay's bound)") if p.skip else ""
+            raise DataError(f"{where}: {p.n - p.skip} samples{after} are too few for the model: at least "
+                            f"{need} needed for {k} parameters")
         if np.ptp(p.v) == 0:
             raise DataError(f"{where}: the input is constant ({r.u[0]!r}): nothing excites the pilot")
         if np.ptp(p.y) == 0:
@@ -116,6 +120,29 @@ def _prepare_all(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
             raise DataError(f"{where}: the recording ({r.duration:.3g} s) is too short for a delay "
                             f"of {tau_min:.3g} s")
     return preps
+
+
+def window_skip(spec: FitSpec, rec: Recording, recs: Sequence[Recording]) -> int:
+    """The output samples at the start of ``rec`` left out of the criterion: with
+    ``initial="window"``, ``ceil(tau_max / dt)`` (``tau_max`` the fixed delay, or the delay's upper
+    bound as the fit caps it, 0.9 of the shortest recording), else 0.
+
+    Examples
+    --------
+    >>> t = np.arange(1000) * 0.01
+    >>> r = Recording(t=t, u=np.sin(t), y=np.cos(t))
+    >>> window_skip(FitSpec(initial="window", bounds={"tau": (0.0, 0.5)}), r, [r])
+    50
+    >>> window_skip(FitSpec(initial="window", fixed={"tau": 0.2}), r, [r]), window_skip(FitSpec(), r, [r])
+    (20, 0)
+    """
+    if spec.initial != "window":
+        return 0
+    if "tau" in spec.fixed:
+        tau_max = float(spec.fixed["tau"])
+    else:
+        tau_max = min(float(spec.bounds["tau"][1]), 0.9 * min(r.duration for r in recs))
+    return math.ceil(tau_max / rec.dt - 1e-9)
 
 
 #: The shortest sample step the fit takes, s (a pilot's time constants are 10 ms and more).
@@ -349,8 +376,13 @@ def fit(recordings: Recording | Sequence[Recording], spec: FitSpec | None = None
 
 def _fit_one(recs: list[Recording], spec: FitSpec, progress: Progress | None,
              scale: tuple[float, float]) -> FitResult:
-    if spec.structure == "paper":
+    if spec.structure == "paper" and spec.initial != "window":
         return _fit_paper(recs, spec, progress, scale)
+    # a window (initial "window") of any structure, the paper's too, takes the general path: its
+    # kernels leave the window's first samples out of the criterion (Prepared.skip)
+    if spec.bootstrap and spec.structure == "paper":
+        raise ParameterError(f"bootstrap: the moving-block bootstrap of the paper structure needs initial "
+                             f"'estimate' or 'rest', not 'window'; got bootstrap={spec.bootstrap}")
     return _fit_general(recs, spec, scale)
 
 
@@ -393,7 +425,23 @@ def _fit_general(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
     gf = fit_structure(preps, sspec.structure, bounds=bounds, fixed=sspec.fixed,
                        taus=_taus(sspec, bounds, preps), noise=sspec.noise,
                        per_decade=sspec.grid_per_decade, max_starts=sspec.max_starts, starts=nstarts)
+    if gf.structure.name == "paper":
+        gf = _lags_in_order(gf)
     return general_result(recs, preps, spec, bounds, gf, scale)
+
+
+def _lags_in_order(gf: Any) -> Any:
+    """The paper structure's fit with its lags named in order, T1 >= T2 (the model is symmetric in
+    them; the general path's refinement may end with either first)."""
+    v = gf.values
+    if not v["T2"] > v["T1"]:
+        return gf
+    vals = dict(v, T1=v["T2"], T2=v["T1"])
+    free = list(gf.free)
+    perm = [free.index({"T1": "T2", "T2": "T1"}.get(k, k)) if k in ("T1", "T2") and
+            {"T1": "T2", "T2": "T1"}[k] in free else i for i, k in enumerate(free)]
+    cov = gf.cov[np.ix_(perm, perm)] if free else gf.cov
+    return dataclasses.replace(gf, values=vals, cov=cov)
 
 
 #: Structures that contain others: (larger, smaller) pairs, the larger first to be checked.  A

@@ -38,11 +38,15 @@ class RecordingFit:
         and offsets on; ``u[0]`` (the level held before the record) with ``initial="estimate"``.
     initial_output, initial_slope : float
         The free response of the state at ``t[0]``: its value and slope (output unit, per s);
-        0 when the initial state is not estimated.
+        0 when the initial state is not estimated.  With ``initial="window"``: of the state at the
+        first sample fitted (after ``skipped``).
     fit_percent, vaf, rmse : float
         This recording's NRMSE fit (%), VAF (%) and RMSE (output unit).
     y_model, residuals : ndarray
         Model output and ``y - y_model`` on this recording's samples.
+    skipped : int
+        Output samples at the start left out of the criterion (``initial="window"``: the delay's
+        upper bound); the fit, VAF and RMSE are over the others.  ``n_samples`` counts them all.
     """
 
     file: str
@@ -56,12 +60,16 @@ class RecordingFit:
     rmse: float
     y_model: NDArray[np.float64]
     residuals: NDArray[np.float64]
+    skipped: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"file": self.file, "n_samples": self.n_samples, "output_offset": self.output_offset,
-                "input_offset": self.input_offset, "initial_output": self.initial_output,
-                "initial_slope": self.initial_slope, "fit_percent": self.fit_percent,
-                "vaf": self.vaf, "rmse": self.rmse}
+        out = {"file": self.file, "n_samples": self.n_samples, "output_offset": self.output_offset,
+               "input_offset": self.input_offset, "initial_output": self.initial_output,
+               "initial_slope": self.initial_slope, "fit_percent": self.fit_percent,
+               "vaf": self.vaf, "rmse": self.rmse}
+        if self.skipped:
+            out["skipped"] = self.skipped
+        return out
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -98,7 +106,8 @@ class FitResult(Generic[M]):
         coefficients included), k0 the initial state's coefficients (not charged ln N: their
         information does not grow with N); computed in :mod:`pilotmodel.identify.metrics`.
     n_samples : int
-        Samples used, all recordings together.
+        Samples in the criterion, all recordings together (with ``initial="window"`` less each
+        recording's ``skipped``).
     warnings : tuple of str
         Identifiability warnings (T1 ~ T2, T3 ~ a lag, a parameter on its bound, an interval
         wider than the estimate) and fit problems.
@@ -308,7 +317,8 @@ class FitResult(Generic[M]):
             lines.append(f"  noise model: {kind}, {self.noise.get('covariance', 'white')} covariance"
                          + (f"; bootstrap of {self.bootstrap['draws']} draws" if self.bootstrap else ""))
         for r in self.recordings:
-            lines.append(f"  {r.file or 'recording'}: n={r.n_samples} fit {r.fit_percent:.1f} % "
+            left = f" (the first {r.skipped} not fitted: a window's start)" if r.skipped else ""
+            lines.append(f"  {r.file or 'recording'}: n={r.n_samples}{left} fit {r.fit_percent:.1f} % "
                          f"offsets in {r.input_offset:.4g} out {r.output_offset:.4g}; initial "
                          f"output {r.initial_output:.4g} slope {r.initial_slope:.4g}")
         if self.comparison:

@@ -12,14 +12,17 @@ from .._validate import as_float
 from ..errors import ParameterError
 from ..model import PARAMETERS, STRUCTURE_NAMES, get_structure
 
-__all__ = ["DEFAULT_BOUNDS", "NOISE_MODELS", "PARAM_NAMES", "STRUCTURE_CHOICES", "FitSpec", "FrozenMap"]
+__all__ = ["DEFAULT_BOUNDS", "INITIAL_CHOICES", "NOISE_MODELS", "PARAM_NAMES", "STRUCTURE_CHOICES", "FitSpec",
+           "FrozenMap"]
 
 #: What ``structure`` may be: a structure name or "auto" (every structure, lowest BIC chosen).
 STRUCTURE_CHOICES = (*STRUCTURE_NAMES, "auto")
 #: The noise models of the fit.
 NOISE_MODELS = ("ar", "sandwich", "white")
 NoiseModel = Literal["ar", "sandwich", "white"]
-FitInitial = Literal["estimate", "rest"]
+FitInitial = Literal["estimate", "rest", "window"]
+#: What ``initial`` may be.
+INITIAL_CHOICES = ("estimate", "rest", "window")
 
 
 class _Keep(Enum):
@@ -96,11 +99,20 @@ class FitSpec:
         Parameters held at a value (e.g. ``{"tau": 0.2}``); they get a standard error of 0.
     offsets : bool
         Estimate a constant output offset (and, with ``initial="rest"``, an input offset).
-    initial : {"estimate", "rest"}
-        "estimate" (default): the recording need not start at rest; the two free-response
-        modes of the state at ``t[0]`` are estimated (cheap linear parameters), and the input
-        is taken as held at ``u[0]`` before the record.  "rest": the system is at rest at
-        ``t[0]`` with zero input (minus its offset) before it.
+    initial : {"estimate", "rest", "window"}
+        "estimate" (default): the recording need not start at rest; the free-response modes of
+        the state at ``t[0]`` are estimated (cheap linear parameters), and the input is taken
+        as held at ``u[0]`` before the record.  "rest": the system is at rest at ``t[0]`` with
+        zero input (minus its offset) before it.  "window": the recording is a window cut from
+        a running experiment (a tracking run after its run-in): the state at ``t[0]`` is
+        estimated and nothing is assumed about the input before ``t[0]``; the output over the
+        first ``ceil(tau_max / dt)`` samples, which that unknown input drives, is left out of
+        the criterion (``tau_max`` the delay's upper bound, or the fixed delay).  Fit %, VAF,
+        RMSE, the likelihood, AIC/BIC and the residual statistics are over the samples used
+        (``FitResult.n_samples``).  Narrow the delay's bound (``bounds={"tau": (0, 0.5)}``) to
+        keep more of a short window.  On a 10.24 s window of a running multisine the default
+        assumption left a misfit over the first delay that made ``auto`` choose a larger
+        structure (BENCHMARKS.md, windows).
     bootstrap : int
         Number of bootstrap refits (moving-block residual bootstrap, so coloured residuals
         are respected) for bootstrap standard errors and percentile intervals; 0: none.  The
@@ -192,8 +204,8 @@ class FitSpec:
             if k == "K" and x == 0:
                 raise ParameterError("fixed K must not be 0 (the model would be zero)")
             fixed[k] = x
-        if self.initial not in ("estimate", "rest"):
-            raise ParameterError(f"initial must be 'estimate' or 'rest', got {self.initial!r}")
+        if self.initial not in INITIAL_CHOICES:
+            raise ParameterError(f"initial must be 'estimate', 'rest' or 'window', got {self.initial!r}")
         if self.noise not in NOISE_MODELS:
             raise ParameterError(f"noise must be 'ar', 'sandwich' or 'white', got {self.noise!r}")
         for name in ("bootstrap", "seed", "grid_per_decade", "max_starts"):
