@@ -19,6 +19,8 @@ from pilotmodel.flightsim import (
     stability_boundary,
     stability_for,
 )
+from pilotmodel.flightsim.tracking import LinearPilot
+from pilotmodel.model import get_structure
 from tests.conftest import PAPER_PARAMS as PAPER
 
 pytestmark = pytest.mark.jsbsim
@@ -135,3 +137,70 @@ def test_stability_boundary_passes_through_the_critical_points(lin) -> None:  # 
     assert b.K_critical[2] == pytest.approx(PAPER.K, rel=1e-6)
     assert np.all(np.diff(b.K_critical) < 0)
     assert json.loads(json.dumps(b.to_dict()))["tau"][1] == PAPER.tau
+
+
+# -- pilots of the other structures (num/den e^(-tau s)) ------------------------------------------
+
+PRECISION = get_structure("precision").model(K=0.7, TL=1.3, TI=0.7, omega_nm=10.0, zeta_nm=0.3, tau=0.3)
+
+
+def _loop_envelope(plant, pilot, *, seconds: float = 80.0, dt: float = 0.01) -> tuple[float, float]:
+    """The linear loop flown in the time domain, independently of the frequency-domain analysis:
+    the plant (zero-order hold, ``expm``) and the pilot stepped exactly (LinearPilot), from a
+    small initial state; the output's peak over 10-30 s and over the last 20 s."""
+    n = plant.A.shape[0]
+    M = expm(np.block([[plant.A, plant.b[:, None]], [np.zeros((1, n + 1))]]) * dt)
+    Phi, G = M[:n, :n], M[:n, n]
+    steps = int(seconds / dt)
+    p = LinearPilot(pilot, dt=dt, n_samples=steps)
+    x = 1e-3 * np.ones(n)
+    yoke, out = 0.0, np.empty(steps)
+    for k in range(steps):
+        u = float(plant.c @ x + plant.d * yoke)
+        out[k] = u
+        yoke = p.push(u)
+        x = Phi @ x + G * yoke
+    t = np.arange(steps) * dt
+    return float(np.abs(out[(t > 10) & (t < 30)]).max()), float(np.abs(out[t > seconds - 20]).max())
+
+
+def test_any_structure_margins_hold_in_the_time_domain(lin) -> None:  # type: ignore[no-untyped-def]
+    """A precision-model pilot: the gain margin puts L(j w180) at -1/GM and the delay margin
+    turns L(j wc) to -180 deg (through the model's own frequency response), and 10 % below the
+    critical gain the linear loop flown in the time domain decays, 10 % above it grows."""
+    r = stability(PRECISION, linearization=lin)
+    a = r.analysis
+    assert r.stable and a.gain_margin is not None and a.delay_margin_s is not None
+    L = r.loop_response(np.array([a.phase_crossover_rad_s]))[0]
+    assert a.gain_margin * L == pytest.approx(-1.0, abs=1e-9)
+    Lc = r.loop_response(np.array([a.gain_crossover_rad_s]))[0]
+    assert abs(Lc) == pytest.approx(1.0, abs=1e-9)
+    assert np.degrees(np.angle(Lc * np.exp(-1j * a.gain_crossover_rad_s * a.delay_margin_s))) == \
+        pytest.approx(-180.0, abs=1e-6)
+    assert r.K_critical == pytest.approx(PRECISION["K"] * a.gain_margin)
+    for fac, grows in ((0.9, False), (1.1, True)):
+        early, late = _loop_envelope(r.plant, PRECISION.with_(K=r.K_critical * fac))
+        assert (late > 1.2 * early) if grows else (late < 0.8 * early)
+    d = json.loads(json.dumps(r.to_dict(), allow_nan=False, default=str))
+    assert d["pilot"]["structure"] == "precision" and d["pilot"]["den"] == PRECISION.den.tolist()
+    b = stability_boundary(PRECISION, [0.1, PRECISION.tau, r.tau_critical], linearization=lin)
+    assert b.K_critical[1] == pytest.approx(r.K_critical, rel=1e-9)
+    assert b.K_critical[2] == pytest.approx(PRECISION["K"], rel=1e-6)
+
+
+def test_paper_structure_model_gives_the_paper_form_margins(lin) -> None:  # type: ignore[no-untyped-def]
+    a = stability(PAPER, linearization=lin)
+    b = stability(get_structure("paper").model(PAPER.to_dict()), linearization=lin)
+    assert b.K_critical == pytest.approx(a.K_critical, rel=1e-12)
+    assert b.tau_critical == pytest.approx(a.tau_critical, rel=1e-12)
+    assert b.analysis.phase_margin_deg == pytest.approx(a.analysis.phase_margin_deg, rel=1e-12)
+
+
+def test_a_pilot_outside_the_analysis_range_is_refused_in_one_line(lin) -> None:  # type: ignore[no-untyped-def]
+    from pilotmodel.errors import ParameterError
+
+    slow = PRECISION.with_(TI=1e7)          # a lag of 1e7 s: the pole at 1e-7 rad/s
+    with pytest.raises(ParameterError, match=r"pole at 1e-07 rad/s \(time constant 1e\+07 s\)"):
+        stability(slow, linearization=lin)
+    with pytest.raises(ParameterError, match="K = 0: the pilot closes no loop"):
+        stability(PRECISION.with_(K=0.0), linearization=lin)

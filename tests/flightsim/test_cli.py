@@ -163,3 +163,21 @@ def test_stability_boundary_option(pilot_file: Path, capsys: pytest.CaptureFixtu
     assert rc == 0 and "critical gain versus delay" in out
     rc, _, err = _run(["stability", str(pilot_file), "--boundary", "1"], capsys)
     assert rc == 2 and "--boundary" in err
+
+
+def test_stability_of_a_precision_model_pilot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A fitted pilot of another structure (the JSON `fit` writes) goes into the loop analysis too;
+    the critical delay is where the boundary curve passes through the pilot's own gain."""
+    from pilotmodel.model import get_structure
+
+    m = get_structure("precision").model(K=0.7, TL=1.3, TI=0.7, omega_nm=10.0, zeta_nm=0.3, tau=0.3)
+    f = tmp_path / "precision.json"
+    f.write_text(json.dumps(m.to_dict()))
+    rc, out, _ = _run(["stability", str(f), "--json", "--boundary", "3"], capsys)
+    assert rc == 0
+    d = json.loads(out)
+    assert d["stable"] is True and d["pilot"]["structure"] == "precision"
+    assert d["K_critical"] > 0.7 and d["tau_critical"] > 0.3
+    assert len(d["boundary"]["tau"]) == 3 and d["boundary"]["K_critical"][0] > d["boundary"]["K_critical"][-1]
+    rc, out, _ = _run(["stability", str(f)], capsys)
+    assert rc == 0 and "critical tau" in out

@@ -23,7 +23,8 @@ def register(sub: Any) -> None:
                     "stability, gain/phase/delay margins, and the critical gain K and critical delay "
                     "tau at which the loop becomes unstable.",
     )
-    p.add_argument("model", metavar="MODEL.json", help="pilot model JSON (either form)")
+    p.add_argument("model", metavar="MODEL.json",
+                   help="pilot model JSON of any structure (paper, coeffs, precision, gain-nm, lead-nm)")
     p.add_argument("--aircraft", default="c172p", help="JSBSim aircraft (default: c172p)")
     p.add_argument("--altitude", type=float, default=3000.0, metavar="FT", help="trim altitude, ft (3000)")
     p.add_argument("--speed", type=float, default=100.0, metavar="KCAS", help="trim airspeed, KCAS (100)")
@@ -45,9 +46,9 @@ def run(args: argparse.Namespace) -> int:
 
     from ..flightsim import linearize, stability, stability_boundary
     from ..flightsim.loop_margins import MAX_DELAY_S
-    from ..io import read_model
+    from ..io import read_transfer_model
 
-    model = read_model(args.model)
+    model = read_transfer_model(args.model)
     if args.boundary < 0 or args.boundary == 1 or args.boundary > MAX_BOUNDARY:
         raise ParameterError(f"--boundary takes a number of delays from 2 to {MAX_BOUNDARY} (or 0 for "
                              f"none), got {args.boundary}")
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     out = res.to_dict()
     curve = None
     if args.boundary:
-        tau = model.to_coeffs().tau
+        tau = float(model.tau)
         top = 2.0 * (res.tau_critical if res.tau_critical is not None else max(tau, 0.5))
         top = min(top, MAX_DELAY_S)  # the analysis's own bound on the delay
         curve = stability_boundary(model, np.linspace(0.0, top, args.boundary), linearization=lin, **settings)

@@ -25,9 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import check_nonnegative, check_positive
-from ..model import PilotModel, PilotParams
+from ..model import PilotParams, StructureModel, as_structure_model
 from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint
-from .loop_margins import LinearPlant, LoopAnalysis, analyze_loop
+from .loop_margins import AnyPilot, LinearPlant, LoopAnalysis, analyze_loop
 from .spec import ExperimentSpec
 
 __all__ = ["StabilityBoundary", "StabilityResult", "linearize", "loop_plant", "stability",
@@ -85,7 +85,7 @@ class StabilityResult:
 
     Attributes
     ----------
-    pilot : PilotParams or PilotCoeffs
+    pilot : PilotParams, PilotCoeffs or StructureModel (any structure)
     aircraft : str
     trim : TrimPoint
     yoke_gain, pitch_gain_per_deg, input_scale_ft : float
@@ -102,7 +102,7 @@ class StabilityResult:
         From the yoke to the pilot's input.
     """
 
-    pilot: PilotModel
+    pilot: AnyPilot
     aircraft: str
     trim: TrimPoint
     yoke_gain: float
@@ -128,8 +128,9 @@ class StabilityResult:
         """JSON-ready summary."""
         a = self.analysis
         gm_db = 20.0 * math.log10(a.gain_margin) if a.gain_margin else None
-        params: dict[str, float] = (self.pilot.to_dict() if isinstance(self.pilot, PilotParams)
-                                    else self.pilot.to_coeffs().to_dict())
+        params: dict[str, Any] = (self.pilot.to_dict() if isinstance(self.pilot, PilotParams)
+                                  else self.pilot.to_coeffs().to_dict() if hasattr(self.pilot, "to_coeffs")
+                                  else as_structure_model(self.pilot).to_dict())
         return {
             "pilot": params, "aircraft": self.aircraft, "trim": self.trim.to_dict(),
             "settings": {"yoke_gain": self.yoke_gain, "pitch_gain_per_deg": self.pitch_gain_per_deg,
@@ -178,7 +179,7 @@ class StabilityResult:
         return "\n".join(lines)
 
 
-def stability(pilot: PilotModel, *, aircraft: str = "c172p", altitude_ft: float = 3000.0,
+def stability(pilot: AnyPilot, *, aircraft: str = "c172p", altitude_ft: float = 3000.0,
               speed_kcas: float = 100.0, yoke_gain: float = 0.2, pitch_gain_per_deg: float = 0.01,
               input_scale_ft: float = 100.0,
               linearization: AircraftLinearization | None = None) -> StabilityResult:
@@ -186,7 +187,7 @@ def stability(pilot: PilotModel, *, aircraft: str = "c172p", altitude_ft: float 
 
     Parameters
     ----------
-    pilot : PilotParams or PilotCoeffs
+    pilot : PilotParams, PilotCoeffs or StructureModel (any structure)
         The pilot, its delay exact in the frequency domain.
     aircraft, altitude_ft, speed_kcas : str, float, float
         The trim condition (ignored when ``linearization`` is given).
@@ -213,7 +214,7 @@ def stability(pilot: PilotModel, *, aircraft: str = "c172p", altitude_ft: float 
                        input_scale_ft=input_scale_ft)
     a = analyze_loop(pilot, plant)
     k_crit = None if a.gain_margin is None else pilot.dc_gain * a.gain_margin
-    tau = pilot.to_coeffs().tau
+    tau = as_structure_model(pilot).tau
     tau_crit = None if a.delay_margin_s is None else tau + a.delay_margin_s
     return StabilityResult(pilot=pilot, aircraft=lin.trim.aircraft, trim=lin.trim, yoke_gain=yoke_gain,
                            pitch_gain_per_deg=pitch_gain_per_deg, input_scale_ft=input_scale_ft, analysis=a,
@@ -243,7 +244,7 @@ class StabilityBoundary:
         return {"tau": self.tau.tolist(), "K_critical": self.K_critical.tolist()}
 
 
-def stability_boundary(pilot: PilotModel, tau: NDArray[np.float64] | list[float], *,
+def stability_boundary(pilot: AnyPilot, tau: NDArray[np.float64] | list[float], *,
                        linearization: AircraftLinearization | None = None, aircraft: str = "c172p",
                        altitude_ft: float = 3000.0, speed_kcas: float = 100.0, yoke_gain: float = 0.2,
                        pitch_gain_per_deg: float = 0.01, input_scale_ft: float = 100.0) -> StabilityBoundary:
@@ -265,18 +266,22 @@ def stability_boundary(pilot: PilotModel, tau: NDArray[np.float64] | list[float]
     plant = loop_plant(lin, yoke_gain=yoke_gain, pitch_gain_per_deg=pitch_gain_per_deg,
                        input_scale_ft=input_scale_ft)
     taus = np.asarray(tau, dtype=np.float64)
-    c = pilot.to_coeffs()
+    models: list[AnyPilot]
+    if isinstance(pilot, StructureModel):
+        models, k0 = [pilot.with_(tau=float(t)) for t in taus], pilot.dc_gain
+    else:
+        c = pilot.to_coeffs()
+        models, k0 = [replace(c, tau=float(t)) for t in taus], c.dc_gain
     out = np.empty(taus.size)
-    for i, t in enumerate(taus):
-        p = replace(c, tau=float(t))
+    for i, p in enumerate(models):
         rng = analyze_loop(p, plant).stable_gain_range
-        out[i] = math.nan if rng is None or rng[0] > 0.0 else c.dc_gain * rng[1]
+        out[i] = math.nan if rng is None or rng[0] > 0.0 else k0 * rng[1]
     taus.setflags(write=False)
     out.setflags(write=False)
     return StabilityBoundary(tau=taus, K_critical=out)
 
 
-def stability_for(spec: ExperimentSpec, pilot: PilotModel) -> StabilityResult:
+def stability_for(spec: ExperimentSpec, pilot: AnyPilot) -> StabilityResult:
     """:func:`stability` with the aircraft, trim and loop settings of an experiment."""
     lin = linearize(aircraft=spec.aircraft, altitude_ft=spec.altitude_ft, speed_kcas=spec.speed_kcas,
                     latitude_deg=spec.latitude_deg, longitude_deg=spec.longitude_deg,

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,10 +39,13 @@ from scipy.optimize import brentq
 
 from .._validate import frozen_array
 from ..errors import ConvergenceError, DataError, ParameterError
-from ..model import PilotModel
+from ..model import PilotCoeffs, PilotParams, StructureModel, as_structure_model
 
-__all__ = ["MAX_DELAY_S", "LinearPlant", "LoopAnalysis", "analyze_loop", "check_analysable",
+__all__ = ["MAX_DELAY_S", "AnyPilot", "LinearPlant", "LoopAnalysis", "analyze_loop", "check_analysable",
            "closed_loop_unstable_count"]
+
+#: A pilot of any structure: the paper's forms or a :class:`~pilotmodel.model.StructureModel`.
+AnyPilot = Union[PilotParams, PilotCoeffs, StructureModel]
 
 #: The stability contour is Re s = -SIGMA (1/s).
 SIGMA = 1e-6
@@ -153,7 +156,7 @@ class LoopAnalysis:
     crossovers: tuple[tuple[float, float], ...]
 
 
-def check_analysable(pilot: PilotModel, *, extra_delay: float = 0.0) -> None:
+def check_analysable(pilot: AnyPilot, *, extra_delay: float = 0.0) -> None:
     """Refuse a pilot outside the range the loop analysis answers for in bounded time.
 
     Raises ParameterError naming the parameter, the bound and the value: a delay (with
@@ -169,21 +172,30 @@ def check_analysable(pilot: PilotModel, *, extra_delay: float = 0.0) -> None:
     ...
     pilotmodel.errors.ParameterError: tau = 1e+06 s: the loop analysis handles delays up to 10 s
     """
-    c = pilot.to_coeffs()
-    tau = c.tau + extra_delay
+    lo, hi = 1.0 / MAX_TIME_CONSTANT_S, 1.0 / MIN_TIME_CONSTANT_S
+    if hasattr(pilot, "to_coeffs"):    # the paper's forms: poles and zero from A1..A4 (exact at 1e300 s)
+        c = pilot.to_coeffs()
+        tau, no_gain, integrator = c.tau + extra_delay, c.A4 == 0.0, c.A2 == 0.0
+        poles = list(c.poles())
+        zeros = [c.A4 / c.A3] if c.A3 != 0.0 else []
+    else:                              # any other structure: the roots of num and den
+        sm = as_structure_model(pilot)
+        num, den = sm.num, sm.den
+        tau, no_gain, integrator = sm.tau + extra_delay, num[-1] == 0.0, den[-1] == 0.0
+        poles, zeros = list(np.roots(den)), list(np.roots(num))
     if not tau <= MAX_DELAY_S:
         raise ParameterError(f"tau = {tau:.6g} s: the loop analysis handles delays up to {MAX_DELAY_S:g} s")
-    k = c.dc_gain
-    if k == 0.0 or c.A4 == 0.0:
+    if no_gain:
         raise ParameterError("K = 0: the pilot closes no loop (the margins would be the aircraft's "
                              "alone); stability needs a pilot gain K != 0")
+    if integrator:
+        raise ParameterError(f"the pilot's pole at 0 rad/s (an integrator): the loop analysis handles time "
+                             f"constants from {MIN_TIME_CONSTANT_S:g} s to {MAX_TIME_CONSTANT_S:g} s")
+    k = pilot.dc_gain if not hasattr(pilot, "to_coeffs") else pilot.to_coeffs().dc_gain
     if not MIN_GAIN <= abs(k) <= MAX_GAIN:
         raise ParameterError(f"K = {k:.6g}: the loop analysis handles pilot gains with "
                              f"{MIN_GAIN:g} <= |K| <= {MAX_GAIN:g}")
-    corners = [("pole", abs(complex(p))) for p in c.poles()]
-    if c.A3 != 0.0:
-        corners.append(("zero", abs(c.A4 / c.A3)))
-    lo, hi = 1.0 / MAX_TIME_CONSTANT_S, 1.0 / MIN_TIME_CONSTANT_S
+    corners = [("pole", abs(complex(p))) for p in poles] + [("zero", abs(complex(z))) for z in zeros]
     for what, w in corners:
         if not lo <= w <= hi:
             raise ParameterError(
@@ -192,22 +204,26 @@ def check_analysable(pilot: PilotModel, *, extra_delay: float = 0.0) -> None:
                 f"{MAX_TIME_CONSTANT_S:g} s")
 
 
-def _loop(pilot: PilotModel, plant: LinearPlant, s: NDArray[np.complexfloating[Any, Any]],
+def _loop(pilot: AnyPilot, plant: LinearPlant, s: NDArray[np.complexfloating[Any, Any]],
           *, gain: float = 1.0, extra_delay: float = 0.0) -> NDArray[np.complex128]:
-    c = pilot.to_coeffs()
     # extreme loop settings may overflow: the callers check for non-finite values and say so
     with np.errstate(over="ignore", invalid="ignore", under="ignore", divide="ignore"):
-        f = (c.A3 * s + c.A4) / (s * s + c.A1 * s + c.A2) * np.exp(-s * (c.tau + extra_delay))
+        if hasattr(pilot, "to_coeffs"):        # the paper's forms, as the loop analysis always wrote them
+            c = pilot.to_coeffs()
+            f = (c.A3 * s + c.A4) / (s * s + c.A1 * s + c.A2) * np.exp(-s * (c.tau + extra_delay))
+        else:                                  # any other structure: num/den e^(-tau s)
+            sm = as_structure_model(pilot)
+            f = np.polyval(sm.num, s) / np.polyval(sm.den, s) * np.exp(-s * (sm.tau + extra_delay))
         return np.asarray(-gain * f * plant.freqresp(s), dtype=np.complex128)
 
 
-def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: float = 1.0,
+def closed_loop_unstable_count(pilot: AnyPilot, plant: LinearPlant, *, gain: float = 1.0,
                                extra_delay: float = 0.0) -> int:
     """Closed-loop roots right of ``Re s = -1e-6`` (argument principle, exact delay).
 
     Parameters
     ----------
-    pilot : PilotParams or PilotCoeffs
+    pilot : PilotParams, PilotCoeffs or StructureModel (any structure)
     plant : LinearPlant
         From the yoke to the pilot's input.
     gain : float
@@ -227,7 +243,7 @@ def closed_loop_unstable_count(pilot: PilotModel, plant: LinearPlant, *, gain: f
     """
     check_analysable(pilot)
     p_open = int(np.count_nonzero(plant.poles().real > -SIGMA))
-    p_open += int(np.count_nonzero(pilot.to_coeffs().poles().real > -SIGMA))
+    p_open += int(np.count_nonzero(as_structure_model(pilot).poles().real > -SIGMA))
     w = np.concatenate(([0.0], np.geomspace(_W_MIN, _W_MAX, 3000)))
 
     def f(om: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -282,13 +298,13 @@ def _roots(fun: object, grid: NDArray[np.float64]) -> list[float]:
     return out
 
 
-def analyze_loop(pilot: PilotModel, plant: LinearPlant, *, w_min: float = 1e-4,
+def analyze_loop(pilot: AnyPilot, plant: LinearPlant, *, w_min: float = 1e-4,
                  w_max: float = 100.0) -> LoopAnalysis:
     """Margins, stable gain range and critical delay of the loop ``1 + L = 0``.
 
     Parameters
     ----------
-    pilot : PilotParams or PilotCoeffs
+    pilot : PilotParams, PilotCoeffs or StructureModel (any structure)
         The pilot, its delay exact.
     plant : LinearPlant
         From the yoke to the pilot's input.
