@@ -315,3 +315,20 @@ def test_a_csv_header_names_the_signals_and_their_units(tmp_path: Path) -> None:
     assert rep.results["recordings"][0]["input_name"] == "e"
     assert rep.results["recordings"][0]["input_unit"] == "deg"
     assert "Measured u against the model" in html_lib.unescape(rep.html)
+
+
+def test_a_window_report_shades_what_the_fit_left_out(tracking: tuple[Recording, object, Path]) -> None:
+    """initial 'window': the report's numbers are the fit's (over the samples after the delay's bound),
+    its figures start the model where the fit does, and every number is tied to results.json."""
+    from pilotmodel.identify import FitSpec, fit
+
+    rec, _, _ = tracking
+    spec = FitSpec(structure="gain-nm", initial="window", bounds={"tau": (0.0, 0.4)})
+    rep = make_report([rec], spec=ReportSpec(fit_spec=spec, structures=()))
+    ref = fit([rec], spec)
+    assert rep.content is not None
+    assert ref.recordings[0].skipped == 10 and rep.content.skipped == (10,)
+    assert rep.results["fit"]["n_samples"] == N - 10 == ref.n_samples
+    assert rep.results["model"] == ref.values
+    assert "The shaded start of a recording was not fitted" in rep.html
+    assert check_report(rep.html, rep.results) == []

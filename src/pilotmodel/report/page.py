@@ -88,6 +88,8 @@ class ReportContent:
         What the page says about each recording (names made unique).
     model_outputs : tuple of ndarray
         The model's output on each recording (same grid).
+    skipped : tuple of int
+        Per recording, the samples at its start the fit left out (``initial="window"``); empty: none.
     fit : FitFacts
         Fit measures (and estimates, for a fit).
     forms : ModelForms
@@ -117,6 +119,7 @@ class ReportContent:
     facts: tuple[RecordingFacts, ...]
     model_outputs: tuple[NDArray[np.float64], ...]
     fit: FitFacts
+    skipped: tuple[int, ...] = ()
     forms: ModelForms
     recovery: Recovery | None = None
     trials: Trials | None = None
@@ -225,25 +228,30 @@ def _fit_section(c: ReportContent) -> Section:
     sig = c.facts[0].signals
     canvas = plots.new_figure(nrows=2 * shown, sharex=False, height=3.6 * shown + 0.4,
                               height_ratios=[3.0, 1.3] * shown)
+    skips = c.skipped or (0,) * len(c.recordings)
     for i in range(shown):
         rec, yh = c.recordings[i], c.model_outputs[i]
         ax, axr = canvas.axes[2 * i], canvas.axes[2 * i + 1]
         label = "model" if c.source == "given" else "fitted model"
         out = c.facts[i].signals
         plots.plot_fit(rec.t, rec.y, yh, ax=ax, model_label=label, measured_label=f"measured {out.output}",
-                       ylabel=out.output_label)
+                       ylabel=out.output_label, skip=skips[i])
         ax.set_title(c.facts[i].name, loc="left")
-        plots.plot_residuals(rec.t, rec.y - yh, ax=axr)
+        plots.plot_residuals(rec.t, rec.y - yh, ax=axr, skip=skips[i])
     more = ""
     if len(c.recordings) > shown:
         more = " Only the first three recordings are drawn; the table gives every one."
+    if any(skips):
+        more += (" The shaded start of a recording was not fitted: it is a window of a running experiment, "
+                 "whose output there is driven by input from before the window (initial 'window').")
     blocks.append(_png(canvas, "fit", (
         f"Measured {sig.output} against the model's response on the measured {sig.input}, and the residuals "
         f"(measured − model) with a ±2σ band.{more}",), f"measured {sig.output} against the fitted model, "
                                                         "residuals"))
-    rec0 = c.recordings[0]
+    rec0, k0 = c.recordings[0], skips[0]
     canvas = plots.new_figure(nrows=1, height=3.4)
-    plots.plot_residual_correlation(rec0.y - c.model_outputs[0], rec0.u, rec0.dt, ax=canvas.axes[0])
+    plots.plot_residual_correlation((rec0.y - c.model_outputs[0])[k0:], rec0.u[k0:], rec0.dt,
+                                    ax=canvas.axes[0])
     canvas.axes[0].set_title(c.facts[0].name, loc="left")
     blocks.append(_png(canvas, "residual_correlation", (
         "Residual analysis: the residuals' autocorrelation and their cross-correlation with the input. "

@@ -247,8 +247,11 @@ def _align_zero(left: Axes, right: Axes) -> None:
 
 def plot_fit(t: ArrayLike, measured: ArrayLike, model: ArrayLike, *, ax: Axes,
              measured_label: str = "measured output", model_label: str = "fitted model",
-             ylabel: str = "output") -> Axes:
+             ylabel: str = "output", skip: int = 0) -> Axes:
     """The measured output against the fitted model's response on the same input.
+
+    ``skip``: the first samples were not fitted (a window of a running experiment): the model is
+    drawn from there on and the start is shaded.
 
     Examples
     --------
@@ -261,15 +264,26 @@ def plot_fit(t: ArrayLike, measured: ArrayLike, model: ArrayLike, *, ax: Axes,
     tt = np.asarray(t, dtype=float)
     ax.plot(tt, _same_length(tt, "measured", measured), color=COLORS["measured"], linewidth=0.9,
             label=measured_label)
-    ax.plot(tt, _same_length(tt, "model", model), color=COLORS["model"], linewidth=1.8, label=model_label)
+    k = _skip(tt, skip, ax)
+    ax.plot(tt[k:], _same_length(tt, "model", model)[k:], color=COLORS["model"], linewidth=1.8,
+            label=model_label)
     ax.set_ylabel(ylabel)
     ax.set_xlim(tt[0], tt[-1])
     _legend(ax)
     return ax
 
 
-def plot_residuals(t: ArrayLike, residuals: ArrayLike, *, ax: Axes, label: str = "residual") -> Axes:
-    """Residuals (measured − model) against time, with a ±2σ band.
+def _skip(tt: NDArray[np.float64], skip: int, ax: Axes) -> int:
+    """Shade the first ``skip`` samples (not fitted) and return where the fitted part starts."""
+    k = int(min(max(skip, 0), tt.size - 1))
+    if k:
+        ax.axvspan(tt[0], tt[k], color="#adb5bd", alpha=0.25, linewidth=0, label="not fitted (window start)")
+    return k
+
+
+def plot_residuals(t: ArrayLike, residuals: ArrayLike, *, ax: Axes, label: str = "residual",
+                   skip: int = 0) -> Axes:
+    """Residuals (measured − model) against time, with a ±2σ band (``skip``: as in :func:`plot_fit`).
 
     Examples
     --------
@@ -281,9 +295,10 @@ def plot_residuals(t: ArrayLike, residuals: ArrayLike, *, ax: Axes, label: str =
     """
     tt = np.asarray(t, dtype=float)
     r = _same_length(tt, "residuals", residuals)
-    s = float(np.std(r))
+    k = _skip(tt, skip, ax)
+    s = float(np.std(r[k:]))
     ax.fill_between(tt, -2 * s, 2 * s, color=COLORS["model"], alpha=0.08, linewidth=0, label="±2σ")
-    ax.plot(tt, r, color=COLORS["second"], linewidth=0.7, label=label)
+    ax.plot(tt[k:], r[k:], color=COLORS["second"], linewidth=0.7, label=label)
     ax.axhline(0.0, color="#495057", linewidth=0.8)
     ax.set_ylabel(label)
     ax.set_xlabel("time (s)")
