@@ -181,3 +181,26 @@ def test_stability_of_a_precision_model_pilot(tmp_path: Path, capsys: pytest.Cap
     assert len(d["boundary"]["tau"]) == 3 and d["boundary"]["K_critical"][0] > d["boundary"]["K_critical"][-1]
     rc, out, _ = _run(["stability", str(f)], capsys)
     assert rc == 0 and "critical tau" in out
+
+
+def test_experiment_flies_a_pilot_of_any_structure(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """--pilot takes the JSON of any structure; complex-pole coefficients are flown as they are."""
+    from pilotmodel.model import PilotCoeffs, get_structure
+
+    m = get_structure("lead-nm").model(K=0.6, TL=0.8, omega_nm=9.0, zeta_nm=0.35, tau=0.35)
+    f = tmp_path / "lead.json"
+    f.write_text(json.dumps(m.to_dict()))
+    rc, out, _ = _run(["experiment", "--pilot", str(f), "--trials", "1", "--duration", "15", "--quiet",
+                       "--json", "--out", str(tmp_path / "a")], capsys)
+    assert rc == 0
+    truth = json.loads((tmp_path / "a" / "truth.json").read_text())
+    assert truth["pilot"]["structure"] == "lead-nm" and truth["trials"]["p01_trial01"]["TL"] == 0.8
+    assert json.loads(out)["trials"][0]["omega_nm"] == 9.0
+    c = PilotCoeffs(A1=3.0, A2=25.0, A3=4.0, A4=20.0, tau=0.3)            # poles -1.5 +- 4.77j
+    g = tmp_path / "complex.json"
+    g.write_text(json.dumps(c.to_dict()))
+    rc, out, _ = _run(["experiment", "--pilot", str(g), "--trials", "1", "--duration", "15", "--quiet",
+                       "--out", str(tmp_path / "b")], capsys)
+    assert rc == 0 and "p01_trial01" in out
+    assert json.loads((tmp_path / "b" / "truth.json").read_text())["pilot"]["structure"] == "coeffs"

@@ -214,3 +214,43 @@ def test_missing_jsbsim_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None
     monkeypatch.setitem(sys.modules, "jsbsim", None)      # makes `import jsbsim` fail
     with pytest.raises(MissingDependencyError, match=r"pilotmodel\[flightsim\]"):
         run_trial(QUIET, PAPER)
+
+
+# -- pilots of the other structures fly the paper's drop too ---------------------------------------
+
+def test_a_precision_model_pilot_flies_the_drop_exactly() -> None:
+    """A pilot with a neuromuscular resonance in the paper's drop: what it did in the loop is exactly
+    its model applied to the recorded input (1e-9 of the peak), it brings the aircraft back, and the
+    fit of its structure recovers it from the noise-free trial."""
+    from pilotmodel.identify import FitSpec, fit
+    from pilotmodel.model import get_structure
+
+    m = get_structure("precision").model(K=0.7, TL=1.3, TI=0.7, omega_nm=10.0, zeta_nm=0.3, tau=0.4)
+    tr = run_trial(dataclasses.replace(QUIET, sensor_noise_ft=3.0, duration_s=40.0), m)
+    rec = tr.recording
+    ref = simulate(m, rec.t, rec.u).y
+    assert np.max(np.abs(rec.y - ref)) <= 1e-9 * np.max(np.abs(ref))
+    assert tr.metrics()["return_time_s"] is not None and tr.truth()["structure"] == "precision"
+    assert "precision K=0.7 TL=1.3" in " ".join(rec.provenance.notes)
+    # the loop starts at rest with zero input before the first sample (the sensor's noise is then
+    # a step at t0): with that start the fit recovers the pilot to the refinement's tolerance
+    got = fit(rec, FitSpec(structure="precision", noise="white", initial="rest", offsets=False)).values
+    for k, v in m.values.items():
+        assert got[k] == pytest.approx(v, rel=1e-4), k
+
+
+def test_other_structures_spread_and_drift_in_their_own_parameters() -> None:
+    from pilotmodel.model import get_structure
+
+    m = get_structure("gain-nm").model(K=0.5, omega_nm=9.0, zeta_nm=0.4, tau=0.4)
+    spec = ExperimentSpec(n_trials=2, n_pilots=2, duration_s=12.0, remnant=0.0, seed=5,
+                          drift=ParamDrift(K_rel=0.1, tau_s=0.02))
+    exp = run_experiment(spec, m)
+    truth = exp.truth()
+    assert truth["pilot"]["structure"] == "gain-nm" and "(gain-nm)" in truth["model"]
+    p1t2, p2t1 = truth["trials"]["p01_trial02"], truth["trials"]["p02_trial01"]
+    assert p1t2["K"] == pytest.approx(0.55) and p1t2["tau"] == pytest.approx(0.42)
+    assert p1t2["omega_nm"] == 9.0                              # only K and tau drift
+    assert all(p2t1[k] != m[k] for k in m.structure.names)     # pilot 2 drawn around pilot 1
+    with pytest.raises(ParameterError, match="drift T1_rel: the paper structure's lags"):
+        run_experiment(dataclasses.replace(spec, drift=ParamDrift(T1_rel=0.1)), m)

@@ -101,7 +101,8 @@ def register(sub: Any) -> None:
                     "reference; 'output' is the yoke, pull positive.",
     )
     p.add_argument("--pilot", metavar="MODEL.json", default=None,
-                   help="pilot model JSON, K,T1,T2,T3,tau form (default: the paper's pilot)")
+                   help="pilot model JSON of any structure (paper, coeffs, precision, gain-nm, lead-nm; "
+                        "default: the paper's pilot)")
     p.add_argument("--aircraft", default="c172p", help="JSBSim aircraft (default: c172p)")
     p.add_argument("--trials", type=int, default=5, help="trials per pilot (default: 5)")
     p.add_argument("--pilots", type=int, default=1,
@@ -165,19 +166,25 @@ def run(args: argparse.Namespace) -> int:
     """Run the campaign, write the files, print a summary."""
     if getattr(args, "task", "drop") == "tracking":
         return run_tracking_task(args)
+    from ..errors import RealizabilityError
     from ..flightsim import run_experiment
-    from ..io import read_model
-    from ..model import PilotParams
+    from ..io import read_transfer_model
+    from ..model import PilotCoeffs, StructureModel, as_structure_model
     from ..progress import TerminalProgress
 
     spec = spec_from_args(args)
+    pilot: PilotParams | StructureModel
     if args.pilot is None:
         pilot = _paper_pilot()
     else:
-        model = read_model(args.pilot)
-        if not isinstance(model, PilotParams):
-            model = model.to_params()
-        pilot = model
+        model = read_transfer_model(args.pilot)
+        if isinstance(model, PilotCoeffs):
+            try:                # real lags: the paper's structure; complex poles: flown as coefficients
+                pilot = model.to_params()
+            except RealizabilityError:
+                pilot = as_structure_model(model)
+        else:
+            pilot = model
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {out} exists and is not a folder")
@@ -189,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
     for t in exp.trials:
         rows.append({"name": t.name, "pilot_id": t.pilot_id, "trial_index": t.trial_index,
                      **t.params.to_dict(), **t.metrics()})
+    gains = [t.params.dc_gain for t in exp.trials]
     if args.json:
         print_json({"out": str(out), "files": [str(f) for f in files], "trials": rows,
                     "settings": spec.to_dict()})
@@ -198,8 +206,9 @@ def run(args: argparse.Namespace) -> int:
           f"(JSBSim at {spec.fdm_rate_hz:g} Hz); wrote {len(files)} files to {out}")
     print(f"{'trial':<13} {'K':>7} {'tau':>6} {'peak ft':>8} {'back in 10 ft':>14} {'final ft':>9} "
           f"{'max yoke':>9} {'clipped':>8}")
-    for r in rows:
+    for r, gain in zip(rows, gains, strict=True):
+        r = {**r, "dc_gain": gain}   # K (the DC gain of a coefficient form)
         back = "never" if r["return_time_s"] is None else f"{r['return_time_s']:.1f} s"
-        print(f"{r['name']:<13} {r['K']:7.4g} {r['tau']:6.3g} {r['peak_dev_ft']:8.1f} {back:>14} "
+        print(f"{r['name']:<13} {r['dc_gain']:7.4g} {r['tau']:6.3g} {r['peak_dev_ft']:8.1f} {back:>14} "
               f"{r['final_dev_ft']:9.1f} {r['max_abs_yoke']:9.3f} {r['yoke_clipped_samples']:8d}")
     return 0

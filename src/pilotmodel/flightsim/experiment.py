@@ -30,12 +30,13 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ConvergenceError, ParameterError
-from ..model import PilotParams
+from ..model import PilotParams, StructureModel
 from ..progress import Progress
 from ..signals import Provenance, Recording
 from ._jsbsim import Aircraft, TrimPoint, jsbsim_version
 from .online_pilot import OnlinePilot, colored_noise
 from .spec import AltitudeEvent, ExperimentSpec
+from .tracking import LinearPilot
 
 __all__ = ["CHANNELS", "Experiment", "Trial", "pilot_population", "run_experiment", "run_trial"]
 
@@ -57,8 +58,9 @@ class Trial:
         Pilot number, from 1.
     trial_index : int
         Trial number of this pilot, from 1.
-    params : PilotParams
-        The pilot's true parameters in this trial (after drift).
+    params : PilotParams or StructureModel
+        The pilot's true parameters in this trial (after drift): the paper's structure, or a
+        pilot of any other (precision, gain-nm, lead-nm, coeffs).
     recording : Recording
         ``u``: what the pilot model saw, ``(h_ref - h_perceived)/input_scale_ft``;
         ``y``: the yoke (pull positive); channels :data:`CHANNELS`.
@@ -74,7 +76,7 @@ class Trial:
 
     pilot_id: int
     trial_index: int
-    params: PilotParams
+    params: PilotParams | StructureModel
     recording: Recording
     events: tuple[AltitudeEvent, ...]
     n_clipped: int
@@ -132,14 +134,14 @@ class Experiment:
     Attributes
     ----------
     spec : ExperimentSpec
-    pilot : PilotParams
+    pilot : PilotParams or StructureModel
         The nominal pilot (pilot 1, first trial).
     trials : tuple of Trial
         Pilot by pilot, trial by trial.
     """
 
     spec: ExperimentSpec
-    pilot: PilotParams
+    pilot: PilotParams | StructureModel
     trials: tuple[Trial, ...]
 
     def truth(self) -> dict[str, Any]:
@@ -148,7 +150,7 @@ class Experiment:
         s = self.spec
         return {
             "description": "JSBSim pilot response test: true pilot parameters per trial",
-            "model": "F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)",
+            "model": _formula(self.pilot),
             "input": f"(reference altitude - perceived altitude) / {s.input_scale_ft:g} ft, "
                      "positive below the reference",
             "output": "yoke, pull positive (pilot-model output plus remnant, clipped to the travel)",
@@ -162,23 +164,44 @@ class Experiment:
         }
 
 
-def pilot_population(spec: ExperimentSpec, pilot: PilotParams) -> tuple[PilotParams, ...]:
+def _formula(pilot: PilotParams | StructureModel) -> str:
+    """The pilot's transfer function in words (the truth file's ``model``)."""
+    if isinstance(pilot, StructureModel):
+        return f"F(s) = {pilot.structure.formula} ({pilot.name})"
+    return "F(s) = K (T3 s + 1) / ((T1 s + 1)(T2 s + 1)) e^(-tau s)"
+
+
+def _describe(params: PilotParams | StructureModel) -> str:
+    """The pilot's parameters for messages and provenance notes."""
+    vals = params.values if isinstance(params, StructureModel) else params.to_dict()
+    head = f"{params.name} " if isinstance(params, StructureModel) else ""
+    return head + " ".join(f"{k}={float(v):.6g}" for k, v in vals.items())
+
+
+def pilot_population(spec: ExperimentSpec, pilot: PilotParams | StructureModel
+                     ) -> tuple[PilotParams | StructureModel, ...]:
     """The pilots of a campaign: pilot 1 is ``pilot``, the others drawn around it.
 
     Pilots 2..N multiply K, T1, T2, T3 and tau by independent log-normal factors
     ``exp(pilot_spread z)``, z standard normal (seeded by ``spec.seed``), so signs
-    and positivity are kept; the lags are then put in the order T1 >= T2.
+    and positivity are kept; the lags are then put in the order T1 >= T2.  A pilot of another
+    structure has every one of its parameters multiplied so (the paper's draws are unchanged).
     """
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(0,)))
-    out = [pilot]
+    out: list[PilotParams | StructureModel] = [pilot]
     for _ in range(1, spec.n_pilots):
+        if isinstance(pilot, StructureModel):
+            names = pilot.structure.names
+            f = np.exp(spec.pilot_spread * rng.standard_normal(len(names)))
+            out.append(pilot.with_(**{k: pilot[k] * float(fk) for k, fk in zip(names, f, strict=True)}))
+            continue
         f = np.exp(spec.pilot_spread * rng.standard_normal(5))
         out.append(PilotParams(K=pilot.K * f[0], T1=pilot.T1 * f[1], T2=pilot.T2 * f[2],
                                T3=pilot.T3 * f[3], tau=pilot.tau * f[4]).canonical())
     return tuple(out)
 
 
-def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
+def run_experiment(spec: ExperimentSpec, pilot: PilotParams | StructureModel, *,
                    progress: Progress | None = None) -> Experiment:
     """Fly the whole campaign: ``n_pilots`` pilots × ``n_trials`` trials.
 
@@ -186,8 +209,9 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     ----------
     spec : ExperimentSpec
         The protocol.
-    pilot : PilotParams
-        The nominal pilot (pilot 1).
+    pilot : PilotParams or StructureModel
+        The nominal pilot (pilot 1): the paper's structure, or a pilot of any other (stepped
+        exactly as the tracking task steps it, :class:`~pilotmodel.flightsim.tracking.LinearPilot`).
     progress : callable, optional
         A :class:`~pilotmodel.progress.Progress`, called as ``progress(done, total, message)``
         after each trial.
@@ -213,12 +237,12 @@ def run_experiment(spec: ExperimentSpec, pilot: PilotParams, *,
     >>> exp.trials[0].metrics()["return_time_s"] < 20.0       # back within 10 ft
     True
     """
-    if not isinstance(pilot, PilotParams):
-        raise ParameterError(f"pilot must be a PilotParams, got {type(pilot).__name__}")
+    if not isinstance(pilot, (PilotParams, StructureModel)):
+        raise ParameterError(f"pilot must be a PilotParams or a StructureModel, got {type(pilot).__name__}")
     pilots = pilot_population(spec, pilot)
     total = spec.n_pilots * spec.n_trials
     # every trial's pilot first: a drift that goes out of range is refused before any flying
-    plan: list[tuple[int, int, PilotParams]] = []
+    plan: list[tuple[int, int, PilotParams | StructureModel]] = []
     for pid, base in enumerate(pilots, start=1):
         for ti in range(1, spec.n_trials + 1):
             params = spec.drift.apply(base, ti - 1)
@@ -243,7 +267,7 @@ def _event_signal(n: int, shifts: dict[int, float]) -> np.ndarray:
     return np.cumsum(ev)
 
 
-def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
+def run_trial(spec: ExperimentSpec, params: PilotParams | StructureModel, *, pilot_id: int = 1,
               trial_index: int = 1) -> Trial:
     """Fly one trial (see the module notes for the loop).
 
@@ -259,14 +283,16 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(pilot_id, trial_index)))
     remnant = colored_noise(rng, n, std=spec.remnant, dt=dt, cutoff_hz=spec.remnant_cutoff_hz).tolist()
     sensor = (rng.standard_normal(n) * spec.sensor_noise_ft).tolist()
-    pilot = OnlinePilot(params, dt=dt, n_samples=n)
+    pilot = (OnlinePilot(params, dt=dt, n_samples=n) if isinstance(params, PilotParams)
+             else LinearPilot(params, dt=dt, n_samples=n))
     shifts: dict[int, float] = {}
     for ev in spec.events:
         k = spec.sample_of(ev.time_s)
         shifts[k] = shifts.get(k, 0.0) + ev.delta_ft
     applied = tuple(AltitudeEvent(time_s=k * dt, delta_ft=d) for k, d in sorted(shifts.items()) if d != 0.0)
     name = f"p{pilot_id:02d}_trial{trial_index:02d}"
-    who = f"with aircraft {spec.aircraft!r} and pilot K={params.K:g}, tau={params.tau:g} s"
+    who = f"with aircraft {spec.aircraft!r} and pilot " + (
+        f"K={params.K:g}, tau={params.tau:g} s" if isinstance(params, PilotParams) else _describe(params))
     scale = spec.input_scale_ft
     lim = spec.effective_yoke_limit
     gy = spec.yoke_gain
@@ -350,7 +376,8 @@ def run_trial(spec: ExperimentSpec, params: PilotParams, *, pilot_id: int = 1,
             notes=(f"JSBSim {jsbsim_version()} {spec.aircraft} trimmed at {h_ref:.1f} ft, "
                    f"{trim.airspeed_kcas:.2f} KCAS, throttle {trim.throttle:.4f} held",
                    f"pilot K={params.K:.6g} T1={params.T1:.6g} T2={params.T2:.6g} T3={params.T3:.6g} "
-                   f"tau={params.tau:.6g}",
+                   f"tau={params.tau:.6g}" if isinstance(params, PilotParams) else
+                   f"pilot {_describe(params)}",
                    f"JSBSim at {spec.fdm_rate_hz:g} Hz, pilot and recording at {spec.rate_hz:g} Hz")),
     )
     rms = float(np.sqrt(np.mean(np.square(remnant))))

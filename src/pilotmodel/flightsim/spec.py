@@ -18,7 +18,7 @@ import numpy as np
 
 from .._validate import as_float, check_nonnegative, check_positive
 from ..errors import ParameterError
-from ..model import PilotParams
+from ..model import PilotParams, StructureModel
 
 __all__ = ["MAX_DELAY_DRIFT_S", "MAX_DURATION_S", "MAX_PILOT_SPREAD", "MAX_RELATIVE_DRIFT",
            "MAX_SENSOR_NOISE_FT", "MAX_TOTAL_SAMPLES", "REMNANT", "AltitudeEvent", "ExperimentSpec",
@@ -109,13 +109,18 @@ class ParamDrift:
         """True when no parameter changes between trials."""
         return not any((self.K_rel, self.T1_rel, self.T2_rel, self.T3_rel, self.tau_s))
 
-    def apply(self, params: PilotParams, trial: int) -> PilotParams:
+    def apply(self, params: PilotParams | StructureModel, trial: int) -> PilotParams | StructureModel:
         """The parameters of trial ``trial`` (0 = the first trial, unchanged).
+
+        A pilot of another structure (a :class:`~pilotmodel.model.StructureModel`) drifts in its
+        gain ``K`` and its delay; the lags' drifts (``T1_rel``, ``T2_rel``, ``T3_rel``) are the
+        paper structure's and are refused for it.
 
         Raises
         ------
         ParameterError
-            When the drift takes tau below 0 (the message names the trial).
+            When the drift takes tau below 0 (the message names the trial), or names a lag the
+            structure does not have.
         """
         i = int(trial)
         tau = params.tau + i * self.tau_s
@@ -124,6 +129,22 @@ class ParamDrift:
                 f"drift tau_s={self.tau_s!r} s per trial takes tau below 0 at trial {i + 1} "
                 f"(tau {params.tau!r} s + {i} x {self.tau_s!r} s = {tau:.6g} s)"
             )
+        if isinstance(params, StructureModel):
+            lags = [n for n in ("T1_rel", "T2_rel", "T3_rel") if getattr(self, n)]
+            if lags:
+                raise ParameterError(f"drift {', '.join(lags)}: the paper structure's lags; a "
+                                     f"{params.name!r} pilot drifts in K_rel and tau_s only")
+            changes = {"tau": tau}
+            if "K" in params.structure.names:
+                changes["K"] = params["K"] * (1.0 + self.K_rel) ** i
+            elif self.K_rel:
+                raise ParameterError(f"drift K_rel: a {params.name!r} pilot has no gain K")
+            try:
+                return params.with_(**changes)
+            except (ParameterError, OverflowError) as exc:
+                raise ParameterError(f"the drift takes the pilot out of range at trial {i + 1}: "
+                                     f"{exc if isinstance(exc, ParameterError) else 'a parameter overflows'}"
+                                     ) from None
         try:
             return PilotParams(K=params.K * (1.0 + self.K_rel) ** i,
                                T1=params.T1 * (1.0 + self.T1_rel) ** i,
