@@ -380,10 +380,7 @@ def _fit_one(recs: list[Recording], spec: FitSpec, progress: Progress | None,
         return _fit_paper(recs, spec, progress, scale)
     # a window (initial "window") of any structure, the paper's too, takes the general path: its
     # kernels leave the window's first samples out of the criterion (Prepared.skip)
-    if spec.bootstrap and spec.structure == "paper":
-        raise ParameterError(f"bootstrap: the moving-block bootstrap of the paper structure needs initial "
-                             f"'estimate' or 'rest', not 'window'; got bootstrap={spec.bootstrap}")
-    return _fit_general(recs, spec, scale)
+    return _fit_general(recs, spec, scale)     # (FitSpec refuses a bootstrap here)
 
 
 def _fit_paper(recs: list[Recording], spec: FitSpec, progress: Progress | None,

@@ -118,7 +118,8 @@ class FitSpec:
         are respected) for bootstrap standard errors and percentile intervals; 0: none.  The
         refits start at the estimate (local).  Under strongly coloured remnant they covered
         less often than the default Jacobian intervals (BENCHMARKS.md, Identification); the Jacobian
-        figures stay in ``FitResult.bootstrap``.
+        figures stay in ``FitResult.bootstrap``.  The paper structure's only (not with ``auto``, other
+        structures or ``initial="window"``: refused, where it was ignored before).
     seed : int
         Seed of the bootstrap's random generator.
     noise : {"sandwich", "ar", "white"}
@@ -217,6 +218,11 @@ class FitSpec:
         if not 0 <= self.bootstrap <= MAX_BOOTSTRAP:
             raise ParameterError(f"bootstrap must be between 0 and {MAX_BOOTSTRAP} refits (each is a whole "
                                  f"fit), got {self.bootstrap}")
+        if self.bootstrap and (self.structure != "paper" or self.initial == "window"):
+            raise ParameterError(
+                f"bootstrap={self.bootstrap}: the moving-block bootstrap refits the paper structure with "
+                f"initial 'estimate' or 'rest', not structure {self.structure!r} with initial "
+                f"{self.initial!r} (its intervals are the sandwich and line-profile ones): drop it")
         if not 3 <= self.grid_per_decade <= 60:
             raise ParameterError(f"grid_per_decade must be in 3..60, got {self.grid_per_decade}")
         if self.max_starts < 1:
@@ -242,11 +248,13 @@ class FitSpec:
         return tuple(k for k in self.names if k not in self.fixed)
 
     def for_structure(self, name: str) -> FitSpec:
-        """The options restricted to one structure (bounds and fixed values it has)."""
+        """The options restricted to one structure (bounds and fixed values it has; the bootstrap
+        where the structure has one: the paper's, not of a window)."""
         names = get_structure(name).names
         bounds = {k: v for k, v in self._explicit_bounds().items() if k in names}
         fixed = {k: v for k, v in self.fixed.items() if k in names}
-        return replace(self, structure=name, bounds=bounds, fixed=fixed)
+        boot = self.bootstrap if name == "paper" and self.initial != "window" else 0
+        return replace(self, structure=name, bounds=bounds, fixed=fixed, bootstrap=boot)
 
     def _explicit_bounds(self) -> dict[str, tuple[float, float]]:
         """The bounds that differ from the structure's defaults (those the user gave)."""
@@ -264,9 +272,9 @@ class FitSpec:
 
         Examples
         --------
-        >>> spec = FitSpec(noise="white").replace(structure="precision", bootstrap=20)
-        >>> spec.structure, spec.bootstrap, spec.noise
-        ('precision', 20, 'white')
+        >>> spec = FitSpec(noise="white").replace(structure="precision", max_starts=5)
+        >>> spec.structure, spec.max_starts, spec.noise
+        ('precision', 5, 'white')
         """
         given: dict[str, Any] = {
             "bounds": bounds, "fixed": fixed, "structure": structure, "offsets": offsets,
