@@ -78,6 +78,27 @@ def test_compare_command(track_csv: Path, tmp_path: Path, capsys: pytest.Capture
     assert all(r["vaf_validation"] is not None and r["median_db"] is not None for r in obj["rows"])
 
 
+def test_compare_takes_the_fit_options(track_csv: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """compare's fits are fit's: its default noise model (output error, sandwich intervals), and
+    --fix, --bound and --initial as fit takes them (each structure the parameters it has)."""
+    from pilotmodel.identify import FitSpec, fit
+    from pilotmodel.io import ReadSpec, read_recording
+
+    rec = read_recording(track_csv, ReadSpec(input_col="e", output_col="u"))
+    assert main(["compare", *cols(track_csv), "--structures", "gain-nm,lead-nm", "--fix", "omega_nm=12",
+                 "--bound", "tau=0:0.5", "--initial", "window", "--json", "--quiet"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    rows = {r["structure"]: r for r in obj["rows"]}
+    ref = fit(rec, FitSpec(structure="lead-nm", fixed={"omega_nm": 12.0}, bounds={"tau": (0.0, 0.5)},
+                           initial="window"))
+    assert rows["lead-nm"]["params"]["omega_nm"] == 12.0 == rows["gain-nm"]["params"]["omega_nm"]
+    assert rows["lead-nm"]["params"]["TL"] == pytest.approx(ref.values["TL"], rel=1e-9)
+    assert rows["lead-nm"]["loglik"] == pytest.approx(ref.loglik, rel=1e-12)
+    assert main(["compare", *cols(track_csv), "--structures", "lead-nm", "--json", "--quiet"]) == 0
+    plain = json.loads(capsys.readouterr().out)["rows"][0]
+    assert plain["loglik"] == pytest.approx(fit(rec, FitSpec(structure="lead-nm")).loglik, rel=1e-12)
+
+
 @pytest.mark.parametrize("args", [
     ["--structure", "nope"],
     ["--bound", "T1=1e-300:1e300"],
