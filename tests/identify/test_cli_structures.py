@@ -104,6 +104,8 @@ def test_compare_takes_the_fit_options(track_csv: Path, capsys: pytest.CaptureFi
     ["--bound", "T1=1e-300:1e300"],
     ["--bootstrap", "5", "--seed", "-1"],
     ["--structure", "gain-nm", "--fix", "T1=0.5"],
+    ["--structure", "gain-nm", "--bootstrap", "5"],
+    ["--domain", "frequency", "--bootstrap", "5"],
 ])
 def test_bad_options_are_one_line_errors(track_csv: Path, args: list[str],
                                          capsys: pytest.CaptureFixture[str]) -> None:

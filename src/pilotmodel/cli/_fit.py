@@ -240,6 +240,10 @@ def _run_frequency(args: argparse.Namespace, recs: list[Recording], spec: FitSpe
     """``fit --domain frequency``: the measured frequency response, then each structure fitted to it."""
     from ..identify.frf import fit_frf, measure_frf
 
+    if spec.bootstrap:
+        raise ParameterError(f"--bootstrap {spec.bootstrap} with --domain frequency: the frequency-domain "
+                             "fit has no bootstrap (its intervals come from the measured response's "
+                             "variance); drop --bootstrap")
     frf = measure_frf(recs, forcing=args.forcing_col, input_name=args.input_col or "input",
                       output_name=args.output_col or "output")
     res = fit_frf(frf, spec)
