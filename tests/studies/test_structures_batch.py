@@ -74,8 +74,14 @@ def _multisine(seed: int, duration_s: float = WINDOW_S) -> tuple[np.ndarray, np.
 
 def _write_pilot(path: Path, structure: str, values: dict[str, float], seed: int,
                  duration_s: float = WINDOW_S) -> None:
+    """The pilot's response to the multisine, the input held at its first value for 5 s before the
+    record (the default fit's assumption; simulated from rest with the jump to u[0] at t0 instead,
+    the record would not be what the fit assumes, and a fit's error would be the data's)."""
     t, u = _multisine(seed, duration_s)
-    y = simulate(get_structure(structure).model(values), t, u).y
+    pre = int(5.0 * RATE_HZ)
+    tt = np.arange(pre + t.size) / RATE_HZ
+    uu = np.concatenate([np.full(pre, u[0]), u])
+    y = simulate(get_structure(structure).model(values), tt, uu).y[pre:]
     noise = 0.05 * np.std(y) * np.random.default_rng(seed + 1000).standard_normal(y.size)
     write_csv(path, Recording(t=t, u=u, y=y + noise))
 
@@ -129,8 +135,8 @@ def test_each_row_is_identify_fit_of_its_file(gain_table: tuple[Path, str], gain
     (the CSV keeps every float's shortest exact form, so they compare equal)."""
     rows = {Path(r["file"]).name: r for r in read_results(gain_table[0]).rows}
     for name in ("p01_trial01.csv", "p02_trial03.csv"):
-        # the CLI batch's default noise model is "ar"
-        res = fit(read_recording(gain_dir / name), FitSpec(structure="gain-nm", noise="ar"))
+        # the CLI batch's default noise model is fit's (sandwich)
+        res = fit(read_recording(gain_dir / name), FitSpec(structure="gain-nm"))
         row = rows[name]
         assert res.structure == "gain-nm"
         for p, v in res.values.items():
@@ -239,7 +245,7 @@ def test_dask_carries_the_structure(gain_table: tuple[Path, str], gain_dir: Path
     out = tmp_path / "dask.csv"
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None, silence_logs=40) as cluster:
-        spec = BatchSpec(fit_spec=FitSpec(structure="gain-nm", noise="ar"))
+        spec = BatchSpec(fit_spec=FitSpec(structure="gain-nm"))     # the CLI batch's options
         res = run_batch(str(gain_dir / "p02_trial0[12].csv"), out=out, scheduler=cluster.scheduler_address,
                         handle_signals=False, spec=spec)
     assert (res.backend, res.structure, res.n_ok) == ("dask", "gain-nm", 2)

@@ -59,7 +59,7 @@ def register(sub: Any) -> None:
                         "structure fitted, the lowest BIC kept per recording; the table then has every "
                         "structure's parameter columns, empty where a row's structure lacks one). "
                         "Resuming a table takes the --structure it was written with")
-    add_fit_options(p, noise_choices=("ar", "white"))
+    add_fit_options(p)       # the fit's own options and defaults (noise: sandwich, as fit and the API)
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: the usable CPU cores; 1 runs in this process)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
