@@ -36,7 +36,8 @@ run goes on.  Peer on a subset (``--peers``): ``identify_structures.lsim_peer``,
 generic start on the same window (from rest, every sample), its errors and its VAF after M.
 
     .venv/bin/python benchmarks/identify_windows.py --cases 2                 # quick look
-    .venv/bin/python benchmarks/identify_windows.py --cases 12 --seed 6200 --workers 1 --json w.json
+    .venv/bin/python benchmarks/identify_windows.py --cases 24 --structures gain-nm lead-nm precision \
+        paper coeffs --kinds short lab --levels 0.1 0.2 0.3 --seed 6200 --workers 1 --json w.json   # ~35 min
     .venv/bin/python benchmarks/identify_windows.py --report-json w.json      # tables of a run
 """
 
