@@ -173,3 +173,60 @@ def test_refusals_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str
     lines = [ln for ln in cap.err.splitlines() if ln.strip()]
     assert len(lines) == 1 and "window" in lines[0] and "Traceback" not in cap.err
     assert cap.out == "" and not out.exists()
+
+
+#: Paper pilots on short windows with coloured remnant (the windows benchmark, seed 6200: case seeds
+#: and remnant levels; the pilots as ``identify_structures.draw`` drew them).  The general path's
+#: grid took seeds whose eliminated lead T3 lay past its 10 s bound; the bounded refinement ended
+#: 11 %, 8 % and 0.8 % above a refinement started at the truth (whose optimum has T3 on the bound).
+PAPER_WINDOWS = [
+    (1826484761, 0.3, {"K": 2.766620565708245, "T1": 0.560916426752288, "T2": 0.16428324194522342,
+                       "T3": 0.3998552040919353, "tau": 0.17109440565733072}),
+    (547866161, 0.2, {"K": 2.8020932566241856, "T1": 0.593560326664923, "T2": 0.07819629476679944,
+                      "T3": 0.6069214134971492, "tau": 0.2057886897304991}),
+    (744751374, 0.2, {"K": 1.818830926526267, "T1": 0.7526098804894401, "T2": 0.05402069932568479,
+                      "T3": 0.7266761578888812, "tau": 0.32997029876719}),
+]
+
+
+def benchmark_window(seed: int, level: float, values: dict[str, float]) -> Recording:
+    """The windows benchmark's short window (its ``window_recording``): the case's generator past
+    the pilot's five draws, seven sines of random phase, the remnant white noise through
+    1/(0.2 s + 1) carrying ``level`` of the window's output variance."""
+    rng = np.random.default_rng(seed)
+    for _ in values:
+        rng.uniform(0.0, 1.0)
+    dt = 1.0 / RATE
+    n, n0 = round(DURATION * RATE), round(RUNIN * RATE)
+    t = dt * np.arange(n0 + n)
+    w = 2 * np.pi * np.asarray(PERIODS, float) / DURATION
+    ph = rng.uniform(0, 2 * np.pi, w.size)
+    u = np.sin(w[:, None] * t[None, :] + ph[:, None]).sum(axis=0)
+    u = u / np.sqrt(np.mean(u[n0:] ** 2))
+    y = simulate(get_structure("paper").model(values), t, u).y
+    a = math.exp(-dt / 0.2)
+    from scipy.signal import lfilter
+    noise = lfilter([1 - a], [1, -a], rng.standard_normal(t.size))[n0:]
+    clean = y[n0:]
+    noise = noise * math.sqrt(level / (1 - level) * np.var(clean) / np.var(noise))
+    return Recording(t=dt * np.arange(n), u=u[n0:], y=clean + noise)
+
+
+@pytest.mark.parametrize(("seed", "level", "values"), PAPER_WINDOWS, ids=["6200-a", "6200-b", "6200-c"])
+def test_paper_window_fit_reaches_the_truth_start_cost(seed: int, level: float,
+                                                       values: dict[str, float]) -> None:
+    from pilotmodel.identify._general import _Problem, _refine
+    from pilotmodel.identify._prep import prepare
+    from pilotmodel.identify.fit import window_skip
+
+    rec = benchmark_window(seed, level, values)
+    spec = FitSpec(structure="paper", initial="window")
+    res = fit(rec, spec)
+    st = get_structure("paper")
+    bounds = dict(spec.bounds)
+    bounds["tau"] = (bounds["tau"][0], min(bounds["tau"][1], 0.9 * rec.duration))
+    prob = _Problem([prepare(rec, offsets=True, estimate_initial=True, skip=window_skip(spec, rec, [rec]))],
+                    st, st.names, {}, None)
+    ref = _refine(prob, np.array([values[k] for k in st.names]), np.array([bounds[k][0] for k in st.names]),
+                  np.array([bounds[k][1] for k in st.names]))[1]
+    assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)

@@ -487,13 +487,16 @@ def _lead_ok(name: str, bounds: Mapping[str, tuple[float, float]], fixed: Mappin
     """The grid's costs, infinite where the cost is not finite or the eliminated lead TL lies
     outside its bounds (when some candidate's lies inside)."""
     rss = np.where(np.isfinite(rss), rss, np.inf)
-    if "TL" in bounds and "TL" not in fixed and m == 2 and name != "coeffs":
+    lead = "T3" if name == "paper" else "TL"
+    if lead in bounds and lead not in fixed and m == 2 and name != "coeffs":
         # the eliminated numerator must be a lead the bounds allow: in closed loop a negative
         # "lead" with no delay mimics the inverse controlled element (u/e at the remnant's
-        # frequencies) and would take every seed
+        # frequencies) and would take every seed; the paper's T3 likewise (as its own grid does:
+        # on short windows a lead past its 10 s bound took the seeds, and the refinement, held to
+        # the bound, ended up to 11 % above the truth start's cost)
         with np.errstate(divide="ignore", invalid="ignore"):
             tl = coef[..., 1] / coef[..., 0]
-        lo_tl, hi_tl = bounds["TL"]
+        lo_tl, hi_tl = bounds[lead]
         ok = (tl >= lo_tl) & (tl <= hi_tl)
         if np.any(ok & np.isfinite(rss)):
             rss = np.where(ok, rss, np.inf)
