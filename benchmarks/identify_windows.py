@@ -344,6 +344,9 @@ def main() -> int:
     ap.add_argument("--no-check", action="store_true",
                     help="skip the search check (a refinement from the truth)")
     ap.add_argument("--seed", type=int, default=6100)
+    ap.add_argument("--run-only", nargs="+", default=None, metavar="NAME",
+                    help="run only these structures' cases, drawn as in the run of every --structures "
+                         "(the case seeds depend on the whole list: rerun one structure's cases of a run)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", default=None)
     ap.add_argument("--report-json", default=None, metavar="FILE",
@@ -366,6 +369,8 @@ def main() -> int:
                               not args.no_check))
     # interleaved (each case has its own seed): a run stopped early still has every structure and kind
     tasks = [tasks[i] for i in np.random.default_rng(args.seed + 1).permutation(len(tasks))]
+    if args.run_only:   # the cases of those structures only, with the seeds the whole list gives them
+        tasks = [t for t in tasks if t[1] in args.run_only]
     t_start = time.perf_counter()
     c_start = time.process_time()
     rows: list[dict] = []
