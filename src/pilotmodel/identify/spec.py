@@ -112,7 +112,7 @@ class FitSpec:
         (``FitResult.n_samples``).  Narrow the delay's bound (``bounds={"tau": (0, 0.5)}``) to
         keep more of a short window.  On a 10.24 s window of a running multisine the default
         assumption left a misfit over the first delay that made ``auto`` choose a larger
-        structure (BENCHMARKS.md, windows).
+        structure (BENCHMARKS.md, "Windows cut from a running multisine").
     bootstrap : int
         Number of bootstrap refits (moving-block residual bootstrap, so coloured residuals
         are respected) for bootstrap standard errors and percentile intervals; 0: none.  The
