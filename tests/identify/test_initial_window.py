@@ -230,3 +230,19 @@ def test_paper_window_fit_reaches_the_truth_start_cost(seed: int, level: float,
     ref = _refine(prob, np.array([values[k] for k in st.names]), np.array([bounds[k][0] for k in st.names]),
                   np.array([bounds[k][1] for k in st.names]))[1]
     assert res.cost <= ref * (1 + 1e-6), (res.cost / ref - 1, res.values)
+
+
+def test_paper_window_orders_its_lags_but_never_moves_a_held_one() -> None:
+    """The general path's paper fit names the slower lag T1 (with its own standard error); a held
+    T1 keeps its value and its zero standard error even when the fitted T2 is the slower one (the
+    model is symmetric in the lags: T1 0.2 s and T2 0.7 s is the same pilot)."""
+    values = {"K": 0.7333, "T1": 0.7, "T2": 0.2, "T3": 1.3667, "tau": 0.3}
+    rec = benchmark_window(11, 0.0, values)        # noise-free
+    spec = FitSpec(structure="paper", initial="window", bounds={"tau": (0.0, 0.6)}, noise="white")
+    free = fit(rec, spec)
+    for k, v in values.items():
+        assert free.values[k] == pytest.approx(v, rel=1e-4), k
+    assert free.std["T1"] > 0 and free.std["T2"] > 0
+    held = fit(rec, spec.replace(fixed={"T1": 0.2}))
+    assert held.values["T1"] == 0.2 and held.std["T1"] == 0.0
+    assert held.values["T2"] == pytest.approx(0.7, rel=1e-4) and held.std["T2"] > 0

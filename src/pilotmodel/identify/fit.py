@@ -423,22 +423,23 @@ def _fit_general(recs: list[Recording], spec: FitSpec, scale: tuple[float, float
                        taus=_taus(sspec, bounds, preps), noise=sspec.noise,
                        per_decade=sspec.grid_per_decade, max_starts=sspec.max_starts, starts=nstarts)
     if gf.structure.name == "paper":
-        gf = _lags_in_order(gf)
+        gf = _lags_in_order(gf, bounds)
     return general_result(recs, preps, spec, bounds, gf, scale)
 
 
-def _lags_in_order(gf: Any) -> Any:
+def _lags_in_order(gf: Any, bounds: dict[str, tuple[float, float]]) -> Any:
     """The paper structure's fit with its lags named in order, T1 >= T2 (the model is symmetric in
-    them; the general path's refinement may end with either first)."""
+    them; the general path's refinement may end with either first).  Only when both are free with
+    the same bounds: a held lag keeps its value, and each lag stays within its own bounds."""
     v = gf.values
-    if not v["T2"] > v["T1"]:
+    if not v["T2"] > v["T1"] or not {"T1", "T2"} <= set(gf.free) or bounds["T1"] != bounds["T2"]:
         return gf
     vals = dict(v, T1=v["T2"], T2=v["T1"])
     free = list(gf.free)
-    perm = [free.index({"T1": "T2", "T2": "T1"}.get(k, k)) if k in ("T1", "T2") and
-            {"T1": "T2", "T2": "T1"}[k] in free else i for i, k in enumerate(free)]
-    cov = gf.cov[np.ix_(perm, perm)] if free else gf.cov
-    return dataclasses.replace(gf, values=vals, cov=cov)
+    i1, i2 = free.index("T1"), free.index("T2")
+    perm = list(range(len(free)))
+    perm[i1], perm[i2] = i2, i1
+    return dataclasses.replace(gf, values=vals, cov=gf.cov[np.ix_(perm, perm)])
 
 
 #: Structures that contain others: (larger, smaller) pairs, the larger first to be checked.  A
