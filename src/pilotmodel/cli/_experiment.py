@@ -196,7 +196,6 @@ def run(args: argparse.Namespace) -> int:
     for t in exp.trials:
         rows.append({"name": t.name, "pilot_id": t.pilot_id, "trial_index": t.trial_index,
                      **t.params.to_dict(), **t.metrics()})
-    gains = [t.params.dc_gain for t in exp.trials]
     if args.json:
         print_json({"out": str(out), "files": [str(f) for f in files], "trials": rows,
                     "settings": spec.to_dict()})
@@ -206,9 +205,8 @@ def run(args: argparse.Namespace) -> int:
           f"(JSBSim at {spec.fdm_rate_hz:g} Hz); wrote {len(files)} files to {out}")
     print(f"{'trial':<13} {'K':>7} {'tau':>6} {'peak ft':>8} {'back in 10 ft':>14} {'final ft':>9} "
           f"{'max yoke':>9} {'clipped':>8}")
-    for r, gain in zip(rows, gains, strict=True):
-        r = {**r, "dc_gain": gain}   # K (the DC gain of a coefficient form)
+    for r, t in zip(rows, exp.trials, strict=True):
         back = "never" if r["return_time_s"] is None else f"{r['return_time_s']:.1f} s"
-        print(f"{r['name']:<13} {r['dc_gain']:7.4g} {r['tau']:6.3g} {r['peak_dev_ft']:8.1f} {back:>14} "
+        print(f"{r['name']:<13} {t.params.dc_gain:7.4g} {r['tau']:6.3g} {r['peak_dev_ft']:8.1f} {back:>14} "
               f"{r['final_dev_ft']:9.1f} {r['max_abs_yoke']:9.3f} {r['yoke_clipped_samples']:8d}")
     return 0

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import check_nonnegative, check_positive
-from ..model import PilotParams, StructureModel, as_structure_model
+from ..model import StructureModel, as_structure_model
 from ._jsbsim import Aircraft, AircraftLinearization, TrimPoint
 from .loop_margins import AnyPilot, LinearPlant, LoopAnalysis, analyze_loop
 from .spec import ExperimentSpec
@@ -128,9 +128,7 @@ class StabilityResult:
         """JSON-ready summary."""
         a = self.analysis
         gm_db = 20.0 * math.log10(a.gain_margin) if a.gain_margin else None
-        params: dict[str, Any] = (self.pilot.to_dict() if isinstance(self.pilot, PilotParams)
-                                  else self.pilot.to_coeffs().to_dict() if hasattr(self.pilot, "to_coeffs")
-                                  else as_structure_model(self.pilot).to_dict())
+        params: dict[str, Any] = self.pilot.to_dict()
         return {
             "pilot": params, "aircraft": self.aircraft, "trim": self.trim.to_dict(),
             "settings": {"yoke_gain": self.yoke_gain, "pitch_gain_per_deg": self.pitch_gain_per_deg,
@@ -203,6 +201,7 @@ def stability(pilot: AnyPilot, *, aircraft: str = "c172p", altitude_ft: float = 
 
     Examples
     --------
+    >>> from pilotmodel.model import PilotParams
     >>> paper = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> r = stability(paper)
     >>> r.stable, r.K_critical > paper.K, r.tau_critical > paper.tau
@@ -256,6 +255,7 @@ def stability_boundary(pilot: AnyPilot, tau: NDArray[np.float64] | list[float], 
 
     Examples
     --------
+    >>> from pilotmodel.model import PilotParams
     >>> paper = PilotParams(K=0.7333, T1=0.7, T2=0.2, T3=1.3667, tau=0.66667)
     >>> b = stability_boundary(paper, [0.3, 0.66667, 1.5])
     >>> bool(b.K_critical[0] > b.K_critical[1] > b.K_critical[2] > 0)

@@ -191,7 +191,7 @@ def check_analysable(pilot: AnyPilot, *, extra_delay: float = 0.0) -> None:
     if integrator:
         raise ParameterError(f"the pilot's pole at 0 rad/s (an integrator): the loop analysis handles time "
                              f"constants from {MIN_TIME_CONSTANT_S:g} s to {MAX_TIME_CONSTANT_S:g} s")
-    k = pilot.dc_gain if not hasattr(pilot, "to_coeffs") else pilot.to_coeffs().dc_gain
+    k = pilot.dc_gain
     if not MIN_GAIN <= abs(k) <= MAX_GAIN:
         raise ParameterError(f"K = {k:.6g}: the loop analysis handles pilot gains with "
                              f"{MIN_GAIN:g} <= |K| <= {MAX_GAIN:g}")

@@ -22,6 +22,7 @@ from ..errors import ConvergenceError, DataError, ParameterError, PilotModelErro
 from ..model import PARAMETERS, STRUCTURE_NAMES, as_structure_model, get_structure
 from ..progress import Progress
 from ..signals import Recording
+from ..simulation.discretize import split_delay
 from ._general import _Problem
 from ._prep import prepare
 from .fit import WEAK_BIC, choose, fit_for_table, repair_nested
@@ -137,7 +138,7 @@ def validation_vaf(model: Any, recordings: Sequence[Recording], spec: FitSpec | 
     for r in recordings:
         # a window's first samples (those its unknown earlier input drives: the model's own delay)
         # are left out, as in the fit
-        skip = math.ceil(float(sm.tau) / r.dt - 1e-9) if spec.initial == "window" else 0
+        skip = split_delay(float(sm.tau), r.dt).shift if spec.initial == "window" else 0
         p = prepare(r, offsets=spec.offsets, estimate_initial=spec.initial != "rest", skip=skip)
         prob = _Problem([p], sm.structure, (), dict(sm.values), None)
         _, parts = prob.solve(np.zeros(0))

@@ -27,6 +27,7 @@ from ..errors import ConvergenceError, DataError, ParameterError
 from ..model import PilotParams
 from ..progress import Progress
 from ..signals import Recording
+from ..simulation.discretize import split_delay
 from ._assemble import snap_delay
 from ._general import COARSE_TOL, POLISH_TOL, _coarse
 from ._grid import grid_search, t_grid
@@ -142,7 +143,7 @@ def window_skip(spec: FitSpec, rec: Recording, recs: Sequence[Recording]) -> int
         tau_max = float(spec.fixed["tau"])
     else:
         tau_max = min(float(spec.bounds["tau"][1]), 0.9 * min(r.duration for r in recs))
-    return math.ceil(tau_max / rec.dt - 1e-9)
+    return split_delay(tau_max, rec.dt).shift
 
 
 #: The shortest sample step the fit takes, s (a pilot's time constants are 10 ms and more).

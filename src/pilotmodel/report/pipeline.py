@@ -448,8 +448,8 @@ def make_report(recordings: Sequence[Recording], *, spec: ReportSpec | None = No
     source: Literal["fit", "given"] = "fit" if fit_result is not None else "given"
     content = ReportContent(
         model=model, source=source, recordings=recs, facts=tuple(facts), model_outputs=outputs,
-        skipped=tuple(int(getattr(f, "skipped", 0)) for f in fit_result.recordings)
-        if fit_result is not None and len(getattr(fit_result, "recordings", ())) == len(recs) else (),
+        skipped=tuple(f.skipped for f in fit_result.recordings)
+        if fit_result is not None and len(fit_result.recordings) == len(recs) else (),
         fit=fit_facts, forms=ModelForms.of(model), recovery=recovery, trials=trials, selection=selection,
         state_space=check,
         delay=table, circuit=None if circuit is None else circuit.facts,
